@@ -1,1 +1,30 @@
-//! planner
+//! Multi-step manipulation planning (Pflueger & Sukhatme): a discrete search over stances
+//! layered on continuous planners that say whether each step is feasible.
+//!
+//! Where it sits: the executor sends a plan request (the current robot state, a fresh estimate
+//! of the object's state, the goal); this crate searches for a sequence of grasps, releases,
+//! arm motions and object motions that reaches the goal, and hands back a [`plan::Plan`] whose
+//! every step carries its full joint path, which the executor time-parameterises and runs.
+//!
+//! The crate has two layers:
+//!
+//! * a generic core that knows nothing of chairs: [`stance`] (per-gripper attachments and
+//!   adjacency), [`state`] (world states and their keys), [`store`] (sampled world states
+//!   indexed by stance intersection, capped), [`domain`] (the trait a domain implements:
+//!   successors, intersection samplers, `reachable`, heuristic), [`search`] (BFS and A*) and
+//!   [`plan`] (the output);
+//! * domains: [`toy`], the paper's 1-D robot-and-cart world, which proves the core generic.
+
+pub mod domain;
+pub mod plan;
+pub mod search;
+pub mod stance;
+pub mod state;
+pub mod store;
+pub mod toy;
+
+pub use domain::{Action, Candidate, Counters, Domain};
+pub use plan::{Plan, PlanStep, StepKind};
+pub use search::{plan, Failure, SearchConfig, SearchKind, SearchOutcome, SearchStats};
+pub use stance::{Attachment, GraspId, Stance, Switch};
+pub use state::{StateKey, WorldState};

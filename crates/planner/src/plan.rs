@@ -1,0 +1,103 @@
+//! The plan handed back to whoever asked (the executor, the CLI): a list of steps, each with its
+//! full joint path. Consuming a [`Plan`] needs nothing else from the planner.
+
+use serde::{Deserialize, Serialize};
+
+/// What a step does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepKind {
+    /// A free arm moves along `path` to a grasp pose, then its gripper closes on the grasp.
+    Grasp,
+    /// A gripper opens and lets its grasp go; the robot does not move (`path` has one row).
+    Release,
+    /// A free arm moves along `path` (for example to a goal posture); nothing is grasped.
+    MoveArm,
+    /// The object's joint moves (a closed-chain step: two grippers hold the two links the
+    /// joint connects, and both arms follow `path`). For the chair this is `move_chair`.
+    MoveObject,
+}
+
+impl StepKind {
+    /// The name used in JSON output, with the chair's word for an object move.
+    pub fn chair_name(self) -> &'static str {
+        match self {
+            StepKind::Grasp => "grasp",
+            StepKind::Release => "release",
+            StepKind::MoveArm => "move_arm",
+            StepKind::MoveObject => "move_chair",
+        }
+    }
+}
+
+/// One step of a plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanStep {
+    /// What the step does.
+    pub kind: StepKind,
+    /// The gripper index that grasps, releases or moves (none for an object move).
+    pub gripper: Option<usize>,
+    /// The gripper's name (for the PR2: `left` / `right`).
+    pub arm: Option<String>,
+    /// The grasp taken or released (its name in the grasp set).
+    pub grasp: Option<String>,
+    /// The grasp's index in the domain's grasp set.
+    pub grasp_id: Option<u32>,
+    /// Object joint state at the start of the step.
+    pub object_from: Vec<f64>,
+    /// Object joint state at the end of the step.
+    pub object_to: Vec<f64>,
+    /// The joint path: one row per point, each row the robot variables then the object
+    /// variables, in the order of [`Plan::robot_joints`] then [`Plan::object_joints`]. The first
+    /// row is the state at the start of the step, the last the state at its end.
+    pub path: Vec<Vec<f64>>,
+}
+
+impl PlanStep {
+    /// Number of points in the path.
+    pub fn path_len(&self) -> usize {
+        self.path.len()
+    }
+}
+
+/// A multi-step plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// Names of the robot variables, in path-row order.
+    pub robot_joints: Vec<String>,
+    /// Names of the object variables, after the robot's in each path row.
+    pub object_joints: Vec<String>,
+    /// Names of the grippers, by index.
+    pub grippers: Vec<String>,
+    /// The robot state the plan starts from.
+    pub start_robot: Vec<f64>,
+    /// The object state the plan starts from.
+    pub start_object: Vec<f64>,
+    /// The steps, in execution order.
+    pub steps: Vec<PlanStep>,
+}
+
+impl Plan {
+    /// Width of a path row (robot variables plus object variables).
+    pub fn row_width(&self) -> usize {
+        self.robot_joints.len() + self.object_joints.len()
+    }
+
+    /// Number of grasp changes made while the object's first variable is strictly between
+    /// `from` and `to` (for the chair: regrasps mid-fold). A change of grip is a release then
+    /// a new grasp; it is counted once, by its grasp step, when that step's object state is
+    /// strictly inside the open interval (with a small tolerance).
+    pub fn regrasps_mid_motion(&self, from: f64, to: f64) -> usize {
+        let (lo, hi) = if from <= to { (from, to) } else { (to, from) };
+        let eps = 1e-6;
+        self.steps
+            .iter()
+            .filter(|s| s.kind == StepKind::Grasp)
+            .filter(|s| {
+                s.object_from
+                    .first()
+                    .is_some_and(|&x| x > lo + eps && x < hi - eps)
+            })
+            .count()
+    }
+}

@@ -1,0 +1,468 @@
+//! The discrete search over stances: breadth-first (the published baseline) and A*.
+//!
+//! Both searches grow the same graph: a node is a world state; its successors are the
+//! domain's [`Candidate`]s, each one switch of stance (through a sampled state in the stance
+//! intersection, reached by [`Domain::reachable`]) or one move within the stance. A state key
+//! ([`StateKey`]) is kept once, the first time it is reached. Every step costs one, so both
+//! searches return plans with the fewest steps the sampled graph allows:
+//!
+//! * BFS expands level by level and checks every successor of a node when it expands it
+//!   (eager, as in the published method); the goal test is made when a state is generated.
+//! * A* orders successors by `g + h` with the domain's admissible, consistent heuristic and
+//!   checks a successor only when it is popped (lazy edge evaluation): expensive IK, collision
+//!   and path checks are spent only on successors that could lie on a shortest plan. The goal
+//!   test is made when a state is popped, which keeps the plan optimal in steps.
+//!
+//! Randomness (intersection sampling, sampling-based path planners) is drawn from a stream
+//! derived from the seed and the intersection or move being sampled, so that the samples do
+//! not depend on the order in which a search visits things, and a run is deterministic for a
+//! given seed.
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashSet, VecDeque};
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::domain::{Action, Candidate, Counters, Domain};
+use crate::plan::{Plan, PlanStep};
+use crate::state::{StateKey, WorldState};
+use crate::store::{Fnv, IntersectionKey, Sample, StateStore};
+
+/// Which search to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SearchKind {
+    /// Breadth-first search, eager successor checks.
+    Bfs,
+    /// A* with the domain's heuristic, lazy successor checks.
+    AStar,
+}
+
+impl SearchKind {
+    /// The name used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchKind::Bfs => "bfs",
+            SearchKind::AStar => "astar",
+        }
+    }
+}
+
+impl FromStr for SearchKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "bfs" => Ok(SearchKind::Bfs),
+            "astar" | "a*" => Ok(SearchKind::AStar),
+            other => Err(format!("unknown search `{other}` (expected bfs or astar)")),
+        }
+    }
+}
+
+/// Search settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchConfig {
+    /// Which search.
+    pub kind: SearchKind,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Cap on the world states sampled per stance intersection.
+    pub samples_per_intersection: usize,
+    /// Give up after this many expansions.
+    pub max_expansions: usize,
+    /// Give up after this much time.
+    pub time_limit: Option<Duration>,
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        SearchConfig {
+            kind: SearchKind::AStar,
+            seed: 1,
+            samples_per_intersection: 3,
+            max_expansions: 200_000,
+            time_limit: Some(Duration::from_secs(60)),
+        }
+    }
+}
+
+/// What a search did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SearchStats {
+    /// Nodes expanded (their successors enumerated).
+    pub expanded: u64,
+    /// Successors proposed by the domain.
+    pub generated: u64,
+    /// Successors checked (IK / collisions / paths asked of the domain).
+    pub checked: u64,
+    /// Successors skipped because their state key was already reached.
+    pub duplicates: u64,
+    /// Stance intersections sampled (each at most once).
+    pub intersections_sampled: u64,
+    /// Times an already sampled intersection was reused.
+    pub intersections_reused: u64,
+    /// World states kept in the store.
+    pub samples_stored: u64,
+    /// The domain's work counters (IK calls, collision queries, ...).
+    pub counters: Counters,
+    /// Wall-clock time of the search, in milliseconds.
+    pub elapsed_ms: f64,
+}
+
+/// Why a search found no plan.
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+pub enum Failure {
+    /// The request itself is invalid or its goal plainly impossible.
+    #[error("invalid request: {0}")]
+    InvalidRequest(String),
+    /// Every reachable state was expanded without reaching the goal.
+    #[error("no plan: the search graph was exhausted ({0})")]
+    Exhausted(String),
+    /// The expansion limit was hit.
+    #[error("no plan within the limit of {0} expansions")]
+    ExpansionLimit(usize),
+    /// The time limit was hit.
+    #[error("no plan within the time limit of {0} ms")]
+    TimeLimit(u128),
+}
+
+/// The result of a search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchOutcome {
+    /// Which search ran.
+    pub kind: SearchKind,
+    /// The plan, if one was found.
+    pub plan: Option<Plan>,
+    /// Why not, if none was found.
+    pub failure: Option<Failure>,
+    /// Statistics.
+    pub stats: SearchStats,
+}
+
+impl SearchOutcome {
+    /// Whether a plan was found.
+    pub fn found(&self) -> bool {
+        self.plan.is_some()
+    }
+}
+
+struct Node {
+    state: WorldState,
+    parent: Option<usize>,
+    step: Option<PlanStep>,
+    g: u32,
+}
+
+struct Search<'d, D: Domain> {
+    domain: &'d mut D,
+    cfg: &'d SearchConfig,
+    store: StateStore,
+    nodes: Vec<Node>,
+    closed: HashSet<StateKey>,
+    stats: SearchStats,
+    counters: Counters,
+    sample_buf: Vec<Sample>,
+    started: Instant,
+}
+
+/// Plan from `start` with the search `cfg.kind`.
+pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) -> SearchOutcome {
+    let started = Instant::now();
+    let mut s = Search {
+        domain,
+        cfg,
+        store: StateStore::new(cfg.samples_per_intersection),
+        nodes: Vec::new(),
+        closed: HashSet::new(),
+        stats: SearchStats::default(),
+        counters: Counters::default(),
+        sample_buf: Vec::new(),
+        started,
+    };
+    let result = match s.domain.check_request(&start) {
+        Err(reason) => Err(Failure::InvalidRequest(reason)),
+        Ok(()) => match cfg.kind {
+            SearchKind::Bfs => s.bfs(start),
+            SearchKind::AStar => s.astar(start),
+        },
+    };
+    s.stats.samples_stored = s.store.len() as u64;
+    s.stats.counters = s.counters;
+    s.stats.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+    let (plan, failure) = match result {
+        Ok(goal) => (Some(s.trace(goal)), None),
+        Err(f) => (None, Some(f)),
+    };
+    SearchOutcome {
+        kind: cfg.kind,
+        plan,
+        failure,
+        stats: s.stats,
+    }
+}
+
+/// Entry of the A* open list: a candidate successor of an expanded node, not yet checked.
+struct OpenEntry {
+    f: u32,
+    g: u32,
+    seq: u64,
+    parent: usize,
+    candidate: usize,
+}
+
+impl PartialEq for OpenEntry {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for OpenEntry {}
+impl PartialOrd for OpenEntry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for OpenEntry {
+    /// Max-heap order: smallest f first, then deepest g, then first inserted.
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.f.cmp(&self.f)
+            .then(self.g.cmp(&o.g))
+            .then(o.seq.cmp(&self.seq))
+    }
+}
+
+impl<D: Domain> Search<'_, D> {
+    fn over_limits(&self) -> Option<Failure> {
+        if self.stats.expanded as usize >= self.cfg.max_expansions {
+            return Some(Failure::ExpansionLimit(self.cfg.max_expansions));
+        }
+        if let Some(t) = self.cfg.time_limit {
+            if self.started.elapsed() > t {
+                return Some(Failure::TimeLimit(t.as_millis()));
+            }
+        }
+        None
+    }
+
+    fn exhausted(&self) -> Failure {
+        let detail = self.domain.explain_failure().unwrap_or_else(|| {
+            format!(
+                "{} states reached, none satisfies the goal",
+                self.nodes.len()
+            )
+        });
+        Failure::Exhausted(detail)
+    }
+
+    fn push_node(
+        &mut self,
+        state: WorldState,
+        parent: Option<usize>,
+        step: Option<PlanStep>,
+    ) -> usize {
+        let g = parent.map_or(0, |p| self.nodes[p].g + 1);
+        self.nodes.push(Node {
+            state,
+            parent,
+            step,
+            g,
+        });
+        self.nodes.len() - 1
+    }
+
+    fn candidates_of(&mut self, node: usize) -> Vec<Candidate> {
+        let mut out = Vec::new();
+        self.domain.candidates(&self.nodes[node].state, &mut out);
+        self.stats.generated += out.len() as u64;
+        out
+    }
+
+    /// Check one candidate successor of `parent`: sample its intersection (once) and try the
+    /// samples with `reachable`, or carry out the move.
+    fn realize(&mut self, parent: usize, cand: &Candidate) -> Option<(WorldState, PlanStep)> {
+        self.stats.checked += 1;
+        let from = self.nodes[parent].state.clone();
+        match &cand.action {
+            Action::Switch(sw) => {
+                let to_stance = from.stance.apply(*sw).ok()?;
+                let object_key = self.domain.key(&from).object;
+                let key = IntersectionKey::new(from.stance, to_stance, object_key);
+                if self.store.is_sampled(&key) {
+                    self.stats.intersections_reused += 1;
+                } else {
+                    let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ key.stable_hash());
+                    self.sample_buf.clear();
+                    let room = self.store.room(&key);
+                    self.domain.sample_intersection(
+                        &from,
+                        *sw,
+                        &to_stance,
+                        room,
+                        &mut rng,
+                        &mut self.counters,
+                        &mut self.sample_buf,
+                    );
+                    self.stats.intersections_sampled += 1;
+                    self.store.insert_sampled(key, self.sample_buf.drain(..));
+                }
+                let ids: Vec<_> = self.store.intersection(&key).to_vec();
+                for id in ids {
+                    let Some(sample) = self.store.get(id) else {
+                        continue;
+                    };
+                    let to = WorldState {
+                        stance: to_stance,
+                        object: sample.object.clone(),
+                        robot: sample.robot.clone(),
+                    };
+                    self.counters.reachable_calls += 1;
+                    if let Some(step) = self.domain.reachable(&from, &to, &mut self.counters) {
+                        return Some((to, step));
+                    }
+                }
+                None
+            }
+            Action::Move { target_object, tag } => {
+                let from_key = self.domain.key(&from);
+                let mut h = Fnv::new();
+                for k in [from_key, cand.predicted] {
+                    h.write_u64(k.object);
+                    h.write_u64(k.robot);
+                    for a in k.stance.attachments() {
+                        h.write_u64(a.grasp().map_or(u64::MAX, u64::from));
+                    }
+                }
+                h.write_u64(*tag as u64);
+                let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ h.finish());
+                self.counters.reachable_calls += 1;
+                self.domain
+                    .realize_move(&from, target_object, *tag, &mut rng, &mut self.counters)
+            }
+        }
+    }
+
+    fn bfs(&mut self, start: WorldState) -> Result<usize, Failure> {
+        let start_key = self.domain.key(&start);
+        let goal_at_start = self.domain.is_goal(&start);
+        let root = self.push_node(start, None, None);
+        self.closed.insert(start_key);
+        if goal_at_start {
+            return Ok(root);
+        }
+        let mut queue = VecDeque::from([root]);
+        while let Some(n) = queue.pop_front() {
+            if let Some(f) = self.over_limits() {
+                return Err(f);
+            }
+            self.stats.expanded += 1;
+            for cand in self.candidates_of(n) {
+                if self.closed.contains(&cand.predicted) {
+                    self.stats.duplicates += 1;
+                    continue;
+                }
+                let Some((state, step)) = self.realize(n, &cand) else {
+                    continue;
+                };
+                let key = self.domain.key(&state);
+                if !self.closed.insert(key) {
+                    self.stats.duplicates += 1;
+                    continue;
+                }
+                let goal = self.domain.is_goal(&state);
+                let child = self.push_node(state, Some(n), Some(step));
+                if goal {
+                    return Ok(child);
+                }
+                queue.push_back(child);
+            }
+        }
+        Err(self.exhausted())
+    }
+
+    fn astar(&mut self, start: WorldState) -> Result<usize, Failure> {
+        let start_key = self.domain.key(&start);
+        let goal_at_start = self.domain.is_goal(&start);
+        let root = self.push_node(start, None, None);
+        self.closed.insert(start_key);
+        if goal_at_start {
+            return Ok(root);
+        }
+        let mut cands: Vec<Candidate> = Vec::new();
+        let mut open = BinaryHeap::new();
+        let mut seq = 0u64;
+        let mut frontier = Some(root);
+        loop {
+            if let Some(n) = frontier.take() {
+                self.stats.expanded += 1;
+                let g = self.nodes[n].g + 1;
+                for cand in self.candidates_of(n) {
+                    if self.closed.contains(&cand.predicted) {
+                        self.stats.duplicates += 1;
+                        continue;
+                    }
+                    let f = g + self.domain.heuristic(&cand.predicted);
+                    cands.push(cand);
+                    open.push(OpenEntry {
+                        f,
+                        g,
+                        seq,
+                        parent: n,
+                        candidate: cands.len() - 1,
+                    });
+                    seq += 1;
+                }
+            }
+            if let Some(f) = self.over_limits() {
+                return Err(f);
+            }
+            let Some(entry) = open.pop() else {
+                return Err(self.exhausted());
+            };
+            let cand = cands[entry.candidate].clone();
+            if self.closed.contains(&cand.predicted) {
+                self.stats.duplicates += 1;
+                continue;
+            }
+            let Some((state, step)) = self.realize(entry.parent, &cand) else {
+                continue;
+            };
+            let key = self.domain.key(&state);
+            if !self.closed.insert(key) {
+                self.stats.duplicates += 1;
+                continue;
+            }
+            let goal = self.domain.is_goal(&state);
+            let child = self.push_node(state, Some(entry.parent), Some(step));
+            if goal {
+                return Ok(child);
+            }
+            frontier = Some(child);
+        }
+    }
+
+    fn trace(&mut self, goal: usize) -> Plan {
+        let mut steps = Vec::new();
+        let mut at = Some(goal);
+        let mut root = goal;
+        while let Some(i) = at {
+            root = i;
+            if let Some(step) = self.nodes[i].step.take() {
+                steps.push(step);
+            }
+            at = self.nodes[i].parent;
+        }
+        steps.reverse();
+        let start = &self.nodes[root].state;
+        Plan {
+            robot_joints: self.domain.robot_joint_names(),
+            object_joints: self.domain.object_joint_names(),
+            grippers: self.domain.gripper_names(),
+            start_robot: start.robot.clone(),
+            start_object: start.object.clone(),
+            steps,
+        }
+    }
+}
