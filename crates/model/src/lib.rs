@@ -1,8 +1,27 @@
 //! The robot and object model of the multi-step manipulation planner.
 //!
-//! Everything downstream (planner, estimator, simulator, executor) stands on this crate:
-//! URDF loading into a kinematic tree, forward kinematics, Jacobians, inverse kinematics,
-//! collision geometry and queries, grasp sets and scene files.
+//! Everything downstream (planner, estimator, simulator, executor) stands on this crate: a
+//! URDF loaded with urdf-rs into a kinematic tree ([`RobotModel`]: fixed, revolute, continuous,
+//! prismatic and mimic joints with their limits), forward kinematics of any link, serial
+//! [`Chain`]s with geometric Jacobians, inverse kinematics ([`ik::IkSolver`]), collision
+//! geometry and whole-world-state queries with an automatically computed allowed-collision
+//! matrix ([`collision::CollisionWorld`]), grasp sets ([`grasps`]) and scene files ([`scene`]).
+//!
+//! Kinematics use nalgebra `f64` types throughout; parry3d's `f32` glam types appear only
+//! inside [`collision`], converted at one boundary ([`convert`]).
 
+pub mod collision;
+pub mod convert;
+pub mod error;
 pub mod grasps;
+pub mod ik;
+pub mod kinematics;
 pub mod scene;
+pub mod tree;
+
+pub use error::ModelError;
+pub use kinematics::{Chain, MAX_CHAIN_DOF};
+pub use tree::{
+    pose_from_xyz_rpy, CollisionElement, Geometry, Joint, JointId, JointKind, JointLimits, Link,
+    LinkId, Mimic, RobotModel, Variable,
+};
