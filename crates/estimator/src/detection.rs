@@ -12,10 +12,26 @@ pub enum Uncertainty {
     Default,
     /// A relative weight (> 0): the default variances are divided by it.
     Weight(f64),
-    /// A 6x6 covariance of the pose in the camera frame, ROS order: translation (x, y, z, m^2)
-    /// then rotation vector (rx, ry, rz, rad^2). Only the traces of the two diagonal blocks
-    /// are used (isotropic approximation).
-    Covariance(Matrix6<f64>),
+    /// Per-axis variances (isotropic): translation (m^2) and rotation vector (rad^2). Made
+    /// from a full covariance by [`Uncertainty::from_covariance`].
+    Variances {
+        /// Translation variance per axis (m^2).
+        translation: f64,
+        /// Rotation variance per axis (rad^2).
+        rotation: f64,
+    },
+}
+
+impl Uncertainty {
+    /// From a 6x6 pose covariance in the camera frame, ROS order: translation (x, y, z)
+    /// then rotation vector (rx, ry, rz). Only the mean diagonal of each 3x3 block is kept
+    /// (isotropic approximation); a NaN or non-positive result is rejected by the estimator.
+    pub fn from_covariance(c: &Matrix6<f64>) -> Self {
+        Uncertainty::Variances {
+            translation: (c[(0, 0)] + c[(1, 1)] + c[(2, 2)]) / 3.0,
+            rotation: (c[(3, 3)] + c[(4, 4)] + c[(5, 5)]) / 3.0,
+        }
+    }
 }
 
 /// One tag detection: the tag's pose in the camera (optical) frame.
@@ -151,9 +167,12 @@ impl DetectionJson {
         let uncertainty = match (&self.covariance, self.weight) {
             (Some(c), _) => {
                 if c.len() == 36 {
-                    Uncertainty::Covariance(Matrix6::from_row_slice(c))
+                    Uncertainty::from_covariance(&Matrix6::from_row_slice(c))
                 } else {
-                    Uncertainty::Covariance(Matrix6::from_element(f64::NAN))
+                    Uncertainty::Variances {
+                        translation: f64::NAN,
+                        rotation: f64::NAN,
+                    }
                 }
             }
             (None, Some(w)) => Uncertainty::Weight(w),
@@ -172,7 +191,21 @@ impl DetectionJson {
         let (weight, covariance) = match d.uncertainty {
             Uncertainty::Default => (None, None),
             Uncertainty::Weight(w) => (Some(w), None),
-            Uncertainty::Covariance(c) => (None, Some(c.transpose().iter().copied().collect())),
+            Uncertainty::Variances {
+                translation,
+                rotation,
+            } => {
+                let d = [
+                    translation,
+                    translation,
+                    translation,
+                    rotation,
+                    rotation,
+                    rotation,
+                ];
+                let c = Matrix6::from_diagonal(&nalgebra::Vector6::from_row_slice(&d));
+                (None, Some(c.iter().copied().collect()))
+            }
         };
         Self {
             id: d.tag_id,

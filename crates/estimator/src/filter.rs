@@ -37,7 +37,7 @@ pub struct FilterConfig {
 impl Default for FilterConfig {
     fn default() -> Self {
         Self {
-            accel_sigma: 2.0,
+            accel_sigma: 0.2,
             gate_sigmas: 5.0,
             max_residual: 6.0_f64.to_radians(),
             min_quality: 0.05,

@@ -470,11 +470,10 @@ impl Estimator {
             let (var_r, var_t) = match d.uncertainty {
                 Uncertainty::Default => (var_r0, var_t0),
                 Uncertainty::Weight(w) => (var_r0 / w, var_t0 / w),
-                Uncertainty::Covariance(c) => {
-                    let vt = (c[(0, 0)] + c[(1, 1)] + c[(2, 2)]) / 3.0;
-                    let vr = (c[(3, 3)] + c[(4, 4)] + c[(5, 5)]) / 3.0;
-                    (vr, vt)
-                }
+                Uncertainty::Variances {
+                    translation,
+                    rotation,
+                } => (rotation, translation),
             };
             if !(var_r.is_finite() && var_t.is_finite() && var_r > 0.0 && var_t > 0.0) {
                 outcomes[i].status = reject(TagRejection::BadUncertainty);
@@ -741,12 +740,12 @@ impl Estimator {
         }
         if n_joints == 0 {
             let mut missing = String::new();
-            for l in 0..nl {
-                if poses[l].is_none() {
+            for (pose, link) in poses.iter().zip(self.geom.links()) {
+                if pose.is_none() {
                     if !missing.is_empty() {
                         missing.push_str(", ");
                     }
-                    missing.push_str(&self.geom.links()[l].name);
+                    missing.push_str(&link.name);
                 }
             }
             return Err(EstimateError::AngleUnobservable { missing });

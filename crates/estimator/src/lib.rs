@@ -30,6 +30,7 @@ pub mod filter;
 pub mod frame;
 pub mod geometry;
 pub mod model_adapter;
+pub mod offline;
 pub mod synthetic;
 
 pub use detection::{Detection, Uncertainty};

@@ -10,7 +10,7 @@ fn camera() -> Isometry3<f64> {
     // Head camera roughly 1.3 m up, looking forward and down.
     Isometry3::from_parts(
         Translation3::new(0.05, 0.0, 1.3),
-        UnitQuaternion::from_euler_angles(-2.2, 0.0, -1.5708),
+        UnitQuaternion::from_euler_angles(-2.2, 0.0, -std::f64::consts::FRAC_PI_2),
     )
 }
 

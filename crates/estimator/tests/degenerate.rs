@@ -18,7 +18,7 @@ fn setup() -> (Estimator, Isometry3<f64>, Vec<Detection>) {
     let est = Estimator::new(geom.clone(), EstimatorConfig::default());
     let cam = Isometry3::from_parts(
         Translation3::new(0.0, 0.0, 1.3),
-        UnitQuaternion::from_euler_angles(-2.2, 0.0, -1.57),
+        UnitQuaternion::from_euler_angles(-2.2, 0.0, -std::f64::consts::FRAC_PI_2),
     );
     let state = ChairState {
         base_pose: Isometry3::from_parts(
@@ -212,7 +212,7 @@ fn bad_weights_are_rejected() {
     let (est, cam, mut dets) = setup();
     dets[0].uncertainty = Uncertainty::Weight(-1.0);
     dets[1].uncertainty = Uncertainty::Weight(f64::NAN);
-    dets[2].uncertainty = Uncertainty::Covariance(Matrix6::zeros());
+    dets[2].uncertainty = Uncertainty::from_covariance(&Matrix6::zeros());
     let e = est.estimate(&cam, &dets).unwrap_err();
     // All three back tags are rejected: the angle is unobservable, and the error says why.
     assert_eq!(
@@ -232,7 +232,7 @@ fn covariance_weights_the_fusion() {
         * UnitQuaternion::from_axis_angle(&axis, 3.0_f64.to_radians());
     dets[3].rotation = *q.quaternion();
     let m_default = est.estimate(&cam, &dets).unwrap();
-    dets[3].uncertainty = Uncertainty::Covariance(Matrix6::identity() * 1.0);
+    dets[3].uncertainty = Uncertainty::from_covariance(&Matrix6::identity());
     let m_weighted = est.estimate(&cam, &dets).unwrap();
     assert!((m_weighted.angle - ANGLE).abs() < (m_default.angle - ANGLE).abs() / 10.0);
 }
