@@ -7,8 +7,11 @@
 
   Links and joints:
   * chair_back (base link, never moves): the back frame. Two uprights (25 mm tubes) at
-    y = +-0.21 from the floor (z = 0) to z = 0.85 (they are also the back legs), a top bar along
-    y at z = 0.85, a backrest panel (y +-0.17) between the uprights for z = 0.62..0.84.
+    y = +-0.21 from the floor (z = 0) to z = 0.95 (they are also the back legs), a top bar along
+    y at z = 0.95, a backrest panel (y +-0.17) between the uprights for z = 0.72..0.94.
+    The back is 0.95 m tall (not 0.85) so that the folded seat, whose front tube rises to
+    z = 0.89, stays clear of a hand holding the top bar: the back can be held through the whole
+    fold.
   * chair_seat on seat_joint (revolute, parent chair_back, pivot at (0.03, 0, 0.45), axis
     (0, -1, 0)): angle 0 = unfolded (seat horizontal); a POSITIVE angle lifts the front edge,
     i.e. folds the chair; upper limit 1.5 rad = folded (seat near vertical, top face against the
@@ -55,56 +58,56 @@
     </inertial>
     <!-- left upright (also the left back leg), floor to top bar -->
     <visual>
-      <origin xyz="0 0.21 0.425" rpy="0 0 0"/>
+      <origin xyz="0 0.21 0.475" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.0125" length="0.85"/>
+        <cylinder radius="0.0125" length="0.95"/>
       </geometry>
       <material name="Steel"/>
     </visual>
     <collision>
-      <origin xyz="0 0.21 0.425" rpy="0 0 0"/>
+      <origin xyz="0 0.21 0.475" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.0125" length="0.85"/>
+        <cylinder radius="0.0125" length="0.95"/>
       </geometry>
     </collision>
     <!-- right upright (also the right back leg) -->
     <visual>
-      <origin xyz="0 -0.21 0.425" rpy="0 0 0"/>
+      <origin xyz="0 -0.21 0.475" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.0125" length="0.85"/>
+        <cylinder radius="0.0125" length="0.95"/>
       </geometry>
       <material name="Steel"/>
     </visual>
     <collision>
-      <origin xyz="0 -0.21 0.425" rpy="0 0 0"/>
+      <origin xyz="0 -0.21 0.475" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.0125" length="0.85"/>
+        <cylinder radius="0.0125" length="0.95"/>
       </geometry>
     </collision>
-    <!-- top bar at z = 0.85 -->
+    <!-- top bar at z = 0.95 -->
     <visual>
-      <origin xyz="0 0 0.85" rpy="1.570796327 0 0"/>
+      <origin xyz="0 0 0.95" rpy="1.570796327 0 0"/>
       <geometry>
         <cylinder radius="0.0125" length="0.445"/>
       </geometry>
       <material name="Steel"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.85" rpy="1.570796327 0 0"/>
+      <origin xyz="0 0 0.95" rpy="1.570796327 0 0"/>
       <geometry>
         <cylinder radius="0.0125" length="0.445"/>
       </geometry>
     </collision>
-    <!-- backrest panel between the uprights, z 0.62..0.84, y +-0.17 (clear of a hand around an upright) -->
+    <!-- backrest panel between the uprights, z 0.72..0.94, y +-0.17 (clear of a hand around an upright) -->
     <visual>
-      <origin xyz="0 0 0.73" rpy="0 0 0"/>
+      <origin xyz="0 0 0.83" rpy="0 0 0"/>
       <geometry>
         <box size="0.012 0.34 0.22"/>
       </geometry>
       <material name="Steel"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.73" rpy="0 0 0"/>
+      <origin xyz="0 0 0.83" rpy="0 0 0"/>
       <geometry>
         <box size="0.012 0.34 0.22"/>
       </geometry>
