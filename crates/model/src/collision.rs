@@ -305,6 +305,14 @@ impl CollisionWorld {
         }
     }
 
+    /// The allowance of one grasp: every robot link from `hand` down (the palm and its fingers)
+    /// may touch the object link it holds.
+    pub fn grasp_allowances(&self, hand: LinkId, held: LinkId, allow: &mut Allowances) {
+        for l in self.robot.subtree(hand) {
+            allow.allow(Part::Robot(l), Part::Object(held));
+        }
+    }
+
     /// Why the pair is not checked, or `None` when it is.
     pub fn allowed(&self, a: Part, b: Part) -> Option<AllowReason> {
         self.acm[self.group(a) * self.n_groups + self.group(b)]

@@ -16,6 +16,7 @@ pub mod error;
 pub mod grasps;
 pub mod ik;
 pub mod kinematics;
+pub mod lint;
 pub mod scene;
 pub mod tree;
 

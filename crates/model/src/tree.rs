@@ -725,6 +725,23 @@ impl RobotModel {
         Ok(path)
     }
 
+    /// `link` and every link below it in the tree (e.g. a palm and its fingers).
+    pub fn subtree(&self, link: LinkId) -> Vec<LinkId> {
+        let mut out = vec![link];
+        let mut i = 0;
+        while i < out.len() {
+            let parent = out[i];
+            out.extend(
+                self.joints
+                    .iter()
+                    .filter(|j| j.parent == parent)
+                    .map(|j| j.child),
+            );
+            i += 1;
+        }
+        out
+    }
+
     /// Whether two links are joined directly by a joint.
     pub fn adjacent(&self, a: LinkId, b: LinkId) -> bool {
         let parent_of = |l: LinkId| {

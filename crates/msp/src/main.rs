@@ -1,1 +1,51 @@
-fn main() {}
+//! `msp`: the launcher and offline tools of the multi-step manipulation planner.
+//!
+//! Subcommands: `demo` (the most complete job the project can run end to end), `urdf`
+//! (inspect a URDF: check, forward and inverse kinematics), and `bench` (measured figures for
+//! BENCHMARKS.md). Exit codes: 0 success, 1 a well-formed request with no answer (IK found no
+//! solution, a plan was not found), 2 bad input (a malformed file, an unknown link, a NaN).
+
+mod bench;
+mod demo;
+mod output;
+mod urdf;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Multi-step manipulation planning for a two-armed PR2 and a folding chair.
+#[derive(Parser, Debug)]
+#[command(name = "msp", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run the main job: load the robot, chair, grasps and scene and exercise the pipeline.
+    Demo(demo::DemoArgs),
+    /// Inspect a URDF: structure, forward and inverse kinematics.
+    #[command(subcommand)]
+    Urdf(urdf::UrdfCommand),
+    /// Measure the project's figures (see BENCHMARKS.md).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Demo(args) => demo::run(args),
+        Command::Urdf(cmd) => urdf::run(cmd),
+        Command::Bench(cmd) => bench::run(cmd),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

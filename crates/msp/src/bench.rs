@@ -1,0 +1,471 @@
+//! `msp bench`: the project's measured figures. Each prints a human summary or, with `--json`,
+//! one JSON object; BENCHMARKS.md records them with the command that produced them.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use model::collision::{Allowances, CollisionWorld};
+use model::ik::{IkConfig, IkSolver};
+use model::{Chain, RobotModel};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::output::print_json;
+
+/// The `bench` subcommands.
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Inverse kinematics of both PR2 arms on random reachable targets, beside the `k` crate.
+    Ik(IkBenchArgs),
+    /// Forward kinematics of both arms' tool frames, and of the whole tree.
+    Fk(ModelBenchArgs),
+    /// Whole world-state collision queries: PR2 links, chair links and floor.
+    Collision(ModelBenchArgs),
+}
+
+/// Arguments of `msp bench ik`.
+#[derive(Args, Debug)]
+pub struct IkBenchArgs {
+    /// Robot URDF.
+    #[arg(long, default_value = "assets/pr2.urdf")]
+    robot: PathBuf,
+    /// Targets per arm.
+    #[arg(long, default_value_t = 1000)]
+    targets: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Leave out the `k` crate comparison.
+    #[arg(long)]
+    no_k: bool,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `msp bench fk` and `msp bench collision`.
+#[derive(Args, Debug)]
+pub struct ModelBenchArgs {
+    /// Scene file (robot and chair URDFs, chair pose).
+    #[arg(long, default_value = "assets/scene.toml")]
+    scene: PathBuf,
+    /// Number of random states.
+    #[arg(long, default_value_t = 2000)]
+    states: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs a `bench` subcommand.
+pub fn run(cmd: &BenchCommand) -> anyhow::Result<ExitCode> {
+    match cmd {
+        BenchCommand::Ik(a) => bench_ik(a),
+        BenchCommand::Fk(a) => bench_fk(a),
+        BenchCommand::Collision(a) => bench_collision(a),
+    }
+}
+
+/// Median and 99th percentile of a sample (sorted in place).
+pub fn percentiles(v: &mut [f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| v[(((v.len() - 1) as f64) * p).round() as usize];
+    (at(0.5), at(0.99))
+}
+
+/// A random chain vector within limits (continuous joints over one turn).
+pub fn random_chain_q(chain: &Chain, rng: &mut impl Rng) -> Vec<f64> {
+    chain
+        .limits()
+        .iter()
+        .zip(chain.continuous())
+        .map(|(l, &c)| {
+            if c {
+                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+            } else {
+                rng.random_range(l.lower..=l.upper)
+            }
+        })
+        .collect()
+}
+
+#[derive(Serialize, Default)]
+struct SolverFigures {
+    success_rate: f64,
+    median_us: f64,
+    p99_us: f64,
+    mean_iterations: f64,
+}
+
+#[derive(Serialize)]
+struct ArmFigures {
+    arm: String,
+    chain: String,
+    dof: usize,
+    msp: SolverFigures,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k: Option<SolverFigures>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k_over_msp_median: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct IkBenchJson {
+    targets_per_arm: usize,
+    success_rate: f64,
+    median_us: f64,
+    p99_us: f64,
+    position_tolerance_m: f64,
+    orientation_tolerance_rad: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k_success_rate: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k_median_us: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k_over_msp_median: Option<f64>,
+    arms: Vec<ArmFigures>,
+}
+
+fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
+    let robot = RobotModel::from_urdf_file(&a.robot)
+        .with_context(|| format!("loading {}", a.robot.display()))?;
+    let config = IkConfig::default();
+    let k_robot = if a.no_k {
+        None
+    } else {
+        Some(
+            k::Chain::<f64>::from_urdf_file(&a.robot)
+                .map_err(|e| anyhow::anyhow!("k crate cannot load {}: {e}", a.robot.display()))?,
+        )
+    };
+    let mut arms = Vec::new();
+    let mut all_times = Vec::new();
+    let mut all_ok = 0usize;
+    let mut k_times_all = Vec::new();
+    let mut k_ok_all = 0usize;
+    for arm in ["r", "l"] {
+        let tip = format!("{arm}_gripper_tool_frame");
+        let chain = robot.chain("torso_lift_link", &tip)?;
+        let solver = IkSolver::new(chain.clone(), config);
+        let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ arm.as_bytes()[0] as u64);
+        let cases: Vec<_> = (0..a.targets)
+            .map(|_| {
+                let q = random_chain_q(&chain, &mut rng);
+                (chain.fk(&q), random_chain_q(&chain, &mut rng))
+            })
+            .collect();
+        let mut times = Vec::with_capacity(cases.len());
+        let mut ok = 0usize;
+        let mut iters = 0usize;
+        for (target, seed) in &cases {
+            let t0 = Instant::now();
+            let r = solver.solve(target, seed, &mut rng);
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+            if let Ok(sol) = r {
+                ok += 1;
+                iters += sol.iterations;
+            }
+        }
+        all_times.extend_from_slice(&times);
+        all_ok += ok;
+        let (median_us, p99_us) = percentiles(&mut times);
+        let msp = SolverFigures {
+            success_rate: ok as f64 / cases.len() as f64,
+            median_us,
+            p99_us,
+            mean_iterations: iters as f64 / ok.max(1) as f64,
+        };
+
+        let k_fig = match &k_robot {
+            Some(kr) => {
+                let mut kt = Vec::new();
+                let mut kok = 0usize;
+                let figs = bench_k(kr, &robot, arm, &tip, &cases, &config, &mut kt, &mut kok)?;
+                k_times_all.extend_from_slice(&kt);
+                k_ok_all += kok;
+                Some(figs)
+            }
+            None => None,
+        };
+        let ratio = k_fig.as_ref().map(|k| k.median_us / msp.median_us);
+        arms.push(ArmFigures {
+            arm: arm.into(),
+            chain: format!("torso_lift_link -> {tip}"),
+            dof: chain.dof(),
+            msp,
+            k: k_fig,
+            k_over_msp_median: ratio,
+        });
+    }
+    let n = all_times.len();
+    let (median_us, p99_us) = percentiles(&mut all_times);
+    let (k_median, k_rate) = if k_robot.is_some() {
+        let kn = k_times_all.len();
+        (
+            Some(percentiles(&mut k_times_all).0),
+            Some(k_ok_all as f64 / kn.max(1) as f64),
+        )
+    } else {
+        (None, None)
+    };
+    let out = IkBenchJson {
+        targets_per_arm: a.targets,
+        success_rate: all_ok as f64 / n.max(1) as f64,
+        median_us,
+        p99_us,
+        position_tolerance_m: config.position_tolerance,
+        orientation_tolerance_rad: config.orientation_tolerance,
+        k_success_rate: k_rate,
+        k_median_us: k_median,
+        k_over_msp_median: k_median.map(|k| k / median_us),
+        arms,
+    };
+    if a.json {
+        print_json(&out)?;
+    } else {
+        println!(
+            "msp IK: success {:.4}, median {:.2} us, p99 {:.2} us over {} targets",
+            out.success_rate, out.median_us, out.p99_us, n
+        );
+        if let (Some(r), Some(m)) = (out.k_success_rate, out.k_median_us) {
+            println!(
+                "k IK:   success {r:.4}, median {m:.2} us (k/msp median {:.1}x)",
+                m / out.median_us
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The same targets through the `k` crate's Jacobian IK, with the same tolerances, its
+/// iteration cap at our total budget and no restarts (k has none).
+#[allow(clippy::too_many_arguments)]
+fn bench_k(
+    kr: &k::Chain<f64>,
+    robot: &RobotModel,
+    arm: &str,
+    tip: &str,
+    cases: &[(nalgebra::Isometry3<f64>, Vec<f64>)],
+    config: &IkConfig,
+    times: &mut Vec<f64>,
+    ok: &mut usize,
+) -> anyhow::Result<SolverFigures> {
+    use k::InverseKinematicsSolver;
+    let end = kr
+        .find_link(tip)
+        .ok_or_else(|| anyhow::anyhow!("k: no link {tip}"))?;
+    let first = kr
+        .find(&format!("{arm}_shoulder_pan_joint"))
+        .ok_or_else(|| anyhow::anyhow!("k: no joint {arm}_shoulder_pan_joint"))?;
+    let serial = k::SerialChain::from_end_to_root(end, first);
+    // k works in its root frame; our targets are in torso_lift_link at the zero torso.
+    let torso = robot.link_pose(
+        &robot.zero_configuration(),
+        robot.link_id("torso_lift_link")?,
+    )?;
+    let solver = k::JacobianIkSolver::new(
+        config.position_tolerance,
+        config.orientation_tolerance,
+        0.5,
+        config.max_iterations * (config.max_restarts + 1),
+    );
+    for (target, seed) in cases {
+        let world = torso * target;
+        let kt = to_k_isometry(&world);
+        serial.set_joint_positions_clamped(seed);
+        let t0 = Instant::now();
+        let r = solver.solve(&serial, &kt);
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        if r.is_ok() {
+            *ok += 1;
+        }
+    }
+    let (median_us, p99_us) = percentiles(&mut times.clone());
+    Ok(SolverFigures {
+        success_rate: *ok as f64 / cases.len().max(1) as f64,
+        median_us,
+        p99_us,
+        mean_iterations: f64::NAN,
+    })
+}
+
+/// nalgebra 0.35 to the `k` crate's nalgebra, through plain numbers.
+fn to_k_isometry(p: &nalgebra::Isometry3<f64>) -> k::Isometry3<f64> {
+    let t = p.translation.vector;
+    let q = p.rotation.coords;
+    k::Isometry3::from_parts(
+        k::Translation3::new(t.x, t.y, t.z),
+        k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
+    )
+}
+
+struct SceneModels {
+    robot: RobotModel,
+    chair: RobotModel,
+    robot_base: nalgebra::Isometry3<f64>,
+    chair_pose: nalgebra::Isometry3<f64>,
+    torso_lift: f64,
+}
+
+fn load_scene(path: &PathBuf) -> anyhow::Result<SceneModels> {
+    let scene = model::scene::Scene::from_file(path)
+        .with_context(|| format!("loading scene {}", path.display()))?;
+    let robot = RobotModel::from_urdf_file(&scene.robot.urdf)
+        .with_context(|| format!("loading {}", scene.robot.urdf.display()))?;
+    let chair = RobotModel::from_urdf_file(&scene.chair.urdf)
+        .with_context(|| format!("loading {}", scene.chair.urdf.display()))?;
+    Ok(SceneModels {
+        robot,
+        chair,
+        robot_base: scene.robot.base_pose,
+        chair_pose: scene.chair.pose,
+        torso_lift: scene.robot.torso_lift,
+    })
+}
+
+fn random_model_q(m: &RobotModel, rng: &mut impl Rng) -> Vec<f64> {
+    m.variables()
+        .iter()
+        .map(|v| {
+            if v.continuous {
+                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+            } else if v.limits.upper > v.limits.lower {
+                rng.random_range(v.limits.lower..=v.limits.upper)
+            } else {
+                v.limits.lower
+            }
+        })
+        .collect()
+}
+
+/// Median time per call in ns, timing batches of `batch` calls.
+fn time_batches(batches: usize, batch: usize, mut f: impl FnMut(usize)) -> f64 {
+    let mut per_call = Vec::with_capacity(batches);
+    for b in 0..batches {
+        let t0 = Instant::now();
+        for i in 0..batch {
+            f(b * batch + i);
+        }
+        per_call.push(t0.elapsed().as_secs_f64() * 1e9 / batch as f64);
+    }
+    percentiles(&mut per_call).0
+}
+
+fn bench_fk(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
+    let s = load_scene(&a.scene)?;
+    let r = s.robot.chain("torso_lift_link", "r_gripper_tool_frame")?;
+    let l = s.robot.chain("torso_lift_link", "l_gripper_tool_frame")?;
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let n = a.states.max(1);
+    let qs: Vec<(Vec<f64>, Vec<f64>)> = (0..n)
+        .map(|_| (random_chain_q(&r, &mut rng), random_chain_q(&l, &mut rng)))
+        .collect();
+    let mut sink = 0.0;
+    let both_arms_ns = time_batches(200, 500, |i| {
+        let (qr, ql) = &qs[i % n];
+        let a = r.fk(qr);
+        let b = l.fk(ql);
+        sink += a.translation.vector.x + b.translation.vector.x;
+    });
+    let full: Vec<Vec<f64>> = (0..n).map(|_| random_model_q(&s.robot, &mut rng)).collect();
+    let mut poses = vec![nalgebra::Isometry3::identity(); s.robot.links().len()];
+    let tree_ns = time_batches(200, 200, |i| {
+        s.robot.link_poses_into(&full[i % n], &mut poses);
+        sink += poses[1].translation.vector.x;
+    });
+    let mut cols = [nalgebra::Vector6::zeros(); model::MAX_CHAIN_DOF];
+    let jac_ns = time_batches(200, 500, |i| {
+        let p = r.fk_jacobian_into(&qs[i % n].0, &mut cols);
+        sink += p.translation.vector.x + cols[0][0];
+    });
+    std::hint::black_box(sink);
+    let out = serde_json::json!({
+        "both_arms_fk_ns": both_arms_ns,
+        "whole_tree_fk_ns": tree_ns,
+        "links": s.robot.links().len(),
+        "arm_fk_and_jacobian_ns": jac_ns,
+    });
+    if a.json {
+        print_json(&out)?;
+    } else {
+        println!("FK both arms: {both_arms_ns:.0} ns; whole tree ({} links): {tree_ns:.0} ns; one arm FK+Jacobian: {jac_ns:.0} ns", s.robot.links().len());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_collision(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
+    let s = load_scene(&a.scene)?;
+    let torso = s.robot.variable_index("torso_lift_joint")?;
+    let t0 = Instant::now();
+    let mut world = CollisionWorld::new(
+        s.robot.clone(),
+        s.robot_base,
+        Some((s.chair.clone(), s.chair_pose)),
+        true,
+    )?;
+    let acm = world.compute_allowed_collisions(2000, a.seed);
+    let acm_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let n = a.states.max(1);
+    let states: Vec<(Vec<f64>, Vec<f64>)> = (0..n)
+        .map(|_| {
+            let mut q = random_model_q(&s.robot, &mut rng);
+            q[torso] = s.torso_lift;
+            (q, random_model_q(&s.chair, &mut rng))
+        })
+        .collect();
+    let mut scratch = world.scratch();
+    let allow = Allowances::none();
+    let mut free = Vec::new();
+    for (rq, oq) in &states {
+        if !world.in_collision(&mut scratch, rq, oq, &allow)? {
+            free.push((rq.clone(), oq.clone()));
+        }
+    }
+    let mut hits = 0usize;
+    let all_ns = time_batches(100, n.min(200), |i| {
+        let (rq, oq) = &states[i % n];
+        if let Ok(true) = world.in_collision(&mut scratch, rq, oq, &allow) {
+            hits += 1;
+        }
+    });
+    let nf = free.len().max(1);
+    let free_ns = if free.is_empty() {
+        f64::NAN
+    } else {
+        time_batches(100, nf.min(200), |i| {
+            let (rq, oq) = &free[i % nf];
+            if let Ok(true) = world.in_collision(&mut scratch, rq, oq, &allow) {
+                hits += 1;
+            }
+        })
+    };
+    std::hint::black_box(hits);
+    let out = serde_json::json!({
+        "median_us_random_states": all_ns / 1e3,
+        "median_us_collision_free_states": free_ns / 1e3,
+        "collision_free_fraction": free.len() as f64 / n as f64,
+        "shapes": world.body_count(),
+        "checked_pairs": world.checked_pair_count(),
+        "acm": {"adjacent": acm.adjacent, "never": acm.never, "always": acm.always, "samples": acm.samples, "ms": acm_ms},
+    });
+    if a.json {
+        print_json(&out)?;
+    } else {
+        println!(
+            "collision query: median {:.2} us over random states, {:.2} us over collision-free states ({} shapes, {} pairs checked)",
+            all_ns / 1e3, free_ns / 1e3, world.body_count(), world.checked_pair_count()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

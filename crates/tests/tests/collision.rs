@@ -1,0 +1,199 @@
+//! Collision queries on the project's PR2 and chair: known-colliding and known-free world
+//! states of the arms, the chair and the floor, the automatic allowed-collision matrix, and
+//! per-grasp allowances.
+
+use model::collision::{AllowReason, Allowances, CollisionWorld, Part};
+use model::scene::Scene;
+use model::RobotModel;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use tests::asset;
+
+struct Fixture {
+    world: CollisionWorld,
+    robot: RobotModel,
+    chair: RobotModel,
+    rest: Vec<f64>,
+}
+
+fn fixture(chair_pose: Option<Isometry3<f64>>) -> Fixture {
+    let scene = Scene::from_file(asset("scene.toml")).expect("scene loads");
+    let robot = RobotModel::from_urdf_file(&scene.robot.urdf).expect("robot loads");
+    let chair = RobotModel::from_urdf_file(&scene.chair.urdf).expect("chair loads");
+    let pose = chair_pose.unwrap_or(scene.chair.pose);
+    let mut world = CollisionWorld::new(
+        robot.clone(),
+        scene.robot.base_pose,
+        Some((chair.clone(), pose)),
+        true,
+    )
+    .expect("world builds");
+    world.compute_allowed_collisions(1000, 11);
+    let mut rest = robot
+        .configuration_from_named(scene.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)))
+        .expect("rest posture names real joints");
+    rest[robot.variable_index("torso_lift_joint").unwrap()] = scene.robot.torso_lift;
+    Fixture {
+        world,
+        robot,
+        chair,
+        rest,
+    }
+}
+
+fn set(f: &Fixture, q: &mut [f64], name: &str, v: f64) {
+    q[f.robot.variable_index(name).unwrap()] = v;
+}
+
+fn names(f: &Fixture, contacts: &[(Part, Part)]) -> Vec<String> {
+    contacts
+        .iter()
+        .map(|&(a, b)| format!("{} ~ {}", f.world.part_name(a), f.world.part_name(b)))
+        .collect()
+}
+
+#[test]
+fn the_rest_posture_is_free_with_the_chair_unfolded_and_folded() {
+    let f = fixture(None);
+    for angle in [0.0, 0.75, 1.45] {
+        let c = f
+            .world
+            .contacts(&f.rest, &[angle], &Allowances::none())
+            .unwrap();
+        assert!(c.is_empty(), "angle {angle}: {:?}", names(&f, &c));
+    }
+}
+
+#[test]
+fn arms_crossed_collide_with_each_other() {
+    let f = fixture(None);
+    let mut q = f.robot.zero_configuration();
+    set(&f, &mut q, "torso_lift_joint", 0.2);
+    set(&f, &mut q, "r_shoulder_pan_joint", 0.7);
+    set(&f, &mut q, "l_shoulder_pan_joint", -0.7);
+    let c = f.world.contacts(&q, &[0.0], &Allowances::none()).unwrap();
+    let n = names(&f, &c);
+    assert!(
+        n.iter()
+            .any(|s| s.contains("robot/r_") && s.contains("robot/l_")),
+        "expected a right-left arm contact, got {n:?}"
+    );
+}
+
+#[test]
+fn an_arm_reaching_down_to_the_side_hits_the_floor() {
+    let f = fixture(None);
+    let mut q = f.rest.clone();
+    set(&f, &mut q, "torso_lift_joint", 0.0);
+    set(&f, &mut q, "r_shoulder_pan_joint", -1.5);
+    set(&f, &mut q, "r_shoulder_lift_joint", 1.3963);
+    set(&f, &mut q, "r_upper_arm_roll_joint", 0.0);
+    set(&f, &mut q, "r_elbow_flex_joint", 0.0);
+    set(&f, &mut q, "r_wrist_flex_joint", -0.1);
+    let c = f.world.contacts(&q, &[0.0], &Allowances::none()).unwrap();
+    assert!(
+        c.iter()
+            .any(|&(a, b)| matches!((a, b), (Part::Robot(_), Part::Floor))),
+        "expected a floor contact, got {:?}",
+        names(&f, &c)
+    );
+    // The same arm level to the side is free.
+    set(&f, &mut q, "r_shoulder_lift_joint", 0.0);
+    let c = f.world.contacts(&q, &[0.0], &Allowances::none()).unwrap();
+    assert!(c.is_empty(), "{:?}", names(&f, &c));
+}
+
+#[test]
+fn an_arm_stretched_through_the_chair_back_hits_it() {
+    // The chair 0.7 m ahead, facing the robot: the straight right arm at shoulder height goes
+    // through the backrest.
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.7, 0.0, 0.0),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI),
+    );
+    let f = fixture(Some(pose));
+    let back = Part::Object(f.chair.link_id("chair_back").unwrap());
+    let mut q = f.rest.clone();
+    set(&f, &mut q, "torso_lift_joint", 0.0);
+    for j in [
+        "r_shoulder_pan_joint",
+        "r_shoulder_lift_joint",
+        "r_upper_arm_roll_joint",
+        "r_elbow_flex_joint",
+        "r_forearm_roll_joint",
+        "r_wrist_roll_joint",
+    ] {
+        set(&f, &mut q, j, 0.0);
+    }
+    set(&f, &mut q, "r_wrist_flex_joint", -0.1);
+    let mut scratch = f.world.scratch();
+    let first = f
+        .world
+        .first_collision(&mut scratch, &q, &[0.0], &Allowances::none())
+        .unwrap();
+    assert!(first.is_some());
+    let c = f.world.contacts(&q, &[0.0], &Allowances::none()).unwrap();
+    assert!(
+        c.iter()
+            .any(|&(a, b)| matches!(a, Part::Robot(_)) && b == back),
+        "{:?}",
+        names(&f, &c)
+    );
+    // Allowing exactly those pairs (what a grasp allowance does) clears the state.
+    let mut allow = Allowances::none();
+    for &(a, b) in &c {
+        allow.allow(a, b);
+    }
+    assert!(!f
+        .world
+        .in_collision(&mut scratch, &q, &[0.0], &allow)
+        .unwrap());
+}
+
+#[test]
+fn the_allowed_collision_matrix_is_computed_not_listed() {
+    let f = fixture(None);
+    let id = |n: &str| Part::Robot(f.robot.link_id(n).unwrap());
+    assert_eq!(
+        f.world
+            .allowed(id("r_upper_arm_link"), id("r_elbow_flex_link")),
+        Some(AllowReason::Adjacent)
+    );
+    // Fingers of one gripper sit on the palm: adjacent.
+    assert_eq!(
+        f.world
+            .allowed(id("r_gripper_l_finger_link"), id("r_gripper_palm_link")),
+        Some(AllowReason::Adjacent)
+    );
+    // The torso can never reach the floor: disabled as never colliding.
+    assert_eq!(
+        f.world.allowed(id("torso_lift_link"), Part::Floor),
+        Some(AllowReason::Never)
+    );
+    // The base always stands on the floor... unless its box ends above it; either way the pair is
+    // not what planning checks.
+    assert!(f.world.allowed(id("base_link"), Part::Floor).is_some());
+    // Two forearms can meet: that pair stays checked.
+    assert_eq!(
+        f.world.allowed(id("r_forearm_link"), id("l_forearm_link")),
+        None
+    );
+    // Robot against chair is never disabled by sampling.
+    let seat = Part::Object(f.chair.link_id("chair_seat").unwrap());
+    for l in 0..f.robot.links().len() {
+        assert_eq!(f.world.allowed(Part::Robot(model::LinkId(l)), seat), None);
+    }
+}
+
+#[test]
+fn bad_lengths_are_errors_not_panics() {
+    let f = fixture(None);
+    let mut s = f.world.scratch();
+    assert!(f
+        .world
+        .in_collision(&mut s, &f.rest[..3], &[0.0], &Allowances::none())
+        .is_err());
+    assert!(f
+        .world
+        .in_collision(&mut s, &f.rest, &[], &Allowances::none())
+        .is_err());
+}
