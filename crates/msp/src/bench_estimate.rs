@@ -100,8 +100,22 @@ pub fn run_bench_estimate(args: &BenchEstimateArgs) -> anyhow::Result<ExitCode> 
         }
         w
     };
-    let clean = trim(Workload::generate(geom, camera, args.samples, &noise, false, args.seed));
-    let dirty = trim(Workload::generate(geom, camera, args.samples, &noise, true, args.seed + 1));
+    let clean = trim(Workload::generate(
+        geom,
+        camera,
+        args.samples,
+        &noise,
+        false,
+        args.seed,
+    ));
+    let dirty = trim(Workload::generate(
+        geom,
+        camera,
+        args.samples,
+        &noise,
+        true,
+        args.seed + 1,
+    ));
     let a = clean.accuracy(&est);
     let b = dirty.accuracy(&est);
     let report = BenchReport {

@@ -54,8 +54,12 @@ pub(crate) fn load_scene_estimator(
         Some(link) => {
             let robot = RobotModel::from_urdf_file(&scene.robot.urdf)
                 .with_context(|| format!("robot URDF {}", scene.robot.urdf.display()))?;
-            let mut named: Vec<(&str, f64)> =
-                scene.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+            let mut named: Vec<(&str, f64)> = scene
+                .robot
+                .rest
+                .iter()
+                .map(|(k, v)| (k.as_str(), *v))
+                .collect();
             if robot.variable_index("torso_lift_joint").is_ok() {
                 named.push(("torso_lift_joint", scene.robot.torso_lift));
             }

@@ -1,0 +1,64 @@
+//! Writes `assets/examples/observations_static.json`: 10 frames at 30 Hz of the scene's chair
+//! at 0.6 rad (base pose from the scene), seen by the scene's camera (robot rest posture), with
+//! the reference noise (0.5 deg, 2 mm per axis, seed 7) and one outlier per link in frame 4.
+//!
+//! Run from the workspace root: `cargo run -p estimator --example make_observations`.
+
+use estimator::offline::{synthetic_observations, SyntheticFile};
+use estimator::synthetic::{ChairState, Noise};
+use estimator::{ChairGeometry, TagSpec};
+use model::scene::Scene;
+use model::RobotModel;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let scene = Scene::from_file("assets/scene.toml")?;
+    let tags: Vec<TagSpec> = scene
+        .tags
+        .iter()
+        .map(|t| TagSpec {
+            id: t.id,
+            link: t.link.clone(),
+            pose: t.pose,
+            size: t.size,
+        })
+        .collect();
+    let geom = ChairGeometry::from_urdf_file(&scene.chair.urdf, &tags)?;
+    let camera = match &scene.camera.link {
+        None => scene.camera.pose,
+        Some(link) => {
+            let robot = RobotModel::from_urdf_file(&scene.robot.urdf)?;
+            let mut named: Vec<(&str, f64)> = scene
+                .robot
+                .rest
+                .iter()
+                .map(|(k, v)| (k.as_str(), *v))
+                .collect();
+            named.push(("torso_lift_joint", scene.robot.torso_lift));
+            let q = robot.configuration_from_named(named)?;
+            robot.link_poses(&q)[robot.link_id(link)?.0] * scene.camera.pose
+        }
+    };
+    let spec = SyntheticFile {
+        state: ChairState {
+            base_pose: scene.chair.pose,
+            angle: 0.6,
+        },
+        camera_pose: camera,
+        noise: Noise::reference(),
+        n_frames: 10,
+        rate_hz: 30.0,
+        outlier_frame: Some(4),
+        seed: 7,
+    };
+    let mut obs = synthetic_observations(&geom, &spec);
+    obs.description = Some(
+        "Synthetic: scene chair at 0.6 rad, scene base pose, scene camera (rest posture); noise 0.5 deg / 2 mm per axis, seed 7; frame 4 has one outlier per link (30 deg, 5 cm). Made by `cargo run -p estimator --example make_observations`.".into(),
+    );
+    std::fs::create_dir_all("assets/examples")?;
+    std::fs::write(
+        "assets/examples/observations_static.json",
+        serde_json::to_string_pretty(&obs)? + "\n",
+    )?;
+    println!("wrote assets/examples/observations_static.json");
+    Ok(())
+}
