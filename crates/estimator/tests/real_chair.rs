@@ -100,3 +100,26 @@ fn observations_file_round_trip() {
     assert!(!last.filtered.stale);
     serde_json::to_string(&rep).unwrap();
 }
+
+#[test]
+fn scene_tags_meet_the_accuracy_bounds() {
+    let scene = model::scene::Scene::from_file(assets().join("scene.toml")).unwrap();
+    let tags: Vec<TagSpec> = scene
+        .tags
+        .iter()
+        .map(|t| TagSpec {
+            id: t.id,
+            link: t.link.clone(),
+            pose: t.pose,
+            size: t.size,
+        })
+        .collect();
+    let g = ChairGeometry::from_urdf_file(&scene.chair.urdf, &tags).unwrap();
+    let est = Estimator::new(g.clone(), EstimatorConfig::default());
+    for outliers in [false, true] {
+        let w = Workload::generate(&g, camera(), 1000, &Noise::reference(), outliers, 21);
+        let a = w.accuracy(&est);
+        assert_eq!(a.failures, 0);
+        assert!(a.rms_deg <= 0.5 && a.max_deg <= 2.0, "{a:?}");
+    }
+}
