@@ -143,6 +143,20 @@ pub trait Domain {
     /// never overestimate (admissible) and must drop by at most one per step (consistent).
     fn heuristic(&self, key: &StateKey) -> u32;
 
+    /// Complete the checks of a step that [`Domain::reachable`] left for later (lazy edge
+    /// evaluation: for example the free-arm transfer path, checked only once the step lies on
+    /// a plan that reaches the goal). May replace the step's path. `false` rejects the step; the
+    /// search then removes that edge and searches again. The default accepts every step.
+    fn finalize_step(
+        &mut self,
+        _from: &WorldState,
+        _to: &WorldState,
+        _step: &mut PlanStep,
+        _counters: &mut Counters,
+    ) -> bool {
+        true
+    }
+
     /// After a search exhausted the graph, an explanation of why the goal was not reached, if
     /// the domain can tell (for example which closed-chain moves failed and how).
     fn explain_failure(&self) -> Option<String> {

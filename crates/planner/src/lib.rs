@@ -15,6 +15,7 @@
 //!   [`plan`] (the output);
 //! * domains: [`toy`], the paper's 1-D robot-and-cart world, which proves the core generic.
 
+pub mod chair;
 pub mod domain;
 pub mod plan;
 pub mod search;

@@ -76,6 +76,9 @@ pub struct SearchConfig {
     pub max_expansions: usize,
     /// Give up after this much time.
     pub time_limit: Option<Duration>,
+    /// How many times a found plan may be rejected by [`Domain::finalize_step`] (the rejected
+    /// step is removed from the graph and the search runs again) before giving up.
+    pub max_repairs: usize,
 }
 
 impl Default for SearchConfig {
@@ -86,6 +89,7 @@ impl Default for SearchConfig {
             samples_per_intersection: 3,
             max_expansions: 200_000,
             time_limit: Some(Duration::from_secs(60)),
+            max_repairs: 20,
         }
     }
 }
@@ -105,6 +109,8 @@ pub struct SearchStats {
     pub intersections_sampled: u64,
     /// Times an already sampled intersection was reused.
     pub intersections_reused: u64,
+    /// Plans rejected by the final checks of their steps and searched again.
+    pub repairs: u64,
     /// World states kept in the store.
     pub samples_stored: u64,
     /// The domain's work counters (IK calls, collision queries, ...).
@@ -163,6 +169,7 @@ struct Search<'d, D: Domain> {
     store: StateStore,
     nodes: Vec<Node>,
     closed: HashSet<StateKey>,
+    rejected: HashSet<(StateKey, StateKey)>,
     stats: SearchStats,
     counters: Counters,
     sample_buf: Vec<Sample>,
@@ -178,6 +185,7 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
         store: StateStore::new(cfg.samples_per_intersection),
         nodes: Vec::new(),
         closed: HashSet::new(),
+        rejected: HashSet::new(),
         stats: SearchStats::default(),
         counters: Counters::default(),
         sample_buf: Vec::new(),
@@ -185,16 +193,13 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
     };
     let result = match s.domain.check_request(&start) {
         Err(reason) => Err(Failure::InvalidRequest(reason)),
-        Ok(()) => match cfg.kind {
-            SearchKind::Bfs => s.bfs(start),
-            SearchKind::AStar => s.astar(start),
-        },
+        Ok(()) => s.search_and_repair(start),
     };
     s.stats.samples_stored = s.store.len() as u64;
     s.stats.counters = s.counters;
     s.stats.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
     let (plan, failure) = match result {
-        Ok(goal) => (Some(s.trace(goal)), None),
+        Ok(plan) => (Some(plan), None),
         Err(f) => (None, Some(f)),
     };
     SearchOutcome {
@@ -283,8 +288,15 @@ impl<D: Domain> Search<'_, D> {
     /// Check one candidate successor of `parent`: sample its intersection (once) and try the
     /// samples with `reachable`, or carry out the move.
     fn realize(&mut self, parent: usize, cand: &Candidate) -> Option<(WorldState, PlanStep)> {
-        self.stats.checked += 1;
         let from = self.nodes[parent].state.clone();
+        if !self.rejected.is_empty()
+            && self
+                .rejected
+                .contains(&(self.domain.key(&from), cand.predicted))
+        {
+            return None;
+        }
+        self.stats.checked += 1;
         match &cand.action {
             Action::Switch(sw) => {
                 let to_stance = from.stance.apply(*sw).ok()?;
@@ -443,18 +455,67 @@ impl<D: Domain> Search<'_, D> {
         }
     }
 
-    fn trace(&mut self, goal: usize) -> Plan {
-        let mut steps = Vec::new();
-        let mut at = Some(goal);
-        let mut root = goal;
-        while let Some(i) = at {
-            root = i;
-            if let Some(step) = self.nodes[i].step.take() {
-                steps.push(step);
+    /// Search; when a plan is found, finish the lazy checks of its steps; if one fails, remove
+    /// that edge and search again (the store and the domain's caches are kept).
+    fn search_and_repair(&mut self, start: WorldState) -> Result<Plan, Failure> {
+        loop {
+            self.nodes.clear();
+            self.closed.clear();
+            let goal = match self.cfg.kind {
+                SearchKind::Bfs => self.bfs(start.clone())?,
+                SearchKind::AStar => self.astar(start.clone())?,
+            };
+            let mut chain = Vec::new();
+            let mut at = Some(goal);
+            while let Some(i) = at {
+                chain.push(i);
+                at = self.nodes[i].parent;
             }
-            at = self.nodes[i].parent;
+            chain.reverse();
+            let mut bad = None;
+            for w in chain.windows(2) {
+                let (p, c) = (w[0], w[1]);
+                let Some(mut step) = self.nodes[c].step.take() else {
+                    continue;
+                };
+                let ok = self.domain.finalize_step(
+                    &self.nodes[p].state,
+                    &self.nodes[c].state,
+                    &mut step,
+                    &mut self.counters,
+                );
+                self.nodes[c].step = Some(step);
+                if !ok {
+                    bad = Some((p, c));
+                    break;
+                }
+            }
+            match bad {
+                None => return Ok(self.trace(&chain)),
+                Some((p, c)) => {
+                    let edge = (
+                        self.domain.key(&self.nodes[p].state),
+                        self.domain.key(&self.nodes[c].state),
+                    );
+                    self.rejected.insert(edge);
+                    self.stats.repairs += 1;
+                    if self.stats.repairs as usize > self.cfg.max_repairs {
+                        return Err(Failure::Exhausted(format!(
+                            "{} plans were found but a step of each failed its final path check",
+                            self.stats.repairs
+                        )));
+                    }
+                }
+            }
         }
-        steps.reverse();
+    }
+
+    fn trace(&mut self, chain: &[usize]) -> Plan {
+        let steps = chain
+            .iter()
+            .filter_map(|&i| self.nodes[i].step.take())
+            .collect();
+        let root = chain.first().copied().unwrap_or(0);
         let start = &self.nodes[root].state;
         Plan {
             robot_joints: self.domain.robot_joint_names(),

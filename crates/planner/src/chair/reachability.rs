@@ -1,0 +1,439 @@
+//! Kinematics and collisions of the chair domain: grasp targets, IK (cached, seeded), the
+//! counted collision query, and the free-arm path to a grasp (retreat, transfer, approach).
+
+use model::collision::{Allowances, Part};
+use nalgebra::{Isometry3, Translation3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::free_path::{densify_into, rrt_connect, segment_free};
+use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
+use crate::domain::Counters;
+use crate::stance::{GraspId, Stance};
+use crate::state::WorldState;
+use crate::store::Sample;
+
+/// A waypoint of a free-arm path and the gripper-link contact allowed on the way to it.
+type Waypoint = (Vec<f64>, Option<(usize, GraspId)>);
+
+/// Position tolerance for "the gripper is at a grasp pose" (m).
+const AT_GRASP_TOL: f64 = 2e-3;
+/// Reach of a PR2 arm from the shoulder to the tool frame, with a margin (m).
+const REACH: f64 = 0.95;
+
+impl ChairDomain {
+    /// Target pose of an arm's tool frame, in the torso (chain base) frame, for a grasp at a
+    /// chair angle; backed off along the tool x axis by `back` metres.
+    pub fn grasp_target(&self, g: GraspId, theta: f64, back: f64) -> Option<Isometry3<f64>> {
+        let grasp = self.setup.grasps.get(g as usize)?;
+        let link = self.grasp_link(g)?;
+        let link_pose = self.setup.chair.link_pose(&[theta], link).ok()?;
+        Some(self.torso_from_chair * link_pose * grasp.pose * Translation3::new(-back, 0.0, 0.0))
+    }
+
+    /// Allowances for a world state: each holding gripper may touch the link it holds, and
+    /// optionally one more gripper-link pair (an approach or retreat in progress).
+    pub(crate) fn allowances(
+        &mut self,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+    ) -> &Allowances {
+        let key = [
+            stance.get(0).grasp().map(|g| (0, g)),
+            stance.get(1).grasp().map(|g| (1, g)),
+            extra,
+        ];
+        if !self.allowance_cache.contains_key(&key) {
+            let mut a = Allowances::none();
+            for (arm, g) in key.iter().flatten() {
+                if let Some(link) = self.grasp_link(*g) {
+                    for &l in &self.arms[*arm].gripper_links {
+                        a.allow(Part::Robot(l), Part::Object(link));
+                    }
+                }
+            }
+            self.allowance_cache.insert(key, a);
+        }
+        &self.allowance_cache[&key]
+    }
+
+    /// The counted collision query of a world state: the first colliding pair, if any.
+    pub(crate) fn collides(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        counters: &mut Counters,
+    ) -> Option<(Part, Part)> {
+        counters.collision_queries += 1;
+        for (i, arm) in self.arms.iter().enumerate() {
+            arm.chain
+                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
+        }
+        self.allowances(stance, extra);
+        let key = [
+            stance.get(0).grasp().map(|g| (0, g)),
+            stance.get(1).grasp().map(|g| (1, g)),
+            extra,
+        ];
+        let allow = &self.allowance_cache[&key];
+        match self
+            .world
+            .first_collision(&mut self.scratch, &self.q_full, &[theta], allow)
+        {
+            Ok(hit) => hit,
+            // a malformed query counts as a collision: the planner can only become more careful
+            Err(_) => Some((Part::Floor, Part::Floor)),
+        }
+    }
+
+    /// IK solutions of one arm for one grasp at one chair angle, cached. The first attempt is
+    /// seeded from the rest posture, further ones from random restarts; solutions closer than
+    /// 0.3 rad to one already kept are dropped. Collisions are not checked here.
+    pub(crate) fn grasp_ik(
+        &mut self,
+        arm: usize,
+        g: GraspId,
+        theta: f64,
+        counters: &mut Counters,
+    ) -> Vec<Vec<f64>> {
+        let key = (arm, g, angle_key(theta));
+        if let Some(s) = self.ik_cache.get(&key) {
+            counters.ik_cache_hits += 1;
+            return s.clone();
+        }
+        let mut sols: Vec<Vec<f64>> = Vec::new();
+        if let Some(target) = self.grasp_target(g, theta, 0.0) {
+            let a = &self.arms[arm];
+            if (target.translation.vector - a.shoulder).norm() <= REACH {
+                let mut h = crate::store::Fnv::new();
+                h.write_u64(arm as u64);
+                h.write_u64(g as u64);
+                h.write_u64(key.2);
+                let mut rng = ChaCha8Rng::seed_from_u64(h.finish());
+                let mut seed = self.setup.rest[arm].clone();
+                let mut failures = 0;
+                while sols.len() < self.opts.ik_solutions.max(1) && failures < 2 {
+                    counters.ik_calls += 1;
+                    match a.sample_ik.solve(&target, &seed, &mut rng) {
+                        Ok(s) => {
+                            if sols.iter().all(|k| a.sample_ik.distance(k, &s.q) > 0.3) {
+                                sols.push(s.q);
+                            } else {
+                                failures += 1;
+                            }
+                        }
+                        Err(_) => {
+                            failures += 2;
+                        }
+                    }
+                    // next seed: a random posture
+                    for (i, v) in seed.iter_mut().enumerate() {
+                        use rand::Rng;
+                        *v = rng.random_range(a.lower[i]..=a.upper[i]);
+                    }
+                }
+            }
+        }
+        if sols.is_empty() {
+            self.note_failure(format!(
+                "IK: the {} arm cannot reach grasp {} at {:.2} rad",
+                ARM_NAMES[arm],
+                self.grasp_name_of(g),
+                theta
+            ));
+        }
+        self.ik_cache.insert(key, sols.clone());
+        sols
+    }
+
+    pub(crate) fn grasp_name_of(&self, g: GraspId) -> String {
+        self.setup
+            .grasps
+            .get(g as usize)
+            .map_or_else(|| format!("#{g}"), |x| x.name.clone())
+    }
+
+    /// The pre-grasp posture (backed off by the approach distance) for a grasp posture,
+    /// seeded from it; cached.
+    pub(crate) fn pregrasp(
+        &mut self,
+        arm: usize,
+        g: GraspId,
+        theta: f64,
+        q_grasp: &[f64],
+        counters: &mut Counters,
+    ) -> Option<Vec<f64>> {
+        let key = (arm, g, angle_key(theta), q_hash(q_grasp));
+        if let Some(p) = self.pregrasp_cache.get(&key) {
+            counters.ik_cache_hits += 1;
+            return p.clone();
+        }
+        let target = self.grasp_target(g, theta, self.opts.approach)?;
+        counters.ik_calls += 1;
+        let mut rng = ChaCha8Rng::seed_from_u64(key.3);
+        let a = &self.arms[arm];
+        let r = a
+            .track_ik
+            .solve(&target, q_grasp, &mut rng)
+            .ok()
+            .map(|s| s.q)
+            .filter(|q| a.track_ik.distance(q, q_grasp) < 1.0);
+        self.pregrasp_cache.insert(key, r.clone());
+        r
+    }
+
+    /// Sample world states in the intersection of `from.stance` and `to` (arm `arm` takes grasp
+    /// `g`): IK solutions of the arm, the other arm where it is, collision-free with the new
+    /// grasp allowed to touch, and with a reachable pre-grasp posture.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn sample_grasp(
+        &mut self,
+        from: &WorldState,
+        arm: usize,
+        g: GraspId,
+        to: &Stance,
+        max: usize,
+        counters: &mut Counters,
+        out: &mut Vec<Sample>,
+    ) {
+        let theta = from.object[0];
+        let sols = self.grasp_ik(arm, g, theta, counters);
+        let mut kept = 0;
+        for q in sols {
+            if kept >= max {
+                break;
+            }
+            let mut robot = from.robot.clone();
+            robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
+            if let Some((a, b)) = self.collides(&robot, theta, to, None, counters) {
+                let msg = format!(
+                    "collision: grasp {} by the {} arm at {:.2} rad hits {} with {}",
+                    self.grasp_name_of(g),
+                    ARM_NAMES[arm],
+                    theta,
+                    self.world.part_name(a),
+                    self.world.part_name(b)
+                );
+                self.note_failure(msg);
+                continue;
+            }
+            counters.samples_drawn += 1;
+            out.push(Sample {
+                object: vec![theta],
+                robot,
+            });
+            kept += 1;
+        }
+    }
+
+    /// The grasp the arm's tool frame is at (it has just released it), if any.
+    fn grasp_at(&self, arm: usize, q: &[f64], theta: f64) -> Option<GraspId> {
+        let tool = self.arms[arm].chain.fk(q);
+        (0..self.setup.grasps.len() as GraspId).find(|&g| {
+            self.grasp_target(g, theta, 0.0).is_some_and(|t| {
+                (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
+                    && t.rotation.angle_to(&tool.rotation) < 1e-2
+            })
+        })
+    }
+
+    /// The path of a grasp step (with `check_transfer`, fully checked; without, the transfer
+    /// from the retreat to the pre-grasp posture is left for [`crate::Domain::finalize_step`]):
+    /// the free arm backs off from the grasp it is at (if any), moves
+    /// to the pre-grasp posture of the new grasp (straight line, RRT-Connect when blocked), and
+    /// approaches. Rows are the 14 arm values plus the chair angle.
+    pub(crate) fn grasp_path(
+        &mut self,
+        from: &WorldState,
+        arm: usize,
+        g: GraspId,
+        to: &WorldState,
+        check_transfer: bool,
+        counters: &mut Counters,
+    ) -> Option<Vec<Vec<f64>>> {
+        let theta = from.object[0];
+        let other = 1 - arm;
+        let (o0, o1) = (other * ARM_DOF, (other + 1) * ARM_DOF);
+        if from.robot[o0..o1] != to.robot[o0..o1] {
+            return None;
+        }
+        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+        let q_start = from.robot[a0..a1].to_vec();
+        let q_goal = to.robot[a0..a1].to_vec();
+        let res = self.opts.free_path.resolution;
+        let stance = from.stance;
+        let mut waypoints: Vec<Waypoint> = vec![(q_start.clone(), None)];
+        // retreat from a grasp just released
+        let mut transfer_from = q_start.clone();
+        if let Some(d) = self.grasp_at(arm, &q_start, theta) {
+            let q_ret = self.pregrasp(arm, d, theta, &q_start, counters)?;
+            if !self.arm_segment_free(from, arm, &q_start, &q_ret, Some((arm, d)), counters) {
+                self.note_failure(format!(
+                    "retreat from grasp {} collides",
+                    self.grasp_name_of(d)
+                ));
+                return None;
+            }
+            waypoints.push((q_ret.clone(), Some((arm, d))));
+            transfer_from = q_ret;
+        }
+        let q_pre = match self.pregrasp(arm, g, theta, &q_goal, counters) {
+            Some(q) => q,
+            None => {
+                self.note_failure(format!(
+                    "IK: no pre-grasp posture for grasp {}",
+                    self.grasp_name_of(g)
+                ));
+                return None;
+            }
+        };
+        // approach segment (the gripper may touch the link it is about to hold)
+        let mut probe = from.robot.clone();
+        probe[a0..a1].copy_from_slice(&q_pre);
+        if self
+            .collides(&probe, theta, &stance, None, counters)
+            .is_some()
+        {
+            self.note_failure(format!(
+                "pre-grasp posture of grasp {} collides",
+                self.grasp_name_of(g)
+            ));
+            return None;
+        }
+        if !self.arm_segment_free(from, arm, &q_pre, &q_goal, Some((arm, g)), counters) {
+            self.note_failure(format!(
+                "approach to grasp {} collides",
+                self.grasp_name_of(g)
+            ));
+            return None;
+        }
+        // transfer (unchecked when the check is deferred to `finalize_step`)
+        if !check_transfer
+            || self.arm_segment_free(from, arm, &transfer_from, &q_pre, None, counters)
+        {
+            waypoints.push((q_pre.clone(), None));
+        } else {
+            counters.rrt_calls += 1;
+            let mut rng = ChaCha8Rng::seed_from_u64(q_hash(&transfer_from) ^ q_hash(&q_pre));
+            let lower = self.arms[arm].lower.clone();
+            let upper = self.arms[arm].upper.clone();
+            let cfg = self.opts.free_path;
+            let base = from.robot.clone();
+            let mut full = base.clone();
+            let mut count = 0u64;
+            let mut free = |q: &[f64]| {
+                full[a0..a1].copy_from_slice(q);
+                count += 1;
+                let mut c = Counters::default();
+                self.collides(&full, theta, &stance, None, &mut c).is_none()
+            };
+            let path = rrt_connect(
+                &transfer_from,
+                &q_pre,
+                &lower,
+                &upper,
+                &cfg,
+                &mut rng,
+                &mut free,
+            );
+            counters.collision_queries += count;
+            let Some(path) = path else {
+                self.note_failure(format!(
+                    "RRT-Connect found no free path to grasp {}",
+                    self.grasp_name_of(g)
+                ));
+                return None;
+            };
+            for w in path.into_iter().skip(1) {
+                waypoints.push((w, None));
+            }
+        }
+        waypoints.push((q_goal, Some((arm, g))));
+        // densify into rows
+        let mut arm_rows: Vec<Vec<f64>> = vec![q_start];
+        for w in waypoints.windows(2) {
+            densify_into(&w[0].0, &w[1].0, res, &mut arm_rows);
+        }
+        let rows = arm_rows
+            .into_iter()
+            .map(|q| {
+                let mut r = from.robot.clone();
+                r[a0..a1].copy_from_slice(&q);
+                r.push(theta);
+                r
+            })
+            .collect();
+        Some(rows)
+    }
+
+    /// Whether arm `arm` can move in a straight joint line from `a` to `b` (the rest of the
+    /// state as in `base`), checked at the path resolution.
+    pub(crate) fn arm_segment_free(
+        &mut self,
+        base: &WorldState,
+        arm: usize,
+        a: &[f64],
+        b: &[f64],
+        extra: Option<(usize, GraspId)>,
+        counters: &mut Counters,
+    ) -> bool {
+        let theta = base.object[0];
+        let stance = base.stance;
+        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+        let mut full = base.robot.clone();
+        let mut buf = vec![0.0; ARM_DOF];
+        let res = self.opts.free_path.resolution;
+        let mut free = |q: &[f64]| {
+            full[a0..a1].copy_from_slice(q);
+            self.collides(&full, theta, &stance, extra, counters)
+                .is_none()
+        };
+        segment_free(a, b, res, &mut buf, &mut free)
+    }
+}
+
+const _: () = assert!(ROBOT_DOF == ARMS * ARM_DOF);
+
+impl ChairDomain {
+    /// A one-character verdict on whether an arm can hold a grasp at a chair angle with the
+    /// other arm at rest: `.` feasible, `I` no IK solution, `C` every IK solution collides, `P`
+    /// no collision-free pre-grasp (diagnostics for reports).
+    pub fn grasp_report(&mut self, arm: usize, g: GraspId, theta: f64) -> char {
+        let mut c = Counters::default();
+        let sols = self.grasp_ik(arm, g, theta, &mut c);
+        if sols.is_empty() {
+            return 'I';
+        }
+        let start = self.start_at_rest(theta);
+        let Ok(to) = start
+            .stance
+            .with(arm, crate::stance::Attachment::Holding(g))
+        else {
+            return '?';
+        };
+        let mut any_free = false;
+        for q in sols {
+            let mut robot = start.robot.clone();
+            robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
+            if self.collides(&robot, theta, &to, None, &mut c).is_none() {
+                any_free = true;
+                if let Some(p) = self.pregrasp(arm, g, theta, &q, &mut c) {
+                    robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&p);
+                    if self
+                        .collides(&robot, theta, &start.stance, None, &mut c)
+                        .is_none()
+                    {
+                        return '.';
+                    }
+                }
+            }
+        }
+        if any_free {
+            'P'
+        } else {
+            'C'
+        }
+    }
+}
