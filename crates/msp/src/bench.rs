@@ -25,6 +25,8 @@ pub enum BenchCommand {
     Fk(ModelBenchArgs),
     /// Whole world-state collision queries: PR2 links, chair links and floor.
     Collision(ModelBenchArgs),
+    /// Chair estimation from tag detections: time per estimate and accuracy.
+    Estimate(crate::bench_estimate::BenchEstimateArgs),
 }
 
 /// Arguments of `msp bench ik`.
@@ -70,6 +72,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::Ik(a) => bench_ik(a),
         BenchCommand::Fk(a) => bench_fk(a),
         BenchCommand::Collision(a) => bench_collision(a),
+        BenchCommand::Estimate(a) => crate::bench_estimate::run_bench_estimate(a),
     }
 }
 
@@ -104,7 +107,10 @@ struct SolverFigures {
     success_rate: f64,
     median_us: f64,
     p99_us: f64,
-    mean_iterations: f64,
+    /// Median over the solves that succeeded.
+    median_us_successful: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mean_iterations: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -115,6 +121,9 @@ struct ArmFigures {
     msp: SolverFigures,
     #[serde(skip_serializing_if = "Option::is_none")]
     k: Option<SolverFigures>,
+    /// The `k` solver at its own defaults (1 mm, 0.005 rad, 10 iterations).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k_defaults: Option<SolverFigures>,
     #[serde(skip_serializing_if = "Option::is_none")]
     k_over_msp_median: Option<f64>,
 }
@@ -165,17 +174,19 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
             })
             .collect();
         let mut times = Vec::with_capacity(cases.len());
-        let mut ok = 0usize;
+        let mut ok_times = Vec::with_capacity(cases.len());
         let mut iters = 0usize;
         for (target, seed) in &cases {
             let t0 = Instant::now();
             let r = solver.solve(target, seed, &mut rng);
-            times.push(t0.elapsed().as_secs_f64() * 1e6);
+            let us = t0.elapsed().as_secs_f64() * 1e6;
+            times.push(us);
             if let Ok(sol) = r {
-                ok += 1;
+                ok_times.push(us);
                 iters += sol.iterations;
             }
         }
+        let ok = ok_times.len();
         all_times.extend_from_slice(&times);
         all_ok += ok;
         let (median_us, p99_us) = percentiles(&mut times);
@@ -183,19 +194,38 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
             success_rate: ok as f64 / cases.len() as f64,
             median_us,
             p99_us,
-            mean_iterations: iters as f64 / ok.max(1) as f64,
+            median_us_successful: percentiles(&mut ok_times).0,
+            mean_iterations: Some(iters as f64 / ok.max(1) as f64),
         };
 
-        let k_fig = match &k_robot {
+        let same_tolerance = k::JacobianIkSolver::new(
+            config.position_tolerance,
+            config.orientation_tolerance,
+            0.5,
+            config.max_iterations * (config.max_restarts + 1),
+        );
+        let (k_fig, k_default) = match &k_robot {
             Some(kr) => {
                 let mut kt = Vec::new();
                 let mut kok = 0usize;
-                let figs = bench_k(kr, &robot, arm, &tip, &cases, &config, &mut kt, &mut kok)?;
+                let figs = bench_k(
+                    kr,
+                    &robot,
+                    arm,
+                    &tip,
+                    &cases,
+                    &same_tolerance,
+                    &mut kt,
+                    &mut kok,
+                )?;
                 k_times_all.extend_from_slice(&kt);
                 k_ok_all += kok;
-                Some(figs)
+                let defaults = k::JacobianIkSolver::default();
+                let (mut dt, mut dok) = (Vec::new(), 0usize);
+                let dfigs = bench_k(kr, &robot, arm, &tip, &cases, &defaults, &mut dt, &mut dok)?;
+                (Some(figs), Some(dfigs))
             }
-            None => None,
+            None => (None, None),
         };
         let ratio = k_fig.as_ref().map(|k| k.median_us / msp.median_us);
         arms.push(ArmFigures {
@@ -204,6 +234,7 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
             dof: chain.dof(),
             msp,
             k: k_fig,
+            k_defaults: k_default,
             k_over_msp_median: ratio,
         });
     }
@@ -247,8 +278,8 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The same targets through the `k` crate's Jacobian IK, with the same tolerances, its
-/// iteration cap at our total budget and no restarts (k has none).
+/// The same targets through the `k` crate's Jacobian IK (which has no restarts). The main
+/// comparison gives it our tolerances and an iteration cap equal to our whole budget.
 #[allow(clippy::too_many_arguments)]
 fn bench_k(
     kr: &k::Chain<f64>,
@@ -256,7 +287,7 @@ fn bench_k(
     arm: &str,
     tip: &str,
     cases: &[(nalgebra::Isometry3<f64>, Vec<f64>)],
-    config: &IkConfig,
+    solver: &k::JacobianIkSolver<f64>,
     times: &mut Vec<f64>,
     ok: &mut usize,
 ) -> anyhow::Result<SolverFigures> {
@@ -267,27 +298,27 @@ fn bench_k(
     let first = kr
         .find(&format!("{arm}_shoulder_pan_joint"))
         .ok_or_else(|| anyhow::anyhow!("k: no joint {arm}_shoulder_pan_joint"))?;
+    // The arm's first joint hangs from the torso, outside the serial chain: k needs the whole
+    // tree's transforms cached once before it can update the arm alone.
+    kr.update_transforms();
     let serial = k::SerialChain::from_end_to_root(end, first);
     // k works in its root frame; our targets are in torso_lift_link at the zero torso.
     let torso = robot.link_pose(
         &robot.zero_configuration(),
         robot.link_id("torso_lift_link")?,
     )?;
-    let solver = k::JacobianIkSolver::new(
-        config.position_tolerance,
-        config.orientation_tolerance,
-        0.5,
-        config.max_iterations * (config.max_restarts + 1),
-    );
+    let mut ok_times = Vec::new();
     for (target, seed) in cases {
         let world = torso * target;
         let kt = to_k_isometry(&world);
         serial.set_joint_positions_clamped(seed);
         let t0 = Instant::now();
         let r = solver.solve(&serial, &kt);
-        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        times.push(us);
         if r.is_ok() {
             *ok += 1;
+            ok_times.push(us);
         }
     }
     let (median_us, p99_us) = percentiles(&mut times.clone());
@@ -295,7 +326,8 @@ fn bench_k(
         success_rate: *ok as f64 / cases.len().max(1) as f64,
         median_us,
         p99_us,
-        mean_iterations: f64::NAN,
+        median_us_successful: percentiles(&mut ok_times).0,
+        mean_iterations: None,
     })
 }
 

@@ -1,12 +1,15 @@
 //! `msp`: the launcher and offline tools of the multi-step manipulation planner.
 //!
 //! Subcommands: `demo` (the most complete job the project can run end to end), `urdf`
-//! (inspect a URDF: check, forward and inverse kinematics), and `bench` (measured figures for
+//! (inspect a URDF: check, forward and inverse kinematics), `estimate` (chair state from tag
+//! detections), and `bench` (measured figures for
 //! BENCHMARKS.md). Exit codes: 0 success, 1 a well-formed request with no answer (IK found no
 //! solution, a plan was not found), 2 bad input (a malformed file, an unknown link, a NaN).
 
 mod bench;
+mod bench_estimate;
 mod demo;
+mod estimate;
 mod output;
 mod urdf;
 
@@ -29,6 +32,8 @@ enum Command {
     /// Inspect a URDF: structure, forward and inverse kinematics.
     #[command(subcommand)]
     Urdf(urdf::UrdfCommand),
+    /// Estimate the chair's pose and angle from recorded tag detections.
+    Estimate(estimate::EstimateArgs),
     /// Measure the project's figures (see BENCHMARKS.md).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -39,6 +44,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Demo(args) => demo::run(args),
         Command::Urdf(cmd) => urdf::run(cmd),
+        Command::Estimate(args) => estimate::run_estimate(args),
         Command::Bench(cmd) => bench::run(cmd),
     };
     match result {
