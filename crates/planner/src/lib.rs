@@ -23,6 +23,7 @@ pub mod stance;
 pub mod state;
 pub mod store;
 pub mod toy;
+pub mod validate;
 
 pub use domain::{Action, Candidate, Counters, Domain};
 pub use plan::{Plan, PlanStep, StepKind};

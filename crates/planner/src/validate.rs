@@ -1,0 +1,494 @@
+//! Independent replay of a chair [`Plan`] through `model`: it rebuilds its own kinematics and
+//! collision world from the setup and checks every step, without the planner's caches or
+//! search state.
+//!
+//! Checked, for every row of every step: row width and finite values; robot joint limits and
+//! the chair's joint range; for every gripper holding a grasp, the IK residual (tool frame
+//! against the grasp pose at the row's chair angle); continuity between rows and steps; the
+//! chair angle changing only in `move_object` steps, and then only while the two grippers hold
+//! two links joined by a moving joint; grasps taken by free grippers and released by holding
+//! ones; and collisions at a fine resolution (every segment between rows subdivided so that no
+//! joint moves more than `resolution`). A gripper may touch the link it holds, and the link of a
+//! grasp it is approaching or leaving while its tool frame is within the approach distance of
+//! that grasp. Finally the chair must end at the goal.
+
+use model::collision::{Allowances, CollisionWorld, Part};
+use model::{Chain, LinkId, RobotModel};
+use nalgebra::Isometry3;
+use serde::Serialize;
+
+use crate::chair::{ChairSetup, ARMS};
+use crate::plan::{Plan, StepKind};
+
+/// Tolerances of the validator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValidationConfig {
+    /// Largest joint change between two collision-checked points (rad).
+    pub resolution: f64,
+    /// Largest position residual of a held grasp (m).
+    pub position_tolerance: f64,
+    /// Largest orientation residual of a held grasp (rad).
+    pub orientation_tolerance: f64,
+    /// Distance from a grasp pose within which the gripper may touch the grasp's link while
+    /// approaching or leaving it (m).
+    pub approach_zone: f64,
+    /// Tolerance on the final chair angle (rad).
+    pub goal_tolerance: f64,
+    /// Samples for the allowed-collision matrix (the same procedure the planner uses).
+    pub acm_samples: usize,
+}
+
+impl Default for ValidationConfig {
+    fn default() -> Self {
+        ValidationConfig {
+            resolution: 0.01,
+            position_tolerance: 1e-3,
+            orientation_tolerance: 1e-2,
+            approach_zone: 0.1,
+            goal_tolerance: 1e-6,
+            acm_samples: 1000,
+        }
+    }
+}
+
+/// What the validator found.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ValidationReport {
+    /// Whether every check passed.
+    pub valid: bool,
+    /// Every problem found (at most 50 are kept).
+    pub errors: Vec<String>,
+    /// Rows checked.
+    pub rows: usize,
+    /// Collision queries made.
+    pub collision_checks: usize,
+    /// Largest held-grasp position residual seen (m).
+    pub max_position_residual: f64,
+    /// Largest held-grasp orientation residual seen (rad).
+    pub max_orientation_residual: f64,
+}
+
+impl ValidationReport {
+    fn error(&mut self, e: String) {
+        if self.errors.len() < 50 {
+            self.errors.push(e);
+        }
+    }
+}
+
+/// Why the validator could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidationError {
+    /// The model could not be queried.
+    #[error("model: {0}")]
+    Model(#[from] model::ModelError),
+    /// The plan names a joint the robot or the chair does not have.
+    #[error("plan names joint `{0}`, which the model does not have")]
+    UnknownJoint(String),
+    /// The plan names a gripper other than `left` / `right`.
+    #[error("plan names gripper `{0}`; expected left or right")]
+    UnknownGripper(String),
+}
+
+const PREFIX: [&str; ARMS] = ["l", "r"];
+
+struct Replay<'a> {
+    setup: &'a ChairSetup,
+    cfg: ValidationConfig,
+    world: CollisionWorld,
+    chains: Vec<Chain>,
+    gripper_links: Vec<Vec<LinkId>>,
+    torso_pose: Isometry3<f64>,
+    robot_map: Vec<usize>,
+    q_full: Vec<f64>,
+    moving_pairs: Vec<(LinkId, LinkId)>,
+}
+
+fn rigid_root(m: &RobotModel, mut l: LinkId) -> LinkId {
+    while let Some(j) = m.links()[l.0].parent_joint {
+        let joint = &m.joints()[j.0];
+        if joint.kind != model::JointKind::Fixed {
+            break;
+        }
+        l = joint.parent;
+    }
+    l
+}
+
+impl Replay<'_> {
+    fn grasp(&self, name: &str) -> Option<(LinkId, Isometry3<f64>)> {
+        let g = self.setup.grasps.iter().find(|g| g.name == name)?;
+        Some((self.setup.chair.link_id(&g.link).ok()?, g.pose))
+    }
+
+    /// Tool frame (torso frame) and grasp target (torso frame) residuals.
+    fn residual(
+        &self,
+        arm: usize,
+        grasp: &str,
+        theta: f64,
+        robot_row: &[f64],
+    ) -> Option<(f64, f64)> {
+        let (link, pose) = self.grasp(grasp)?;
+        let link_pose = self.setup.chair.link_pose(&[theta], link).ok()?;
+        let target = self.torso_pose.inverse() * self.setup.chair_pose * link_pose * pose;
+        let mut q = vec![0.0; self.chains[arm].dof()];
+        let full = self.full(robot_row);
+        self.chains[arm].extract(&full, &mut q);
+        let tool = self.chains[arm].fk(&q);
+        Some((
+            (tool.translation.vector - target.translation.vector).norm(),
+            tool.rotation.angle_to(&target.rotation),
+        ))
+    }
+
+    fn full(&self, robot_row: &[f64]) -> Vec<f64> {
+        let mut q = self.q_full.clone();
+        for (k, &i) in self.robot_map.iter().enumerate() {
+            q[i] = robot_row[k];
+        }
+        q
+    }
+}
+
+/// Replay `plan` (from `start_holding`, the grasp names held at the start per gripper) and
+/// check it reaches chair angle `goal`.
+pub fn validate_chair_plan(
+    plan: &Plan,
+    setup: &ChairSetup,
+    start_holding: [Option<String>; ARMS],
+    goal: f64,
+    cfg: &ValidationConfig,
+) -> Result<ValidationReport, ValidationError> {
+    let robot = &setup.robot;
+    let mut q_full = robot.zero_configuration();
+    if let Ok(i) = robot.variable_index("torso_lift_joint") {
+        q_full[i] = setup.torso;
+    }
+    let torso_pose = robot.link_pose(&q_full, robot.link_id("torso_lift_link")?)?;
+    let mut robot_map = Vec::new();
+    for n in &plan.robot_joints {
+        robot_map.push(
+            robot
+                .variable_index(n)
+                .map_err(|_| ValidationError::UnknownJoint(n.clone()))?,
+        );
+    }
+    if plan.object_joints.len() != 1 || setup.chair.variable_index(&plan.object_joints[0]).is_err()
+    {
+        return Err(ValidationError::UnknownJoint(plan.object_joints.join(",")));
+    }
+    let mut chains = Vec::new();
+    let mut gripper_links = Vec::new();
+    for p in PREFIX {
+        chains.push(robot.chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))?);
+        gripper_links.push(
+            robot
+                .links()
+                .iter()
+                .enumerate()
+                .filter(|(_, l)| l.name.starts_with(&format!("{p}_gripper")))
+                .map(|(k, _)| LinkId(k))
+                .collect(),
+        );
+    }
+    for g in &plan.grippers {
+        if g != "left" && g != "right" {
+            return Err(ValidationError::UnknownGripper(g.clone()));
+        }
+    }
+    let mut world = CollisionWorld::new(
+        setup.robot.clone(),
+        setup.robot_base,
+        Some((setup.chair.clone(), setup.robot_base * setup.chair_pose)),
+        true,
+    )?;
+    world.compute_allowed_collisions(cfg.acm_samples, 7);
+    for k in 0..setup.chair.links().len() {
+        world.allow(
+            Part::Object(LinkId(k)),
+            Part::Floor,
+            model::collision::AllowReason::User,
+        );
+    }
+    let chair = &setup.chair;
+    let moving_pairs = chair
+        .joints()
+        .iter()
+        .filter(|j| j.kind != model::JointKind::Fixed)
+        .map(|j| {
+            let (a, b) = (rigid_root(chair, j.parent), rigid_root(chair, j.child));
+            (a.min(b), a.max(b))
+        })
+        .collect();
+    let r = Replay {
+        setup,
+        cfg: *cfg,
+        world,
+        chains,
+        gripper_links,
+        torso_pose,
+        robot_map,
+        q_full,
+        moving_pairs,
+    };
+    Ok(r.run(plan, start_holding, goal))
+}
+
+impl Replay<'_> {
+    fn run(
+        &self,
+        plan: &Plan,
+        start_holding: [Option<String>; ARMS],
+        goal: f64,
+    ) -> ValidationReport {
+        let mut rep = ValidationReport::default();
+        let nr = plan.robot_joints.len();
+        let width = nr + plan.object_joints.len();
+        let limits = self.setup.chair.variables()[0].limits;
+        let mut holding = start_holding;
+        let mut last_released: [Option<String>; ARMS] = [None, None];
+        let mut prev_row: Option<Vec<f64>> = {
+            let mut r = plan.start_robot.clone();
+            r.extend_from_slice(&plan.start_object);
+            (r.len() == width).then_some(r)
+        };
+        let mut scratch = self.world.scratch();
+        for (si, step) in plan.steps.iter().enumerate() {
+            let arm = step.gripper;
+            if step.path.is_empty() {
+                rep.error(format!("step {si}: empty path"));
+                continue;
+            }
+            // stance preconditions
+            match step.kind {
+                StepKind::Grasp => {
+                    if let Some(a) = arm {
+                        if holding[a].is_some() {
+                            rep.error(format!("step {si}: gripper {a} grasps while holding"));
+                        }
+                    }
+                }
+                StepKind::Release => {
+                    if let Some(a) = arm {
+                        if holding[a].as_deref() != step.grasp.as_deref() {
+                            rep.error(format!(
+                                "step {si}: gripper {a} releases a grasp it does not hold"
+                            ));
+                        }
+                    }
+                    if step.path.len() != 1 {
+                        rep.error(format!("step {si}: a release must not move the robot"));
+                    }
+                }
+                StepKind::MoveObject => {
+                    let links: Vec<Option<LinkId>> = holding
+                        .iter()
+                        .map(|h| {
+                            h.as_deref()
+                                .and_then(|n| self.grasp(n))
+                                .map(|(l, _)| rigid_root(&self.setup.chair, l))
+                        })
+                        .collect();
+                    let ok = match (links[0], links[1]) {
+                        (Some(a), Some(b)) => {
+                            a != b && self.moving_pairs.contains(&(a.min(b), a.max(b)))
+                        }
+                        _ => false,
+                    };
+                    if !ok {
+                        rep.error(format!(
+                            "step {si}: the chair moves but the grippers do not hold two links joined by a joint"
+                        ));
+                    }
+                }
+                StepKind::MoveArm => {}
+            }
+            for (ri, row) in step.path.iter().enumerate() {
+                rep.rows += 1;
+                if row.len() != width || row.iter().any(|v| !v.is_finite()) {
+                    rep.error(format!(
+                        "step {si} row {ri}: bad row (width {} , expected {width})",
+                        row.len()
+                    ));
+                    continue;
+                }
+                let theta = row[nr];
+                if !limits.contains(theta, 1e-9) {
+                    rep.error(format!(
+                        "step {si} row {ri}: chair angle {theta} outside its range"
+                    ));
+                }
+                let full = self.full(&row[..nr]);
+                if let Err(e) = self.setup.robot.check_configuration(&full) {
+                    rep.error(format!("step {si} row {ri}: {e}"));
+                }
+                // held grasps
+                for a in 0..ARMS {
+                    if let Some(g) = &holding[a] {
+                        match self.residual(a, g, theta, &row[..nr]) {
+                            Some((p, o)) => {
+                                rep.max_position_residual = rep.max_position_residual.max(p);
+                                rep.max_orientation_residual = rep.max_orientation_residual.max(o);
+                                if p > self.cfg.position_tolerance
+                                    || o > self.cfg.orientation_tolerance
+                                {
+                                    rep.error(format!(
+                                        "step {si} row {ri}: gripper {a} slips off grasp {g} ({p:.2e} m, {o:.2e} rad)"
+                                    ));
+                                }
+                            }
+                            None => rep.error(format!("step {si}: unknown grasp {g}")),
+                        }
+                    }
+                }
+                if let Some(prev) = &prev_row {
+                    if prev.len() == width {
+                        if (prev[nr] - theta).abs() > 1e-9 && step.kind != StepKind::MoveObject {
+                            rep.error(format!(
+                                "step {si} row {ri}: the chair moves in a {:?} step",
+                                step.kind
+                            ));
+                        }
+                        if ri == 0 {
+                            let gap = prev
+                                .iter()
+                                .zip(row)
+                                .map(|(a, b)| (a - b).abs())
+                                .fold(0.0, f64::max);
+                            if gap > 1e-9 {
+                                rep.error(format!("step {si}: starts {gap:.2e} away from where the previous step ended"));
+                            }
+                        }
+                        self.check_segment(
+                            &mut rep,
+                            &mut scratch,
+                            si,
+                            ri,
+                            prev,
+                            row,
+                            nr,
+                            &holding,
+                            step.grasp.as_deref(),
+                            arm,
+                            &last_released,
+                        );
+                    }
+                }
+                prev_row = Some(row.clone());
+            }
+            // grasp held at the end of a grasp step
+            match step.kind {
+                StepKind::Grasp => {
+                    if let (Some(a), Some(g)) = (arm, &step.grasp) {
+                        if let Some(row) = step.path.last() {
+                            if row.len() == width {
+                                match self.residual(a, g, row[nr], &row[..nr]) {
+                                    Some((p, o))
+                                        if p <= self.cfg.position_tolerance
+                                            && o <= self.cfg.orientation_tolerance => {}
+                                    Some((p, o)) => rep.error(format!(
+                                        "step {si}: grasp {g} not reached ({p:.2e} m, {o:.2e} rad)"
+                                    )),
+                                    None => rep.error(format!("step {si}: unknown grasp {g}")),
+                                }
+                            }
+                        }
+                        holding[a] = Some(g.clone());
+                    }
+                }
+                StepKind::Release => {
+                    if let Some(a) = arm {
+                        last_released[a] = holding[a].take();
+                    }
+                }
+                _ => {}
+            }
+        }
+        match &prev_row {
+            Some(r) if r.len() == width => {
+                if (r[nr] - goal).abs() > self.cfg.goal_tolerance {
+                    rep.error(format!(
+                        "the plan ends at chair angle {} instead of {goal}",
+                        r[nr]
+                    ));
+                }
+            }
+            _ => rep.error("the plan has no final state".into()),
+        }
+        rep.valid = rep.errors.is_empty();
+        rep
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn check_segment(
+        &self,
+        rep: &mut ValidationReport,
+        scratch: &mut model::collision::CollisionScratch,
+        si: usize,
+        ri: usize,
+        a: &[f64],
+        b: &[f64],
+        nr: usize,
+        holding: &[Option<String>; ARMS],
+        step_grasp: Option<&str>,
+        step_arm: Option<usize>,
+        last_released: &[Option<String>; ARMS],
+    ) {
+        let d = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        let n = ((d / self.cfg.resolution).ceil() as usize).max(1);
+        let mut p = vec![0.0; a.len()];
+        for k in 1..=n {
+            let t = k as f64 / n as f64;
+            for i in 0..a.len() {
+                p[i] = a[i] + (b[i] - a[i]) * t;
+            }
+            let theta = p[nr];
+            let mut allow = Allowances::none();
+            for arm in 0..ARMS {
+                if let Some((l, _)) = holding[arm].as_deref().and_then(|g| self.grasp(g)) {
+                    for &gl in &self.gripper_links[arm] {
+                        allow.allow(Part::Robot(gl), Part::Object(l));
+                    }
+                }
+            }
+            if let Some(arm) = step_arm {
+                for g in [step_grasp, last_released[arm].as_deref()]
+                    .into_iter()
+                    .flatten()
+                {
+                    if let (Some((l, _)), Some((pos, _))) =
+                        (self.grasp(g), self.residual(arm, g, theta, &p[..nr]))
+                    {
+                        if pos < self.cfg.approach_zone {
+                            for &gl in &self.gripper_links[arm] {
+                                allow.allow(Part::Robot(gl), Part::Object(l));
+                            }
+                        }
+                    }
+                }
+            }
+            let full = self.full(&p[..nr]);
+            rep.collision_checks += 1;
+            match self.world.first_collision(scratch, &full, &[theta], &allow) {
+                Ok(None) => {}
+                Ok(Some((x, y))) => {
+                    rep.error(format!(
+                        "step {si} before row {ri}: collision {} with {} at t={t:.2}",
+                        self.world.part_name(x),
+                        self.world.part_name(y)
+                    ));
+                    return;
+                }
+                Err(e) => {
+                    rep.error(format!("step {si}: collision query failed: {e}"));
+                    return;
+                }
+            }
+        }
+    }
+}
