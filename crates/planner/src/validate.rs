@@ -324,8 +324,8 @@ impl Replay<'_> {
                     rep.error(format!("step {si} row {ri}: {e}"));
                 }
                 // held grasps
-                for a in 0..ARMS {
-                    if let Some(g) = &holding[a] {
+                for (a, held) in holding.iter().enumerate() {
+                    if let Some(g) = held {
                         match self.residual(a, g, theta, &row[..nr]) {
                             Some((p, o)) => {
                                 rep.max_position_residual = rep.max_position_residual.max(p);
@@ -449,8 +449,8 @@ impl Replay<'_> {
             }
             let theta = p[nr];
             let mut allow = Allowances::none();
-            for arm in 0..ARMS {
-                if let Some((l, _)) = holding[arm].as_deref().and_then(|g| self.grasp(g)) {
+            for (arm, held) in holding.iter().enumerate() {
+                if let Some((l, _)) = held.as_deref().and_then(|g| self.grasp(g)) {
                     for &gl in &self.gripper_links[arm] {
                         allow.allow(Part::Robot(gl), Part::Object(l));
                     }
