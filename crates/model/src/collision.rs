@@ -13,7 +13,7 @@ use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::query::{DefaultQueryDispatcher, QueryDispatcher};
 use parry3d::shape::SharedShape;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 use crate::convert::to_parry_pose;
 use crate::error::ModelError;
@@ -529,26 +529,12 @@ impl CollisionWorld {
         let mut hits = vec![0usize; self.n_groups * self.n_groups];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut s = self.scratch();
-        let random_q = |m: &RobotModel, rng: &mut rand_chacha::ChaCha8Rng| -> Vec<f64> {
-            m.variables()
-                .iter()
-                .map(|v| {
-                    if v.continuous {
-                        rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
-                    } else if v.limits.upper > v.limits.lower {
-                        rng.random_range(v.limits.lower..=v.limits.upper)
-                    } else {
-                        v.limits.lower
-                    }
-                })
-                .collect()
-        };
         for _ in 0..samples {
-            let rq = random_q(&self.robot, &mut rng);
+            let rq = self.robot.random_configuration(&mut rng);
             let oq = self
                 .object
                 .as_ref()
-                .map_or_else(Vec::new, |(m, _)| random_q(m, &mut rng));
+                .map_or_else(Vec::new, |(m, _)| m.random_configuration(&mut rng));
             self.place(&mut s, &rq, &oq);
             let mut seen = vec![false; self.n_groups * self.n_groups];
             for &(i, j) in &candidates {

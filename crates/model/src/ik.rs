@@ -171,18 +171,6 @@ impl IkSolver {
             .sqrt()
     }
 
-    fn random_configuration(&self, rng: &mut impl Rng, out: &mut [f64]) {
-        for (i, l) in self.chain.limits().iter().enumerate() {
-            out[i] = if self.chain.continuous()[i] {
-                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
-            } else if l.upper > l.lower {
-                rng.random_range(l.lower..=l.upper)
-            } else {
-                l.lower
-            };
-        }
-    }
-
     /// One damped least-squares descent from `q` (updated in place).
     fn descend(&self, target: &Isometry3<f64>, q: &mut [f64]) -> Attempt {
         let n = self.chain.dof();
@@ -315,7 +303,7 @@ impl IkSolver {
         for attempt in 0..=self.config.max_restarts {
             if attempt > 0 {
                 restarts = attempt;
-                self.random_configuration(rng, &mut q[..n]);
+                self.chain.random_configuration_into(rng, &mut q[..n]);
             }
             let a = self.descend(target, &mut q[..n]);
             iterations += a.iterations;

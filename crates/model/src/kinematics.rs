@@ -153,6 +153,21 @@ impl Chain {
         &self.continuous
     }
 
+    /// Chain variables drawn uniformly within the limits (continuous joints over one turn),
+    /// written into `out` (at least [`dof`](Self::dof) long).
+    pub fn random_configuration_into(&self, rng: &mut impl rand::Rng, out: &mut [f64]) {
+        for ((o, l), &c) in out.iter_mut().zip(&self.limits).zip(&self.continuous) {
+            *o = crate::tree::sample_variable(l, c, rng);
+        }
+    }
+
+    /// Chain variables drawn uniformly within the limits.
+    pub fn random_configuration(&self, rng: &mut impl rand::Rng) -> Vec<f64> {
+        let mut q = vec![0.0; self.dof()];
+        self.random_configuration_into(rng, &mut q);
+        q
+    }
+
     /// Copies the chain variables out of a whole-model joint vector.
     pub fn extract(&self, model_q: &[f64], out: &mut [f64]) {
         for (o, &i) in out.iter_mut().zip(&self.variable_indices) {

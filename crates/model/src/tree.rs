@@ -215,6 +215,17 @@ pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
     )
 }
 
+/// A value drawn uniformly within a variable's limits; a continuous joint over one turn.
+pub fn sample_variable(limits: &JointLimits, continuous: bool, rng: &mut impl rand::Rng) -> f64 {
+    if continuous {
+        rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+    } else if limits.upper > limits.lower {
+        rng.random_range(limits.lower..=limits.upper)
+    } else {
+        limits.lower
+    }
+}
+
 fn finite3(v: [f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
@@ -618,6 +629,14 @@ impl RobotModel {
         self.variables
             .iter()
             .map(|v| 0.0f64.clamp(v.limits.lower, v.limits.upper))
+            .collect()
+    }
+
+    /// A joint vector drawn uniformly within the limits (continuous joints over one turn).
+    pub fn random_configuration(&self, rng: &mut impl rand::Rng) -> Vec<f64> {
+        self.variables
+            .iter()
+            .map(|v| sample_variable(&v.limits, v.continuous, rng))
             .collect()
     }
 

@@ -4,7 +4,7 @@
 use model::ik::{IkConfig, IkError, IkSolver};
 use model::{JointKind, RobotModel};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 fn reference() -> RobotModel {
@@ -16,18 +16,7 @@ fn reference() -> RobotModel {
 }
 
 fn random_chain_q(chain: &model::Chain, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    chain
-        .limits()
-        .iter()
-        .zip(chain.continuous())
-        .map(|(l, &c)| {
-            if c {
-                rng.random_range(-3.1..3.1)
-            } else {
-                rng.random_range(l.lower..=l.upper)
-            }
-        })
-        .collect()
+    chain.random_configuration(rng)
 }
 
 #[test]

@@ -9,8 +9,8 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use model::collision::{Allowances, CollisionWorld};
 use model::ik::{IkConfig, IkSolver};
-use model::{Chain, RobotModel};
-use rand::{Rng, SeedableRng};
+use model::RobotModel;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
@@ -86,22 +86,6 @@ pub fn percentiles(v: &mut [f64]) -> (f64, f64) {
     (at(0.5), at(0.99))
 }
 
-/// A random chain vector within limits (continuous joints over one turn).
-pub fn random_chain_q(chain: &Chain, rng: &mut impl Rng) -> Vec<f64> {
-    chain
-        .limits()
-        .iter()
-        .zip(chain.continuous())
-        .map(|(l, &c)| {
-            if c {
-                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
-            } else {
-                rng.random_range(l.lower..=l.upper)
-            }
-        })
-        .collect()
-}
-
 #[derive(Serialize, Default)]
 struct SolverFigures {
     success_rate: f64,
@@ -169,8 +153,8 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
         let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ arm.as_bytes()[0] as u64);
         let cases: Vec<_> = (0..a.targets)
             .map(|_| {
-                let q = random_chain_q(&chain, &mut rng);
-                (chain.fk(&q), random_chain_q(&chain, &mut rng))
+                let q = chain.random_configuration(&mut rng);
+                (chain.fk(&q), chain.random_configuration(&mut rng))
             })
             .collect();
         let mut times = Vec::with_capacity(cases.len());
@@ -365,21 +349,6 @@ fn load_scene(path: &PathBuf) -> anyhow::Result<SceneModels> {
     })
 }
 
-fn random_model_q(m: &RobotModel, rng: &mut impl Rng) -> Vec<f64> {
-    m.variables()
-        .iter()
-        .map(|v| {
-            if v.continuous {
-                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
-            } else if v.limits.upper > v.limits.lower {
-                rng.random_range(v.limits.lower..=v.limits.upper)
-            } else {
-                v.limits.lower
-            }
-        })
-        .collect()
-}
-
 /// Median time per call in ns, timing batches of `batch` calls.
 fn time_batches(batches: usize, batch: usize, mut f: impl FnMut(usize)) -> f64 {
     let mut per_call = Vec::with_capacity(batches);
@@ -400,7 +369,12 @@ fn bench_fk(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let n = a.states.max(1);
     let qs: Vec<(Vec<f64>, Vec<f64>)> = (0..n)
-        .map(|_| (random_chain_q(&r, &mut rng), random_chain_q(&l, &mut rng)))
+        .map(|_| {
+            (
+                r.random_configuration(&mut rng),
+                l.random_configuration(&mut rng),
+            )
+        })
         .collect();
     let mut sink = 0.0;
     let both_arms_ns = time_batches(200, 500, |i| {
@@ -409,7 +383,9 @@ fn bench_fk(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
         let b = l.fk(ql);
         sink += a.translation.vector.x + b.translation.vector.x;
     });
-    let full: Vec<Vec<f64>> = (0..n).map(|_| random_model_q(&s.robot, &mut rng)).collect();
+    let full: Vec<Vec<f64>> = (0..n)
+        .map(|_| s.robot.random_configuration(&mut rng))
+        .collect();
     let mut poses = vec![nalgebra::Isometry3::identity(); s.robot.links().len()];
     let tree_ns = time_batches(200, 200, |i| {
         s.robot.link_poses_into(&full[i % n], &mut poses);
@@ -451,9 +427,9 @@ fn bench_collision(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
     let n = a.states.max(1);
     let states: Vec<(Vec<f64>, Vec<f64>)> = (0..n)
         .map(|_| {
-            let mut q = random_model_q(&s.robot, &mut rng);
+            let mut q = s.robot.random_configuration(&mut rng);
             q[torso] = s.torso_lift;
-            (q, random_model_q(&s.chair, &mut rng))
+            (q, s.chair.random_configuration(&mut rng))
         })
         .collect();
     let mut scratch = world.scratch();
