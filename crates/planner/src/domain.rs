@@ -43,6 +43,18 @@ impl Counters {
     }
 }
 
+/// Why a request cannot be planned, found before searching.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RequestError {
+    /// The request is malformed (a start state off its limits, a goal outside the joint range).
+    #[error("invalid request: {0}")]
+    Invalid(String),
+    /// The request is well formed but its goal cannot be reached with these models (for
+    /// example no pair of grasps can hold the object at the goal).
+    #[error("goal unreachable: {0}")]
+    Unreachable(String),
+}
+
 /// What a successor does, before it is checked.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
@@ -92,7 +104,11 @@ pub trait Domain {
 
     /// Check that a start state is valid and that the goal is not plainly impossible (for
     /// example outside the joint range); the error names the problem.
-    fn check_request(&mut self, start: &WorldState) -> Result<(), String>;
+    fn check_request(
+        &mut self,
+        start: &WorldState,
+        counters: &mut Counters,
+    ) -> Result<(), RequestError>;
 
     /// Whether a world state satisfies the goal.
     fn is_goal(&self, state: &WorldState) -> bool;

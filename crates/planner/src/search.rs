@@ -27,7 +27,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::domain::{Action, Candidate, Counters, Domain};
+use crate::domain::{Action, Candidate, Counters, Domain, RequestError};
 use crate::plan::{Plan, PlanStep};
 use crate::state::{StateKey, WorldState};
 use crate::store::{Fnv, IntersectionKey, Sample, StateStore};
@@ -125,6 +125,9 @@ pub enum Failure {
     /// The request itself is invalid or its goal plainly impossible.
     #[error("invalid request: {0}")]
     InvalidRequest(String),
+    /// The domain found before searching that the goal cannot be reached.
+    #[error("goal unreachable: {0}")]
+    Unreachable(String),
     /// Every reachable state was expanded without reaching the goal.
     #[error("no plan: the search graph was exhausted ({0})")]
     Exhausted(String),
@@ -191,8 +194,9 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
         sample_buf: Vec::new(),
         started,
     };
-    let result = match s.domain.check_request(&start) {
-        Err(reason) => Err(Failure::InvalidRequest(reason)),
+    let result = match s.domain.check_request(&start, &mut s.counters) {
+        Err(RequestError::Invalid(reason)) => Err(Failure::InvalidRequest(reason)),
+        Err(RequestError::Unreachable(reason)) => Err(Failure::Unreachable(reason)),
         Ok(()) => s.search_and_repair(start),
     };
     s.stats.samples_stored = s.store.len() as u64;

@@ -11,7 +11,7 @@
 
 use rand_chacha::ChaCha8Rng;
 
-use crate::domain::{Action, Candidate, Counters, Domain};
+use crate::domain::{Action, Candidate, Counters, Domain, RequestError};
 use crate::plan::{PlanStep, StepKind};
 use crate::stance::{Attachment, GraspId, Stance, Switch};
 use crate::state::{StateKey, WorldState};
@@ -161,33 +161,8 @@ impl ToyWorld {
     }
 }
 
-impl Domain for ToyWorld {
-    fn grippers(&self) -> usize {
-        1
-    }
-
-    fn gripper_names(&self) -> Vec<String> {
-        vec!["robot".into()]
-    }
-
-    fn robot_joint_names(&self) -> Vec<String> {
-        vec!["robot_x".into()]
-    }
-
-    fn object_joint_names(&self) -> Vec<String> {
-        vec!["cart_x".into()]
-    }
-
-    fn grasp_name(&self, grasp: GraspId) -> String {
-        if grasp == 0 {
-            "left_handle".into()
-        } else {
-            "right_handle".into()
-        }
-    }
-
-    fn check_request(&mut self, start: &WorldState) -> Result<(), String> {
-        self.rebuild();
+impl ToyWorld {
+    fn check(&self, start: &WorldState) -> Result<(), String> {
         let half = self.cart_width / 2.0;
         if start.robot.len() != 1 || start.object.len() != 1 || start.stance.grippers() != 1 {
             return Err(
@@ -218,13 +193,47 @@ impl Domain for ToyWorld {
         }
         Ok(())
     }
+}
+
+impl Domain for ToyWorld {
+    fn grippers(&self) -> usize {
+        1
+    }
+
+    fn gripper_names(&self) -> Vec<String> {
+        vec!["robot".into()]
+    }
+
+    fn robot_joint_names(&self) -> Vec<String> {
+        vec!["robot_x".into()]
+    }
+
+    fn object_joint_names(&self) -> Vec<String> {
+        vec!["cart_x".into()]
+    }
+
+    fn grasp_name(&self, grasp: GraspId) -> String {
+        if grasp == 0 {
+            "left_handle".into()
+        } else {
+            "right_handle".into()
+        }
+    }
+
+    fn check_request(
+        &mut self,
+        start: &WorldState,
+        _counters: &mut Counters,
+    ) -> Result<(), RequestError> {
+        self.rebuild();
+        self.check(start).map_err(RequestError::Invalid)
+    }
 
     fn is_goal(&self, s: &WorldState) -> bool {
         s.stance.holding_count() == 0
             && (s.object[0] - self.cart_goal).abs() < EPS
             && (s.robot[0] - self.robot_goal).abs() < EPS
     }
-
     fn key(&self, s: &WorldState) -> StateKey {
         StateKey {
             stance: s.stance,

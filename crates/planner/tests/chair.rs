@@ -183,8 +183,8 @@ fn goal_outside_the_joint_range_is_refused_with_reason() {
 
 #[test]
 fn grasp_set_without_a_finishing_grasp_cannot_fold() {
-    // Without the grasps from below, no grip on the seat reaches the folded angle: the search
-    // exhausts its graph and says where the chair got stuck.
+    // Without the grasps from below, no grip on the seat is reachable at the folded angle: the
+    // request is refused before searching, with the reason.
     let mut s = setup();
     let (open, folded) = limits(&s);
     s.grasps.retain(|g| !g.name.contains("bottom"));
@@ -192,11 +192,30 @@ fn grasp_set_without_a_finishing_grasp_cannot_fold() {
         let o = run(&s, open, folded, kind);
         assert!(!o.found());
         match &o.failure {
-            Some(Failure::Exhausted(r)) => assert!(r.contains("closer to the goal"), "{r}"),
+            Some(Failure::Unreachable(r)) => assert!(r.contains("cannot do it"), "{r}"),
             f => panic!("unexpected {f:?}"),
         }
-        assert!(o.stats.expanded > 10);
         assert!(o.stats.counters.ik_calls > 0);
+    }
+}
+
+#[test]
+fn grasp_set_without_a_starting_grasp_exhausts_the_search() {
+    // Without the grasps from above, nothing can hold the unfolded seat (the grasps from below
+    // are blocked by the leg frame): the search exhausts its graph and says where it got stuck.
+    let mut s = setup();
+    let (open, folded) = limits(&s);
+    s.grasps
+        .retain(|g| !g.name.contains("top") || g.name.starts_with("back"));
+    for kind in [SearchKind::AStar, SearchKind::Bfs] {
+        let o = run(&s, open, folded, kind);
+        assert!(!o.found());
+        match &o.failure {
+            Some(Failure::Exhausted(r)) => assert!(!r.is_empty()),
+            f => panic!("unexpected {f:?}"),
+        }
+        assert!(o.stats.expanded > 10, "{:?}", o.stats);
+        assert!(o.stats.counters.collision_queries > 0);
     }
 }
 

@@ -107,6 +107,16 @@ impl ChairDomain {
         if dist < super::ANGLE_EPS {
             return None;
         }
+        if (target - self.goal).abs() < super::ANGLE_EPS {
+            // A move that ends at the goal must end on grasps the IK sampler reaches there (the
+            // set the heuristic reads).
+            for arm in 0..ARMS {
+                let g = from.stance.get(arm).grasp()?;
+                if !self.goal_ok[arm].get(g as usize).copied().unwrap_or(false) {
+                    return None;
+                }
+            }
+        }
         let up = target > theta0;
         let dir = if up { 1.0 } else { -1.0 };
         let step = self.opts.chain_step;

@@ -24,7 +24,7 @@ use model::{Chain, LinkId, RobotModel};
 use nalgebra::Isometry3;
 use rand_chacha::ChaCha8Rng;
 
-use crate::domain::{Action, Candidate, Counters, Domain};
+use crate::domain::{Action, Candidate, Counters, Domain, RequestError};
 use crate::plan::{PlanStep, StepKind};
 use crate::stance::{Attachment, GraspId, Stance, Switch};
 use crate::state::{StateKey, WorldState};
@@ -41,6 +41,8 @@ pub const ROBOT_DOF: usize = ARMS * ARM_DOF;
 const ARM_NAMES: [&str; ARMS] = ["left", "right"];
 const ARM_PREFIX: [&str; ARMS] = ["l", "r"];
 const TAG_MOVE_CHAIR: u32 = 0;
+/// Heuristic value of a state from which the goal cannot be reached.
+pub const UNREACHABLE_H: u32 = 1_000_000;
 /// Tolerance on chair angles (rad) for "at the goal" and keys.
 pub const ANGLE_EPS: f64 = 1e-6;
 
@@ -267,6 +269,9 @@ pub struct ChairDomain {
     pub(crate) pregrasp_cache: HashMap<(usize, GraspId, u64, u64), Option<Vec<f64>>>,
     pub(crate) sweeps: HashMap<closed_chain::SweepKey, closed_chain::Sweep>,
     pub(crate) log: FailureLog,
+    /// Per arm and grasp: whether the grasp IK sampler reaches it at the goal angle. A chair
+    /// move may end at the goal only with both grasps in this set; the heuristic reads it.
+    pub(crate) goal_ok: [Vec<bool>; ARMS],
 }
 
 impl std::fmt::Debug for ChairDomain {
@@ -448,6 +453,7 @@ impl ChairDomain {
             pregrasp_cache: HashMap::new(),
             sweeps: HashMap::new(),
             log: FailureLog::default(),
+            goal_ok: [Vec::new(), Vec::new()],
         };
         d.rebuild_angles();
         Ok(d)
@@ -593,34 +599,8 @@ fn rigid_root(m: &RobotModel, mut l: LinkId) -> LinkId {
     l
 }
 
-impl Domain for ChairDomain {
-    fn grippers(&self) -> usize {
-        ARMS
-    }
-
-    fn gripper_names(&self) -> Vec<String> {
-        ARM_NAMES.iter().map(|s| s.to_string()).collect()
-    }
-
-    fn robot_joint_names(&self) -> Vec<String> {
-        self.arms
-            .iter()
-            .flat_map(|a| a.chain.variable_names().iter().cloned())
-            .collect()
-    }
-
-    fn object_joint_names(&self) -> Vec<String> {
-        vec![self.chair_var.clone()]
-    }
-
-    fn grasp_name(&self, grasp: GraspId) -> String {
-        self.setup
-            .grasps
-            .get(grasp as usize)
-            .map_or_else(|| format!("#{grasp}"), |g| g.name.clone())
-    }
-
-    fn check_request(&mut self, start: &WorldState) -> Result<(), String> {
+impl ChairDomain {
+    fn check_start(&mut self, start: &WorldState) -> Result<(), String> {
         self.log = FailureLog::default();
         self.rebuild_angles();
         let (lo, hi) = self.chair_limits;
@@ -668,6 +648,96 @@ impl Domain for ChairDomain {
             ));
         }
         Ok(())
+    }
+
+    /// Compute which grasps the IK sampler reaches at the goal angle, and refuse a goal that
+    /// no pair of grasps joined by a moving joint can hold.
+    fn check_goal_grasps(&mut self, c: &mut Counters) -> Result<(), RequestError> {
+        let theta = self.goal;
+        let n = self.setup.grasps.len();
+        for arm in 0..ARMS {
+            let ok: Vec<bool> = (0..n as GraspId)
+                .map(|g| !self.grasp_ik(arm, g, theta, c).is_empty())
+                .collect();
+            self.goal_ok[arm] = ok;
+        }
+        let start_angle_ok = self.goal_cost(&Stance::free::<ARMS>()).is_some();
+        if start_angle_ok {
+            Ok(())
+        } else {
+            Err(RequestError::Unreachable(format!(
+                "no pair of grasps on two links joined by a moving joint can be held by the two arms at the goal angle {theta:.3} rad (IK): the grasp set cannot do it"
+            )))
+        }
+    }
+
+    /// Fewest grasps and releases that turn `stance` into one that can end a chair move at the
+    /// goal: both grippers on grasps reachable at the goal, on two links a moving joint joins.
+    /// `None` when no such stance exists.
+    pub(crate) fn goal_cost(&self, stance: &Stance) -> Option<u32> {
+        let n = self.setup.grasps.len();
+        let mut best: Option<u32> = None;
+        // cost of arm `arm` ending on a goal-feasible grasp on rigid link `l`
+        let arm_cost = |arm: usize, l: LinkId| -> Option<u32> {
+            let feasible_on = |g: GraspId| {
+                self.goal_ok[arm].get(g as usize).copied().unwrap_or(false)
+                    && self.grasp_link(g).map(|x| rigid_root(&self.setup.chair, x)) == Some(l)
+            };
+            if !(0..n as GraspId).any(feasible_on) {
+                return None;
+            }
+            Some(match stance.get(arm).grasp() {
+                None => 1,
+                Some(g) if feasible_on(g) => 0,
+                Some(_) => 2,
+            })
+        };
+        for &(a, b) in &self.moving_pairs {
+            for (l0, l1) in [(a, b), (b, a)] {
+                if let (Some(c0), Some(c1)) = (arm_cost(0, l0), arm_cost(1, l1)) {
+                    let c = c0 + c1;
+                    best = Some(best.map_or(c, |x| x.min(c)));
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Domain for ChairDomain {
+    fn grippers(&self) -> usize {
+        ARMS
+    }
+
+    fn gripper_names(&self) -> Vec<String> {
+        ARM_NAMES.iter().map(|s| s.to_string()).collect()
+    }
+
+    fn robot_joint_names(&self) -> Vec<String> {
+        self.arms
+            .iter()
+            .flat_map(|a| a.chain.variable_names().iter().cloned())
+            .collect()
+    }
+
+    fn object_joint_names(&self) -> Vec<String> {
+        vec![self.chair_var.clone()]
+    }
+
+    fn grasp_name(&self, grasp: GraspId) -> String {
+        self.setup
+            .grasps
+            .get(grasp as usize)
+            .map_or_else(|| format!("#{grasp}"), |g| g.name.clone())
+    }
+
+    fn check_request(
+        &mut self,
+        start: &WorldState,
+        counters: &mut Counters,
+    ) -> Result<(), RequestError> {
+        self.check_start(start).map_err(RequestError::Invalid)?;
+        self.check_goal_grasps(counters)
     }
 
     fn is_goal(&self, s: &WorldState) -> bool {
@@ -860,19 +930,13 @@ impl Domain for ChairDomain {
         if (theta - self.goal).abs() < ANGLE_EPS * 2.0 {
             return releases;
         }
-        // Steps to reach a stance that can move the chair, one move, then (if required) both
-        // releases.
-        let to_closed_chain = if self.closed_chain_stance(&key.stance) {
-            0
-        } else {
-            match key.stance.holding_count() {
-                0 => 2,
-                1 => 1,
-                _ => 2,
-            }
-        };
+        // Grasps and releases to reach a stance that can end a chair move at the goal, the
+        // move, then (if required) both releases.
         let final_releases = if self.opts.release_at_goal { 2 } else { 0 };
-        to_closed_chain + 1 + final_releases
+        match self.goal_cost(&key.stance) {
+            Some(c) => c + 1 + final_releases,
+            None => UNREACHABLE_H,
+        }
     }
 
     fn explain_failure(&self) -> Option<String> {

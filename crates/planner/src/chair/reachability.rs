@@ -302,7 +302,9 @@ impl ChairDomain {
             ));
             return None;
         }
-        if !self.arm_segment_free(from, arm, &q_pre, &q_goal, Some((arm, g)), counters) {
+        if check_transfer
+            && !self.arm_segment_free(from, arm, &q_pre, &q_goal, Some((arm, g)), counters)
+        {
             self.note_failure(format!(
                 "approach to grasp {} collides",
                 self.grasp_name_of(g)
