@@ -85,6 +85,9 @@ pub struct BenchPlanJson {
     pub bfs_median_ms: f64,
     /// BFS time over A* time.
     pub bfs_over_astar: f64,
+    /// Median BFS time with every path checked when its step is generated (no lazy path
+    /// checks), the published method's way (ms).
+    pub bfs_eager_median_ms: f64,
     /// Steps of the plan (both searches agree).
     pub steps: usize,
     /// Steps of the BFS plan.
@@ -121,7 +124,12 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-fn fold(setup: &ChairSetup, opts: &ChairOptions, kind: SearchKind, limit: Duration) -> anyhow::Result<(SearchOutcome, f64)> {
+fn fold(
+    setup: &ChairSetup,
+    opts: &ChairOptions,
+    kind: SearchKind,
+    limit: Duration,
+) -> anyhow::Result<(SearchOutcome, f64)> {
     let limits = setup.chair.variables()[0].limits;
     let t = Instant::now();
     let mut d = ChairDomain::new(setup.clone(), opts.clone(), limits.upper)?;
@@ -146,7 +154,9 @@ pub fn grasp_set_of(paths: &SetupPaths, n: usize) -> anyhow::Result<Vec<ChairGra
         })?;
         if s.grasps.len() >= n || k > 64 {
             let len = s.grasps.len();
-            return Ok((0..n.min(len)).map(|i| s.grasps[i * len / n.min(len)].clone()).collect());
+            return Ok((0..n.min(len))
+                .map(|i| s.grasps[i * len / n.min(len)].clone())
+                .collect());
         }
         k += 1;
     }
@@ -180,6 +190,15 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         last_b = Some(b);
     }
     let (a, b) = (last_a.context("no run")?, last_b.context("no run")?);
+    let eager = ChairOptions {
+        lazy_paths: false,
+        ..opts.clone()
+    };
+    let mut e_ms = Vec::new();
+    for _ in 0..runs {
+        let (e, _) = fold(&setup, &eager, SearchKind::Bfs, limit)?;
+        e_ms.push(e.stats.elapsed_ms);
+    }
     let steps = |o: &SearchOutcome| o.plan.as_ref().map_or(0, |p| p.steps.len());
     let (am, bm) = (median(&mut a_ms.clone()), median(&mut b_ms.clone()));
     let mut scaling = Vec::new();
@@ -229,6 +248,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         astar_median_ms: am,
         bfs_median_ms: bm,
         bfs_over_astar: bm / am,
+        bfs_eager_median_ms: median(&mut e_ms),
         steps: steps(&a),
         bfs_steps: steps(&b),
         astar_runs_ms: a_ms,
@@ -236,7 +256,10 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         astar_expanded: a.stats.expanded,
         bfs_expanded: b.stats.expanded,
         ik_calls: [a.stats.counters.ik_calls, b.stats.counters.ik_calls],
-        collision_queries: [a.stats.counters.collision_queries, b.stats.counters.collision_queries],
+        collision_queries: [
+            a.stats.counters.collision_queries,
+            b.stats.counters.collision_queries,
+        ],
         setup_median_ms: median(&mut setup_ms),
         grasps: setup.grasps.len(),
         threads: 1,
@@ -246,8 +269,8 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
         println!(
-            "fold, {} runs: A* median {:.1} ms ({} steps, {} expanded); BFS median {:.1} ms ({} steps, {} expanded); BFS/A* = {:.2}",
-            runs, rep.astar_median_ms, rep.steps, rep.astar_expanded, rep.bfs_median_ms, rep.bfs_steps, rep.bfs_expanded, rep.bfs_over_astar
+            "fold, {} runs: A* median {:.1} ms ({} steps, {} expanded); BFS median {:.1} ms ({} steps, {} expanded); BFS/A* = {:.2}; BFS with eager path checks {:.1} ms",
+            runs, rep.astar_median_ms, rep.steps, rep.astar_expanded, rep.bfs_median_ms, rep.bfs_steps, rep.bfs_expanded, rep.bfs_over_astar, rep.bfs_eager_median_ms
         );
     }
     Ok(if a.found() && b.found() {

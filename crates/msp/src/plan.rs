@@ -90,6 +90,10 @@ pub struct PlanArgs {
     /// Require both grippers to have released the chair at the goal.
     #[arg(long)]
     pub release_at_goal: bool,
+    /// Check every free-arm path when its step is generated, instead of once the step lies on
+    /// a plan (the published method's way; slower).
+    #[arg(long)]
+    pub eager_paths: bool,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -190,7 +194,13 @@ pub fn report(
         expanded: outcome.stats.expanded,
         stats: outcome.stats.clone(),
         joint_names: match (paths, plan) {
-            (true, Some(p)) => Some(p.robot_joints.iter().chain(&p.object_joints).cloned().collect()),
+            (true, Some(p)) => Some(
+                p.robot_joints
+                    .iter()
+                    .chain(&p.object_joints)
+                    .cloned()
+                    .collect(),
+            ),
             _ => None,
         },
         validation,
@@ -231,9 +241,11 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
     let opts = ChairOptions {
         angles: args.angles,
         release_at_goal: args.release_at_goal,
+        lazy_paths: !args.eager_paths,
         ..ChairOptions::default()
     };
-    let mut domain = ChairDomain::new(setup.clone(), opts, to).context("building the chair domain")?;
+    let mut domain =
+        ChairDomain::new(setup.clone(), opts, to).context("building the chair domain")?;
     let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
     let start = domain.start_at_rest(from);
     let cfg = SearchConfig {
@@ -305,7 +317,10 @@ fn print_human(rep: &PlanJson) {
             v.rows,
             v.collision_checks,
             v.max_position_residual,
-            v.errors.first().map(|e| format!(": {e}")).unwrap_or_default()
+            v.errors
+                .first()
+                .map(|e| format!(": {e}"))
+                .unwrap_or_default()
         );
     }
 }

@@ -229,3 +229,23 @@ fn replanning_from_a_held_mid_fold_state() {
     let p = o.plan.expect("plans from mid fold");
     check_valid(&s, &p, folded);
 }
+
+#[test]
+fn search_is_deterministic_for_a_seed_and_follows_a_moved_chair() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let a = run(&s, open, folded, SearchKind::AStar);
+    let b = run(&s, open, folded, SearchKind::AStar);
+    assert_eq!(a.plan, b.plan);
+    assert_eq!(a.stats.expanded, b.stats.expanded);
+    // the chair estimate moved 3 cm: a domain told so plans like one built there
+    let mut moved = s.clone();
+    moved.chair_pose = nalgebra::Isometry3::translation(0.03, 0.0, 0.0) * s.chair_pose;
+    let mut d = ChairDomain::new(s.clone(), ChairOptions::default(), folded).unwrap();
+    d.set_chair_pose(moved.chair_pose);
+    let start = d.start_at_rest(open);
+    let via_set = plan(&mut d, start, &SearchConfig::default());
+    let fresh = run(&moved, open, folded, SearchKind::AStar);
+    assert_eq!(via_set.plan, fresh.plan);
+    check_valid(&moved, via_set.plan.as_ref().unwrap(), folded);
+}

@@ -20,7 +20,7 @@ pub struct FreePathConfig {
 impl Default for FreePathConfig {
     fn default() -> Self {
         FreePathConfig {
-            resolution: 0.05,
+            resolution: 0.02,
             rrt_step: 0.3,
             rrt_max_iterations: 1500,
             shortcut_passes: 40,

@@ -480,6 +480,20 @@ impl ChairDomain {
         self.rebuild_angles();
     }
 
+    /// Move the chair (a fresh estimate of its base pose, in the robot's root frame). Every
+    /// cache that depends on where the chair is (IK, pre-grasps, closed-chain sweeps) is
+    /// cleared.
+    pub fn set_chair_pose(&mut self, chair_pose: Isometry3<f64>) {
+        let torso_inverse = self.torso_from_chair * self.setup.chair_pose.inverse();
+        self.torso_from_chair = torso_inverse * chair_pose;
+        self.setup.chair_pose = chair_pose;
+        self.world
+            .set_object_pose(self.setup.robot_base * chair_pose);
+        self.ik_cache.clear();
+        self.pregrasp_cache.clear();
+        self.sweeps.clear();
+    }
+
     /// The goal angle.
     pub fn goal(&self) -> f64 {
         self.goal
