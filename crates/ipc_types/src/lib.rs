@@ -1,1 +1,81 @@
-//! ipc_types
+//! # ipc_types — the messages the msp processes exchange
+//!
+//! The system runs as separate OS processes that exchange zero-copy messages over
+//! [iceoryx2](https://docs.rs/iceoryx2) shared memory (no broker). This crate is the contract
+//! between them: message types, their capacities, service names and small transport helpers.
+//!
+//! ```text
+//!             TagDetections (camera rate)            ChairEstimate
+//!    sim  ─────────────────────────────▶ estimator ───────────────▶ executor, planner
+//!    sim  ◀──── JointCommand, GripperCommand (fixed rate, e.g. 1 kHz) ──── executor
+//!    sim  ───── JointState, GripperState (fixed rate) ─────────────────▶ executor
+//!    executor ── PlanRequest (robot state + fresh chair estimate + goal) ──▶ planner
+//!    planner  ── Plan (steps, each with its path) ─────────────────────────▶ executor
+//!    executor ── ExecutorStatus (step, progress, divergence, timing) ──▶ launcher / UI
+//! ```
+//!
+//! `sim` stands in for the robot drivers and the camera; a real robot's drivers would speak
+//! the same messages. `docs/IPC.md` has the table of messages with rates and sizes.
+//!
+//! ## Rules the types follow
+//!
+//! - `#[repr(C)]`, fixed capacity (no heap pointers), deriving iceoryx2's [`ZeroCopySend`]
+//!   with a type name ending in `.v{SCHEMA_VERSION}` (iceoryx2 then refuses to connect peers
+//!   built against another schema).
+//! - Only integers, floats and arrays/structs of them (flags and enums are `u8` codes, never
+//!   `bool` or Rust enums), so *any* bit pattern is a valid value: a corrupted sample can be
+//!   read and rejected without undefined behaviour.
+//! - Every message starts with a [`Header`]: `schema_version` ([`SCHEMA_VERSION`]),
+//!   `sequence` (per publisher) and `stamp` (seconds).
+//! - Every message has `validate()` (see [`Message::validate`]): schema version, NaN/inf,
+//!   counts above capacity, out-of-range indices, non-unit quaternions, invalid codes. It
+//!   never panics; a receiver drops an invalid message and logs the [`MessageError`].
+//! - All capacities are in [`capacity`] (project rule: message capacities come from here).
+//! - Constructors (`from_slice`, `push`, `Plan::push_step`) reject what does not fit, and
+//!   accessors return slices of the used length only.
+//!
+//! ## Example
+//!
+//! ```
+//! use ipc_types::{JointState, MessageError};
+//!
+//! let js = JointState::from_slice(0.5, &[0.1, 0.2], &[0.0, 0.0])?;
+//! assert_eq!(js.positions(), &[0.1, 0.2]);
+//! js.validate()?;
+//!
+//! let mut bad = js;
+//! bad.positions[1] = f64::NAN;
+//! let err = bad.validate().unwrap_err();
+//! assert_eq!(err.field().to_string(), "JointState.positions[1]");
+//! # Ok::<(), MessageError>(())
+//! ```
+//!
+//! See `examples/echo.rs` for a publisher and a subscriber over iceoryx2.
+
+#![warn(missing_docs)]
+
+pub mod capacity;
+mod check;
+pub mod error;
+mod message;
+pub mod names;
+mod plan;
+mod robot;
+mod sensing;
+mod status;
+pub mod transport;
+
+pub use error::{Field, MessageError};
+pub use iceoryx2::prelude::ZeroCopySend;
+pub use message::{Header, Message, SCHEMA_VERSION};
+pub use names::{NameError, Qos, ServiceNames, Topic};
+pub use plan::{Plan, PlanRequest, PlanStatus, PlanStep, StepKind, NO_ARM, NO_GRASP};
+pub use robot::{
+    GripperCommand, GripperReading, GripperSetpoint, GripperState, JointCommand, JointState,
+};
+pub use sensing::{ChairEstimate, TagDetection, TagDetections};
+pub use status::{CycleStats, DivergenceKind, ExecutorState, ExecutorStatus};
+pub use transport::{
+    cleanup_dead_nodes, loan_empty, open_service, CleanupReport, MessagePublisher,
+    MessageSubscriber, TransportError,
+};
