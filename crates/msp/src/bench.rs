@@ -27,6 +27,8 @@ pub enum BenchCommand {
     Collision(ModelBenchArgs),
     /// Chair estimation from tag detections: time per estimate and accuracy.
     Estimate(crate::bench_estimate::BenchEstimateArgs),
+    /// Multi-step planning of the chair fold: A* beside BFS, and scaling with the branching.
+    Plan(crate::bench_plan::BenchPlanArgs),
 }
 
 /// Arguments of `msp bench ik`.
@@ -73,6 +75,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::Fk(a) => bench_fk(a),
         BenchCommand::Collision(a) => bench_collision(a),
         BenchCommand::Estimate(a) => crate::bench_estimate::run_bench_estimate(a),
+        BenchCommand::Plan(a) => crate::bench_plan::run_bench_plan(a),
     }
 }
 

@@ -1,16 +1,19 @@
 //! `msp`: the launcher and offline tools of the multi-step manipulation planner.
 //!
 //! Subcommands: `demo` (the most complete job the project can run end to end), `urdf`
-//! (inspect a URDF: check, forward and inverse kinematics), `estimate` (chair state from tag
+//! (inspect a URDF: check, forward and inverse kinematics), `plan` (fold or unfold the chair),
+//! `estimate` (chair state from tag
 //! detections), and `bench` (measured figures for
 //! BENCHMARKS.md). Exit codes: 0 success, 1 a well-formed request with no answer (IK found no
 //! solution, a plan was not found), 2 bad input (a malformed file, an unknown link, a NaN).
 
 mod bench;
 mod bench_estimate;
+mod bench_plan;
 mod demo;
 mod estimate;
 mod output;
+mod plan;
 mod urdf;
 
 use std::process::ExitCode;
@@ -32,6 +35,8 @@ enum Command {
     /// Inspect a URDF: structure, forward and inverse kinematics.
     #[command(subcommand)]
     Urdf(urdf::UrdfCommand),
+    /// Plan a chair fold or unfold: the multi-step search over stances.
+    Plan(plan::PlanArgs),
     /// Estimate the chair's pose and angle from recorded tag detections.
     Estimate(estimate::EstimateArgs),
     /// Measure the project's figures (see BENCHMARKS.md).
@@ -50,6 +55,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Demo(args) => demo::run(args),
         Command::Urdf(cmd) => urdf::run(cmd),
+        Command::Plan(args) => plan::run_plan(args),
         Command::Estimate(args) => estimate::run_estimate(args),
         Command::Bench(cmd) => bench::run(cmd),
     };
