@@ -439,3 +439,43 @@ impl ChairDomain {
         }
     }
 }
+
+impl ChairDomain {
+    /// For diagnostics: the colliding pairs of each IK solution of an arm holding a grasp at a
+    /// chair angle (the other arm at rest); empty when IK finds no solution.
+    pub fn grasp_contacts(&mut self, arm: usize, g: GraspId, theta: f64) -> Vec<Vec<String>> {
+        let mut c = Counters::default();
+        let sols = self.grasp_ik(arm, g, theta, &mut c);
+        let start = self.start_at_rest(theta);
+        let Ok(stance) = start.stance.with(arm, crate::stance::Attachment::Holding(g)) else {
+            return Vec::new();
+        };
+        let key = [
+            stance.get(0).grasp().map(|g| (0, g)),
+            stance.get(1).grasp().map(|g| (1, g)),
+            None,
+        ];
+        self.allowances(&stance, None);
+        let mut out = Vec::new();
+        for q in sols {
+            let mut robot = start.robot.clone();
+            robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
+            for (i, a) in self.arms.iter().enumerate() {
+                a.chain
+                    .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
+            }
+            let allow = &self.allowance_cache[&key];
+            let pairs = self
+                .world
+                .contacts(&self.q_full, &[theta], allow)
+                .unwrap_or_default();
+            out.push(
+                pairs
+                    .iter()
+                    .map(|(a, b)| format!("{} / {}", self.world.part_name(*a), self.world.part_name(*b)))
+                    .collect(),
+            );
+        }
+        out
+    }
+}
