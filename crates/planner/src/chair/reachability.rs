@@ -447,7 +447,10 @@ impl ChairDomain {
         let mut c = Counters::default();
         let sols = self.grasp_ik(arm, g, theta, &mut c);
         let start = self.start_at_rest(theta);
-        let Ok(stance) = start.stance.with(arm, crate::stance::Attachment::Holding(g)) else {
+        let Ok(stance) = start
+            .stance
+            .with(arm, crate::stance::Attachment::Holding(g))
+        else {
             return Vec::new();
         };
         let key = [
@@ -472,7 +475,13 @@ impl ChairDomain {
             out.push(
                 pairs
                     .iter()
-                    .map(|(a, b)| format!("{} / {}", self.world.part_name(*a), self.world.part_name(*b)))
+                    .map(|(a, b)| {
+                        format!(
+                            "{} / {}",
+                            self.world.part_name(*a),
+                            self.world.part_name(*b)
+                        )
+                    })
                     .collect(),
             );
         }
