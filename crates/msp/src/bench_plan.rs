@@ -130,7 +130,12 @@ fn fold(
     kind: SearchKind,
     limit: Duration,
 ) -> anyhow::Result<(SearchOutcome, f64)> {
-    let limits = setup.chair.variables()[0].limits;
+    let limits = setup
+        .chair
+        .variables()
+        .first()
+        .map(|v| v.limits)
+        .context("the chair model has no joint variable")?;
     let t = Instant::now();
     let mut d = ChairDomain::new(setup.clone(), opts.clone(), limits.upper)?;
     let setup_ms = t.elapsed().as_secs_f64() * 1e3;

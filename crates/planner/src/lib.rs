@@ -13,7 +13,14 @@
 //!   indexed by stance intersection, capped), [`domain`] (the trait a domain implements:
 //!   successors, intersection samplers, `reachable`, heuristic), [`search`] (BFS and A*) and
 //!   [`plan`] (the output);
-//! * domains: [`toy`], the paper's 1-D robot-and-cart world, which proves the core generic.
+//! * domains: [`chair`], the PR2 and the folding chair (IK, collisions through `model`,
+//!   free-arm paths with RRT-Connect, closed-chain steps), and [`toy`], the paper's 1-D
+//!   robot-and-cart world, which proves the core generic;
+//! * [`validate`], an independent replay of a chair plan through `model`.
+//!
+//! Method, heuristic and measured figures: `docs/PLANNER.md`.
+
+#![warn(missing_docs)]
 
 pub mod chair;
 pub mod domain;
@@ -25,7 +32,7 @@ pub mod store;
 pub mod toy;
 pub mod validate;
 
-pub use domain::{Action, Candidate, Counters, Domain};
+pub use domain::{Action, Candidate, Counters, Domain, RequestError};
 pub use plan::{Plan, PlanStep, StepKind};
 pub use search::{plan, Failure, SearchConfig, SearchKind, SearchOutcome, SearchStats};
 pub use stance::{Attachment, GraspId, Stance, Switch};
