@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StepKind {
-    /// A free arm moves along `path` to a grasp pose, then its gripper closes on the grasp.
+    /// A free arm moves along `path` to a grasp pose, then its gripper closes on the grasp. If
+    /// the arm has just released another grasp, the path first backs off from it (the gripper is
+    /// already open), then goes to the new grasp's pre-grasp pose and approaches.
     Grasp,
     /// A gripper opens and lets its grasp go; the robot does not move (`path` has one row).
     Release,

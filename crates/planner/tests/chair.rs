@@ -249,3 +249,33 @@ fn search_is_deterministic_for_a_seed_and_follows_a_moved_chair() {
     assert_eq!(via_set.plan, fresh.plan);
     check_valid(&moved, via_set.plan.as_ref().unwrap(), folded);
 }
+
+#[test]
+fn bfs_and_astar_agree_across_discretisations_and_seeds() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    for (angles, seed) in [(8, 2), (32, 3)] {
+        let mut counts = Vec::new();
+        for kind in [SearchKind::AStar, SearchKind::Bfs] {
+            let opts = ChairOptions {
+                angles,
+                ..ChairOptions::default()
+            };
+            let mut d = ChairDomain::new(s.clone(), opts, folded).unwrap();
+            let start = d.start_at_rest(open);
+            let o = plan(
+                &mut d,
+                start,
+                &SearchConfig {
+                    kind,
+                    seed,
+                    ..SearchConfig::default()
+                },
+            );
+            let p = o.plan.expect("fold plans");
+            check_valid(&s, &p, folded);
+            counts.push(p.steps.len());
+        }
+        assert_eq!(counts[0], counts[1], "angles {angles}, seed {seed}");
+    }
+}
