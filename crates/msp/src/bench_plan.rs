@@ -1,5 +1,6 @@
 //! `msp bench plan`: planning time of the fold with A* and with BFS (median over runs, one
-//! core, a fresh domain for every run so that no cache carries over), and optionally how both
+//! core, a fresh domain for every run so that no cache carries over), BFS with eager path
+//! checks, both searches with intersections sampled on 2 threads, and optionally how both
 //! searches scale with the size of the grasp set and the chair discretisation.
 
 use std::path::PathBuf;
@@ -88,6 +89,12 @@ pub struct BenchPlanJson {
     /// Median BFS time with every path checked when its step is generated (no lazy path
     /// checks), the published method's way (ms).
     pub bfs_eager_median_ms: f64,
+    /// Median BFS time with intersections sampled on 2 threads (ms).
+    pub bfs_2_threads_median_ms: f64,
+    /// BFS time on one thread over BFS time on 2 threads.
+    pub bfs_parallel_speedup: f64,
+    /// Median A* time with intersections sampled on 2 threads (ms).
+    pub astar_2_threads_median_ms: f64,
     /// Steps of the plan (both searches agree).
     pub steps: usize,
     /// Steps of the BFS plan.
@@ -108,7 +115,7 @@ pub struct BenchPlanJson {
     pub setup_median_ms: f64,
     /// Grasps in the set.
     pub grasps: usize,
-    /// Threads used (the planner is single-threaded).
+    /// Threads of the main figures (the `_2_threads_` ones use 2).
     pub threads: usize,
     /// The scaling table (with `--scaling`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -204,6 +211,18 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         let (e, _) = fold(&setup, &eager, SearchKind::Bfs, limit)?;
         e_ms.push(e.stats.elapsed_ms);
     }
+    let two = ChairOptions {
+        threads: 2,
+        ..opts.clone()
+    };
+    let (mut b2_ms, mut a2_ms) = (Vec::new(), Vec::new());
+    for _ in 0..runs {
+        let (b2, _) = fold(&setup, &two, SearchKind::Bfs, limit)?;
+        b2_ms.push(b2.stats.elapsed_ms);
+        let (a2, _) = fold(&setup, &two, SearchKind::AStar, limit)?;
+        a2_ms.push(a2.stats.elapsed_ms);
+    }
+    let b2m = median(&mut b2_ms);
     let steps = |o: &SearchOutcome| o.plan.as_ref().map_or(0, |p| p.steps.len());
     let (am, bm) = (median(&mut a_ms.clone()), median(&mut b_ms.clone()));
     let mut scaling = Vec::new();
@@ -254,6 +273,9 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         bfs_median_ms: bm,
         bfs_over_astar: bm / am,
         bfs_eager_median_ms: median(&mut e_ms),
+        bfs_2_threads_median_ms: b2m,
+        bfs_parallel_speedup: bm / b2m,
+        astar_2_threads_median_ms: median(&mut a2_ms),
         steps: steps(&a),
         bfs_steps: steps(&b),
         astar_runs_ms: a_ms,
@@ -274,8 +296,8 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
         println!(
-            "fold, {} runs: A* median {:.1} ms ({} steps, {} expanded); BFS median {:.1} ms ({} steps, {} expanded); BFS/A* = {:.2}; BFS with eager path checks {:.1} ms",
-            runs, rep.astar_median_ms, rep.steps, rep.astar_expanded, rep.bfs_median_ms, rep.bfs_steps, rep.bfs_expanded, rep.bfs_over_astar, rep.bfs_eager_median_ms
+            "fold, {} runs: A* median {:.1} ms ({} steps, {} expanded); BFS median {:.1} ms ({} steps, {} expanded); BFS/A* = {:.2}; BFS with eager path checks {:.1} ms; on 2 threads BFS {:.1} ms (speed-up {:.2}), A* {:.1} ms",
+            runs, rep.astar_median_ms, rep.steps, rep.astar_expanded, rep.bfs_median_ms, rep.bfs_steps, rep.bfs_expanded, rep.bfs_over_astar, rep.bfs_eager_median_ms, rep.bfs_2_threads_median_ms, rep.bfs_parallel_speedup, rep.astar_2_threads_median_ms
         );
     }
     Ok(if a.found() && b.found() {

@@ -94,6 +94,9 @@ pub struct PlanArgs {
     /// a plan (the published method's way; slower).
     #[arg(long)]
     pub eager_paths: bool,
+    /// Threads for sampling stance intersections in parallel (same plans as one thread).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -242,6 +245,7 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
         angles: args.angles,
         release_at_goal: args.release_at_goal,
         lazy_paths: !args.eager_paths,
+        threads: args.threads.max(1),
         ..ChairOptions::default()
     };
     let mut domain =

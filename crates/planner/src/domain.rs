@@ -117,7 +117,12 @@ pub trait Domain {
     fn key(&self, state: &WorldState) -> StateKey;
 
     /// Append the successors of a world state to `out`, cheaply (no IK, no collision checks).
-    fn candidates(&mut self, state: &WorldState, out: &mut Vec<Candidate>);
+    fn candidates(&mut self, state: &WorldState, out: &mut Vec<Candidate>, counters: &mut Counters);
+
+    /// Called by an eager search (BFS) with the successors of `state` it is about to check, in
+    /// order, after removing those already reached: a domain may do their expensive work ahead,
+    /// for example sample their intersections in parallel. The default does nothing.
+    fn prepare(&mut self, _state: &WorldState, _checks: &[Candidate], _counters: &mut Counters) {}
 
     /// Sample up to `max` world states in the intersection of `from.stance` and `to` (which
     /// differ by `switch`), at `from`'s object state. Appended to `out`. Each is valid in both

@@ -284,7 +284,8 @@ impl<D: Domain> Search<'_, D> {
 
     fn candidates_of(&mut self, node: usize) -> Vec<Candidate> {
         let mut out = Vec::new();
-        self.domain.candidates(&self.nodes[node].state, &mut out);
+        self.domain
+            .candidates(&self.nodes[node].state, &mut out, &mut self.counters);
         self.stats.generated += out.len() as u64;
         out
     }
@@ -374,7 +375,13 @@ impl<D: Domain> Search<'_, D> {
                 return Err(f);
             }
             self.stats.expanded += 1;
-            for cand in self.candidates_of(n) {
+            let mut cands = self.candidates_of(n);
+            let before = cands.len();
+            cands.retain(|c| !self.closed.contains(&c.predicted));
+            self.stats.duplicates += (before - cands.len()) as u64;
+            let state = self.nodes[n].state.clone();
+            self.domain.prepare(&state, &cands, &mut self.counters);
+            for cand in cands {
                 if self.closed.contains(&cand.predicted) {
                     self.stats.duplicates += 1;
                     continue;

@@ -242,7 +242,7 @@ impl Domain for ToyWorld {
         }
     }
 
-    fn candidates(&mut self, s: &WorldState, out: &mut Vec<Candidate>) {
+    fn candidates(&mut self, s: &WorldState, out: &mut Vec<Candidate>, _counters: &mut Counters) {
         let c = s.object[0];
         match s.stance.get(0) {
             Attachment::Free => {

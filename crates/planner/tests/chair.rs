@@ -279,3 +279,30 @@ fn bfs_and_astar_agree_across_discretisations_and_seeds() {
         assert_eq!(counts[0], counts[1], "angles {angles}, seed {seed}");
     }
 }
+
+#[test]
+fn parallel_intersection_sampling_gives_the_same_plans() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    for kind in [SearchKind::Bfs, SearchKind::AStar] {
+        let mut plans = Vec::new();
+        for threads in [1, 2] {
+            let opts = ChairOptions {
+                threads,
+                ..ChairOptions::default()
+            };
+            let mut d = ChairDomain::new(s.clone(), opts, folded).unwrap();
+            let start = d.start_at_rest(open);
+            let o = plan(
+                &mut d,
+                start,
+                &SearchConfig {
+                    kind,
+                    ..SearchConfig::default()
+                },
+            );
+            plans.push((o.plan.expect("fold plans"), o.stats.expanded));
+        }
+        assert_eq!(plans[0], plans[1], "{kind:?}");
+    }
+}

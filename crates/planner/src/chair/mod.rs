@@ -14,6 +14,7 @@
 
 pub mod closed_chain;
 pub mod free_path;
+pub mod parallel;
 pub mod reachability;
 
 use std::collections::HashMap;
@@ -202,6 +203,9 @@ pub struct ChairOptions {
     pub release_at_goal: bool,
     /// Samples for the automatic allowed-collision matrix.
     pub acm_samples: usize,
+    /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
+    /// threads). The samples are the same as with one thread, so plans do not change.
+    pub threads: usize,
     /// Lazy edge evaluation: check a grasp step's transfer path (the long free-arm motion, and
     /// RRT-Connect if it is blocked) only once the step lies on a plan that reaches the goal.
     pub lazy_paths: bool,
@@ -220,6 +224,7 @@ impl Default for ChairOptions {
             release_at_goal: false,
             acm_samples: 1000,
             lazy_paths: true,
+            threads: 1,
         }
     }
 }
@@ -272,6 +277,9 @@ pub struct ChairDomain {
     /// Per arm and grasp: whether the grasp IK sampler reaches it at the goal angle. A chair
     /// move may end at the goal only with both grasps in this set; the heuristic reads it.
     pub(crate) goal_ok: [Vec<bool>; ARMS],
+    /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
+    /// angle key, arm, grasp).
+    pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
 }
 
 impl std::fmt::Debug for ChairDomain {
@@ -454,6 +462,7 @@ impl ChairDomain {
             sweeps: HashMap::new(),
             log: FailureLog::default(),
             goal_ok: [Vec::new(), Vec::new()],
+            presampled: HashMap::new(),
         };
         d.rebuild_angles();
         Ok(d)
@@ -492,6 +501,7 @@ impl ChairDomain {
         self.ik_cache.clear();
         self.pregrasp_cache.clear();
         self.sweeps.clear();
+        self.presampled.clear();
     }
 
     /// The goal angle.
@@ -763,7 +773,7 @@ impl Domain for ChairDomain {
         StateKey::config(s.stance, angle_key(s.object[0]))
     }
 
-    fn candidates(&mut self, s: &WorldState, out: &mut Vec<Candidate>) {
+    fn candidates(&mut self, s: &WorldState, out: &mut Vec<Candidate>, _counters: &mut Counters) {
         let theta = s.object[0];
         let okey = angle_key(theta);
         for i in 0..ARMS {
@@ -910,6 +920,12 @@ impl Domain for ChairDomain {
             path,
         );
         Some((state, step))
+    }
+
+    fn prepare(&mut self, state: &WorldState, checks: &[Candidate], counters: &mut Counters) {
+        if self.opts.threads > 1 {
+            self.presample(state, checks, counters);
+        }
     }
 
     fn finalize_step(

@@ -21,6 +21,54 @@ const AT_GRASP_TOL: f64 = 2e-3;
 /// Reach of a PR2 arm from the shoulder to the tool frame, with a margin (m).
 const REACH: f64 = 0.95;
 
+/// Seed of the random stream of one grasp IK (arm, grasp, quantised angle).
+pub(crate) fn ik_seed_key(arm: usize, g: GraspId, angle: u64) -> u64 {
+    let mut h = crate::store::Fnv::new();
+    h.write_u64(arm as u64);
+    h.write_u64(g as u64);
+    h.write_u64(angle);
+    h.finish()
+}
+
+/// IK solutions of one arm for a grasp target (torso frame): the first attempt seeded from the
+/// rest posture, the next ones from random postures; a solution within 0.3 rad of one already
+/// kept ends the search, as does a failed solve (which has spent all its restarts). A pure
+/// function of its inputs, so that it can run on any thread and give the same answer.
+pub(crate) fn solve_grasp_ik(
+    a: &super::Arm,
+    target: &Isometry3<f64>,
+    rest: &[f64],
+    n: usize,
+    seed_key: u64,
+    ik_calls: &mut u64,
+) -> Vec<Vec<f64>> {
+    let mut sols: Vec<Vec<f64>> = Vec::new();
+    if (target.translation.vector - a.shoulder).norm() > REACH {
+        return sols;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed_key);
+    let mut seed = rest.to_vec();
+    let mut failures = 0;
+    while sols.len() < n.max(1) && failures < 2 {
+        *ik_calls += 1;
+        match a.sample_ik.solve(target, &seed, &mut rng) {
+            Ok(s) => {
+                if sols.iter().all(|k| a.sample_ik.distance(k, &s.q) > 0.3) {
+                    sols.push(s.q);
+                } else {
+                    failures += 1;
+                }
+            }
+            Err(_) => failures += 2,
+        }
+        for (i, v) in seed.iter_mut().enumerate() {
+            use rand::Rng;
+            *v = rng.random_range(a.lower[i]..=a.upper[i]);
+        }
+    }
+    sols
+}
+
 impl ChairDomain {
     /// Target pose of an arm's tool frame, in the torso (chain base) frame, for a grasp at a
     /// chair angle; backed off along the tool x axis by `back` metres.
@@ -103,39 +151,17 @@ impl ChairDomain {
             counters.ik_cache_hits += 1;
             return s.clone();
         }
-        let mut sols: Vec<Vec<f64>> = Vec::new();
-        if let Some(target) = self.grasp_target(g, theta, 0.0) {
-            let a = &self.arms[arm];
-            if (target.translation.vector - a.shoulder).norm() <= REACH {
-                let mut h = crate::store::Fnv::new();
-                h.write_u64(arm as u64);
-                h.write_u64(g as u64);
-                h.write_u64(key.2);
-                let mut rng = ChaCha8Rng::seed_from_u64(h.finish());
-                let mut seed = self.setup.rest[arm].clone();
-                let mut failures = 0;
-                while sols.len() < self.opts.ik_solutions.max(1) && failures < 2 {
-                    counters.ik_calls += 1;
-                    match a.sample_ik.solve(&target, &seed, &mut rng) {
-                        Ok(s) => {
-                            if sols.iter().all(|k| a.sample_ik.distance(k, &s.q) > 0.3) {
-                                sols.push(s.q);
-                            } else {
-                                failures += 1;
-                            }
-                        }
-                        Err(_) => {
-                            failures += 2;
-                        }
-                    }
-                    // next seed: a random posture
-                    for (i, v) in seed.iter_mut().enumerate() {
-                        use rand::Rng;
-                        *v = rng.random_range(a.lower[i]..=a.upper[i]);
-                    }
-                }
-            }
-        }
+        let sols = match self.grasp_target(g, theta, 0.0) {
+            Some(target) => solve_grasp_ik(
+                &self.arms[arm],
+                &target,
+                &self.setup.rest[arm],
+                self.opts.ik_solutions,
+                ik_seed_key(arm, g, key.2),
+                &mut counters.ik_calls,
+            ),
+            None => Vec::new(),
+        };
         if sols.is_empty() {
             self.note_failure(format!(
                 "IK: the {} arm cannot reach grasp {} at {:.2} rad",
@@ -199,6 +225,17 @@ impl ChairDomain {
         out: &mut Vec<Sample>,
     ) {
         let theta = from.object[0];
+        let pkey = (q_hash(&from.robot), angle_key(theta), arm, g);
+        if let Some(samples) = self.presampled.remove(&pkey) {
+            for robot in samples.into_iter().take(max) {
+                counters.samples_drawn += 1;
+                out.push(Sample {
+                    object: vec![theta],
+                    robot,
+                });
+            }
+            return;
+        }
         let sols = self.grasp_ik(arm, g, theta, counters);
         let mut kept = 0;
         for q in sols {
