@@ -11,7 +11,8 @@ pub enum StepKind {
     /// the arm has just released another grasp, the path first backs off from it (the gripper is
     /// already open), then goes to the new grasp's pre-grasp pose and approaches.
     Grasp,
-    /// A gripper opens and lets its grasp go; the robot does not move (`path` has one row).
+    /// A gripper opens, letting its grasp go, and its arm backs off along `path` to the
+    /// pre-grasp pose; nothing else moves.
     Release,
     /// A free arm moves along `path` (for example to a goal posture); nothing is grasped.
     MoveArm,

@@ -276,9 +276,8 @@ impl Replay<'_> {
                                 "step {si}: gripper {a} releases a grasp it does not hold"
                             ));
                         }
-                    }
-                    if step.path.len() != 1 {
-                        rep.error(format!("step {si}: a release must not move the robot"));
+                        // the gripper opens at the first row, then its arm backs off
+                        last_released[a] = holding[a].take();
                     }
                 }
                 StepKind::MoveObject => {
@@ -350,6 +349,18 @@ impl Replay<'_> {
                                 step.kind
                             ));
                         }
+                        if let Some(a) = arm {
+                            let moved = plan.robot_joints.iter().enumerate().any(|(k, n)| {
+                                !n.starts_with(&format!("{}_", PREFIX[a]))
+                                    && (prev[k] - row[k]).abs() > 1e-9
+                            });
+                            if moved && ri > 0 {
+                                rep.error(format!(
+                                    "step {si} row {ri}: an arm other than the {:?} step's moves",
+                                    step.kind
+                                ));
+                            }
+                        }
                         if ri == 0 {
                             let gap = prev
                                 .iter()
@@ -378,31 +389,23 @@ impl Replay<'_> {
                 prev_row = Some(row.clone());
             }
             // grasp held at the end of a grasp step
-            match step.kind {
-                StepKind::Grasp => {
-                    if let (Some(a), Some(g)) = (arm, &step.grasp) {
-                        if let Some(row) = step.path.last() {
-                            if row.len() == width {
-                                match self.residual(a, g, row[nr], &row[..nr]) {
-                                    Some((p, o))
-                                        if p <= self.cfg.position_tolerance
-                                            && o <= self.cfg.orientation_tolerance => {}
-                                    Some((p, o)) => rep.error(format!(
-                                        "step {si}: grasp {g} not reached ({p:.2e} m, {o:.2e} rad)"
-                                    )),
-                                    None => rep.error(format!("step {si}: unknown grasp {g}")),
-                                }
+            if step.kind == StepKind::Grasp {
+                if let (Some(a), Some(g)) = (arm, &step.grasp) {
+                    if let Some(row) = step.path.last() {
+                        if row.len() == width {
+                            match self.residual(a, g, row[nr], &row[..nr]) {
+                                Some((p, o))
+                                    if p <= self.cfg.position_tolerance
+                                        && o <= self.cfg.orientation_tolerance => {}
+                                Some((p, o)) => rep.error(format!(
+                                    "step {si}: grasp {g} not reached ({p:.2e} m, {o:.2e} rad)"
+                                )),
+                                None => rep.error(format!("step {si}: unknown grasp {g}")),
                             }
                         }
-                        holding[a] = Some(g.clone());
                     }
+                    holding[a] = Some(g.clone());
                 }
-                StepKind::Release => {
-                    if let Some(a) = arm {
-                        last_released[a] = holding[a].take();
-                    }
-                }
-                _ => {}
             }
         }
         match &prev_row {
@@ -456,11 +459,13 @@ impl Replay<'_> {
                     }
                 }
             }
-            if let Some(arm) = step_arm {
-                for g in [step_grasp, last_released[arm].as_deref()]
-                    .into_iter()
-                    .flatten()
-                {
+            for (arm, released) in last_released.iter().enumerate() {
+                let approached = if step_arm == Some(arm) {
+                    step_grasp
+                } else {
+                    None
+                };
+                for g in [approached, released.as_deref()].into_iter().flatten() {
                     if let (Some((l, _)), Some((pos, _))) =
                         (self.grasp(g), self.residual(arm, g, theta, &p[..nr]))
                     {

@@ -306,3 +306,38 @@ fn parallel_intersection_sampling_gives_the_same_plans() {
         assert_eq!(plans[0], plans[1], "{kind:?}");
     }
 }
+
+#[test]
+fn release_at_goal_backs_both_grippers_off_and_validates() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let mut counts = Vec::new();
+    for kind in [SearchKind::AStar, SearchKind::Bfs] {
+        let opts = ChairOptions {
+            release_at_goal: true,
+            ..ChairOptions::default()
+        };
+        let mut d = ChairDomain::new(s.clone(), opts, folded).unwrap();
+        let start = d.start_at_rest(open);
+        let o = plan(
+            &mut d,
+            start,
+            &SearchConfig {
+                kind,
+                ..SearchConfig::default()
+            },
+        );
+        let p = o.plan.expect("plans");
+        let last_two: Vec<StepKind> = p.steps.iter().rev().take(2).map(|s| s.kind).collect();
+        assert_eq!(last_two, vec![StepKind::Release, StepKind::Release]);
+        // a release backs the arm off: its path moves
+        assert!(p
+            .steps
+            .iter()
+            .filter(|s| s.kind == StepKind::Release)
+            .all(|s| s.path.len() > 1));
+        check_valid(&s, &p, folded);
+        counts.push(p.steps.len());
+    }
+    assert_eq!(counts[0], counts[1]);
+}

@@ -837,13 +837,16 @@ impl Domain for ChairDomain {
         out: &mut Vec<Sample>,
     ) {
         match switch {
-            Switch::Release { .. } => {
-                // Opening a gripper leaves the robot and the chair where they are.
-                out.push(Sample {
-                    object: from.object.clone(),
-                    robot: from.robot.clone(),
-                });
-                counters.samples_drawn += 1;
+            Switch::Release { gripper, grasp } => {
+                // The gripper opens and backs off to the grasp's pre-grasp pose; the chair and
+                // the other arm stay where they are.
+                if let Some(robot) = self.release_sample(from, gripper, grasp, to, counters) {
+                    out.push(Sample {
+                        object: from.object.clone(),
+                        robot,
+                    });
+                    counters.samples_drawn += 1;
+                }
             }
             Switch::Grasp { gripper, grasp } => {
                 self.sample_grasp(from, gripper, grasp, to, max, counters, out);
@@ -863,18 +866,14 @@ impl Domain for ChairDomain {
         }
         match from.stance.switch_to(&to.stance)? {
             Switch::Release { gripper, grasp } => {
-                if from.robot != to.robot {
-                    return None;
-                }
-                let mut row = from.robot.clone();
-                row.push(theta);
+                let path = self.release_path(from, gripper, grasp, to, counters)?;
                 Some(self.make_step(
                     StepKind::Release,
                     Some(gripper),
                     Some(grasp),
                     theta,
                     theta,
-                    vec![row],
+                    path,
                 ))
             }
             Switch::Grasp { gripper, grasp } => {

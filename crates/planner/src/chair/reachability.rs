@@ -525,3 +525,83 @@ impl ChairDomain {
         out
     }
 }
+
+impl ChairDomain {
+    /// The robot state after arm `arm` lets go of grasp `g`: opened and backed off to the
+    /// pre-grasp pose (IK seeded from the grasp posture), collision-free in the stance `to`.
+    pub(crate) fn release_sample(
+        &mut self,
+        from: &WorldState,
+        arm: usize,
+        g: GraspId,
+        to: &Stance,
+        counters: &mut Counters,
+    ) -> Option<Vec<f64>> {
+        let theta = from.object[0];
+        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+        let q_grasp = from.robot[a0..a1].to_vec();
+        let Some(q_ret) = self.pregrasp(arm, g, theta, &q_grasp, counters) else {
+            self.note_failure(format!(
+                "IK: no retreat posture from grasp {}",
+                self.grasp_name_of(g)
+            ));
+            return None;
+        };
+        let mut robot = from.robot.clone();
+        robot[a0..a1].copy_from_slice(&q_ret);
+        if self.collides(&robot, theta, to, None, counters).is_some() {
+            self.note_failure(format!(
+                "retreat posture from grasp {} collides",
+                self.grasp_name_of(g)
+            ));
+            return None;
+        }
+        Some(robot)
+    }
+
+    /// The path of a release step: from the grasp posture straight back to the retreat
+    /// posture of `to`, the opened gripper allowed to touch the link it leaves.
+    pub(crate) fn release_path(
+        &mut self,
+        from: &WorldState,
+        arm: usize,
+        g: GraspId,
+        to: &WorldState,
+        counters: &mut Counters,
+    ) -> Option<Vec<Vec<f64>>> {
+        let theta = from.object[0];
+        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+        for i in 0..ROBOT_DOF {
+            if (i < a0 || i >= a1) && from.robot[i] != to.robot[i] {
+                return None;
+            }
+        }
+        let (q0, q1) = (from.robot[a0..a1].to_vec(), to.robot[a0..a1].to_vec());
+        // checked in the stance after the release, with the left link allowed
+        let base = WorldState {
+            stance: to.stance,
+            object: from.object.clone(),
+            robot: from.robot.clone(),
+        };
+        if !self.arm_segment_free(&base, arm, &q0, &q1, Some((arm, g)), counters) {
+            self.note_failure(format!(
+                "retreat from grasp {} collides",
+                self.grasp_name_of(g)
+            ));
+            return None;
+        }
+        let mut arm_rows = vec![q0.clone()];
+        densify_into(&q0, &q1, self.opts.free_path.resolution, &mut arm_rows);
+        Some(
+            arm_rows
+                .into_iter()
+                .map(|q| {
+                    let mut r = from.robot.clone();
+                    r[a0..a1].copy_from_slice(&q);
+                    r.push(theta);
+                    r
+                })
+                .collect(),
+        )
+    }
+}
