@@ -12,7 +12,7 @@
 //!   adjacency), [`state`] (world states and their keys), [`store`] (sampled world states
 //!   indexed by stance intersection, capped), [`domain`] (the trait a domain implements:
 //!   successors, intersection samplers, `reachable`, heuristic), [`search`] (BFS and A*) and
-//!   [`plan`] (the output);
+//!   [`mod@plan`] (the output);
 //! * domains: [`chair`], the PR2 and the folding chair (IK, collisions through `model`,
 //!   free-arm paths with RRT-Connect, closed-chain steps), and [`toy`], the paper's 1-D
 //!   robot-and-cart world, which proves the core generic;
