@@ -1,9 +1,15 @@
 //! `msp demo`: the main job. Until the closed loop (simulator, estimator, executor processes)
-//! exists, it runs the most complete real pipeline there is: load the robot, the chair, the
-//! grasps and the scene; build the collision world with its automatically computed
-//! allowed-collision matrix; and, for every grasp, both arms and the chair unfolded, half folded
-//! and folded, solve IK from the rest posture and check the grasping state for collisions. The
-//! result is the grasp reachability map that the multi-step planner searches over.
+//! exists, it runs the most complete real pipeline there is:
+//!
+//! 1. load the robot, the chair, the grasps and the scene; build the collision world with its
+//!    automatically computed allowed-collision matrix; and, for every grasp, both arms and the
+//!    chair unfolded, half folded and folded, solve IK from the rest posture and check the
+//!    grasping state for collisions: the grasp reachability map;
+//! 2. plan the fold (unfolded to folded) and the unfold with A*, from the rest posture;
+//! 3. replay each plan independently through the model (IK residuals, joint limits, collisions
+//!    at fine resolution, chair moved only when held by both hands).
+//!
+//! Exit code 0 only when both plans are found and valid.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -33,6 +39,9 @@ pub struct DemoArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// Leave out the reachability map and only plan.
+    #[arg(long)]
+    no_map: bool,
 }
 
 #[derive(Serialize)]
@@ -47,6 +56,13 @@ struct Cell {
 
 #[derive(Serialize)]
 struct DemoJson {
+    fold: crate::plan::PlanJson,
+    unfold: crate::plan::PlanJson,
+    map: Option<MapJson>,
+}
+
+#[derive(Serialize)]
+struct MapJson {
     robot: String,
     robot_dof: usize,
     chair: String,
@@ -62,6 +78,78 @@ struct DemoJson {
 
 /// Runs the demo.
 pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
+    let map = if args.no_map {
+        None
+    } else {
+        Some(reachability_map(args)?)
+    };
+    if let (Some(m), false) = (&map, args.json) {
+        print_map(m);
+        println!();
+    }
+    let mut plans = Vec::new();
+    for scenario in [crate::plan::Scenario::Fold, crate::plan::Scenario::Unfold] {
+        let plan_args = crate::plan::PlanArgs {
+            scenario,
+            from: None,
+            to: None,
+            search: crate::plan::SearchArg::Astar,
+            json: args.json,
+            paths: false,
+            validate: true,
+            scene: args.scene.clone(),
+            robot: None,
+            object: None,
+            grasps: None,
+            densify: 0,
+            angles: 16,
+            samples: 3,
+            release_at_goal: false,
+            eager_paths: false,
+            threads: 1,
+            seed: 1,
+            time_limit_ms: 60_000,
+        };
+        let rep = crate::plan::plan_report(&plan_args)?;
+        if !args.json {
+            println!(
+                "{}:",
+                match scenario {
+                    crate::plan::Scenario::Fold => "fold",
+                    crate::plan::Scenario::Unfold => "unfold",
+                }
+            );
+            crate::plan::print_human(&rep);
+            println!();
+        }
+        plans.push(rep);
+    }
+    let ok = plans.iter().all(crate::plan::succeeded);
+    let unfold = plans.pop();
+    let fold = plans.pop();
+    if let (Some(fold), Some(unfold)) = (fold, unfold) {
+        if args.json {
+            print_json(&DemoJson { fold, unfold, map })?;
+        } else {
+            println!(
+                "fold: {} steps, {} mid-motion regrasp(s); unfold: {} steps, {} mid-motion regrasp(s); both {}",
+                fold.steps.len(),
+                fold.regrasps_mid_motion,
+                unfold.steps.len(),
+                unfold.regrasps_mid_motion,
+                if ok { "planned and validated" } else { "NOT all planned and valid" }
+            );
+        }
+    }
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// Solves IK for every grasp, arm and test angle and checks each grasping state for collisions.
+fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
     let t_start = Instant::now();
     let scene = Scene::from_file(&args.scene)
         .with_context(|| format!("loading scene {}", args.scene.display()))?;
@@ -162,7 +250,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let out = DemoJson {
+    Ok(MapJson {
         robot: robot.name().to_string(),
         robot_dof: robot.dof(),
         chair: chair.name().to_string(),
@@ -174,11 +262,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         angles: angles.clone(),
         cells,
         ms: t_start.elapsed().as_secs_f64() * 1e3,
-    };
-    if args.json {
-        print_json(&out)?;
-        return Ok(ExitCode::SUCCESS);
-    }
+    })
+}
+
+fn print_map(out: &MapJson) {
+    let angles = &out.angles;
     println!(
         "{} ({} DOF) and {} with {} grasps; {} collision shapes, {} pairs checked (ACM in {:.0} ms)",
         out.robot, out.robot_dof, out.chair, out.grasps, out.collision_shapes, out.checked_pairs, out.acm_ms
@@ -187,18 +275,24 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         "grasp reachability (IK from the rest posture + collision check), chair angle in rad:"
     );
     print!("{:<24} {:>3}", "grasp", "arm");
-    for a in &angles {
+    for a in angles {
         print!(" {:>10.2}", a);
     }
     println!();
     let per_row = angles.len();
+    let mut ids: Vec<&str> = Vec::new();
+    for c in &out.cells {
+        if !ids.contains(&c.grasp.as_str()) {
+            ids.push(&c.grasp);
+        }
+    }
     for arm in ["r", "l"] {
-        for g in grasps.iter() {
-            print!("{:<24} {:>3}", g.id, arm);
+        for id in &ids {
+            print!("{:<24} {:>3}", id, arm);
             for c in out
                 .cells
                 .iter()
-                .filter(|c| c.arm == arm && c.grasp == g.id)
+                .filter(|c| c.arm == arm && c.grasp == *id)
                 .take(per_row)
             {
                 let short = if c.result == "ok" {
@@ -219,5 +313,4 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         out.cells.len(),
         out.ms
     );
-    Ok(ExitCode::SUCCESS)
 }

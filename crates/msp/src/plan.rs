@@ -218,8 +218,8 @@ pub fn scenario_angles(scenario: Scenario, lower: f64, upper: f64) -> (f64, f64)
     }
 }
 
-/// Run `msp plan`.
-pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
+/// Plans as `args` asks (and validates when asked), returning the report.
+pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
     let t0 = Instant::now();
     let setup = ChairSetup::load(&SetupPaths {
         scene: args.scene.clone(),
@@ -245,7 +245,6 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
         angles: args.angles,
         release_at_goal: args.release_at_goal,
         lazy_paths: !args.eager_paths,
-        threads: args.threads.max(1),
         ..ChairOptions::default()
     };
     let mut domain =
@@ -267,21 +266,31 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
         ),
         _ => None,
     };
-    let rep = report(&outcome, from, to, setup_ms, args.paths, validation);
+    Ok(report(&outcome, from, to, setup_ms, args.paths, validation))
+}
+
+/// Whether the report is a success: a plan, and a valid one when it was validated.
+pub fn succeeded(rep: &PlanJson) -> bool {
+    rep.found && rep.validation.as_ref().is_none_or(|v| v.valid)
+}
+
+/// Run `msp plan`.
+pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
+    let rep = plan_report(args)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
         print_human(&rep);
     }
-    let valid = rep.validation.as_ref().is_none_or(|v| v.valid);
-    Ok(if rep.found && valid {
+    Ok(if succeeded(&rep) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
 }
 
-fn print_human(rep: &PlanJson) {
+/// Prints a plan report as a table.
+pub fn print_human(rep: &PlanJson) {
     println!(
         "{} from {:.3} to {:.3} rad: {}",
         rep.search,
