@@ -91,6 +91,124 @@ struct Body {
     group: usize,
     local: Pose,
     shape: SharedShape,
+    /// A capsule that contains the shape, in the shape's frame: a cheap conservative test
+    /// between the AABB test and the exact narrow phase.
+    bound: BoundingCapsule,
+    /// For cylinders, (half height, radius): their AABB has a closed form, which parry
+    /// computes through six support-map queries instead.
+    cylinder: Option<(f32, f32)>,
+}
+
+/// A segment with a radius, containing a shape.
+#[derive(Clone, Copy, Debug)]
+struct BoundingCapsule {
+    a: Vector,
+    b: Vector,
+    radius: f32,
+}
+
+impl BoundingCapsule {
+    /// The tightest capsule along the shape's longest axis (exact for capsules and balls).
+    fn of(geometry: &Geometry) -> Self {
+        match geometry {
+            Geometry::Box { size } => {
+                let h = [
+                    size.x as f32 / 2.0,
+                    size.y as f32 / 2.0,
+                    size.z as f32 / 2.0,
+                ];
+                let long = (0..3).fold(0, |m, i| if h[i] > h[m] { i } else { m });
+                let mut a = Vector::ZERO;
+                a[long] = h[long];
+                let r2: f32 = (0..3).filter(|&i| i != long).map(|i| h[i] * h[i]).sum();
+                BoundingCapsule {
+                    a,
+                    b: -a,
+                    radius: r2.sqrt(),
+                }
+            }
+            // Parry's cylinder lies along y (the body's local pose turns it onto URDF's z).
+            Geometry::Cylinder { radius, length } => {
+                let a = Vector::new(0.0, *length as f32 / 2.0, 0.0);
+                BoundingCapsule {
+                    a,
+                    b: -a,
+                    radius: *radius as f32,
+                }
+            }
+            Geometry::Capsule { radius, length } => {
+                let a = Vector::new(0.0, 0.0, *length as f32 / 2.0);
+                BoundingCapsule {
+                    a,
+                    b: -a,
+                    radius: *radius as f32,
+                }
+            }
+            Geometry::Sphere { radius } => BoundingCapsule {
+                a: Vector::ZERO,
+                b: Vector::ZERO,
+                radius: *radius as f32,
+            },
+            Geometry::Mesh { .. } => BoundingCapsule {
+                a: Vector::ZERO,
+                b: Vector::ZERO,
+                radius: f32::INFINITY,
+            },
+        }
+    }
+}
+
+/// Exact AABB of a parry cylinder (axis along its local y) at `pose`: along each world axis
+/// `k` the half extent is `h |u_k| + r sqrt(1 - u_k²)` for the axis direction `u`.
+#[inline]
+fn cylinder_aabb(pose: &Pose, half_height: f32, radius: f32) -> Aabb {
+    let u = pose.rotation * Vector::Y;
+    let ext = |c: f32| half_height * c.abs() + radius * (1.0 - c * c).max(0.0).sqrt();
+    let half = Vector::new(ext(u.x), ext(u.y), ext(u.z));
+    Aabb::new(pose.translation - half, pose.translation + half)
+}
+
+/// Squared distance between segments `p1 q1` and `p2 q2` (Ericson, Real-Time Collision
+/// Detection, 5.1.9).
+#[inline]
+fn segment_distance_squared(p1: Vector, q1: Vector, p2: Vector, q2: Vector) -> f32 {
+    let d1 = q1 - p1;
+    let d2 = q2 - p2;
+    let r = p1 - p2;
+    let a = d1.dot(d1);
+    let e = d2.dot(d2);
+    let f = d2.dot(r);
+    const EPS: f32 = 1e-12;
+    let (s, t) = if a <= EPS && e <= EPS {
+        (0.0, 0.0)
+    } else if a <= EPS {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= EPS {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > EPS {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    let c1 = p1 + d1 * s;
+    let c2 = p2 + d2 * t;
+    (c1 - c2).length_squared()
 }
 
 /// Buffers for one query at a time; make one per thread with [`CollisionWorld::scratch`].
@@ -100,6 +218,8 @@ pub struct CollisionScratch {
     object_poses: Vec<Isometry3<f64>>,
     body_poses: Vec<Pose>,
     aabbs: Vec<Aabb>,
+    /// World end points of each body's bounding capsule.
+    segments: Vec<(Vector, Vector)>,
 }
 
 /// Summary of an allowed-collision computation.
@@ -183,6 +303,13 @@ fn shapes_of(
                 group: group_offset + i,
                 local,
                 shape,
+                bound: BoundingCapsule::of(&c.geometry),
+                cylinder: match &c.geometry {
+                    Geometry::Cylinder { radius, length } => {
+                        Some(((length / 2.0) as f32, *radius as f32))
+                    }
+                    _ => None,
+                },
             });
         }
     }
@@ -220,9 +347,17 @@ impl CollisionWorld {
         if floor {
             bodies.push(Body {
                 group: n_groups - 1,
-                // A thick slab whose top face is z = 0.
-                local: Pose::from_translation(Vector::new(0.0, 0.0, -0.5)),
-                shape: SharedShape::cuboid(50.0, 50.0, 0.5),
+                // The half-space below z = 0 (exact against every convex shape; a large box
+                // would make GJK's tolerances grow with its size).
+                local: Pose::IDENTITY,
+                shape: SharedShape::halfspace(Vector::Z),
+                // No finite capsule bounds a half-space; its AABB test is exact.
+                bound: BoundingCapsule {
+                    a: Vector::ZERO,
+                    b: Vector::ZERO,
+                    radius: f32::INFINITY,
+                },
+                cylinder: None,
             });
         }
         let mut world = CollisionWorld {
@@ -383,6 +518,7 @@ impl CollisionWorld {
             ],
             body_poses: vec![Pose::IDENTITY; self.bodies.len()],
             aabbs: vec![Aabb::new_invalid(); self.bodies.len()],
+            segments: vec![(Vector::ZERO, Vector::ZERO); self.bodies.len()],
         }
     }
 
@@ -408,7 +544,16 @@ impl CollisionWorld {
             };
             let world = link_pose * b.local;
             s.body_poses[k] = world;
-            s.aabbs[k] = b.shape.compute_aabb(&world);
+            s.aabbs[k] = if b.group == self.n_groups - 1 {
+                const FAR: f32 = 1.0e6;
+                Aabb::new(Vector::new(-FAR, -FAR, -FAR), Vector::new(FAR, FAR, 0.0))
+            } else {
+                match b.cylinder {
+                    Some((half_height, radius)) => cylinder_aabb(&world, half_height, radius),
+                    None => b.shape.compute_aabb(&world),
+                }
+            };
+            s.segments[k] = (world * b.bound.a, world * b.bound.b);
         }
     }
 
@@ -416,6 +561,15 @@ impl CollisionWorld {
     fn pair_collides(&self, s: &CollisionScratch, i: usize, j: usize) -> bool {
         if !s.aabbs[i].intersects(&s.aabbs[j]) {
             return false;
+        }
+        let (bi, bj) = (&self.bodies[i].bound, &self.bodies[j].bound);
+        let reach = bi.radius + bj.radius;
+        if reach.is_finite() {
+            let (p1, q1) = s.segments[i];
+            let (p2, q2) = s.segments[j];
+            if segment_distance_squared(p1, q1, p2, q2) > reach * reach {
+                return false;
+            }
         }
         let pos12 = s.body_poses[i].inv_mul(&s.body_poses[j]);
         DefaultQueryDispatcher
@@ -600,5 +754,125 @@ impl CollisionWorld {
     /// Whether the floor is part of the world.
     pub fn has_floor(&self) -> bool {
         self.floor
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn asset(name: &str) -> String {
+        format!("{}/../../assets/{name}", env!("CARGO_MANIFEST_DIR"))
+    }
+
+    /// The broad phase (AABBs, closed-form cylinder AABBs, bounding capsules) may only skip
+    /// pairs that the exact narrow phase would clear: compare with parry on every pair.
+    #[test]
+    fn broad_phase_never_drops_a_contact() {
+        let robot = RobotModel::from_urdf_file(asset("pr2.urdf")).unwrap();
+        let chair = RobotModel::from_urdf_file(asset("folding_chair.urdf")).unwrap();
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.7, 0.0, 0.0),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI),
+        );
+        let world = CollisionWorld::new(
+            robot.clone(),
+            Isometry3::identity(),
+            Some((chair.clone(), pose)),
+            true,
+        )
+        .unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut s = world.scratch();
+        let (mut pairs_touching, mut culled, mut disagreements) = (0usize, 0usize, 0usize);
+        for _ in 0..400 {
+            let rq = robot.random_configuration(&mut rng);
+            let oq = chair.random_configuration(&mut rng);
+            world.place(&mut s, &rq, &oq);
+            for &(i, j) in &world.pairs {
+                let (i, j) = (i as usize, j as usize);
+                let exact = DefaultQueryDispatcher
+                    .intersection_test(
+                        &s.body_poses[i].inv_mul(&s.body_poses[j]),
+                        &*world.bodies[i].shape.0,
+                        &*world.bodies[j].shape.0,
+                    )
+                    .map(|r| r.intersecting)
+                    .unwrap_or(true);
+                let fast = world.pair_collides(&s, i, j);
+                if fast != exact {
+                    // The broad phase may only disagree by clearing a pair that parry's GJK
+                    // reports as touching within its tolerance: the exact contact query must
+                    // then find no real penetration.
+                    assert!(
+                        !fast,
+                        "the broad phase reported a contact the narrow phase did not"
+                    );
+                    let c = parry3d::query::contact(
+                        &s.body_poses[i],
+                        &*world.bodies[i].shape.0,
+                        &s.body_poses[j],
+                        &*world.bodies[j].shape.0,
+                        0.0,
+                    )
+                    .ok()
+                    .flatten();
+                    let depth = c.map_or(0.0, |c| -c.dist);
+                    assert!(
+                        depth < 2e-3,
+                        "pair {} ~ {} penetrates {depth} m but was cleared ({:?} / {:?})",
+                        world.part_name(world.part(world.bodies[i].group)),
+                        world.part_name(world.part(world.bodies[j].group)),
+                        world.bodies[i].shape.shape_type(),
+                        world.bodies[j].shape.shape_type(),
+                    );
+                    disagreements += 1;
+                }
+                pairs_touching += exact as usize;
+                culled += (!fast) as usize;
+            }
+            // The closed-form cylinder AABB equals parry's own.
+            for (k, b) in world
+                .bodies
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| b.cylinder.is_some())
+            {
+                let theirs = b.shape.compute_aabb(&s.body_poses[k]);
+                let ours = s.aabbs[k];
+                assert!(
+                    (ours.mins - theirs.mins).abs().max_element() < 1e-4
+                        && (ours.maxs - theirs.maxs).abs().max_element() < 1e-4,
+                    "body {k}: {ours:?} vs {theirs:?}"
+                );
+            }
+        }
+        assert!(pairs_touching > 0 && culled > 0);
+        assert!(
+            disagreements * 100 <= pairs_touching,
+            "{disagreements} grazing disagreements in {pairs_touching} contacts"
+        );
+    }
+
+    #[test]
+    fn segment_distance_matches_simple_cases() {
+        let v = |x: f32, y: f32, z: f32| Vector::new(x, y, z);
+        // Crossing segments one apart in z.
+        let d =
+            segment_distance_squared(v(-1., 0., 0.), v(1., 0., 0.), v(0., -1., 1.), v(0., 1., 1.));
+        assert!((d - 1.0).abs() < 1e-6);
+        // Parallel, offset.
+        let d =
+            segment_distance_squared(v(0., 0., 0.), v(1., 0., 0.), v(0., 2., 0.), v(1., 2., 0.));
+        assert!((d - 4.0).abs() < 1e-6);
+        // End to end along a line.
+        let d =
+            segment_distance_squared(v(0., 0., 0.), v(1., 0., 0.), v(3., 0., 0.), v(4., 0., 0.));
+        assert!((d - 4.0).abs() < 1e-6);
+        // Points.
+        let d =
+            segment_distance_squared(v(0., 0., 0.), v(0., 0., 0.), v(0., 3., 4.), v(0., 3., 4.));
+        assert!((d - 25.0).abs() < 1e-5);
     }
 }
