@@ -12,32 +12,10 @@ use model::RobotModel;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = Scene::from_file("assets/scene.toml")?;
-    let tags: Vec<TagSpec> = scene
-        .tags
-        .iter()
-        .map(|t| TagSpec {
-            id: t.id,
-            link: t.link.clone(),
-            pose: t.pose,
-            size: t.size,
-        })
-        .collect();
+    let tags: Vec<TagSpec> = scene.tags.clone();
     let geom = ChairGeometry::from_urdf_file(&scene.chair.urdf, &tags)?;
-    let camera = match &scene.camera.link {
-        None => scene.camera.pose,
-        Some(link) => {
-            let robot = RobotModel::from_urdf_file(&scene.robot.urdf)?;
-            let mut named: Vec<(&str, f64)> = scene
-                .robot
-                .rest
-                .iter()
-                .map(|(k, v)| (k.as_str(), *v))
-                .collect();
-            named.push(("torso_lift_joint", scene.robot.torso_lift));
-            let q = robot.configuration_from_named(named)?;
-            robot.link_poses(&q)[robot.link_id(link)?.0] * scene.camera.pose
-        }
-    };
+    let robot = RobotModel::from_urdf_file(&scene.robot.urdf)?;
+    let camera = scene.camera_pose_at_rest(&robot)?;
     let spec = SyntheticFile {
         state: ChairState {
             base_pose: scene.chair.pose,

@@ -57,18 +57,9 @@ pub struct ChairJoint {
     pub kind: ChairJointKind,
 }
 
-/// A tag placement: which link carries the tag and where.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TagSpec {
-    /// Tag id as the detector reports it.
-    pub id: u32,
-    /// Name of the chair link carrying it.
-    pub link: String,
-    /// Pose of the tag frame in the link frame.
-    pub pose: Isometry3<f64>,
-    /// Edge length (m), informative only.
-    pub size: f64,
-}
+/// A tag placement: which link carries the tag and where. The scene file's own type, so that
+/// `scene.tags` feeds the estimator as it is.
+pub type TagSpec = model::scene::TagPlacement;
 
 /// How a (collapsed) link moves relative to its parent link.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -104,16 +104,7 @@ fn observations_file_round_trip() {
 #[test]
 fn scene_tags_meet_the_accuracy_bounds() {
     let scene = model::scene::Scene::from_file(assets().join("scene.toml")).unwrap();
-    let tags: Vec<TagSpec> = scene
-        .tags
-        .iter()
-        .map(|t| TagSpec {
-            id: t.id,
-            link: t.link.clone(),
-            pose: t.pose,
-            size: t.size,
-        })
-        .collect();
+    let tags: Vec<TagSpec> = scene.tags.clone();
     let g = ChairGeometry::from_urdf_file(&scene.chair.urdf, &tags).unwrap();
     let est = Estimator::new(g.clone(), EstimatorConfig::default());
     for outliers in [false, true] {

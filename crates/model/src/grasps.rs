@@ -30,7 +30,7 @@ use std::collections::HashSet;
 use std::fmt;
 use std::path::Path;
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use serde::Deserialize;
 use thiserror::Error;
 
@@ -220,13 +220,7 @@ fn vec3(path: &str, id: &str, field: &'static str, v: &[f64]) -> Result<[f64; 3]
     Ok(arr)
 }
 
-/// Pose from URDF-style `xyz` and `rpy` (R = Rz(y)·Ry(p)·Rx(r)).
-pub(crate) fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(xyz[0], xyz[1], xyz[2]),
-        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-    )
-}
+pub(crate) use crate::tree::pose_from_xyz_rpy;
 
 impl GraspSet {
     /// Parses a grasp set from TOML text (errors name the source as `<string>`).

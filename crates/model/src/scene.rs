@@ -350,6 +350,37 @@ impl Ctx<'_> {
 }
 
 impl Scene {
+    /// The robot's rest joint vector: the scene's rest posture, with the torso (when the robot
+    /// has `torso_lift_joint`) at its planning value, and every other variable at 0. A rest
+    /// entry that names no variable of `robot` is an error naming it.
+    pub fn rest_configuration(
+        &self,
+        robot: &crate::RobotModel,
+    ) -> Result<Vec<f64>, crate::ModelError> {
+        let mut q = robot
+            .configuration_from_named(self.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)))?;
+        if let Ok(i) = robot.variable_index("torso_lift_joint") {
+            q[i] = self.robot.torso_lift;
+        }
+        robot.check_configuration(&q)?;
+        Ok(q)
+    }
+
+    /// The camera's pose in the robot frame (the frame the chair pose is given in) with the
+    /// robot at rest: through `camera.link` when the camera is mounted on the robot.
+    pub fn camera_pose_at_rest(
+        &self,
+        robot: &crate::RobotModel,
+    ) -> Result<Isometry3<f64>, crate::ModelError> {
+        match &self.camera.link {
+            None => Ok(self.camera.pose),
+            Some(link) => {
+                let q = self.rest_configuration(robot)?;
+                Ok(robot.link_pose(&q, robot.link_id(link)?)? * self.camera.pose)
+            }
+        }
+    }
+
     /// Reads a scene file; relative paths in it are resolved against its directory.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, SceneError> {
         let path = path.as_ref();

@@ -36,41 +36,18 @@ pub(crate) fn load_scene_estimator(
 ) -> anyhow::Result<(Estimator, Isometry3<f64>)> {
     let scene = Scene::from_file(scene_path)
         .with_context(|| format!("reading scene {}", scene_path.display()))?;
-    let tags: Vec<TagSpec> = scene
-        .tags
-        .iter()
-        .map(|t| TagSpec {
-            id: t.id,
-            link: t.link.clone(),
-            pose: t.pose,
-            size: t.size,
-        })
-        .collect();
+    let tags: Vec<TagSpec> = scene.tags.clone();
     let urdf = chair.map_or_else(|| scene.chair.urdf.clone(), Path::to_path_buf);
     let geom = ChairGeometry::from_urdf_file(&urdf, &tags)
         .with_context(|| format!("chair geometry from {}", urdf.display()))?;
     let camera = match &scene.camera.link {
         None => scene.camera.pose,
-        Some(link) => {
+        Some(_) => {
             let robot = RobotModel::from_urdf_file(&scene.robot.urdf)
                 .with_context(|| format!("robot URDF {}", scene.robot.urdf.display()))?;
-            let mut named: Vec<(&str, f64)> = scene
-                .robot
-                .rest
-                .iter()
-                .map(|(k, v)| (k.as_str(), *v))
-                .collect();
-            if robot.variable_index("torso_lift_joint").is_ok() {
-                named.push(("torso_lift_joint", scene.robot.torso_lift));
-            }
-            let q = robot
-                .configuration_from_named(named)
-                .context("robot rest posture")?;
-            let poses = robot.link_poses(&q);
-            let id = robot
-                .link_id(link)
-                .with_context(|| format!("camera link `{link}`"))?;
-            poses[id.0] * scene.camera.pose
+            scene
+                .camera_pose_at_rest(&robot)
+                .context("camera pose at the robot's rest posture")?
         }
     };
     Ok((Estimator::new(geom, EstimatorConfig::default()), camera))

@@ -28,10 +28,9 @@ fn fixture(chair_pose: Option<Isometry3<f64>>) -> Fixture {
     )
     .expect("world builds");
     world.compute_allowed_collisions(1000, 11);
-    let mut rest = robot
-        .configuration_from_named(scene.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)))
+    let rest = scene
+        .rest_configuration(&robot)
         .expect("rest posture names real joints");
-    rest[robot.variable_index("torso_lift_joint").unwrap()] = scene.robot.torso_lift;
     Fixture {
         world,
         robot,

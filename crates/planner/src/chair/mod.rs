@@ -146,14 +146,7 @@ impl ChairSetup {
         }
         let names: Vec<&str> = chair.links().iter().map(|l| l.name.as_str()).collect();
         set.validate_links(&names)?;
-        let rest_q = robot.configuration_from_named(
-            scene
-                .robot
-                .rest
-                .iter()
-                .filter(|(k, _)| robot.variable_index(k).is_ok())
-                .map(|(k, v)| (k.as_str(), *v)),
-        )?;
+        let rest_q = scene.rest_configuration(&robot)?;
         let mut rest: [Vec<f64>; ARMS] = [vec![0.0; ARM_DOF], vec![0.0; ARM_DOF]];
         for (i, r) in rest.iter_mut().enumerate() {
             let chain = robot.chain(
