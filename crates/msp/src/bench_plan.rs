@@ -3,7 +3,6 @@
 //! checks, both searches with intersections sampled on 2 threads, and optionally how both
 //! searches scale with the size of the grasp set and the chair discretisation.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -34,18 +33,9 @@ pub struct BenchPlanArgs {
     /// Time limit of one scaling run (s).
     #[arg(long, default_value_t = 30)]
     pub scaling_limit_s: u64,
-    /// Scene file.
-    #[arg(long, default_value = "assets/scene.toml")]
-    pub scene: PathBuf,
-    /// Robot URDF (default: the scene's).
-    #[arg(long)]
-    pub robot: Option<PathBuf>,
-    /// Chair URDF (default: the scene's).
-    #[arg(long)]
-    pub object: Option<PathBuf>,
-    /// Grasp file (default: the scene's).
-    #[arg(long)]
-    pub grasps: Option<PathBuf>,
+    /// The model files.
+    #[command(flatten)]
+    pub files: crate::plan::ModelFiles,
 }
 
 /// One scaling measurement.
@@ -176,13 +166,7 @@ pub fn grasp_set_of(paths: &SetupPaths, n: usize) -> anyhow::Result<Vec<ChairGra
 
 /// Run `msp bench plan`.
 pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
-    let paths = SetupPaths {
-        scene: args.scene.clone(),
-        robot: args.robot.clone(),
-        object: args.object.clone(),
-        grasps: args.grasps.clone(),
-        densify: 0,
-    };
+    let paths = args.files.setup_paths(0);
     let setup = ChairSetup::load(&paths).context("loading the setup")?;
     let opts = ChairOptions::default();
     let limit = Duration::from_secs(60);

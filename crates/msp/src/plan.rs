@@ -42,6 +42,38 @@ impl From<SearchArg> for SearchKind {
     }
 }
 
+/// The model files a plan is made for: the scene and, as overrides of the files it names, a
+/// robot, a chair and a grasp set of the user's own.
+#[derive(Args, Debug, Clone)]
+pub struct ModelFiles {
+    /// Scene file (robot base, torso, rest postures, chair pose, default model files).
+    #[arg(long, default_value = "assets/scene.toml")]
+    pub scene: PathBuf,
+    /// Robot URDF (default: the scene's).
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Chair URDF (default: the scene's).
+    #[arg(long)]
+    pub object: Option<PathBuf>,
+    /// Grasp file (default: the scene's).
+    #[arg(long)]
+    pub grasps: Option<PathBuf>,
+}
+
+impl ModelFiles {
+    /// The files as the chair domain's loader takes them, with `densify` extra grasps between
+    /// neighbours on each tube.
+    pub fn setup_paths(&self, densify: usize) -> SetupPaths {
+        SetupPaths {
+            scene: self.scene.clone(),
+            robot: self.robot.clone(),
+            object: self.object.clone(),
+            grasps: self.grasps.clone(),
+            densify,
+        }
+    }
+}
+
 /// Arguments of `msp plan`.
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -66,18 +98,9 @@ pub struct PlanArgs {
     /// Replay the plan through the model independently and report the result.
     #[arg(long)]
     pub validate: bool,
-    /// Scene file (robot base, torso, rest postures, chair pose, default model files).
-    #[arg(long, default_value = "assets/scene.toml")]
-    pub scene: PathBuf,
-    /// Robot URDF (default: the scene's).
-    #[arg(long)]
-    pub robot: Option<PathBuf>,
-    /// Chair URDF (default: the scene's).
-    #[arg(long)]
-    pub object: Option<PathBuf>,
-    /// Grasp file (default: the scene's).
-    #[arg(long)]
-    pub grasps: Option<PathBuf>,
+    /// The model files.
+    #[command(flatten)]
+    pub files: ModelFiles,
     /// Densify the grasp set: this many extra grasps between neighbours on each tube.
     #[arg(long, default_value_t = 0)]
     pub densify: usize,
@@ -221,14 +244,8 @@ pub fn scenario_angles(scenario: Scenario, lower: f64, upper: f64) -> (f64, f64)
 /// Plans as `args` asks (and validates when asked), returning the report.
 pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
     let t0 = Instant::now();
-    let setup = ChairSetup::load(&SetupPaths {
-        scene: args.scene.clone(),
-        robot: args.robot.clone(),
-        object: args.object.clone(),
-        grasps: args.grasps.clone(),
-        densify: args.densify,
-    })
-    .with_context(|| format!("loading the setup from {}", args.scene.display()))?;
+    let setup = ChairSetup::load(&args.files.setup_paths(args.densify))
+        .with_context(|| format!("loading the setup from {}", args.files.scene.display()))?;
     let limits = setup
         .chair
         .variables()

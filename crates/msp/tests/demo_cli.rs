@@ -1,18 +1,15 @@
 //! `msp demo`, the main job, as a newcomer runs it: both plans found and independently valid,
 //! the fold with its mid-motion regrasp, and the reachability map that explains it.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
+
+use common::*;
 
 #[test]
 fn the_demo_plans_and_validates_fold_and_unfold() {
-    let o = Command::new(env!("CARGO_BIN_EXE_msp"))
-        .args(["demo", "--json"])
-        .current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."))
-        .output()
-        .expect("msp runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    let o = msp(&["demo", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&o);
     for name in ["fold", "unfold"] {
         let p = &v[name];
         assert_eq!(p["found"], true, "{name}");

@@ -1,28 +1,10 @@
 //! `msp estimate` on recorded observations: the example file gives the chair angle it was made
 //! from, and broken files or detections give clear errors or flagged estimates, never a panic.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn msp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_msp"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("msp runs")
-}
-
-fn write_temp(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("msp-estimate-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
+use common::*;
+use std::process::Output;
 
 #[test]
 fn the_example_observations_give_the_angle_they_were_made_from() {

@@ -2,30 +2,9 @@
 //! the joint paths, an unreachable goal gives `found: false` with the reason and exit code 1,
 //! and a broken input file gives exit code 2 (never a panic).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn msp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_msp"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("msp runs")
-}
-
-fn json(o: &Output) -> serde_json::Value {
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
-        panic!(
-            "not JSON ({e}): {}\n{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        )
-    })
-}
+use common::*;
 
 #[test]
 fn fold_plans_with_a_regrasp_and_validates() {

@@ -1,40 +1,12 @@
 //! `msp urdf` as a user meets it: JSON output, and clear errors with non-zero exit codes for
 //! bad input (never a panic).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::*;
 
-fn msp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_msp"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("msp runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(o: &Output) -> serde_json::Value {
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
-        panic!(
-            "stdout is not JSON ({e}): {}",
-            String::from_utf8_lossy(&o.stdout)
-        )
-    })
-}
-
-fn temp_urdf(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("msp-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+fn temp_urdf(name: &str, text: &str) -> std::path::PathBuf {
+    write_temp(name, text)
 }
 
 #[test]
