@@ -197,20 +197,7 @@ pub fn validate_chair_plan(
             return Err(ValidationError::UnknownGripper(g.clone()));
         }
     }
-    let mut world = CollisionWorld::new(
-        setup.robot.clone(),
-        setup.robot_base,
-        Some((setup.chair.clone(), setup.robot_base * setup.chair_pose)),
-        true,
-    )?;
-    world.compute_allowed_collisions(cfg.acm_samples, 7);
-    for k in 0..setup.chair.links().len() {
-        world.allow(
-            Part::Object(LinkId(k)),
-            Part::Floor,
-            model::collision::AllowReason::User,
-        );
-    }
+    let world = setup.collision_world(cfg.acm_samples)?;
     let chair = &setup.chair;
     let moving_pairs = chair
         .joints()

@@ -132,6 +132,29 @@ pub struct SetupPaths {
 }
 
 impl ChairSetup {
+    /// The collision world of this setup: the robot at its base pose, the chair at its pose,
+    /// the floor, and the allowed-collision matrix from `acm_samples` random states (a fixed
+    /// seed, so the planner and the validator check the same pairs). The chair has no
+    /// floor-contact model (its back legs stand on the floor, its leg frame swings through it
+    /// when folding): chair-floor pairs are not checked.
+    pub fn collision_world(&self, acm_samples: usize) -> Result<CollisionWorld, model::ModelError> {
+        let mut world = CollisionWorld::new(
+            self.robot.clone(),
+            self.robot_base,
+            Some((self.chair.clone(), self.robot_base * self.chair_pose)),
+            true,
+        )?;
+        world.compute_allowed_collisions(acm_samples, 7);
+        for k in 0..self.chair.links().len() {
+            world.allow(
+                Part::Object(LinkId(k)),
+                Part::Floor,
+                model::collision::AllowReason::User,
+            );
+        }
+        Ok(world)
+    }
+
     /// Load the setup from a scene file and the models and grasps it names (or the overrides).
     pub fn load(paths: &SetupPaths) -> Result<ChairSetup, ChairError> {
         let scene = model::scene::Scene::from_file(&paths.scene)?;
@@ -416,22 +439,7 @@ impl ChairDomain {
                 moving_pairs.push((a.min(b), a.max(b)));
             }
         }
-        let mut world = CollisionWorld::new(
-            setup.robot.clone(),
-            setup.robot_base,
-            Some((setup.chair.clone(), setup.robot_base * setup.chair_pose)),
-            true,
-        )?;
-        world.compute_allowed_collisions(opts.acm_samples, 7);
-        // The chair has no floor-contact model (its back legs stand on the floor, its leg frame
-        // swings through it when folding): chair-floor pairs are not checked.
-        for k in 0..setup.chair.links().len() {
-            world.allow(
-                Part::Object(LinkId(k)),
-                Part::Floor,
-                model::collision::AllowReason::User,
-            );
-        }
+        let world = setup.collision_world(opts.acm_samples)?;
         let scratch = world.scratch();
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
         let mut d = ChairDomain {
