@@ -249,7 +249,18 @@ pub struct CollisionWorld {
     acm: Vec<Option<AllowReason>>,
     /// Body pairs checked by a query (groups differ and are not allowed).
     pairs: Vec<(u16, u16)>,
+    /// Bumped whenever `pairs` is rebuilt, so a [`MovingParts`] made earlier is not trusted.
+    generation: u64,
     skipped_meshes: Vec<String>,
+}
+
+/// The pairs that can change when only some parts move (e.g. one arm along a path whose ends
+/// are known to be free): each pair with at least one moving part. Made by
+/// [`CollisionWorld::moving_parts`] and valid for that world's allowed-collision matrix.
+#[derive(Clone, Debug)]
+pub struct MovingParts {
+    pairs: Vec<(u16, u16)>,
+    generation: u64,
 }
 
 impl std::fmt::Debug for CollisionWorld {
@@ -369,6 +380,7 @@ impl CollisionWorld {
             n_groups,
             acm: vec![None; n_groups * n_groups],
             pairs: Vec::new(),
+            generation: 0,
             skipped_meshes: skipped,
         };
         world.mark_adjacent();
@@ -497,6 +509,7 @@ impl CollisionWorld {
     }
 
     fn rebuild_pairs(&mut self) {
+        self.generation += 1;
         self.pairs.clear();
         for i in 0..self.bodies.len() {
             for j in (i + 1)..self.bodies.len() {
@@ -608,7 +621,56 @@ impl CollisionWorld {
     ) -> Result<Option<(Part, Part)>, ModelError> {
         self.check_lengths(robot_q, object_q)?;
         self.place(scratch, robot_q, object_q);
-        for &(i, j) in &self.pairs {
+        Ok(self.first_hit(scratch, &self.pairs, allow))
+    }
+
+    /// The pairs to check when only `moving` parts move: every checked pair with at least one
+    /// of them.
+    pub fn moving_parts(&self, moving: &[Part]) -> MovingParts {
+        let groups: Vec<usize> = moving.iter().map(|&p| self.group(p)).collect();
+        let pairs = self
+            .pairs
+            .iter()
+            .copied()
+            .filter(|&(i, j)| {
+                groups.contains(&self.bodies[i as usize].group)
+                    || groups.contains(&self.bodies[j as usize].group)
+            })
+            .collect();
+        MovingParts {
+            pairs,
+            generation: self.generation,
+        }
+    }
+
+    /// Like [`first_collision`](Self::first_collision), but checks only the pairs that
+    /// involve a moving part. The caller vouches that the other parts, as placed in this
+    /// state, are free of each other (they are where a full check found them free). A
+    /// `moving` made before the allowed pairs last changed is ignored: the query then checks
+    /// every pair.
+    pub fn first_collision_moving(
+        &self,
+        scratch: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+        moving: &MovingParts,
+    ) -> Result<Option<(Part, Part)>, ModelError> {
+        if moving.generation != self.generation {
+            return self.first_collision(scratch, robot_q, object_q, allow);
+        }
+        self.check_lengths(robot_q, object_q)?;
+        self.place(scratch, robot_q, object_q);
+        Ok(self.first_hit(scratch, &moving.pairs, allow))
+    }
+
+    fn first_hit(
+        &self,
+        scratch: &CollisionScratch,
+        pairs: &[(u16, u16)],
+        allow: &Allowances,
+    ) -> Option<(Part, Part)> {
+        for &(i, j) in pairs {
             let (i, j) = (i as usize, j as usize);
             if self.pair_collides(scratch, i, j) {
                 let (a, b) = (
@@ -616,11 +678,11 @@ impl CollisionWorld {
                     self.part(self.bodies[j].group),
                 );
                 if allow.is_empty() || !allow.allows(a, b) {
-                    return Ok(Some((a, b)));
+                    return Some((a, b));
                 }
             }
         }
-        Ok(None)
+        None
     }
 
     /// Whether the world state collides.

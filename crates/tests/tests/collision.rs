@@ -196,3 +196,74 @@ fn bad_lengths_are_errors_not_panics() {
         .in_collision(&mut s, &f.rest, &[], &Allowances::none())
         .is_err());
 }
+
+#[test]
+fn a_query_of_the_moving_arm_agrees_with_the_full_query() {
+    use rand::SeedableRng;
+    let mut f = fixture(None);
+    let shoulder = f.robot.link_id("r_shoulder_pan_link").unwrap();
+    let arm: Vec<Part> = f
+        .robot
+        .subtree(shoulder)
+        .into_iter()
+        .map(Part::Robot)
+        .collect();
+    let moving = f.world.moving_parts(&arm);
+    let chain = f
+        .robot
+        .chain("torso_lift_link", "r_gripper_tool_frame")
+        .unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut s = f.world.scratch();
+    let none = Allowances::none();
+    let (mut hits, mut free) = (0, 0);
+    for angle in [0.0, 0.75, 1.45] {
+        for _ in 0..300 {
+            let mut q = f.rest.clone();
+            chain.insert(&chain.random_configuration(&mut rng), &mut q);
+            let full = f
+                .world
+                .first_collision(&mut s, &q, &[angle], &none)
+                .unwrap();
+            let part = f
+                .world
+                .first_collision_moving(&mut s, &q, &[angle], &none, &moving)
+                .unwrap();
+            assert_eq!(full.is_some(), part.is_some(), "{full:?} vs {part:?}");
+            if full.is_some() {
+                hits += 1;
+            } else {
+                free += 1;
+            }
+        }
+    }
+    assert!(hits > 0 && free > 0, "{hits} hits, {free} free");
+    // The subset checks only what the right arm touches: with the left arm reaching down into
+    // the base it says free (the caller's contract: the still parts were checked before) ...
+    let mut q = f.rest.clone();
+    for (j, v) in [
+        ("torso_lift_joint", 0.0),
+        ("l_shoulder_pan_joint", 1.5),
+        ("l_shoulder_lift_joint", 1.3963),
+        ("l_upper_arm_roll_joint", 0.0),
+        ("l_elbow_flex_joint", 0.0),
+        ("l_wrist_flex_joint", -0.1),
+    ] {
+        q[f.robot.variable_index(j).unwrap()] = v;
+    }
+    let full = f.world.first_collision(&mut s, &q, &[0.0], &none).unwrap();
+    assert!(full.is_some());
+    let part = f
+        .world
+        .first_collision_moving(&mut s, &q, &[0.0], &none, &moving)
+        .unwrap();
+    assert_eq!(part, None);
+    // ... and after the allowed pairs change, the old subset is not trusted: the full query runs.
+    let head = Part::Robot(f.robot.link_id("head_tilt_link").unwrap());
+    f.world.allow(head, Part::Floor, AllowReason::User);
+    let stale = f
+        .world
+        .first_collision_moving(&mut s, &q, &[0.0], &none, &moving)
+        .unwrap();
+    assert!(stale.is_some());
+}

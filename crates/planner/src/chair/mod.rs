@@ -19,7 +19,7 @@ pub mod reachability;
 
 use std::collections::HashMap;
 
-use model::collision::{Allowances, CollisionScratch, CollisionWorld, Part};
+use model::collision::{Allowances, CollisionScratch, CollisionWorld, MovingParts, Part};
 use model::ik::{IkConfig, IkSolver};
 use model::{Chain, LinkId, RobotModel};
 use nalgebra::Isometry3;
@@ -278,6 +278,8 @@ pub struct ChairDomain {
     pub(crate) arms: [Arm; ARMS],
     pub(crate) world: CollisionWorld,
     pub(crate) scratch: CollisionScratch,
+    /// Per arm: the pairs that arm's links take part in, for paths where only it moves.
+    pub(crate) arm_pairs: [MovingParts; ARMS],
     pub(crate) q_full: Vec<f64>,
     pub(crate) torso_from_chair: Isometry3<f64>,
     pub(crate) grasp_link: Vec<LinkId>,
@@ -441,6 +443,23 @@ impl ChairDomain {
         }
         let world = setup.collision_world(opts.acm_samples)?;
         let scratch = world.scratch();
+        // An arm's parts: everything below its first link (the shoulder pan link).
+        let mut arm_parts: [Vec<Part>; ARMS] = [Vec::new(), Vec::new()];
+        for (i, parts) in arm_parts.iter_mut().enumerate() {
+            let first = setup
+                .robot
+                .link_id(&format!("{}_shoulder_pan_link", ARM_PREFIX[i]))?;
+            *parts = setup
+                .robot
+                .subtree(first)
+                .into_iter()
+                .map(Part::Robot)
+                .collect();
+        }
+        let arm_pairs = [
+            world.moving_parts(&arm_parts[0]),
+            world.moving_parts(&arm_parts[1]),
+        ];
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
         let mut d = ChairDomain {
             setup,
@@ -451,6 +470,7 @@ impl ChairDomain {
             arms,
             world,
             scratch,
+            arm_pairs,
             q_full,
             torso_from_chair,
             grasp_link,

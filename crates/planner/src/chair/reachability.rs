@@ -114,6 +114,21 @@ impl ChairDomain {
         extra: Option<(usize, GraspId)>,
         counters: &mut Counters,
     ) -> Option<(Part, Part)> {
+        self.collides_moving(robot, theta, stance, extra, None, counters)
+    }
+
+    /// The counted collision query of a world state; with `moving_arm`, only the pairs that
+    /// arm takes part in (for states along a path of that arm alone, whose ends were checked
+    /// in full, so that every other pair is as it was there).
+    pub(crate) fn collides_moving(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        moving_arm: Option<usize>,
+        counters: &mut Counters,
+    ) -> Option<(Part, Part)> {
         counters.collision_queries += 1;
         for (i, arm) in self.arms.iter().enumerate() {
             arm.chain
@@ -126,10 +141,19 @@ impl ChairDomain {
             extra,
         ];
         let allow = &self.allowance_cache[&key];
-        match self
-            .world
-            .first_collision(&mut self.scratch, &self.q_full, &[theta], allow)
-        {
+        let result = match moving_arm {
+            Some(arm) => self.world.first_collision_moving(
+                &mut self.scratch,
+                &self.q_full,
+                &[theta],
+                allow,
+                &self.arm_pairs[arm],
+            ),
+            None => self
+                .world
+                .first_collision(&mut self.scratch, &self.q_full, &[theta], allow),
+        };
+        match result {
             Ok(hit) => hit,
             // a malformed query counts as a collision: the planner can only become more careful
             Err(_) => Some((Part::Floor, Part::Floor)),
@@ -424,9 +448,10 @@ impl ChairDomain {
         let mut full = base.robot.clone();
         let mut buf = vec![0.0; ARM_DOF];
         let res = self.opts.free_path.resolution;
+        // The ends of a segment are checked in full; between them only this arm moves.
         let mut free = |q: &[f64]| {
             full[a0..a1].copy_from_slice(q);
-            self.collides(&full, theta, &stance, extra, counters)
+            self.collides_moving(&full, theta, &stance, extra, Some(arm), counters)
                 .is_none()
         };
         segment_free(a, b, res, &mut buf, &mut free)
