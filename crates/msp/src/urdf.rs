@@ -237,23 +237,26 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn print_tree(m: &RobotModel, link: model::LinkId, depth: usize) {
-    println!("{}{}", "  ".repeat(depth), m.link_name(link));
+    if depth == 0 {
+        println!("{}", m.link_name(link));
+    }
     for j in m.joints().iter().filter(|j| j.parent == link) {
         let extra = match (j.kind, j.limits, j.mimic) {
-            (_, _, Some(mm)) => format!(" mimic {}", m.joints()[mm.leader.0].name),
+            (_, _, Some(mm)) => format!(", mimic {}", m.joints()[mm.leader.0].name),
             (JointKind::Revolute | JointKind::Prismatic, Some(l), None) => {
                 format!(" [{}, {}]", l.lower, l.upper)
             }
             _ => String::new(),
         };
         println!(
-            "{}  `- {} ({}{})",
+            "{}`- {} ({}{}) -> {}",
             "  ".repeat(depth),
             j.name,
             j.kind.as_str(),
-            extra
+            extra,
+            m.link_name(j.child)
         );
-        print_tree(m, j.child, depth + 2);
+        print_tree(m, j.child, depth + 1);
     }
 }
 
