@@ -23,8 +23,13 @@
 //!   with a type name ending in `.v{SCHEMA_VERSION}` (iceoryx2 then refuses to connect peers
 //!   built against another schema).
 //! - Only integers, floats and arrays/structs of them (flags and enums are `u8` codes, never
-//!   `bool` or Rust enums), so *any* bit pattern is a valid value: a corrupted sample can be
-//!   read and rejected without undefined behaviour.
+//!   `bool` or Rust enums), with explicit `reserved` fields instead of padding, so *any* bit
+//!   pattern is a valid value: a corrupted sample can be read and rejected without undefined
+//!   behaviour. This is checked at compile time: every message and every struct inside one
+//!   derives [`bytemuck::Zeroable`] and [`bytemuck::Pod`] (the derive rejects padding and
+//!   fields that are not `Pod`), and [`Message`] requires `Pod`. Zeroing and copying messages
+//!   in place therefore needs no `unsafe` (the one left is iceoryx2's `assume_init` in
+//!   [`loan_empty`]).
 //! - Every message starts with a [`Header`]: `schema_version` ([`SCHEMA_VERSION`]),
 //!   `sequence` (per publisher) and `stamp` (seconds).
 //! - Every message has `validate()` (see [`Message::validate`]): schema version, NaN/inf,
@@ -53,6 +58,8 @@
 //! See `examples/echo.rs` for a publisher and a subscriber over iceoryx2.
 
 #![warn(missing_docs)]
+// The one `unsafe` left is in `transport::loan_empty` (allowed there, with its SAFETY note).
+#![deny(unsafe_code)]
 
 pub mod capacity;
 mod check;

@@ -2,6 +2,7 @@
 
 use core::fmt::Debug;
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::check;
@@ -18,7 +19,7 @@ pub const SCHEMA_VERSION: u32 = 1;
 
 /// The first field of every message.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.Header.v1")]
 pub struct Header {
     /// Must equal [`SCHEMA_VERSION`].
@@ -62,19 +63,28 @@ impl Header {
 }
 
 mod sealed {
-    /// Implemented only for this crate's message types, whose fields are all integers, floats
-    /// and arrays or structs of them: every bit pattern (in particular all zeros) is a valid
-    /// value, so a corrupted shared-memory sample can be read without undefined behaviour and
-    /// a message can be zero-initialised in place.
-    ///
-    /// # Safety
-    /// Only for `repr(C)` types made of integers, floats and arrays/structs thereof.
-    pub unsafe trait AnyBitPattern {}
+    /// Keeps [`super::Message`] implemented by this crate's types only. It is an ordinary
+    /// (safe) trait: soundness does not depend on it (see [`super::Message`]).
+    pub trait Sealed {}
 }
-pub(crate) use sealed::AnyBitPattern;
+pub(crate) use sealed::Sealed;
 
-/// What all message types have in common. Sealed: implemented by this crate's types only.
-pub trait Message: ZeroCopySend + Debug + Sized + 'static + sealed::AnyBitPattern {
+/// What all message types have in common. Sealed: implemented by this crate's types only,
+/// so that every `T: Message` is one of the schema's types with its own [`Topic`].
+///
+/// The sealing is not what makes the zero-copy handling sound: the [`bytemuck::Pod`] bound
+/// is. It is derived (`#[derive(Zeroable, Pod)]`) on every message and every struct inside
+/// one, and the derive checks at compile time that the type is `repr(C)`, has no padding and
+/// that all its fields are `Pod` (integers, floats and arrays/structs of them). So every bit
+/// pattern, all zeros in particular, is a valid value (a corrupted shared-memory sample can
+/// be read and rejected without undefined behaviour, a message can be zeroed in place), and
+/// every byte is initialised (a message can be copied as bytes).
+///
+/// `Pod` implies `Copy`, but never copy a [`crate::Plan`] by value (about 1 MiB): use
+/// [`Message::boxed_copy`] or build it in place.
+pub trait Message:
+    ZeroCopySend + Debug + Sized + 'static + Pod + Zeroable + sealed::Sealed
+{
     /// The type's name, used in error messages.
     const NAME: &'static str;
     /// The service this type travels on.
@@ -89,55 +99,41 @@ pub trait Message: ZeroCopySend + Debug + Sized + 'static + sealed::AnyBitPatter
     fn validate(&self) -> Result<(), MessageError>;
 
     /// An empty message on the heap (all counts zero, current schema version), built without
-    /// going through the stack (a [`crate::Plan`] is about 1 MiB).
+    /// going through the stack (a [`crate::Plan`] is about 1 MiB): a zeroed heap allocation
+    /// ([`bytemuck::zeroed_box`]).
     fn new_boxed() -> Box<Self> {
-        let layout = std::alloc::Layout::new::<Self>();
-        // SAFETY: message types are never zero-sized; the allocation is zeroed, which is a
-        // valid `Self` (AnyBitPattern), and has `Self`'s layout, so `Box` may own it.
-        let mut b = unsafe {
-            let ptr = std::alloc::alloc_zeroed(layout).cast::<Self>();
-            if ptr.is_null() {
-                std::alloc::handle_alloc_error(layout);
-            }
-            Box::from_raw(ptr)
-        };
+        let mut b = bytemuck::zeroed_box::<Self>();
         b.header_mut().schema_version = SCHEMA_VERSION;
         b
     }
 
     /// Resets `self` in place to the empty message (all zeros, current schema version).
     fn reset(&mut self) {
-        // SAFETY: AnyBitPattern guarantees all zeros is a valid value.
-        unsafe { core::ptr::write_bytes(self as *mut Self, 0, 1) };
+        bytemuck::write_zeroes(self);
         self.header_mut().schema_version = SCHEMA_VERSION;
     }
 
-    /// Copies `self` into a new heap allocation without a stack temporary.
+    /// Copies `self` into a new heap allocation without a stack temporary (byte copy into a
+    /// zeroed allocation).
     fn boxed_copy(&self) -> Box<Self> {
-        let mut b = Box::<Self>::new_uninit();
-        // SAFETY: the destination is a fresh allocation of one `Self`, the source a valid
-        // `Self`; every bit pattern is valid (AnyBitPattern), so a byte copy is a valid value.
-        unsafe {
-            core::ptr::copy_nonoverlapping(self as *const Self, b.as_mut_ptr(), 1);
-            b.assume_init()
-        }
+        let mut b = bytemuck::zeroed_box::<Self>();
+        bytemuck::bytes_of_mut(&mut *b).copy_from_slice(bytemuck::bytes_of(self));
+        b
     }
 }
 
 /// A zeroed value with the current schema version (for the small message types' `Default`).
 pub(crate) fn empty<T: Message>() -> T {
-    // SAFETY: AnyBitPattern guarantees all zeros is a valid value.
-    let mut v: T = unsafe { core::mem::zeroed() };
+    let mut v = T::zeroed();
     v.header_mut().schema_version = SCHEMA_VERSION;
     v
 }
 
-/// Implements [`Message`], `AnyBitPattern` and `Default` (small types) for a message type
-/// whose inherent `check(&self, ctx)` does the validation.
+/// Implements [`Message`] (and its seal) for a message type whose inherent `check(&self, ctx)`
+/// does the validation. The type must derive `Zeroable` and `Pod`.
 macro_rules! impl_message {
     ($ty:ident, $topic:expr) => {
-        // SAFETY: the type is repr(C) and made of integers, floats and arrays/structs of them.
-        unsafe impl $crate::message::AnyBitPattern for $ty {}
+        impl $crate::message::Sealed for $ty {}
         impl $crate::message::Message for $ty {
             const NAME: &'static str = stringify!($ty);
             const TOPIC: $crate::names::Topic = $topic;

@@ -2,6 +2,7 @@
 
 use core::fmt;
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::capacity::{
@@ -22,7 +23,7 @@ pub const NO_ARM: u8 = u8::MAX;
 /// Ask the planner for a plan from the current world state to a goal chair angle. Published by
 /// `executor` (at start and after each divergence); received by `planner`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.PlanRequest.v1")]
 pub struct PlanRequest {
     /// Schema version, sequence, time of the request.
@@ -173,7 +174,7 @@ impl PlanStatus {
 
 /// One step of a [`Plan`]: what it does and which rows of [`Plan::points`] are its path.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.PlanStep.v1")]
 pub struct PlanStep {
     /// [`StepKind`] code.
@@ -214,13 +215,14 @@ impl PlanStep {
 
 /// A multi-step plan. Published by `planner` in answer to a [`PlanRequest`]; received by
 /// `executor`. About 1 MiB (see `docs/IPC.md`): build it in place in a loaned sample or with
-/// [`crate::Message::new_boxed`], never on the stack.
+/// [`crate::Message::new_boxed`], never on the stack. It is `Copy` only because
+/// [`bytemuck::Pod`] requires it: copy it with [`crate::Message::boxed_copy`], not by value.
 ///
 /// Path rows are flat: row `r` is `points[r][..joint_count + 1]`, the planned joints (in the
 /// order of `joint_ids`) then the chair angle. Step `s` owns rows
 /// `steps[s].first_point .. steps[s].first_point + steps[s].point_count`.
 #[repr(C)]
-#[derive(PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.Plan.v1")]
 pub struct Plan {
     /// Schema version, sequence, time the plan was made.

@@ -4,6 +4,7 @@
 //! Joint order is the robot model's order (the `model` crate's joint list for the robot); a
 //! message carries the first `count` joints of it.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::capacity::{MAX_GRIPPERS, MAX_JOINTS};
@@ -40,7 +41,7 @@ fn same_len(
 /// `executor`, which also copies it into each [`crate::PlanRequest`]. `header.stamp` is the
 /// measurement time.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.JointState.v1")]
 pub struct JointState {
     /// Schema version, sequence, measurement time.
@@ -110,7 +111,7 @@ impl JointState {
 /// Commanded joint setpoints. Published by `executor` at the fixed control rate (e.g. 1 kHz);
 /// received by `sim` (or the drivers). `header.stamp` is the time the setpoint is for.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.JointCommand.v1")]
 pub struct JointCommand {
     /// Schema version, sequence, setpoint time.
@@ -190,7 +191,7 @@ impl JointCommand {
 
 /// Setpoint for one gripper.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.GripperSetpoint.v1")]
 pub struct GripperSetpoint {
     /// Target opening between the fingers (m, >= 0).
@@ -202,7 +203,7 @@ pub struct GripperSetpoint {
 /// Commanded gripper setpoints, index = gripper index (PR2: 0 left, 1 right). Published by
 /// `executor`; received by `sim` (or the drivers).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.GripperCommand.v1")]
 pub struct GripperCommand {
     /// Schema version, sequence, setpoint time.
@@ -260,7 +261,7 @@ impl GripperCommand {
 
 /// Measured state of one gripper.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.GripperReading.v1")]
 pub struct GripperReading {
     /// Opening between the fingers (m, >= 0).
@@ -283,7 +284,7 @@ impl GripperReading {
 /// Measured gripper states, index = gripper index. Published by `sim` (or the drivers);
 /// received by `executor`, which also copies it into each [`crate::PlanRequest`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.GripperState.v1")]
 pub struct GripperState {
     /// Schema version, sequence, measurement time.

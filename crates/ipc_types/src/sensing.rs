@@ -1,6 +1,7 @@
 //! Camera and estimator messages: [`TagDetections`] (sim/camera → estimator) and
 //! [`ChairEstimate`] (estimator → executor, planner).
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::capacity::MAX_TAGS_PER_FRAME;
@@ -11,7 +12,7 @@ use crate::names::Topic;
 
 /// One detected tag: its pose in the camera (optical) frame.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.TagDetection.v1")]
 pub struct TagDetection {
     /// Tag id (the scene file's tag ids).
@@ -81,7 +82,7 @@ impl TagDetection {
 /// The tags detected in one camera frame. Published by `sim` (or a camera driver) at camera
 /// rate; received by `estimator`. `header.stamp` is the image's capture time.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.TagDetections.v1")]
 pub struct TagDetections {
     /// Schema version, sequence, capture time.
@@ -153,7 +154,7 @@ impl TagDetections {
 /// frames arrive so that staleness shows); received by `executor` and `planner`.
 /// `header.stamp` is the time the estimate refers to.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.ChairEstimate.v1")]
 pub struct ChairEstimate {
     /// Schema version, sequence, estimate time.

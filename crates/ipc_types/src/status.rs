@@ -1,5 +1,6 @@
 //! [`ExecutorStatus`] (executor → launcher / UI).
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::capacity::MAX_PLAN_STEPS;
@@ -80,7 +81,7 @@ impl DivergenceKind {
 
 /// Control-loop timing statistics (seconds), since the executor started.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.CycleStats.v1")]
 pub struct CycleStats {
     /// Nominal cycle period (> 0 once running).
@@ -100,7 +101,7 @@ pub struct CycleStats {
 /// Executor progress report. Published by `executor` at a low rate (e.g. 50 Hz) and on every
 /// state change; received by the launcher / UI.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
 #[type_name("msp.ExecutorStatus.v1")]
 pub struct ExecutorStatus {
     /// Schema version, sequence, time of the report.

@@ -87,18 +87,19 @@ pub fn open_service<S: Service, T: Message>(
 
 /// Loans a sample and initialises it in shared memory to the empty message (zeros, current
 /// schema version) without building it on the stack.
+#[allow(unsafe_code)]
 pub fn loan_empty<S: Service, T: Message>(
     publisher: &Publisher<S, T, ()>,
 ) -> Result<SampleMut<S, T, ()>, LoanError> {
     let mut sample = publisher.loan_uninit()?;
-    // SAFETY: `Message` is sealed to types for which all zeros is a valid value
-    // (`AnyBitPattern`), so after zeroing the payload is initialised.
-    unsafe {
-        core::ptr::write_bytes(sample.payload_mut().as_mut_ptr(), 0, 1);
-        let mut sample = sample.assume_init();
-        sample.payload_mut().header_mut().schema_version = SCHEMA_VERSION;
-        Ok(sample)
-    }
+    // Zeroes the payload in place (`MaybeUninit<T>` is `Zeroable`; no stack temporary).
+    bytemuck::write_zeroes(sample.payload_mut());
+    // SAFETY: the whole payload was just zeroed, and all zeros is a valid `T`: `Message`
+    // requires `T: bytemuck::Zeroable` (derived, so checked at compile time). iceoryx2 has no
+    // safe way to initialise a loaned sample in place, hence this one `unsafe`.
+    let mut sample = unsafe { sample.assume_init() };
+    sample.payload_mut().header_mut().schema_version = SCHEMA_VERSION;
+    Ok(sample)
 }
 
 /// A publisher of `T` that numbers messages (`header.sequence` = 0, 1, 2, ...) and validates
@@ -140,8 +141,8 @@ impl<S: Service, T: Message> MessagePublisher<S, T> {
     /// publisher's next sequence number.
     pub fn send_copy(&mut self, msg: &T) -> Result<u64, TransportError> {
         self.send_with(|dst| {
-            // SAFETY: both point to valid, distinct `T`s; all bit patterns of `T` are valid.
-            unsafe { core::ptr::copy_nonoverlapping(msg as *const T, dst as *mut T, 1) };
+            // `T: bytemuck::Pod`: no padding, so a byte copy copies the whole value.
+            bytemuck::bytes_of_mut(dst).copy_from_slice(bytemuck::bytes_of(msg));
             Ok(())
         })
     }

@@ -33,12 +33,10 @@ impl XorShift {
     }
 }
 
-/// The message's bytes, for corruption tests. Messages here always come from `new_boxed`,
-/// `Default` or a copy of one, so every byte (padding included) is initialised.
+/// The message's bytes, for corruption tests (`Message` types are `bytemuck::Pod`: no
+/// padding, any bit pattern valid).
 pub fn bytes_mut<T: Message>(msg: &mut T) -> &mut [u8] {
-    // SAFETY: `Message` types accept any bit pattern (documented contract of the trait), and
-    // the memory is fully initialised (see above).
-    unsafe { std::slice::from_raw_parts_mut(msg as *mut T as *mut u8, size_of::<T>()) }
+    bytemuck::bytes_of_mut(msg)
 }
 
 pub fn fill_random<T: Message>(msg: &mut T, rng: &mut XorShift) {
