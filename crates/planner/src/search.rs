@@ -139,6 +139,16 @@ pub enum Failure {
     TimeLimit(u128),
 }
 
+/// What checking a candidate successor gave.
+enum Accepted {
+    /// Not reachable, or its configuration was already reached.
+    No,
+    /// A new node (its index).
+    Node(usize),
+    /// A new node that satisfies the goal.
+    Goal(usize),
+}
+
 /// The result of a search.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchOutcome {
@@ -382,24 +392,11 @@ impl<D: Domain> Search<'_, D> {
             let state = self.nodes[n].state.clone();
             self.domain.prepare(&state, &cands, &mut self.counters);
             for cand in cands {
-                if self.closed.contains(&cand.predicted) {
-                    self.stats.duplicates += 1;
-                    continue;
+                match self.accept(n, &cand) {
+                    Accepted::Goal(child) => return Ok(child),
+                    Accepted::Node(child) => queue.push_back(child),
+                    Accepted::No => {}
                 }
-                let Some((state, step)) = self.realize(n, &cand) else {
-                    continue;
-                };
-                let key = self.domain.key(&state);
-                if !self.closed.insert(key) {
-                    self.stats.duplicates += 1;
-                    continue;
-                }
-                let goal = self.domain.is_goal(&state);
-                let child = self.push_node(state, Some(n), Some(step));
-                if goal {
-                    return Ok(child);
-                }
-                queue.push_back(child);
             }
         }
         Err(self.exhausted())
@@ -445,24 +442,35 @@ impl<D: Domain> Search<'_, D> {
                 return Err(self.exhausted());
             };
             let cand = cands[entry.candidate].clone();
-            if self.closed.contains(&cand.predicted) {
-                self.stats.duplicates += 1;
-                continue;
+            match self.accept(entry.parent, &cand) {
+                Accepted::Goal(child) => return Ok(child),
+                Accepted::Node(child) => frontier = Some(child),
+                Accepted::No => {}
             }
-            let Some((state, step)) = self.realize(entry.parent, &cand) else {
-                continue;
-            };
-            let key = self.domain.key(&state);
-            if !self.closed.insert(key) {
-                self.stats.duplicates += 1;
-                continue;
-            }
-            let goal = self.domain.is_goal(&state);
-            let child = self.push_node(state, Some(entry.parent), Some(step));
-            if goal {
-                return Ok(child);
-            }
-            frontier = Some(child);
+        }
+    }
+
+    /// Checks a candidate successor of node `parent` (skipping configurations already closed)
+    /// and, when it is reachable, adds it to the graph and closes its configuration.
+    fn accept(&mut self, parent: usize, cand: &Candidate) -> Accepted {
+        if self.closed.contains(&cand.predicted) {
+            self.stats.duplicates += 1;
+            return Accepted::No;
+        }
+        let Some((state, step)) = self.realize(parent, cand) else {
+            return Accepted::No;
+        };
+        let key = self.domain.key(&state);
+        if !self.closed.insert(key) {
+            self.stats.duplicates += 1;
+            return Accepted::No;
+        }
+        let goal = self.domain.is_goal(&state);
+        let child = self.push_node(state, Some(parent), Some(step));
+        if goal {
+            Accepted::Goal(child)
+        } else {
+            Accepted::Node(child)
         }
     }
 
