@@ -30,7 +30,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run the main job: load the robot, chair, grasps and scene and exercise the pipeline.
+    /// Run the main job: grasp reachability map, then fold and unfold planned and validated.
     Demo(demo::DemoArgs),
     /// Inspect a URDF: structure, forward and inverse kinematics.
     #[command(subcommand)]
