@@ -1,0 +1,54 @@
+//! The `msp bench` commands keep reporting the fields BENCHMARKS.md and the issues name (run
+//! here on small samples; the figures themselves are measured in release builds, not here).
+
+mod common;
+
+use common::*;
+
+fn bench(args: &[&str]) -> serde_json::Value {
+    let o = msp(args);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    json(&o)
+}
+
+fn number(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("`{key}` missing or not a number in {v}"))
+}
+
+#[test]
+fn bench_ik_reports_success_median_p99_and_the_k_ratio() {
+    let v = bench(&["bench", "ik", "--targets", "30", "--json"]);
+    let rate = number(&v, "success_rate");
+    assert!((0.9..=1.0).contains(&rate), "{rate}");
+    assert!(number(&v, "median_us") > 0.0 && number(&v, "p99_us") >= number(&v, "median_us"));
+    assert!(number(&v, "k_over_msp_median") > 0.0);
+    assert_eq!(v["arms"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn bench_fk_and_collision_report_their_figures() {
+    let fk = bench(&["bench", "fk", "--states", "50", "--json"]);
+    assert!(number(&fk, "both_arms_fk_ns") > 0.0);
+    let c = bench(&["bench", "collision", "--states", "50", "--json"]);
+    assert!(number(&c, "median_us_random_states") > 0.0);
+    assert!(number(&c, "checked_pairs") > 100.0);
+}
+
+#[test]
+fn bench_estimate_reports_time_and_accuracy() {
+    let v = bench(&["bench", "estimate", "--samples", "50", "--json"]);
+    assert!(number(&v, "us_per_estimate") > 0.0);
+    assert!(number(&v, "rms_deg") <= 0.5, "{v}");
+    assert!(number(&v, "max_deg") <= 2.0, "{v}");
+}
+
+#[test]
+fn bench_plan_reports_both_searches_and_the_step_count() {
+    let v = bench(&["bench", "plan", "--runs", "1", "--json"]);
+    assert!(number(&v, "astar_median_ms") > 0.0);
+    assert!(number(&v, "bfs_median_ms") > 0.0);
+    assert_eq!(v["steps"], v["bfs_steps"]);
+    assert_eq!(v["steps"], 6);
+}
