@@ -2,9 +2,11 @@
 //!
 //! Levenberg-Marquardt with the error-dependent damping of Sugihara (2011): the step solves
 //! `(J'J'^T + λ I) y = e'`, `Δq = J'^T y`, with `λ = ½|e'|² + λ₀`, where `J'` and `e'` weight the
-//! orientation rows so that metres and radians compare. Joint limits are respected by clamping
-//! every step; continuous joints are left free and the result is wrapped to the turn nearest the
-//! seed. An attempt that stalls (a limit, a singularity) restarts from a random configuration.
+//! orientation rows so that metres and radians compare. Joint limits are respected with an
+//! active set: a joint on a limit that the step would push past it is taken out of the
+//! Jacobian and the step solved again, so the other joints make up for it (plain clamping would
+//! stall there and cost a restart); every step is then clamped. Continuous joints are left free
+//! and the result is wrapped to the turn nearest the seed. An attempt that stalls (a limit, a singularity) restarts from a random configuration.
 //! The first attempt starts from the seed, so the answer is normally the solution nearest it;
 //! when the seed attempt fails, a few extra restarts are spent and the solution nearest the seed
 //! among them is returned.
@@ -209,18 +211,44 @@ impl IkSolver {
                     break;
                 }
             }
-            let mut a = Matrix6::identity() * (energy + cfg.damping);
             for c in cols.iter_mut().take(n) {
                 c.fixed_rows_mut::<3>(3).scale_mut(w);
-                a.ger(1.0, c, c, 1.0);
             }
-            let Some(chol) = a.cholesky() else { break };
-            let y = chol.solve(&e);
-            let mut largest = 0.0f64;
+            // Solve; a joint that sits on a limit and would be pushed past it is taken out of
+            // the Jacobian and the step solved again, so the other joints make up for it
+            // instead of the clamp eating the step (active-set handling of the limits).
             let mut dq = [0.0; MAX_CHAIN_DOF];
-            for i in 0..n {
-                dq[i] = cols[i].dot(&y);
-                largest = largest.max(dq[i].abs());
+            let mut blocked = [false; MAX_CHAIN_DOF];
+            let mut solved = false;
+            for _pass in 0..2 {
+                let mut a = Matrix6::identity() * (energy + cfg.damping);
+                for (c, _) in cols.iter().take(n).zip(&blocked).filter(|(_, b)| !**b) {
+                    a.ger(1.0, c, c, 1.0);
+                }
+                let Some(chol) = a.cholesky() else { break };
+                let y = chol.solve(&e);
+                let mut newly_blocked = false;
+                for i in 0..n {
+                    dq[i] = if blocked[i] { 0.0 } else { cols[i].dot(&y) };
+                    if !continuous[i]
+                        && ((q[i] <= limits[i].lower && dq[i] < 0.0)
+                            || (q[i] >= limits[i].upper && dq[i] > 0.0))
+                    {
+                        blocked[i] = true;
+                        newly_blocked = true;
+                    }
+                }
+                solved = true;
+                if !newly_blocked {
+                    break;
+                }
+            }
+            if !solved {
+                break;
+            }
+            let mut largest = 0.0f64;
+            for d in dq.iter().take(n) {
+                largest = largest.max(d.abs());
             }
             let scale = if largest > cfg.max_step {
                 cfg.max_step / largest
