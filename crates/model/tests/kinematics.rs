@@ -178,3 +178,49 @@ fn mimic_joints_follow_their_leader() {
         );
     }
 }
+
+#[test]
+fn ik_keeps_the_solution_nearest_the_seed_and_wraps_continuous_joints() {
+    let m = reference();
+    let chain = m.chain("torso_lift_link", "r_gripper_tool_frame").unwrap();
+    let first = IkSolver::new(
+        chain.clone(),
+        IkConfig {
+            extra_solutions: 0,
+            ..IkConfig::default()
+        },
+    );
+    let nearest = IkSolver::new(
+        chain.clone(),
+        IkConfig {
+            extra_solutions: 3,
+            ..IkConfig::default()
+        },
+    );
+    let mut cases = ChaCha8Rng::seed_from_u64(9);
+    let (mut restarted, mut nearer) = (0, 0);
+    for k in 0..200 {
+        let target = chain.fk(&random_chain_q(&chain, &mut cases));
+        let seed = random_chain_q(&chain, &mut cases);
+        // The same random stream for both: the attempts agree up to the first solution, after
+        // which `nearest` looks for three more and keeps the closest.
+        let a = first.solve(&target, &seed, &mut ChaCha8Rng::seed_from_u64(k));
+        let b = nearest.solve(&target, &seed, &mut ChaCha8Rng::seed_from_u64(k));
+        let (Ok(a), Ok(b)) = (a, b) else { continue };
+        let (da, db) = (first.distance(&a.q, &seed), nearest.distance(&b.q, &seed));
+        assert!(db <= da + 1e-12, "case {k}: {db} > {da}");
+        if a.restarts > 0 {
+            restarted += 1;
+            nearer += (db < da - 1e-6) as usize;
+        }
+        for (i, &c) in chain.continuous().iter().enumerate() {
+            if c {
+                assert!((b.q[i] - seed[i]).abs() <= std::f64::consts::PI + 1e-9);
+            }
+        }
+    }
+    assert!(
+        restarted > 0 && nearer > 0,
+        "{restarted} restarted, {nearer} nearer"
+    );
+}
