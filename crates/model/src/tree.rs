@@ -761,6 +761,36 @@ impl RobotModel {
         out
     }
 
+    /// The link that `link` is rigidly attached to: climbing fixed joints up to the first link
+    /// whose own joint moves (or the root).
+    pub fn rigid_root(&self, link: LinkId) -> LinkId {
+        let mut l = link;
+        while let Some(j) = self.links[l.0].parent_joint {
+            let joint = &self.joints[j.0];
+            if joint.kind != JointKind::Fixed {
+                break;
+            }
+            l = joint.parent;
+        }
+        l
+    }
+
+    /// For every moving joint, the pair of rigid bodies (their [`rigid_root`](Self::rigid_root)
+    /// links, smaller id first) whose relative pose it changes.
+    pub fn moving_link_pairs(&self) -> Vec<(LinkId, LinkId)> {
+        let mut out: Vec<(LinkId, LinkId)> = self
+            .joints
+            .iter()
+            .filter(|j| j.kind != JointKind::Fixed)
+            .map(|j| {
+                let (a, b) = (self.rigid_root(j.parent), self.rigid_root(j.child));
+                (a.min(b), a.max(b))
+            })
+            .collect();
+        out.dedup();
+        out
+    }
+
     /// Whether two links are joined directly by a joint.
     pub fn adjacent(&self, a: LinkId, b: LinkId) -> bool {
         let parent_of = |l: LinkId| {

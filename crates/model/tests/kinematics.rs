@@ -224,3 +224,30 @@ fn ik_keeps_the_solution_nearest_the_seed_and_wraps_continuous_joints() {
         "{restarted} restarted, {nearer} nearer"
     );
 }
+
+#[test]
+fn rigid_bodies_and_the_joints_between_them() {
+    let chair = RobotModel::from_urdf_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/folding_chair.urdf"
+    ))
+    .unwrap();
+    let id = |n: &str| chair.link_id(n).unwrap();
+    let mut pairs = chair.moving_link_pairs();
+    pairs.sort();
+    let mut want = vec![
+        (id("chair_back"), id("chair_seat")),
+        (id("chair_back"), id("chair_legs")),
+    ];
+    for p in want.iter_mut() {
+        *p = (p.0.min(p.1), p.0.max(p.1));
+    }
+    want.sort();
+    assert_eq!(pairs, want);
+    // On the PR2, the tool frame hangs from the palm by fixed joints down to the wrist roll link.
+    let m = reference();
+    assert_eq!(
+        m.rigid_root(m.link_id("r_gripper_tool_frame").unwrap()),
+        m.link_id("r_wrist_roll_link").unwrap()
+    );
+}

@@ -13,7 +13,7 @@
 //! that grasp. Finally the chair must end at the goal.
 
 use model::collision::{Allowances, CollisionWorld, Part};
-use model::{Chain, LinkId, RobotModel};
+use model::{Chain, LinkId};
 use nalgebra::Isometry3;
 use serde::Serialize;
 
@@ -104,17 +104,6 @@ struct Replay<'a> {
     moving_pairs: Vec<(LinkId, LinkId)>,
 }
 
-fn rigid_root(m: &RobotModel, mut l: LinkId) -> LinkId {
-    while let Some(j) = m.links()[l.0].parent_joint {
-        let joint = &m.joints()[j.0];
-        if joint.kind != model::JointKind::Fixed {
-            break;
-        }
-        l = joint.parent;
-    }
-    l
-}
-
 impl Replay<'_> {
     fn grasp(&self, name: &str) -> Option<(LinkId, Isometry3<f64>)> {
         let g = self.setup.grasps.iter().find(|g| g.name == name)?;
@@ -199,15 +188,7 @@ pub fn validate_chair_plan(
     }
     let world = setup.collision_world(cfg.acm_samples)?;
     let chair = &setup.chair;
-    let moving_pairs = chair
-        .joints()
-        .iter()
-        .filter(|j| j.kind != model::JointKind::Fixed)
-        .map(|j| {
-            let (a, b) = (rigid_root(chair, j.parent), rigid_root(chair, j.child));
-            (a.min(b), a.max(b))
-        })
-        .collect();
+    let moving_pairs = chair.moving_link_pairs();
     let r = Replay {
         setup,
         cfg: *cfg,
@@ -273,7 +254,7 @@ impl Replay<'_> {
                         .map(|h| {
                             h.as_deref()
                                 .and_then(|n| self.grasp(n))
-                                .map(|(l, _)| rigid_root(&self.setup.chair, l))
+                                .map(|(l, _)| self.setup.chair.rigid_root(l))
                         })
                         .collect();
                     let ok = match (links[0], links[1]) {

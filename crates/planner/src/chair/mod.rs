@@ -433,14 +433,7 @@ impl ChairDomain {
                 })?;
             grasp_link.push(l);
         }
-        let chair = &setup.chair;
-        let mut moving_pairs = Vec::new();
-        for j in chair.joints() {
-            if j.kind != model::JointKind::Fixed {
-                let (a, b) = (rigid_root(chair, j.parent), rigid_root(chair, j.child));
-                moving_pairs.push((a.min(b), a.max(b)));
-            }
-        }
+        let moving_pairs = setup.chair.moving_link_pairs();
         let world = setup.collision_world(opts.acm_samples)?;
         let scratch = world.scratch();
         // An arm's parts: everything below its first link (the shoulder pan link).
@@ -592,8 +585,8 @@ impl ChairDomain {
             return false;
         };
         let (la, lb) = (
-            rigid_root(&self.setup.chair, la),
-            rigid_root(&self.setup.chair, lb),
+            self.setup.chair.rigid_root(la),
+            self.setup.chair.rigid_root(lb),
         );
         let key = (la.min(lb), la.max(lb));
         la != lb && self.moving_pairs.contains(&key)
@@ -630,18 +623,6 @@ impl ChairDomain {
             path,
         }
     }
-}
-
-/// The link a link is rigidly attached to, climbing fixed joints.
-fn rigid_root(m: &RobotModel, mut l: LinkId) -> LinkId {
-    while let Some(j) = m.links()[l.0].parent_joint {
-        let joint = &m.joints()[j.0];
-        if joint.kind != model::JointKind::Fixed {
-            break;
-        }
-        l = joint.parent;
-    }
-    l
 }
 
 impl ChairDomain {
@@ -726,7 +707,7 @@ impl ChairDomain {
         let arm_cost = |arm: usize, l: LinkId| -> Option<u32> {
             let feasible_on = |g: GraspId| {
                 self.goal_ok[arm].get(g as usize).copied().unwrap_or(false)
-                    && self.grasp_link(g).map(|x| rigid_root(&self.setup.chair, x)) == Some(l)
+                    && self.grasp_link(g).map(|x| self.setup.chair.rigid_root(x)) == Some(l)
             };
             if !(0..n as GraspId).any(feasible_on) {
                 return None;
