@@ -20,13 +20,33 @@ fn setup() -> ChairSetup {
 }
 
 fn run(setup: &ChairSetup, from: f64, to: f64, kind: SearchKind) -> SearchOutcome {
-    let mut d = ChairDomain::new(setup.clone(), ChairOptions::default(), to).unwrap();
+    run_with(
+        setup,
+        ChairOptions::default(),
+        from,
+        to,
+        kind,
+        SearchConfig::default().seed,
+    )
+}
+
+/// A fresh domain with `opts`, planned from the rest posture at `from` to `to`.
+fn run_with(
+    setup: &ChairSetup,
+    opts: ChairOptions,
+    from: f64,
+    to: f64,
+    kind: SearchKind,
+    seed: u64,
+) -> SearchOutcome {
+    let mut d = ChairDomain::new(setup.clone(), opts, to).unwrap();
     let start = d.start_at_rest(from);
     plan(
         &mut d,
         start,
         &SearchConfig {
             kind,
+            seed,
             ..SearchConfig::default()
         },
     )
@@ -261,17 +281,7 @@ fn bfs_and_astar_agree_across_discretisations_and_seeds() {
                 angles,
                 ..ChairOptions::default()
             };
-            let mut d = ChairDomain::new(s.clone(), opts, folded).unwrap();
-            let start = d.start_at_rest(open);
-            let o = plan(
-                &mut d,
-                start,
-                &SearchConfig {
-                    kind,
-                    seed,
-                    ..SearchConfig::default()
-                },
-            );
+            let o = run_with(&s, opts, open, folded, kind, seed);
             let p = o.plan.expect("fold plans");
             check_valid(&s, &p, folded);
             counts.push(p.steps.len());
@@ -291,16 +301,7 @@ fn parallel_intersection_sampling_gives_the_same_plans() {
                 threads,
                 ..ChairOptions::default()
             };
-            let mut d = ChairDomain::new(s.clone(), opts, folded).unwrap();
-            let start = d.start_at_rest(open);
-            let o = plan(
-                &mut d,
-                start,
-                &SearchConfig {
-                    kind,
-                    ..SearchConfig::default()
-                },
-            );
+            let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
             plans.push((o.plan.expect("fold plans"), o.stats.expanded));
         }
         assert_eq!(plans[0], plans[1], "{kind:?}");
@@ -317,16 +318,7 @@ fn release_at_goal_backs_both_grippers_off_and_validates() {
             release_at_goal: true,
             ..ChairOptions::default()
         };
-        let mut d = ChairDomain::new(s.clone(), opts, folded).unwrap();
-        let start = d.start_at_rest(open);
-        let o = plan(
-            &mut d,
-            start,
-            &SearchConfig {
-                kind,
-                ..SearchConfig::default()
-            },
-        );
+        let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
         let p = o.plan.expect("plans");
         let last_two: Vec<StepKind> = p.steps.iter().rev().take(2).map(|s| s.kind).collect();
         assert_eq!(last_two, vec![StepKind::Release, StepKind::Release]);
