@@ -17,11 +17,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
-use model::collision::{Allowances, CollisionWorld};
-use model::grasps::GraspSet;
+use model::collision::Allowances;
 use model::ik::{IkConfig, IkSolver};
-use model::scene::Scene;
-use model::RobotModel;
+use planner::chair::ChairSetup;
 use rand::SeedableRng;
 use serde::Serialize;
 
@@ -153,16 +151,17 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
 /// Solves IK for every grasp, arm and test angle and checks each grasping state for collisions.
 fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
     let t_start = Instant::now();
-    let scene = Scene::from_file(&args.scene)
-        .with_context(|| format!("loading scene {}", args.scene.display()))?;
-    let robot = RobotModel::from_urdf_file(&scene.robot.urdf)
-        .with_context(|| format!("loading {}", scene.robot.urdf.display()))?;
-    let chair = RobotModel::from_urdf_file(&scene.chair.urdf)
-        .with_context(|| format!("loading {}", scene.chair.urdf.display()))?;
-    let grasps = GraspSet::from_file(&scene.chair.grasps)
-        .with_context(|| format!("loading {}", scene.chair.grasps.display()))?;
-    let link_names: Vec<&str> = chair.links().iter().map(|l| l.name.as_str()).collect();
-    grasps.validate_links(&link_names)?;
+    // The planner's own setup and collision world, so that the map shows exactly what the
+    // planner searches over.
+    let files = crate::plan::ModelFiles {
+        scene: args.scene.clone(),
+        robot: None,
+        object: None,
+        grasps: None,
+    };
+    let setup = ChairSetup::load(&files.setup_paths(0))
+        .with_context(|| format!("loading the setup from {}", args.scene.display()))?;
+    let (robot, chair) = (&setup.robot, &setup.chair);
     let seat = chair.variable_index("seat_joint")?;
     let seat_limits = chair.variables()[seat].limits;
     let angles: Vec<f64> = match &args.angles {
@@ -189,24 +188,20 @@ fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
     }
 
     let t_acm = Instant::now();
-    let mut world = CollisionWorld::new(
-        robot.clone(),
-        scene.robot.base_pose,
-        Some((chair.clone(), scene.chair.pose)),
-        true,
-    )?;
-    world.compute_allowed_collisions(2000, 1);
+    let world = setup.collision_world(2000)?;
     let acm_ms = t_acm.elapsed().as_secs_f64() * 1e3;
 
-    let mut rest = robot
-        .configuration_from_named(scene.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)))
-        .context("scene rest posture")?;
-    rest[robot.variable_index("torso_lift_joint")?] = scene.robot.torso_lift;
-    robot
-        .check_configuration(&rest)
-        .context("scene rest posture")?;
+    // The rest posture: the torso at its planning height, each arm at its rest.
+    let mut rest = robot.zero_configuration();
+    rest[robot.variable_index("torso_lift_joint")?] = setup.torso;
+    for (prefix, arm_rest) in ["l", "r"].iter().zip(&setup.rest) {
+        robot
+            .chain("torso_lift_link", &format!("{prefix}_gripper_tool_frame"))?
+            .insert(arm_rest, &mut rest);
+    }
     let torso_link = robot.link_id("torso_lift_link")?;
-    let torso_pose = scene.robot.base_pose * robot.link_pose(&rest, torso_link)?;
+    let torso_pose = robot.link_pose(&rest, torso_link)?;
+    let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
 
     let mut scratch = world.scratch();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -220,9 +215,9 @@ fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
         for &angle in &angles {
             object_q[seat] = angle;
             let link_poses = chair.link_poses(&object_q);
-            for g in grasps.iter() {
+            for g in &setup.grasps {
                 let held = chair.link_id(&g.link)?;
-                let target = torso_pose.inverse() * scene.chair.pose * link_poses[held.0] * g.pose;
+                let target = torso_from_chair * link_poses[held.0] * g.pose;
                 let result = match solver.solve(&target, &seed, &mut rng) {
                     Err(_) => "no_ik".to_string(),
                     Ok(sol) => {
@@ -243,7 +238,7 @@ fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
                     }
                 };
                 cells.push(Cell {
-                    grasp: g.id.clone(),
+                    grasp: g.name.clone(),
                     link: g.link.clone(),
                     arm: arm.to_string(),
                     angle,
@@ -256,7 +251,7 @@ fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
         robot: robot.name().to_string(),
         robot_dof: robot.dof(),
         chair: chair.name().to_string(),
-        grasps: grasps.len(),
+        grasps: setup.grasps.len(),
         collision_shapes: world.body_count(),
         checked_pairs: world.checked_pair_count(),
         acm_ms,
