@@ -192,8 +192,7 @@ fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
     let acm_ms = t_acm.elapsed().as_secs_f64() * 1e3;
 
     // The rest posture: the torso at its planning height, each arm at its rest.
-    let mut rest = robot.zero_configuration();
-    rest[robot.variable_index("torso_lift_joint")?] = setup.torso;
+    let mut rest = setup.base_configuration();
     for (prefix, arm_rest) in ["l", "r"].iter().zip(&setup.rest) {
         robot
             .chain("torso_lift_link", &format!("{prefix}_gripper_tool_frame"))?

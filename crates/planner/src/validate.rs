@@ -150,10 +150,7 @@ pub fn validate_chair_plan(
     cfg: &ValidationConfig,
 ) -> Result<ValidationReport, ValidationError> {
     let robot = &setup.robot;
-    let mut q_full = robot.zero_configuration();
-    if let Ok(i) = robot.variable_index("torso_lift_joint") {
-        q_full[i] = setup.torso;
-    }
+    let q_full = setup.base_configuration();
     let torso_pose = robot.link_pose(&q_full, robot.link_id("torso_lift_link")?)?;
     let mut robot_map = Vec::new();
     for n in &plan.robot_joints {

@@ -132,6 +132,16 @@ pub struct SetupPaths {
 }
 
 impl ChairSetup {
+    /// The robot's joint vector with the torso at its planning height and every other joint
+    /// at 0 (arm joints are filled in by whoever plans or replays them).
+    pub fn base_configuration(&self) -> Vec<f64> {
+        let mut q = self.robot.zero_configuration();
+        if let Ok(i) = self.robot.variable_index("torso_lift_joint") {
+            q[i] = self.torso;
+        }
+        q
+    }
+
     /// The collision world of this setup: the robot at its base pose, the chair at its pose,
     /// the floor, and the allowed-collision matrix from `acm_samples` random states (a fixed
     /// seed, so the planner and the validator check the same pairs). The chair has no
@@ -359,10 +369,7 @@ impl ChairDomain {
         let chair_limits = (var.limits.lower, var.limits.upper);
         let chair_var = var.name.clone();
         let robot = &setup.robot;
-        let mut q_full = robot.zero_configuration();
-        if let Ok(i) = robot.variable_index("torso_lift_joint") {
-            q_full[i] = setup.torso;
-        }
+        let mut q_full = setup.base_configuration();
         let torso_link = robot.link_id("torso_lift_link")?;
         let torso_pose = robot.link_pose(&q_full, torso_link)?;
         let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
