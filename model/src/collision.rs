@@ -1,0 +1,940 @@
+//! Collision geometry and queries for a whole world state: the robot's links against each
+//! other, against the object's links (the chair) and against the floor.
+//!
+//! Shapes come from the URDF collision elements (boxes, cylinders, capsules, spheres) as parry3d
+//! shapes. Pairs that need no checking are found automatically, the way MoveIt's setup assistant
+//! builds an SRDF: links joined by a joint (skipping links without geometry), and pairs that
+//! are never or always in contact over many random samples. Robot-object pairs are never
+//! disabled that way: those are what planning must check. Instead each query may carry
+//! [`Allowances`], e.g. the fingers of a gripper may touch the chair link they hold.
+
+use nalgebra::Isometry3;
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::math::{Pose, Rot3, Vector};
+use parry3d::query::{DefaultQueryDispatcher, QueryDispatcher};
+use parry3d::shape::SharedShape;
+use rand::SeedableRng;
+
+use crate::convert::to_parry_pose;
+use crate::error::ModelError;
+use crate::tree::{Geometry, LinkId, RobotModel};
+
+/// Something that can collide: a robot link, an object link, or the floor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Part {
+    /// A link of the robot.
+    Robot(LinkId),
+    /// A link of the object (the chair).
+    Object(LinkId),
+    /// The floor plane `z = 0` of the world frame.
+    Floor,
+}
+
+/// Why a pair of parts is not checked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AllowReason {
+    /// Same kinematic joint connects them (possibly through links without geometry).
+    Adjacent,
+    /// Never in contact over the random samples.
+    Never,
+    /// In contact in every random sample.
+    Always,
+    /// Allowed by hand.
+    User,
+}
+
+impl AllowReason {
+    /// Short name, as in an SRDF's `reason` attribute.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AllowReason::Adjacent => "adjacent",
+            AllowReason::Never => "never",
+            AllowReason::Always => "always",
+            AllowReason::User => "user",
+        }
+    }
+}
+
+/// Extra pairs that one query may ignore (per-grasp allowances).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Allowances {
+    pairs: Vec<(Part, Part)>,
+}
+
+impl Allowances {
+    /// No extra allowances.
+    pub fn none() -> Self {
+        Self::default()
+    }
+
+    /// Allows `a` and `b` to touch.
+    pub fn allow(&mut self, a: Part, b: Part) -> &mut Self {
+        self.pairs.push(if a <= b { (a, b) } else { (b, a) });
+        self
+    }
+
+    /// Whether `a` and `b` may touch.
+    #[inline]
+    pub fn allows(&self, a: Part, b: Part) -> bool {
+        let key = if a <= b { (a, b) } else { (b, a) };
+        self.pairs.contains(&key)
+    }
+
+    /// Whether there are no extra allowances.
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+}
+
+#[derive(Clone)]
+struct Body {
+    group: usize,
+    local: Pose,
+    shape: SharedShape,
+    /// A capsule that contains the shape, in the shape's frame: a cheap conservative test
+    /// between the AABB test and the exact narrow phase.
+    bound: BoundingCapsule,
+    /// For cylinders, (half height, radius): their AABB has a closed form, which parry
+    /// computes through six support-map queries instead.
+    cylinder: Option<(f32, f32)>,
+}
+
+/// A segment with a radius, containing a shape.
+#[derive(Clone, Copy, Debug)]
+struct BoundingCapsule {
+    a: Vector,
+    b: Vector,
+    radius: f32,
+}
+
+impl BoundingCapsule {
+    /// The tightest capsule along the shape's longest axis (exact for capsules and balls).
+    fn of(geometry: &Geometry) -> Self {
+        match geometry {
+            Geometry::Box { size } => {
+                let h = [
+                    size.x as f32 / 2.0,
+                    size.y as f32 / 2.0,
+                    size.z as f32 / 2.0,
+                ];
+                let long = (0..3).fold(0, |m, i| if h[i] > h[m] { i } else { m });
+                let mut a = Vector::ZERO;
+                a[long] = h[long];
+                let r2: f32 = (0..3).filter(|&i| i != long).map(|i| h[i] * h[i]).sum();
+                BoundingCapsule {
+                    a,
+                    b: -a,
+                    radius: r2.sqrt(),
+                }
+            }
+            // Parry's cylinder lies along y (the body's local pose turns it onto URDF's z).
+            Geometry::Cylinder { radius, length } => {
+                let a = Vector::new(0.0, *length as f32 / 2.0, 0.0);
+                BoundingCapsule {
+                    a,
+                    b: -a,
+                    radius: *radius as f32,
+                }
+            }
+            Geometry::Capsule { radius, length } => {
+                let a = Vector::new(0.0, 0.0, *length as f32 / 2.0);
+                BoundingCapsule {
+                    a,
+                    b: -a,
+                    radius: *radius as f32,
+                }
+            }
+            Geometry::Sphere { radius } => BoundingCapsule {
+                a: Vector::ZERO,
+                b: Vector::ZERO,
+                radius: *radius as f32,
+            },
+            Geometry::Mesh { .. } => BoundingCapsule {
+                a: Vector::ZERO,
+                b: Vector::ZERO,
+                radius: f32::INFINITY,
+            },
+        }
+    }
+}
+
+/// Exact AABB of a parry cylinder (axis along its local y) at `pose`: along each world axis
+/// `k` the half extent is `h |u_k| + r sqrt(1 - u_k²)` for the axis direction `u`.
+#[inline]
+fn cylinder_aabb(pose: &Pose, half_height: f32, radius: f32) -> Aabb {
+    let u = pose.rotation * Vector::Y;
+    let ext = |c: f32| half_height * c.abs() + radius * (1.0 - c * c).max(0.0).sqrt();
+    let half = Vector::new(ext(u.x), ext(u.y), ext(u.z));
+    Aabb::new(pose.translation - half, pose.translation + half)
+}
+
+/// Squared distance between segments `p1 q1` and `p2 q2` (Ericson, Real-Time Collision
+/// Detection, 5.1.9).
+#[inline]
+fn segment_distance_squared(p1: Vector, q1: Vector, p2: Vector, q2: Vector) -> f32 {
+    let d1 = q1 - p1;
+    let d2 = q2 - p2;
+    let r = p1 - p2;
+    let a = d1.dot(d1);
+    let e = d2.dot(d2);
+    let f = d2.dot(r);
+    const EPS: f32 = 1e-12;
+    let (s, t) = if a <= EPS && e <= EPS {
+        (0.0, 0.0)
+    } else if a <= EPS {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= EPS {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > EPS {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    let c1 = p1 + d1 * s;
+    let c2 = p2 + d2 * t;
+    (c1 - c2).length_squared()
+}
+
+/// Buffers for one query at a time; make one per thread with [`CollisionWorld::scratch`].
+#[derive(Clone, Debug)]
+pub struct CollisionScratch {
+    robot_poses: Vec<Isometry3<f64>>,
+    object_poses: Vec<Isometry3<f64>>,
+    body_poses: Vec<Pose>,
+    aabbs: Vec<Aabb>,
+    /// World end points of each body's bounding capsule.
+    segments: Vec<(Vector, Vector)>,
+}
+
+/// Summary of an allowed-collision computation.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct AcmSummary {
+    /// Pairs allowed because they are adjacent.
+    pub adjacent: usize,
+    /// Pairs allowed because they never touched.
+    pub never: usize,
+    /// Pairs allowed because they always touched.
+    pub always: usize,
+    /// Pairs still checked.
+    pub checked: usize,
+    /// Samples used.
+    pub samples: usize,
+}
+
+/// The robot, an optional object, and the floor, with their collision shapes.
+#[derive(Clone)]
+pub struct CollisionWorld {
+    robot: RobotModel,
+    robot_base: Isometry3<f64>,
+    object: Option<(RobotModel, Isometry3<f64>)>,
+    floor: bool,
+    bodies: Vec<Body>,
+    n_groups: usize,
+    acm: Vec<Option<AllowReason>>,
+    /// Body pairs checked by a query (groups differ and are not allowed).
+    pairs: Vec<(u16, u16)>,
+    /// Bumped whenever `pairs` is rebuilt, so a [`MovingParts`] made earlier is not trusted.
+    generation: u64,
+    skipped_meshes: Vec<String>,
+}
+
+/// The pairs that can change when only some parts move (e.g. one arm along a path whose ends
+/// are known to be free): each pair with at least one moving part. Made by
+/// [`CollisionWorld::moving_parts`] and valid for that world's allowed-collision matrix.
+#[derive(Clone, Debug)]
+pub struct MovingParts {
+    pairs: Vec<(u16, u16)>,
+    generation: u64,
+}
+
+impl std::fmt::Debug for CollisionWorld {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CollisionWorld")
+            .field("robot", &self.robot.name())
+            .field("bodies", &self.bodies.len())
+            .field("pairs", &self.pairs.len())
+            .finish()
+    }
+}
+
+fn shapes_of(
+    model: &RobotModel,
+    group_offset: usize,
+    bodies: &mut Vec<Body>,
+    skipped: &mut Vec<String>,
+) -> Result<(), ModelError> {
+    // Parry's cylinders and capsules lie along y; URDF's along z.
+    let z_from_y = Pose::from_parts(
+        Vector::ZERO,
+        Rot3::from_rotation_x(std::f32::consts::FRAC_PI_2),
+    );
+    for (i, link) in model.links().iter().enumerate() {
+        for c in &link.collisions {
+            let local = to_parry_pose(&c.origin);
+            let (shape, local) = match &c.geometry {
+                Geometry::Box { size } => (
+                    SharedShape::cuboid(
+                        (size.x / 2.0) as f32,
+                        (size.y / 2.0) as f32,
+                        (size.z / 2.0) as f32,
+                    ),
+                    local,
+                ),
+                Geometry::Cylinder { radius, length } => (
+                    SharedShape::cylinder((length / 2.0) as f32, *radius as f32),
+                    local * z_from_y,
+                ),
+                Geometry::Capsule { radius, length } => (
+                    SharedShape::capsule_z((length / 2.0) as f32, *radius as f32),
+                    local,
+                ),
+                Geometry::Sphere { radius } => (SharedShape::ball(*radius as f32), local),
+                Geometry::Mesh { filename } => {
+                    skipped.push(format!("{}: mesh {filename}", link.name));
+                    continue;
+                }
+            };
+            bodies.push(Body {
+                group: group_offset + i,
+                local,
+                shape,
+                bound: BoundingCapsule::of(&c.geometry),
+                cylinder: match &c.geometry {
+                    Geometry::Cylinder { radius, length } => {
+                        Some(((length / 2.0) as f32, *radius as f32))
+                    }
+                    _ => None,
+                },
+            });
+        }
+    }
+    if bodies.len() > u16::MAX as usize {
+        return Err(ModelError::BadGeometry {
+            link: model.name().to_string(),
+            reason: "too many collision shapes".into(),
+        });
+    }
+    Ok(())
+}
+
+impl CollisionWorld {
+    /// A world of `robot` with its root at `robot_base`, optionally an `object` at a pose, and
+    /// optionally the floor. Every pair is checked until [`compute_allowed_collisions`] or
+    /// [`allow`] says otherwise, except links joined by a joint.
+    ///
+    /// [`compute_allowed_collisions`]: Self::compute_allowed_collisions
+    /// [`allow`]: Self::allow
+    pub fn new(
+        robot: RobotModel,
+        robot_base: Isometry3<f64>,
+        object: Option<(RobotModel, Isometry3<f64>)>,
+        floor: bool,
+    ) -> Result<Self, ModelError> {
+        let mut bodies = Vec::new();
+        let mut skipped = Vec::new();
+        shapes_of(&robot, 0, &mut bodies, &mut skipped)?;
+        let nr = robot.links().len();
+        let no = object.as_ref().map_or(0, |(m, _)| m.links().len());
+        if let Some((m, _)) = &object {
+            shapes_of(m, nr, &mut bodies, &mut skipped)?;
+        }
+        let n_groups = nr + no + 1;
+        if floor {
+            bodies.push(Body {
+                group: n_groups - 1,
+                // The half-space below z = 0 (exact against every convex shape; a large box
+                // would make GJK's tolerances grow with its size).
+                local: Pose::IDENTITY,
+                shape: SharedShape::halfspace(Vector::Z),
+                // No finite capsule bounds a half-space; its AABB test is exact.
+                bound: BoundingCapsule {
+                    a: Vector::ZERO,
+                    b: Vector::ZERO,
+                    radius: f32::INFINITY,
+                },
+                cylinder: None,
+            });
+        }
+        let mut world = CollisionWorld {
+            robot,
+            robot_base,
+            object,
+            floor,
+            bodies,
+            n_groups,
+            acm: vec![None; n_groups * n_groups],
+            pairs: Vec::new(),
+            generation: 0,
+            skipped_meshes: skipped,
+        };
+        world.mark_adjacent();
+        world.rebuild_pairs();
+        Ok(world)
+    }
+
+    /// The robot model.
+    pub fn robot(&self) -> &RobotModel {
+        &self.robot
+    }
+
+    /// The object model and its pose, if any.
+    pub fn object(&self) -> Option<&(RobotModel, Isometry3<f64>)> {
+        self.object.as_ref()
+    }
+
+    /// Moves the object (e.g. to a fresh chair estimate).
+    pub fn set_object_pose(&mut self, pose: Isometry3<f64>) {
+        if let Some((_, p)) = &mut self.object {
+            *p = pose;
+        }
+    }
+
+    /// Collision elements that were meshes and have no shape here.
+    pub fn skipped_meshes(&self) -> &[String] {
+        &self.skipped_meshes
+    }
+
+    /// Number of shapes.
+    pub fn body_count(&self) -> usize {
+        self.bodies.len()
+    }
+
+    /// Number of shape pairs a query checks.
+    pub fn checked_pair_count(&self) -> usize {
+        self.pairs.len()
+    }
+
+    fn group(&self, p: Part) -> usize {
+        let nr = self.robot.links().len();
+        match p {
+            Part::Robot(l) => l.0,
+            Part::Object(l) => nr + l.0,
+            Part::Floor => self.n_groups - 1,
+        }
+    }
+
+    fn part(&self, g: usize) -> Part {
+        let nr = self.robot.links().len();
+        if g < nr {
+            Part::Robot(LinkId(g))
+        } else if g + 1 < self.n_groups {
+            Part::Object(LinkId(g - nr))
+        } else {
+            Part::Floor
+        }
+    }
+
+    /// A readable name: `robot/<link>`, `object/<link>` or `floor`.
+    pub fn part_name(&self, p: Part) -> String {
+        match p {
+            Part::Robot(l) => format!("robot/{}", self.robot.link_name(l)),
+            Part::Object(l) => match &self.object {
+                Some((m, _)) => format!("object/{}", m.link_name(l)),
+                None => format!("object/#{}", l.0),
+            },
+            Part::Floor => "floor".to_string(),
+        }
+    }
+
+    /// The allowance of one grasp: every robot link from `hand` down (the palm and its fingers)
+    /// may touch the object link it holds.
+    pub fn grasp_allowances(&self, hand: LinkId, held: LinkId, allow: &mut Allowances) {
+        for l in self.robot.subtree(hand) {
+            allow.allow(Part::Robot(l), Part::Object(held));
+        }
+    }
+
+    /// Why the pair is not checked, or `None` when it is.
+    pub fn allowed(&self, a: Part, b: Part) -> Option<AllowReason> {
+        self.acm[self.group(a) * self.n_groups + self.group(b)]
+    }
+
+    /// Stops checking a pair.
+    pub fn allow(&mut self, a: Part, b: Part, reason: AllowReason) {
+        self.set_allowed(self.group(a), self.group(b), Some(reason));
+        self.rebuild_pairs();
+    }
+
+    fn set_allowed(&mut self, ga: usize, gb: usize, reason: Option<AllowReason>) {
+        self.acm[ga * self.n_groups + gb] = reason;
+        self.acm[gb * self.n_groups + ga] = reason;
+    }
+
+    fn has_geometry(&self, g: usize) -> bool {
+        self.bodies.iter().any(|b| b.group == g)
+    }
+
+    fn mark_adjacent(&mut self) {
+        let nr = self.robot.links().len();
+        let mut marks = Vec::new();
+        let mut collect = |model: &RobotModel, offset: usize, world: &CollisionWorld| {
+            for (i, link) in model.links().iter().enumerate() {
+                if !world.has_geometry(offset + i) || link.parent_joint.is_none() {
+                    continue;
+                }
+                // Walk up through links without geometry to the first one that has some.
+                let mut l = LinkId(i);
+                while let Some(j) = model.links()[l.0].parent_joint {
+                    l = model.joints()[j.0].parent;
+                    if world.has_geometry(offset + l.0) {
+                        marks.push((offset + i, offset + l.0));
+                        break;
+                    }
+                }
+            }
+        };
+        collect(&self.robot, 0, self);
+        if let Some((m, _)) = &self.object {
+            collect(m, nr, self);
+        }
+        for (a, b) in marks {
+            self.set_allowed(a, b, Some(AllowReason::Adjacent));
+        }
+    }
+
+    fn rebuild_pairs(&mut self) {
+        self.generation += 1;
+        self.pairs.clear();
+        for i in 0..self.bodies.len() {
+            for j in (i + 1)..self.bodies.len() {
+                let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
+                if gi != gj && self.acm[gi * self.n_groups + gj].is_none() {
+                    self.pairs.push((i as u16, j as u16));
+                }
+            }
+        }
+    }
+
+    /// Buffers for queries against this world.
+    pub fn scratch(&self) -> CollisionScratch {
+        CollisionScratch {
+            robot_poses: vec![Isometry3::identity(); self.robot.links().len()],
+            object_poses: vec![
+                Isometry3::identity();
+                self.object.as_ref().map_or(0, |(m, _)| m.links().len())
+            ],
+            body_poses: vec![Pose::IDENTITY; self.bodies.len()],
+            aabbs: vec![Aabb::new_invalid(); self.bodies.len()],
+            segments: vec![(Vector::ZERO, Vector::ZERO); self.bodies.len()],
+        }
+    }
+
+    fn place(&self, s: &mut CollisionScratch, robot_q: &[f64], object_q: &[f64]) {
+        self.robot.link_poses_into(robot_q, &mut s.robot_poses);
+        for p in s.robot_poses.iter_mut() {
+            *p = self.robot_base * *p;
+        }
+        if let Some((m, pose)) = &self.object {
+            m.link_poses_into(object_q, &mut s.object_poses);
+            for p in s.object_poses.iter_mut() {
+                *p = pose * *p;
+            }
+        }
+        let nr = s.robot_poses.len();
+        for (k, b) in self.bodies.iter().enumerate() {
+            let link_pose = if b.group < nr {
+                to_parry_pose(&s.robot_poses[b.group])
+            } else if b.group - nr < s.object_poses.len() {
+                to_parry_pose(&s.object_poses[b.group - nr])
+            } else {
+                Pose::IDENTITY
+            };
+            let world = link_pose * b.local;
+            s.body_poses[k] = world;
+            s.aabbs[k] = if b.group == self.n_groups - 1 {
+                const FAR: f32 = 1.0e6;
+                Aabb::new(Vector::new(-FAR, -FAR, -FAR), Vector::new(FAR, FAR, 0.0))
+            } else {
+                match b.cylinder {
+                    Some((half_height, radius)) => cylinder_aabb(&world, half_height, radius),
+                    None => b.shape.compute_aabb(&world),
+                }
+            };
+            s.segments[k] = (world * b.bound.a, world * b.bound.b);
+        }
+    }
+
+    #[inline]
+    fn pair_collides(&self, s: &CollisionScratch, i: usize, j: usize) -> bool {
+        if !s.aabbs[i].intersects(&s.aabbs[j]) {
+            return false;
+        }
+        let (bi, bj) = (&self.bodies[i].bound, &self.bodies[j].bound);
+        let reach = bi.radius + bj.radius;
+        if reach.is_finite() {
+            let (p1, q1) = s.segments[i];
+            let (p2, q2) = s.segments[j];
+            if segment_distance_squared(p1, q1, p2, q2) > reach * reach {
+                return false;
+            }
+        }
+        let pos12 = s.body_poses[i].inv_mul(&s.body_poses[j]);
+        DefaultQueryDispatcher
+            .intersection_test(&pos12, &*self.bodies[i].shape.0, &*self.bodies[j].shape.0)
+            .map(|r| r.intersecting)
+            // Every primitive pair is supported; count an unsupported one as a contact so that
+            // a gap in the checker can only make the planner more careful.
+            .unwrap_or(true)
+    }
+
+    fn check_lengths(&self, robot_q: &[f64], object_q: &[f64]) -> Result<(), ModelError> {
+        if robot_q.len() != self.robot.dof() {
+            return Err(ModelError::WrongLength {
+                expected: self.robot.dof(),
+                got: robot_q.len(),
+            });
+        }
+        let no = self.object.as_ref().map_or(0, |(m, _)| m.dof());
+        if object_q.len() != no {
+            return Err(ModelError::WrongLength {
+                expected: no,
+                got: object_q.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The first colliding pair of the world state (`robot_q`, `object_q`), or `None` when it is
+    /// collision-free. Allocation-free given a scratch from [`scratch`](Self::scratch).
+    pub fn first_collision(
+        &self,
+        scratch: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+    ) -> Result<Option<(Part, Part)>, ModelError> {
+        self.check_lengths(robot_q, object_q)?;
+        self.place(scratch, robot_q, object_q);
+        Ok(self.first_hit(scratch, &self.pairs, allow))
+    }
+
+    /// The pairs to check when only `moving` parts move: every checked pair with at least one
+    /// of them.
+    pub fn moving_parts(&self, moving: &[Part]) -> MovingParts {
+        let groups: Vec<usize> = moving.iter().map(|&p| self.group(p)).collect();
+        let pairs = self
+            .pairs
+            .iter()
+            .copied()
+            .filter(|&(i, j)| {
+                groups.contains(&self.bodies[i as usize].group)
+                    || groups.contains(&self.bodies[j as usize].group)
+            })
+            .collect();
+        MovingParts {
+            pairs,
+            generation: self.generation,
+        }
+    }
+
+    /// Like [`first_collision`](Self::first_collision), but checks only the pairs that
+    /// involve a moving part. The caller vouches that the other parts, as placed in this
+    /// state, are free of each other (they are where a full check found them free). A
+    /// `moving` made before the allowed pairs last changed is ignored: the query then checks
+    /// every pair.
+    pub fn first_collision_moving(
+        &self,
+        scratch: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+        moving: &MovingParts,
+    ) -> Result<Option<(Part, Part)>, ModelError> {
+        if moving.generation != self.generation {
+            return self.first_collision(scratch, robot_q, object_q, allow);
+        }
+        self.check_lengths(robot_q, object_q)?;
+        self.place(scratch, robot_q, object_q);
+        Ok(self.first_hit(scratch, &moving.pairs, allow))
+    }
+
+    fn first_hit(
+        &self,
+        scratch: &CollisionScratch,
+        pairs: &[(u16, u16)],
+        allow: &Allowances,
+    ) -> Option<(Part, Part)> {
+        for &(i, j) in pairs {
+            let (i, j) = (i as usize, j as usize);
+            if self.pair_collides(scratch, i, j) {
+                let (a, b) = (
+                    self.part(self.bodies[i].group),
+                    self.part(self.bodies[j].group),
+                );
+                if allow.is_empty() || !allow.allows(a, b) {
+                    return Some((a, b));
+                }
+            }
+        }
+        None
+    }
+
+    /// Whether the world state collides.
+    pub fn in_collision(
+        &self,
+        scratch: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+    ) -> Result<bool, ModelError> {
+        Ok(self
+            .first_collision(scratch, robot_q, object_q, allow)?
+            .is_some())
+    }
+
+    /// Every colliding pair of parts (each pair once), for reports.
+    pub fn contacts(
+        &self,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+    ) -> Result<Vec<(Part, Part)>, ModelError> {
+        self.check_lengths(robot_q, object_q)?;
+        let mut s = self.scratch();
+        self.place(&mut s, robot_q, object_q);
+        let mut out: Vec<(Part, Part)> = Vec::new();
+        for &(i, j) in &self.pairs {
+            let (i, j) = (i as usize, j as usize);
+            if self.pair_collides(&s, i, j) {
+                let (a, b) = (
+                    self.part(self.bodies[i].group),
+                    self.part(self.bodies[j].group),
+                );
+                if !allow.allows(a, b) && !out.contains(&(a, b)) {
+                    out.push((a, b));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Finds the pairs that need no checking from `samples` random world states (robot and
+    /// object joints uniform within limits, continuous joints over one turn), as MoveIt's setup
+    /// assistant does: pairs never in contact and pairs always in contact are allowed. Pairs
+    /// between robot and object are left checked. Deterministic for a given `seed`.
+    pub fn compute_allowed_collisions(&mut self, samples: usize, seed: u64) -> AcmSummary {
+        let nr = self.robot.links().len();
+        let floor_group = self.n_groups - 1;
+        let robot_object = |a: usize, b: usize| {
+            let (a, b) = (a.min(b), a.max(b));
+            a < nr && b >= nr && b != floor_group
+        };
+        // Count contacts over all body pairs whose groups are not yet allowed.
+        let candidates: Vec<(usize, usize)> = self
+            .pairs
+            .iter()
+            .map(|&(i, j)| (i as usize, j as usize))
+            .filter(|&(i, j)| !robot_object(self.bodies[i].group, self.bodies[j].group))
+            .collect();
+        let mut hits = vec![0usize; self.n_groups * self.n_groups];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut s = self.scratch();
+        for _ in 0..samples {
+            let rq = self.robot.random_configuration(&mut rng);
+            let oq = self
+                .object
+                .as_ref()
+                .map_or_else(Vec::new, |(m, _)| m.random_configuration(&mut rng));
+            self.place(&mut s, &rq, &oq);
+            let mut seen = vec![false; self.n_groups * self.n_groups];
+            for &(i, j) in &candidates {
+                if self.pair_collides(&s, i, j) {
+                    let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
+                    let key = gi.min(gj) * self.n_groups + gi.max(gj);
+                    if !seen[key] {
+                        seen[key] = true;
+                        hits[key] += 1;
+                    }
+                }
+            }
+        }
+        let mut summary = AcmSummary {
+            samples,
+            ..AcmSummary::default()
+        };
+        let mut group_pairs: Vec<(usize, usize)> = candidates
+            .iter()
+            .map(|&(i, j)| {
+                let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
+                (gi.min(gj), gi.max(gj))
+            })
+            .collect();
+        group_pairs.sort_unstable();
+        group_pairs.dedup();
+        for (a, b) in group_pairs {
+            let h = hits[a * self.n_groups + b];
+            if samples > 0 && h == 0 {
+                self.set_allowed(a, b, Some(AllowReason::Never));
+            } else if samples > 0 && h == samples {
+                self.set_allowed(a, b, Some(AllowReason::Always));
+            }
+        }
+        for a in 0..self.n_groups {
+            for b in (a + 1)..self.n_groups {
+                match self.acm[a * self.n_groups + b] {
+                    Some(AllowReason::Adjacent) => summary.adjacent += 1,
+                    Some(AllowReason::Never) => summary.never += 1,
+                    Some(AllowReason::Always) => summary.always += 1,
+                    _ => {}
+                }
+            }
+        }
+        self.rebuild_pairs();
+        summary.checked = self.pairs.len();
+        summary
+    }
+
+    /// Every allowed pair with its reason, for reports (like an SRDF's disable_collisions).
+    pub fn allowed_pairs(&self) -> Vec<(Part, Part, AllowReason)> {
+        let mut out = Vec::new();
+        for a in 0..self.n_groups {
+            for b in (a + 1)..self.n_groups {
+                if let Some(r) = self.acm[a * self.n_groups + b] {
+                    out.push((self.part(a), self.part(b), r));
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether the floor is part of the world.
+    pub fn has_floor(&self) -> bool {
+        self.floor
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn asset(name: &str) -> String {
+        format!("{}/../assets/{name}", env!("CARGO_MANIFEST_DIR"))
+    }
+
+    /// The broad phase (AABBs, closed-form cylinder AABBs, bounding capsules) may only skip
+    /// pairs that the exact narrow phase would clear: compare with parry on every pair.
+    #[test]
+    fn broad_phase_never_drops_a_contact() {
+        let robot = RobotModel::from_urdf_file(asset("pr2.urdf")).unwrap();
+        let chair = RobotModel::from_urdf_file(asset("folding_chair.urdf")).unwrap();
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.7, 0.0, 0.0),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI),
+        );
+        let world = CollisionWorld::new(
+            robot.clone(),
+            Isometry3::identity(),
+            Some((chair.clone(), pose)),
+            true,
+        )
+        .unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut s = world.scratch();
+        let (mut pairs_touching, mut culled, mut disagreements) = (0usize, 0usize, 0usize);
+        for _ in 0..400 {
+            let rq = robot.random_configuration(&mut rng);
+            let oq = chair.random_configuration(&mut rng);
+            world.place(&mut s, &rq, &oq);
+            for &(i, j) in &world.pairs {
+                let (i, j) = (i as usize, j as usize);
+                let exact = DefaultQueryDispatcher
+                    .intersection_test(
+                        &s.body_poses[i].inv_mul(&s.body_poses[j]),
+                        &*world.bodies[i].shape.0,
+                        &*world.bodies[j].shape.0,
+                    )
+                    .map(|r| r.intersecting)
+                    .unwrap_or(true);
+                let fast = world.pair_collides(&s, i, j);
+                if fast != exact {
+                    // The broad phase may only disagree by clearing a pair that parry's GJK
+                    // reports as touching within its tolerance: the exact contact query must
+                    // then find no real penetration.
+                    assert!(
+                        !fast,
+                        "the broad phase reported a contact the narrow phase did not"
+                    );
+                    let c = parry3d::query::contact(
+                        &s.body_poses[i],
+                        &*world.bodies[i].shape.0,
+                        &s.body_poses[j],
+                        &*world.bodies[j].shape.0,
+                        0.0,
+                    )
+                    .ok()
+                    .flatten();
+                    let depth = c.map_or(0.0, |c| -c.dist);
+                    assert!(
+                        depth < 2e-3,
+                        "pair {} ~ {} penetrates {depth} m but was cleared ({:?} / {:?})",
+                        world.part_name(world.part(world.bodies[i].group)),
+                        world.part_name(world.part(world.bodies[j].group)),
+                        world.bodies[i].shape.shape_type(),
+                        world.bodies[j].shape.shape_type(),
+                    );
+                    disagreements += 1;
+                }
+                pairs_touching += exact as usize;
+                culled += (!fast) as usize;
+            }
+            // The closed-form cylinder AABB equals parry's own.
+            for (k, b) in world
+                .bodies
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| b.cylinder.is_some())
+            {
+                let theirs = b.shape.compute_aabb(&s.body_poses[k]);
+                let ours = s.aabbs[k];
+                assert!(
+                    (ours.mins - theirs.mins).abs().max_element() < 1e-4
+                        && (ours.maxs - theirs.maxs).abs().max_element() < 1e-4,
+                    "body {k}: {ours:?} vs {theirs:?}"
+                );
+            }
+        }
+        assert!(pairs_touching > 0 && culled > 0);
+        assert!(
+            disagreements * 100 <= pairs_touching,
+            "{disagreements} grazing disagreements in {pairs_touching} contacts"
+        );
+    }
+
+    #[test]
+    fn segment_distance_matches_simple_cases() {
+        let v = |x: f32, y: f32, z: f32| Vector::new(x, y, z);
+        // Crossing segments one apart in z.
+        let d =
+            segment_distance_squared(v(-1., 0., 0.), v(1., 0., 0.), v(0., -1., 1.), v(0., 1., 1.));
+        assert!((d - 1.0).abs() < 1e-6);
+        // Parallel, offset.
+        let d =
+            segment_distance_squared(v(0., 0., 0.), v(1., 0., 0.), v(0., 2., 0.), v(1., 2., 0.));
+        assert!((d - 4.0).abs() < 1e-6);
+        // End to end along a line.
+        let d =
+            segment_distance_squared(v(0., 0., 0.), v(1., 0., 0.), v(3., 0., 0.), v(4., 0., 0.));
+        assert!((d - 4.0).abs() < 1e-6);
+        // Points.
+        let d =
+            segment_distance_squared(v(0., 0., 0.), v(0., 0., 0.), v(0., 3., 4.), v(0., 3., 4.));
+        assert!((d - 25.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,192 @@
+//! Closed-chain steps: the chair joint moves while both grippers hold it.
+//!
+//! The chair angle is interpolated on a grid anchored at the start angle (step
+//! [`super::ChairConfig::chain_step`]); at each point IK is solved for both arms, each seeded by
+//! the previous point's solution, a point whose joints jump more than
+//! [`super::ChairConfig::max_jump`] from the previous one is rejected (the arm would have to
+//! flip branches, which the chair, held in both hands, does not allow), and the whole world state
+//! is checked for collisions.
+//!
+//! Every move from one start state in one direction shares the same grid points, so they are
+//! computed once per (stance, start, direction) as a *sweep* that is extended on demand; a move
+//! to a target beyond the point where the sweep failed fails at once.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
+use crate::domain::Counters;
+use crate::stance::Stance;
+use crate::state::WorldState;
+
+/// Identity of a sweep.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SweepKey {
+    stance: Stance,
+    start: u64,
+    up: bool,
+    robot: u64,
+}
+
+/// The grid points computed so far from one start in one direction.
+#[derive(Clone, Debug, Default)]
+pub struct Sweep {
+    rows: Vec<Vec<f64>>,
+    failed: Option<(usize, String)>,
+}
+
+impl ChairDomain {
+    /// Solve one closed-chain point at `theta`, seeded by `prev` (14 arm values). Returns the
+    /// row (14 arm values and the angle) or why it failed.
+    fn chain_point(
+        &mut self,
+        stance: &Stance,
+        prev: &[f64],
+        theta: f64,
+        counters: &mut Counters,
+    ) -> Result<Vec<f64>, String> {
+        let mut row = Vec::with_capacity(ROBOT_DOF + 1);
+        let mut rng = ChaCha8Rng::seed_from_u64(angle_key(theta));
+        for arm in 0..ARMS {
+            let Some(g) = stance.get(arm).grasp() else {
+                return Err(format!("the {} arm holds nothing", ARM_NAMES[arm]));
+            };
+            let seed = &prev[arm * ARM_DOF..(arm + 1) * ARM_DOF];
+            let target = self
+                .grasp_target(g, theta, 0.0)
+                .ok_or_else(|| format!("no target for grasp {g}"))?;
+            counters.ik_calls += 1;
+            let a = &self.arms[arm];
+            let sol = a.track_ik.solve(&target, seed, &mut rng).map_err(|_| {
+                format!(
+                    "IK: the {} arm loses grasp {} at {:.2} rad",
+                    ARM_NAMES[arm],
+                    self.grasp_name_of(g),
+                    theta
+                )
+            })?;
+            let jump = sol
+                .q
+                .iter()
+                .zip(seed)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            if jump > self.opts.max_jump {
+                return Err(format!(
+                    "IK: the {} arm would jump {:.2} rad holding grasp {} at {:.2} rad",
+                    ARM_NAMES[arm],
+                    jump,
+                    self.grasp_name_of(g),
+                    theta
+                ));
+            }
+            row.extend_from_slice(&sol.q);
+        }
+        if let Some((a, b)) = self.collides(&row, theta, stance, None, counters) {
+            return Err(format!(
+                "collision: {} with {} at {:.2} rad",
+                self.world.part_name(a),
+                self.world.part_name(b),
+                theta
+            ));
+        }
+        row.push(theta);
+        Ok(row)
+    }
+
+    /// The closed-chain path from `from` to chair angle `target`: rows of 14 arm values and the
+    /// angle, the first being `from`. `None` (with the reason logged) if infeasible.
+    pub(crate) fn closed_chain(
+        &mut self,
+        from: &WorldState,
+        target: f64,
+        counters: &mut Counters,
+    ) -> Option<Vec<Vec<f64>>> {
+        let theta0 = from.object[0];
+        let dist = (target - theta0).abs();
+        if dist < super::ANGLE_EPS {
+            return None;
+        }
+        if (target - self.goal).abs() < super::ANGLE_EPS {
+            // A move that ends at the goal must end on grasps the IK sampler reaches there (the
+            // set the heuristic reads).
+            for arm in 0..ARMS {
+                let g = from.stance.get(arm).grasp()?;
+                if !self.goal_ok[arm].get(g as usize).copied().unwrap_or(false) {
+                    return None;
+                }
+            }
+        }
+        let up = target > theta0;
+        let dir = if up { 1.0 } else { -1.0 };
+        let step = self.opts.chain_step;
+        // grid points strictly before the target
+        let k_before = ((dist / step) - 1e-9).ceil() as usize - 1;
+        let key = SweepKey {
+            stance: from.stance,
+            start: angle_key(theta0),
+            up,
+            robot: q_hash(&from.robot),
+        };
+        let mut sweep = self.sweeps.remove(&key).unwrap_or_default();
+        while sweep.rows.len() < k_before && sweep.failed.is_none() {
+            let k = sweep.rows.len() + 1;
+            let theta = theta0 + dir * step * k as f64;
+            let prev = sweep
+                .rows
+                .last()
+                .map_or(&from.robot[..], |r| &r[..ROBOT_DOF])
+                .to_vec();
+            match self.chain_point(&from.stance, &prev, theta, counters) {
+                Ok(row) => sweep.rows.push(row),
+                Err(e) => sweep.failed = Some((k, e)),
+            }
+        }
+        let result = if let Some((k, why)) = sweep.failed.clone().filter(|(k, _)| *k <= k_before) {
+            let reached = theta0 + dir * step * (k - 1) as f64;
+            self.note_progress(reached, &why);
+            self.note_failure(why);
+            None
+        } else {
+            let prev = if k_before == 0 {
+                from.robot.clone()
+            } else {
+                sweep.rows[k_before - 1][..ROBOT_DOF].to_vec()
+            };
+            match self.chain_point(&from.stance, &prev, target, counters) {
+                Ok(last) => {
+                    let mut first = from.robot.clone();
+                    first.push(theta0);
+                    let mut rows = Vec::with_capacity(k_before + 2);
+                    rows.push(first);
+                    rows.extend(sweep.rows[..k_before].iter().cloned());
+                    rows.push(last);
+                    self.note_progress(target, "");
+                    Some(rows)
+                }
+                Err(why) => {
+                    let reached = if k_before == 0 {
+                        theta0
+                    } else {
+                        sweep.rows[k_before - 1][ROBOT_DOF]
+                    };
+                    self.note_progress(reached, &why);
+                    self.note_failure(why);
+                    None
+                }
+            }
+        };
+        self.sweeps.insert(key, sweep);
+        result
+    }
+
+    fn note_progress(&mut self, reached: f64, why: &str) {
+        if why.is_empty() {
+            return;
+        }
+        let d = (reached - self.goal).abs();
+        if self.log.best.as_ref().is_none_or(|b| d < b.0 - 1e-9) {
+            self.log.best = Some((d, reached, why.to_string()));
+        }
+    }
+}

@@ -1,0 +1,997 @@
+//! The chair domain: a two-armed PR2 folds or unfolds a folding chair.
+//!
+//! * Grippers: 0 = left arm, 1 = right arm (chains `torso_lift_link` to
+//!   `{l,r}_gripper_tool_frame`, 7 variables each, torso held at the scene's planning value).
+//!   The robot state is the 14 arm variables, left then right.
+//! * Object: the chair's independent variable (`seat_joint`; the leg frame is its mimic).
+//!   Candidate chair angles are a discretisation of the joint range plus the goal.
+//! * Grasps: the grasp set's poses of the gripper tool frame in a chair link's frame.
+//! * A grasp is feasible when IK reaches it ([`reachability`]) and the world state is free of
+//!   collisions (parry3d through `model::collision`, the gripper being allowed to touch the link
+//!   it holds). Free-arm motion goes through a pre-grasp pose backed off along the gripper's
+//!   approach axis ([`free_path`]); the chair moves only in a closed-chain step
+//!   ([`closed_chain`]) while the two grippers hold two links joined by a moving joint.
+
+pub mod closed_chain;
+pub mod free_path;
+pub mod parallel;
+pub mod reachability;
+
+use std::collections::HashMap;
+
+use model::collision::{Allowances, CollisionScratch, CollisionWorld, MovingParts, Part};
+use model::ik::{IkConfig, IkSolver};
+use model::{Chain, LinkId, RobotModel};
+use nalgebra::Isometry3;
+use rand_chacha::ChaCha8Rng;
+
+use crate::domain::{Action, Candidate, Counters, Domain, RequestError};
+use crate::plan::{PlanStep, StepKind};
+use crate::stance::{Attachment, GraspId, Stance, Switch};
+use crate::state::{StateKey, WorldState};
+use crate::store::Sample;
+
+pub use free_path::FreePathConfig;
+
+/// Number of arms (grippers) of the chair domain.
+pub const ARMS: usize = 2;
+/// Variables per arm.
+pub const ARM_DOF: usize = 7;
+/// Width of the robot state (both arms).
+pub const ROBOT_DOF: usize = ARMS * ARM_DOF;
+const ARM_NAMES: [&str; ARMS] = ["left", "right"];
+const ARM_PREFIX: [&str; ARMS] = ["l", "r"];
+const TAG_MOVE_CHAIR: u32 = 0;
+/// Heuristic value of a state from which the goal cannot be reached.
+pub const UNREACHABLE_H: u32 = 1_000_000;
+/// Tolerance on chair angles (rad) for "at the goal" and keys.
+pub const ANGLE_EPS: f64 = 1e-6;
+
+/// Errors setting up the chair domain.
+#[derive(Debug, thiserror::Error)]
+pub enum ChairError {
+    /// A model query failed (missing link or joint, bad chain).
+    #[error("model: {0}")]
+    Model(#[from] model::ModelError),
+    /// The chair model does not have exactly one independent variable.
+    #[error("the chair model must have exactly one independent joint variable, it has {0}")]
+    ChairDof(usize),
+    /// A grasp names a link the chair does not have.
+    #[error("grasp `{grasp}` is on link `{link}`, which the chair model does not have")]
+    UnknownGraspLink {
+        /// The grasp.
+        grasp: String,
+        /// The link.
+        link: String,
+    },
+    /// A rest posture has the wrong length.
+    #[error("rest posture of the {arm} arm has {got} values, expected {ARM_DOF}")]
+    RestLength {
+        /// The arm.
+        arm: &'static str,
+        /// Its length.
+        got: usize,
+    },
+    /// No grasps.
+    #[error("the grasp set is empty")]
+    NoGrasps,
+    /// The scene file could not be loaded.
+    #[error("scene: {0}")]
+    Scene(#[from] model::scene::SceneError),
+    /// The grasp file could not be loaded.
+    #[error("grasps: {0}")]
+    Grasps(#[from] model::grasps::GraspError),
+    /// The option values are unusable.
+    #[error("bad option: {0}")]
+    BadOption(String),
+}
+
+/// One grasp on the chair.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChairGrasp {
+    /// Its name.
+    pub name: String,
+    /// The chair link it is on.
+    pub link: String,
+    /// The gripper tool frame's pose in that link's frame.
+    pub pose: Isometry3<f64>,
+}
+
+/// Everything the chair domain is built from: models, where things are, grasps.
+#[derive(Clone, Debug)]
+pub struct ChairSetup {
+    /// The robot (PR2).
+    pub robot: RobotModel,
+    /// The chair.
+    pub chair: RobotModel,
+    /// The robot root's pose in the world frame (the floor is the world's `z = 0` plane).
+    pub robot_base: Isometry3<f64>,
+    /// The chair's root (back) pose in the robot's root frame.
+    pub chair_pose: Isometry3<f64>,
+    /// Torso lift value held during planning (m).
+    pub torso: f64,
+    /// Rest posture of each arm (left, right), chain variable order.
+    pub rest: [Vec<f64>; ARMS],
+    /// The grasp set.
+    pub grasps: Vec<ChairGrasp>,
+}
+
+/// Where the setup files are. `None` fields fall back to what the scene file names.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SetupPaths {
+    /// The scene file (robot base, torso value, rest postures, chair pose, default files).
+    pub scene: std::path::PathBuf,
+    /// Robot URDF instead of the scene's.
+    pub robot: Option<std::path::PathBuf>,
+    /// Chair URDF instead of the scene's.
+    pub object: Option<std::path::PathBuf>,
+    /// Grasp file instead of the scene's.
+    pub grasps: Option<std::path::PathBuf>,
+    /// Densify the grasp set (`GraspSet::densified(n)`), for the scaling benchmark.
+    pub densify: usize,
+}
+
+impl ChairSetup {
+    /// The robot's joint vector with the torso at its planning height and every other joint
+    /// at 0 (arm joints are filled in by whoever plans or replays them).
+    pub fn base_configuration(&self) -> Vec<f64> {
+        let mut q = self.robot.zero_configuration();
+        if let Ok(i) = self.robot.variable_index("torso_lift_joint") {
+            q[i] = self.torso;
+        }
+        q
+    }
+
+    /// The collision world of this setup: the robot at its base pose, the chair at its pose,
+    /// the floor, and the allowed-collision matrix from `acm_samples` random states (a fixed
+    /// seed, so the planner and the validator check the same pairs). The chair has no
+    /// floor-contact model (its back legs stand on the floor, its leg frame swings through it
+    /// when folding): chair-floor pairs are not checked.
+    pub fn collision_world(&self, acm_samples: usize) -> Result<CollisionWorld, model::ModelError> {
+        let mut world = CollisionWorld::new(
+            self.robot.clone(),
+            self.robot_base,
+            Some((self.chair.clone(), self.robot_base * self.chair_pose)),
+            true,
+        )?;
+        world.compute_allowed_collisions(acm_samples, 7);
+        for k in 0..self.chair.links().len() {
+            world.allow(
+                Part::Object(LinkId(k)),
+                Part::Floor,
+                model::collision::AllowReason::User,
+            );
+        }
+        Ok(world)
+    }
+
+    /// Load the setup from a scene file and the models and grasps it names (or the overrides).
+    pub fn load(paths: &SetupPaths) -> Result<ChairSetup, ChairError> {
+        let scene = model::scene::Scene::from_file(&paths.scene)?;
+        let robot_path = paths.robot.clone().unwrap_or(scene.robot.urdf.clone());
+        let chair_path = paths.object.clone().unwrap_or(scene.chair.urdf.clone());
+        let grasp_path = paths.grasps.clone().unwrap_or(scene.chair.grasps.clone());
+        let robot = RobotModel::from_urdf_file(&robot_path)?;
+        let chair = RobotModel::from_urdf_file(&chair_path)?;
+        let mut set = model::grasps::GraspSet::from_file(&grasp_path)?;
+        if paths.densify > 0 {
+            set = set.densified(paths.densify);
+        }
+        let names: Vec<&str> = chair.links().iter().map(|l| l.name.as_str()).collect();
+        set.validate_links(&names)?;
+        let rest_q = scene.rest_configuration(&robot)?;
+        let mut rest: [Vec<f64>; ARMS] = [vec![0.0; ARM_DOF], vec![0.0; ARM_DOF]];
+        for (i, r) in rest.iter_mut().enumerate() {
+            let chain = robot.chain(
+                "torso_lift_link",
+                &format!("{}_gripper_tool_frame", ARM_PREFIX[i]),
+            )?;
+            chain.extract(&rest_q, r);
+        }
+        let grasps = set
+            .iter()
+            .map(|g| ChairGrasp {
+                name: g.id.clone(),
+                link: g.link.clone(),
+                pose: g.pose,
+            })
+            .collect();
+        Ok(ChairSetup {
+            robot,
+            chair,
+            robot_base: scene.robot.base_pose,
+            chair_pose: scene.chair.pose,
+            torso: scene.robot.torso_lift,
+            rest,
+            grasps,
+        })
+    }
+}
+
+/// Tuning of the chair domain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChairConfig {
+    /// Number of candidate chair angles spread over the joint range (the goal is added).
+    pub angles: usize,
+    /// Chair-angle step of the closed-chain interpolation (rad).
+    pub chain_step: f64,
+    /// Largest change of any arm joint between consecutive closed-chain points (rad).
+    pub max_jump: f64,
+    /// Pre-grasp distance, backed off along the tool frame's x axis (m).
+    pub approach: f64,
+    /// Free-arm path settings.
+    pub free_path: FreePathConfig,
+    /// IK solutions kept per arm, grasp and chair angle.
+    pub ik_solutions: usize,
+    /// Random restarts of IK when sampling a grasp.
+    pub ik_restarts: usize,
+    /// Require every gripper to have released at the goal.
+    pub release_at_goal: bool,
+    /// Samples for the automatic allowed-collision matrix.
+    pub acm_samples: usize,
+    /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
+    /// threads). The samples are the same as with one thread, so plans do not change.
+    pub threads: usize,
+    /// Lazy edge evaluation: check a grasp step's transfer path (the long free-arm motion, and
+    /// RRT-Connect if it is blocked) only once the step lies on a plan that reaches the goal.
+    pub lazy_paths: bool,
+}
+
+impl Default for ChairConfig {
+    fn default() -> Self {
+        ChairConfig {
+            angles: 16,
+            chain_step: 0.05,
+            max_jump: 0.35,
+            approach: 0.08,
+            free_path: FreePathConfig::default(),
+            ik_solutions: 2,
+            ik_restarts: 8,
+            release_at_goal: false,
+            acm_samples: 1000,
+            lazy_paths: true,
+            threads: 1,
+        }
+    }
+}
+
+/// One arm's kinematics.
+#[derive(Clone, Debug)]
+pub(crate) struct Arm {
+    pub(crate) chain: Chain,
+    pub(crate) sample_ik: IkSolver,
+    pub(crate) track_ik: IkSolver,
+    pub(crate) gripper_links: Vec<LinkId>,
+    /// Shoulder position in the torso frame (for a cheap reach test).
+    pub(crate) shoulder: nalgebra::Vector3<f64>,
+    pub(crate) lower: Vec<f64>,
+    pub(crate) upper: Vec<f64>,
+}
+
+/// Why closed-chain and grasp checks failed, for the failure report.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct FailureLog {
+    /// Counts by reason.
+    pub(crate) reasons: HashMap<String, u64>,
+    /// Closest approach of the chair to the goal along any closed-chain move, and what stopped
+    /// it there.
+    pub(crate) best: Option<(f64, f64, String)>,
+}
+
+/// The chair domain (implements [`Domain`]).
+pub struct ChairDomain {
+    pub(crate) setup: ChairSetup,
+    pub(crate) opts: ChairConfig,
+    pub(crate) goal: f64,
+    pub(crate) chair_limits: (f64, f64),
+    pub(crate) chair_var: String,
+    pub(crate) arms: [Arm; ARMS],
+    pub(crate) world: CollisionWorld,
+    pub(crate) scratch: CollisionScratch,
+    /// Per arm: the pairs that arm's links take part in, for paths where only it moves.
+    pub(crate) arm_pairs: [MovingParts; ARMS],
+    pub(crate) q_full: Vec<f64>,
+    pub(crate) torso_from_chair: Isometry3<f64>,
+    pub(crate) grasp_link: Vec<LinkId>,
+    /// Pairs of chair links (rigid groups) whose relative pose a joint changes.
+    pub(crate) moving_pairs: Vec<(LinkId, LinkId)>,
+    pub(crate) angles: Vec<f64>,
+    pub(crate) grasp_ids: Vec<GraspId>,
+    pub(crate) allowance_cache: HashMap<[Option<(usize, GraspId)>; 3], Allowances>,
+    pub(crate) ik_cache: HashMap<(usize, GraspId, u64), Vec<Vec<f64>>>,
+    pub(crate) pregrasp_cache: HashMap<(usize, GraspId, u64, u64), Option<Vec<f64>>>,
+    pub(crate) sweeps: HashMap<closed_chain::SweepKey, closed_chain::Sweep>,
+    pub(crate) log: FailureLog,
+    /// Per arm and grasp: whether the grasp IK sampler reaches it at the goal angle. A chair
+    /// move may end at the goal only with both grasps in this set; the heuristic reads it.
+    pub(crate) goal_ok: [Vec<bool>; ARMS],
+    /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
+    /// angle key, arm, grasp).
+    pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
+}
+
+impl std::fmt::Debug for ChairDomain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChairDomain")
+            .field("goal", &self.goal)
+            .field("grasps", &self.setup.grasps.len())
+            .field("angles", &self.angles.len())
+            .finish()
+    }
+}
+
+/// Quantised angle key.
+pub(crate) fn angle_key(theta: f64) -> u64 {
+    (theta / ANGLE_EPS).round() as i64 as u64
+}
+
+/// Bit hash of a joint vector.
+pub(crate) fn q_hash(q: &[f64]) -> u64 {
+    let mut h = crate::store::Fnv::new();
+    for v in q {
+        h.write_u64(v.to_bits());
+    }
+    h.finish()
+}
+
+impl ChairDomain {
+    /// Build the domain for a goal chair angle.
+    pub fn new(setup: ChairSetup, opts: ChairConfig, goal: f64) -> Result<ChairDomain, ChairError> {
+        if setup.chair.dof() != 1 {
+            return Err(ChairError::ChairDof(setup.chair.dof()));
+        }
+        if setup.grasps.is_empty() {
+            return Err(ChairError::NoGrasps);
+        }
+        if opts.angles < 2
+            || opts.chain_step.is_nan()
+            || opts.chain_step <= 0.0
+            || opts.max_jump.is_nan()
+            || opts.max_jump <= 0.0
+        {
+            return Err(ChairError::BadOption(
+                "need at least 2 angles, a positive chain step and a positive jump limit".into(),
+            ));
+        }
+        for (i, r) in setup.rest.iter().enumerate() {
+            if r.len() != ARM_DOF {
+                return Err(ChairError::RestLength {
+                    arm: ARM_NAMES[i],
+                    got: r.len(),
+                });
+            }
+        }
+        let var = &setup.chair.variables()[0];
+        let chair_limits = (var.limits.lower, var.limits.upper);
+        let chair_var = var.name.clone();
+        let robot = &setup.robot;
+        let mut q_full = setup.base_configuration();
+        let torso_link = robot.link_id("torso_lift_link")?;
+        let torso_pose = robot.link_pose(&q_full, torso_link)?;
+        let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
+        let mk_arm = |i: usize| -> Result<Arm, ChairError> {
+            let p = ARM_PREFIX[i];
+            let chain = robot.chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))?;
+            let sample_ik = IkSolver::new(
+                chain.clone(),
+                IkConfig {
+                    max_restarts: opts.ik_restarts,
+                    ..IkConfig::default()
+                },
+            );
+            let track_ik = IkSolver::new(
+                chain.clone(),
+                IkConfig {
+                    max_restarts: 0,
+                    max_iterations: 40,
+                    ..IkConfig::default()
+                },
+            );
+            let gripper_links = robot
+                .links()
+                .iter()
+                .enumerate()
+                .filter(|(_, l)| l.name.starts_with(&format!("{p}_gripper")))
+                .map(|(k, _)| LinkId(k))
+                .collect();
+            let shoulder_link = robot.link_id(&format!("{p}_shoulder_pan_link"))?;
+            let shoulder = (torso_pose.inverse() * robot.link_pose(&q_full, shoulder_link)?)
+                .translation
+                .vector;
+            let lower = chain
+                .limits()
+                .iter()
+                .zip(chain.continuous())
+                .map(|(l, &c)| if c { -std::f64::consts::PI } else { l.lower })
+                .collect();
+            let upper = chain
+                .limits()
+                .iter()
+                .zip(chain.continuous())
+                .map(|(l, &c)| if c { std::f64::consts::PI } else { l.upper })
+                .collect();
+            Ok(Arm {
+                chain,
+                sample_ik,
+                track_ik,
+                gripper_links,
+                shoulder,
+                lower,
+                upper,
+            })
+        };
+        let arms = [mk_arm(0)?, mk_arm(1)?];
+        for (i, arm) in arms.iter().enumerate() {
+            arm.chain.check(&setup.rest[i])?;
+            arm.chain.insert(&setup.rest[i], &mut q_full);
+        }
+        let mut grasp_link = Vec::with_capacity(setup.grasps.len());
+        for g in &setup.grasps {
+            let l = setup
+                .chair
+                .link_id(&g.link)
+                .map_err(|_| ChairError::UnknownGraspLink {
+                    grasp: g.name.clone(),
+                    link: g.link.clone(),
+                })?;
+            grasp_link.push(l);
+        }
+        let moving_pairs = setup.chair.moving_link_pairs();
+        let world = setup.collision_world(opts.acm_samples)?;
+        let scratch = world.scratch();
+        // An arm's parts: everything below its first link (the shoulder pan link).
+        let mut arm_parts: [Vec<Part>; ARMS] = [Vec::new(), Vec::new()];
+        for (i, parts) in arm_parts.iter_mut().enumerate() {
+            let first = setup
+                .robot
+                .link_id(&format!("{}_shoulder_pan_link", ARM_PREFIX[i]))?;
+            *parts = setup
+                .robot
+                .subtree(first)
+                .into_iter()
+                .map(Part::Robot)
+                .collect();
+        }
+        let arm_pairs = [
+            world.moving_parts(&arm_parts[0]),
+            world.moving_parts(&arm_parts[1]),
+        ];
+        let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
+        let mut d = ChairDomain {
+            setup,
+            opts,
+            goal,
+            chair_limits,
+            chair_var,
+            arms,
+            world,
+            scratch,
+            arm_pairs,
+            q_full,
+            torso_from_chair,
+            grasp_link,
+            moving_pairs,
+            angles: Vec::new(),
+            grasp_ids,
+            allowance_cache: HashMap::new(),
+            ik_cache: HashMap::new(),
+            pregrasp_cache: HashMap::new(),
+            sweeps: HashMap::new(),
+            log: FailureLog::default(),
+            goal_ok: [Vec::new(), Vec::new()],
+            presampled: HashMap::new(),
+        };
+        d.rebuild_angles();
+        Ok(d)
+    }
+
+    fn rebuild_angles(&mut self) {
+        let (lo, hi) = self.chair_limits;
+        let n = self.opts.angles.max(2);
+        let mut a: Vec<f64> = (0..n)
+            .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+            .collect();
+        if self.goal >= lo - ANGLE_EPS && self.goal <= hi + ANGLE_EPS {
+            a.push(self.goal);
+        }
+        a.sort_by(f64::total_cmp);
+        a.dedup_by(|x, y| (*x - *y).abs() < ANGLE_EPS);
+        self.angles = a;
+    }
+
+    /// Set a new goal angle (the caches stay valid).
+    pub fn set_goal(&mut self, goal: f64) {
+        self.goal = goal;
+        self.log = FailureLog::default();
+        self.rebuild_angles();
+    }
+
+    /// Move the chair (a fresh estimate of its base pose, in the robot's root frame). Every
+    /// cache that depends on where the chair is (IK, pre-grasps, closed-chain sweeps) is
+    /// cleared.
+    pub fn set_chair_pose(&mut self, chair_pose: Isometry3<f64>) {
+        let torso_inverse = self.torso_from_chair * self.setup.chair_pose.inverse();
+        self.torso_from_chair = torso_inverse * chair_pose;
+        self.setup.chair_pose = chair_pose;
+        self.world
+            .set_object_pose(self.setup.robot_base * chair_pose);
+        self.ik_cache.clear();
+        self.pregrasp_cache.clear();
+        self.sweeps.clear();
+        self.presampled.clear();
+    }
+
+    /// The goal angle.
+    pub fn goal(&self) -> f64 {
+        self.goal
+    }
+
+    /// The candidate chair angles.
+    pub fn angles(&self) -> &[f64] {
+        &self.angles
+    }
+
+    /// The chair joint's limits.
+    pub fn chair_limits(&self) -> (f64, f64) {
+        self.chair_limits
+    }
+
+    /// The setup the domain was built from.
+    pub fn setup(&self) -> &ChairSetup {
+        &self.setup
+    }
+
+    /// The options.
+    pub fn options(&self) -> &ChairConfig {
+        &self.opts
+    }
+
+    /// The collision world (robot, chair, floor) the domain checks against.
+    pub fn collision_world(&self) -> &CollisionWorld {
+        &self.world
+    }
+
+    /// The chain of one arm (0 = left, 1 = right).
+    pub fn arm_chain(&self, arm: usize) -> Option<&Chain> {
+        self.arms.get(arm).map(|a| &a.chain)
+    }
+
+    /// The gripper links of one arm (allowed to touch the chair link it holds).
+    pub fn gripper_links(&self, arm: usize) -> &[LinkId] {
+        self.arms
+            .get(arm)
+            .map_or(&[][..], |a| a.gripper_links.as_slice())
+    }
+
+    /// The chair link of a grasp.
+    pub fn grasp_link(&self, g: GraspId) -> Option<LinkId> {
+        self.grasp_link.get(g as usize).copied()
+    }
+
+    /// Start state: the chair at `theta`, both arms at rest, both grippers free.
+    pub fn start_at_rest(&self, theta: f64) -> WorldState {
+        let mut robot = Vec::with_capacity(ROBOT_DOF);
+        for r in &self.setup.rest {
+            robot.extend_from_slice(r);
+        }
+        WorldState {
+            stance: Stance::free::<ARMS>(),
+            object: vec![theta],
+            robot,
+        }
+    }
+
+    /// Whether two grasps may move the chair together (their links are joined by a moving
+    /// joint).
+    pub fn is_closed_chain_pair(&self, a: GraspId, b: GraspId) -> bool {
+        let (Some(la), Some(lb)) = (self.grasp_link(a), self.grasp_link(b)) else {
+            return false;
+        };
+        let (la, lb) = (
+            self.setup.chair.rigid_root(la),
+            self.setup.chair.rigid_root(lb),
+        );
+        let key = (la.min(lb), la.max(lb));
+        la != lb && self.moving_pairs.contains(&key)
+    }
+
+    fn closed_chain_stance(&self, s: &Stance) -> bool {
+        match (s.get(0).grasp(), s.get(1).grasp()) {
+            (Some(a), Some(b)) => self.is_closed_chain_pair(a, b),
+            _ => false,
+        }
+    }
+
+    pub(crate) fn note_failure(&mut self, reason: String) {
+        *self.log.reasons.entry(reason).or_default() += 1;
+    }
+
+    pub(crate) fn make_step(
+        &self,
+        kind: StepKind,
+        gripper: Option<usize>,
+        grasp: Option<GraspId>,
+        from: f64,
+        to: f64,
+        path: Vec<Vec<f64>>,
+    ) -> PlanStep {
+        PlanStep {
+            kind,
+            gripper,
+            arm: gripper.map(|g| ARM_NAMES[g].to_string()),
+            grasp: grasp.map(|g| self.grasp_name(g)),
+            grasp_id: grasp,
+            object_from: vec![from],
+            object_to: vec![to],
+            path,
+        }
+    }
+}
+
+impl ChairDomain {
+    fn check_start(&mut self, start: &WorldState) -> Result<(), String> {
+        self.log = FailureLog::default();
+        self.rebuild_angles();
+        let (lo, hi) = self.chair_limits;
+        if !self.goal.is_finite() || self.goal < lo - ANGLE_EPS || self.goal > hi + ANGLE_EPS {
+            return Err(format!(
+                "goal chair angle {} rad is outside the {} range [{lo}, {hi}]",
+                self.goal, self.chair_var
+            ));
+        }
+        if start.robot.len() != ROBOT_DOF
+            || start.object.len() != 1
+            || start.stance.grippers() != ARMS
+        {
+            return Err(format!(
+                "start state must have {ROBOT_DOF} arm values, 1 chair value and {ARMS} grippers"
+            ));
+        }
+        let theta = start.object[0];
+        if !theta.is_finite() || theta < lo - ANGLE_EPS || theta > hi + ANGLE_EPS {
+            return Err(format!(
+                "start chair angle {theta} rad is outside the {} range [{lo}, {hi}]",
+                self.chair_var
+            ));
+        }
+        for (i, arm) in self.arms.iter().enumerate() {
+            let q = &start.robot[i * ARM_DOF..(i + 1) * ARM_DOF];
+            arm.chain
+                .check(q)
+                .map_err(|e| format!("start posture of the {} arm: {e}", ARM_NAMES[i]))?;
+        }
+        for (i, g) in start.stance.held() {
+            if g as usize >= self.setup.grasps.len() {
+                return Err(format!(
+                    "start stance: the {} arm holds unknown grasp {g}",
+                    ARM_NAMES[i]
+                ));
+            }
+        }
+        let mut c = Counters::default();
+        if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut c) {
+            return Err(format!(
+                "start state is in collision: {} with {}",
+                self.world.part_name(a),
+                self.world.part_name(b)
+            ));
+        }
+        Ok(())
+    }
+
+    /// Compute which grasps the IK sampler reaches at the goal angle, and refuse a goal that
+    /// no pair of grasps joined by a moving joint can hold.
+    fn check_goal_grasps(&mut self, c: &mut Counters) -> Result<(), RequestError> {
+        let theta = self.goal;
+        let n = self.setup.grasps.len();
+        for arm in 0..ARMS {
+            let ok: Vec<bool> = (0..n as GraspId)
+                .map(|g| !self.grasp_ik(arm, g, theta, c).is_empty())
+                .collect();
+            self.goal_ok[arm] = ok;
+        }
+        let start_angle_ok = self.goal_cost(&Stance::free::<ARMS>()).is_some();
+        if start_angle_ok {
+            Ok(())
+        } else {
+            Err(RequestError::Unreachable(format!(
+                "no pair of grasps on two links joined by a moving joint can be held by the two arms at the goal angle {theta:.3} rad (IK): the grasp set cannot do it"
+            )))
+        }
+    }
+
+    /// Fewest grasps and releases that turn `stance` into one that can end a chair move at the
+    /// goal: both grippers on grasps reachable at the goal, on two links a moving joint joins.
+    /// `None` when no such stance exists.
+    pub(crate) fn goal_cost(&self, stance: &Stance) -> Option<u32> {
+        let n = self.setup.grasps.len();
+        let mut best: Option<u32> = None;
+        // cost of arm `arm` ending on a goal-feasible grasp on rigid link `l`
+        let arm_cost = |arm: usize, l: LinkId| -> Option<u32> {
+            let feasible_on = |g: GraspId| {
+                self.goal_ok[arm].get(g as usize).copied().unwrap_or(false)
+                    && self.grasp_link(g).map(|x| self.setup.chair.rigid_root(x)) == Some(l)
+            };
+            if !(0..n as GraspId).any(feasible_on) {
+                return None;
+            }
+            Some(match stance.get(arm).grasp() {
+                None => 1,
+                Some(g) if feasible_on(g) => 0,
+                Some(_) => 2,
+            })
+        };
+        for &(a, b) in &self.moving_pairs {
+            for (l0, l1) in [(a, b), (b, a)] {
+                if let (Some(c0), Some(c1)) = (arm_cost(0, l0), arm_cost(1, l1)) {
+                    let c = c0 + c1;
+                    best = Some(best.map_or(c, |x| x.min(c)));
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Domain for ChairDomain {
+    fn grippers(&self) -> usize {
+        ARMS
+    }
+
+    fn gripper_names(&self) -> Vec<String> {
+        ARM_NAMES.iter().map(|s| s.to_string()).collect()
+    }
+
+    fn robot_joint_names(&self) -> Vec<String> {
+        self.arms
+            .iter()
+            .flat_map(|a| a.chain.variable_names().iter().cloned())
+            .collect()
+    }
+
+    fn object_joint_names(&self) -> Vec<String> {
+        vec![self.chair_var.clone()]
+    }
+
+    fn grasp_name(&self, grasp: GraspId) -> String {
+        self.setup
+            .grasps
+            .get(grasp as usize)
+            .map_or_else(|| format!("#{grasp}"), |g| g.name.clone())
+    }
+
+    fn check_request(
+        &mut self,
+        start: &WorldState,
+        counters: &mut Counters,
+    ) -> Result<(), RequestError> {
+        self.check_start(start).map_err(RequestError::Invalid)?;
+        self.check_goal_grasps(counters)
+    }
+
+    fn is_goal(&self, s: &WorldState) -> bool {
+        (s.object[0] - self.goal).abs() < ANGLE_EPS
+            && (!self.opts.release_at_goal || s.stance.holding_count() == 0)
+    }
+
+    fn key(&self, s: &WorldState) -> StateKey {
+        StateKey::config(s.stance, angle_key(s.object[0]))
+    }
+
+    fn candidates(&mut self, s: &WorldState, out: &mut Vec<Candidate>, _counters: &mut Counters) {
+        let theta = s.object[0];
+        let okey = angle_key(theta);
+        for i in 0..ARMS {
+            match s.stance.get(i) {
+                Attachment::Free => {
+                    let other = s.stance.get(1 - i).grasp();
+                    for &g in &self.grasp_ids {
+                        if other == Some(g) {
+                            continue;
+                        }
+                        let Ok(to) = s.stance.with(i, Attachment::Holding(g)) else {
+                            continue;
+                        };
+                        out.push(Candidate {
+                            action: Action::Switch(Switch::Grasp {
+                                gripper: i,
+                                grasp: g,
+                            }),
+                            predicted: StateKey::config(to, okey),
+                        });
+                    }
+                }
+                Attachment::Holding(g) => {
+                    let Ok(to) = s.stance.with(i, Attachment::Free) else {
+                        continue;
+                    };
+                    out.push(Candidate {
+                        action: Action::Switch(Switch::Release {
+                            gripper: i,
+                            grasp: g,
+                        }),
+                        predicted: StateKey::config(to, okey),
+                    });
+                }
+            }
+        }
+        if self.closed_chain_stance(&s.stance) {
+            for &a in &self.angles {
+                if (a - theta).abs() < ANGLE_EPS {
+                    continue;
+                }
+                out.push(Candidate {
+                    action: Action::Move {
+                        target_object: vec![a],
+                        tag: TAG_MOVE_CHAIR,
+                    },
+                    predicted: StateKey::config(s.stance, angle_key(a)),
+                });
+            }
+        }
+    }
+
+    fn sample_intersection(
+        &mut self,
+        from: &WorldState,
+        switch: Switch,
+        to: &Stance,
+        max: usize,
+        _rng: &mut ChaCha8Rng,
+        counters: &mut Counters,
+        out: &mut Vec<Sample>,
+    ) {
+        match switch {
+            Switch::Release { gripper, grasp } => {
+                // The gripper opens and backs off to the grasp's pre-grasp pose; the chair and
+                // the other arm stay where they are.
+                if let Some(robot) = self.release_sample(from, gripper, grasp, to, counters) {
+                    out.push(Sample {
+                        object: from.object.clone(),
+                        robot,
+                    });
+                    counters.samples_drawn += 1;
+                }
+            }
+            Switch::Grasp { gripper, grasp } => {
+                self.sample_grasp(from, gripper, grasp, to, max, counters, out);
+            }
+        }
+    }
+
+    fn reachable(
+        &mut self,
+        from: &WorldState,
+        to: &WorldState,
+        counters: &mut Counters,
+    ) -> Option<PlanStep> {
+        let theta = from.object[0];
+        if (to.object[0] - theta).abs() > ANGLE_EPS {
+            return None;
+        }
+        match from.stance.switch_to(&to.stance)? {
+            Switch::Release { gripper, grasp } => {
+                let path = self.release_path(from, gripper, grasp, to, counters)?;
+                Some(self.make_step(
+                    StepKind::Release,
+                    Some(gripper),
+                    Some(grasp),
+                    theta,
+                    theta,
+                    path,
+                ))
+            }
+            Switch::Grasp { gripper, grasp } => {
+                let eager = !self.opts.lazy_paths;
+                let path = self.grasp_path(from, gripper, grasp, to, eager, counters)?;
+                Some(self.make_step(
+                    StepKind::Grasp,
+                    Some(gripper),
+                    Some(grasp),
+                    theta,
+                    theta,
+                    path,
+                ))
+            }
+        }
+    }
+
+    fn realize_move(
+        &mut self,
+        from: &WorldState,
+        target_object: &[f64],
+        tag: u32,
+        _rng: &mut ChaCha8Rng,
+        counters: &mut Counters,
+    ) -> Option<(WorldState, PlanStep)> {
+        if tag != TAG_MOVE_CHAIR || !self.closed_chain_stance(&from.stance) {
+            return None;
+        }
+        let target = *target_object.first()?;
+        let path = self.closed_chain(from, target, counters)?;
+        let last = path.last()?;
+        let state = WorldState {
+            stance: from.stance,
+            object: vec![target],
+            robot: last[..ROBOT_DOF].to_vec(),
+        };
+        let step = self.make_step(
+            StepKind::MoveObject,
+            None,
+            None,
+            from.object[0],
+            target,
+            path,
+        );
+        Some((state, step))
+    }
+
+    fn prepare(&mut self, state: &WorldState, checks: &[Candidate], counters: &mut Counters) {
+        if self.opts.threads > 1 {
+            self.presample(state, checks, counters);
+        }
+    }
+
+    fn finalize_step(
+        &mut self,
+        from: &WorldState,
+        to: &WorldState,
+        step: &mut PlanStep,
+        counters: &mut Counters,
+    ) -> bool {
+        if step.kind != StepKind::Grasp || !self.opts.lazy_paths {
+            return true;
+        }
+        let (Some(arm), Some(g)) = (step.gripper, step.grasp_id) else {
+            return false;
+        };
+        match self.grasp_path(from, arm, g, to, true, counters) {
+            Some(path) => {
+                step.path = path;
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn heuristic(&self, key: &StateKey) -> u32 {
+        let theta = key.object as i64 as f64 * ANGLE_EPS;
+        let releases = if self.opts.release_at_goal {
+            key.stance.holding_count() as u32
+        } else {
+            0
+        };
+        if (theta - self.goal).abs() < ANGLE_EPS * 2.0 {
+            return releases;
+        }
+        // Grasps and releases to reach a stance that can end a chair move at the goal, the
+        // move, then (if required) both releases.
+        let final_releases = if self.opts.release_at_goal { 2 } else { 0 };
+        match self.goal_cost(&key.stance) {
+            Some(c) => c + 1 + final_releases,
+            None => UNREACHABLE_H,
+        }
+    }
+
+    fn explain_failure(&self) -> Option<String> {
+        let mut reasons: Vec<_> = self.log.reasons.iter().collect();
+        reasons.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+        let top: Vec<String> = reasons
+            .iter()
+            .take(4)
+            .map(|(r, n)| format!("{r} (x{n})"))
+            .collect();
+        let best = self.log.best.as_ref().map(|(_, reached, why)| {
+            format!(
+                "no closed-chain move took the chair closer to the goal {:.3} rad than {:.3} rad: {why}",
+                self.goal, reached
+            )
+        });
+        match (best, top.is_empty()) {
+            (None, true) => Some("no stance that can move the chair was reachable".into()),
+            (None, false) => Some(format!("most frequent failures: {}", top.join("; "))),
+            (Some(b), true) => Some(b),
+            (Some(b), false) => Some(format!("{b}; most frequent failures: {}", top.join("; "))),
+        }
+    }
+}

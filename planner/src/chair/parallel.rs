@@ -1,0 +1,160 @@
+//! Parallel sampling of stance intersections.
+//!
+//! When an eager search (BFS) expands a state, every grasp switch it is about to check needs
+//! its intersection sampled: IK of the arm for the grasp at the current chair angle, and a
+//! collision query per solution with the other arm where it is. These are independent, so with
+//! [`super::ChairConfig::threads`] above one they are computed ahead
+//! ([`crate::Domain::prepare`]) on scoped worker threads (crossbeam), each with its own
+//! collision scratch, and kept until the search asks for them. A* checks successors one at a
+//! time and does not use it. The IK and collision queries are
+//! pure functions of their inputs, so the samples (and therefore the plans) are the same as on
+//! one thread.
+
+use model::collision::Allowances;
+use nalgebra::Isometry3;
+
+use super::reachability::{ik_seed_key, solve_grasp_ik};
+use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF};
+use crate::domain::{Action, Candidate, Counters};
+use crate::stance::{GraspId, Switch};
+use crate::state::WorldState;
+
+struct Job {
+    arm: usize,
+    grasp: GraspId,
+    target: Option<Isometry3<f64>>,
+    cached: Option<Vec<Vec<f64>>>,
+    allow: Allowances,
+}
+
+struct Done {
+    sols: Vec<Vec<f64>>,
+    samples: Vec<Vec<f64>>,
+    ik_calls: u64,
+    collision_queries: u64,
+}
+
+impl ChairDomain {
+    /// Sample ahead, in parallel, the intersections of the grasp switches among `cands`.
+    pub(crate) fn presample(
+        &mut self,
+        s: &WorldState,
+        cands: &[Candidate],
+        counters: &mut Counters,
+    ) {
+        let theta = s.object[0];
+        let akey = angle_key(theta);
+        let rkey = q_hash(&s.robot);
+        let mut jobs = Vec::new();
+        for c in cands {
+            let Action::Switch(Switch::Grasp { gripper, grasp }) = c.action else {
+                continue;
+            };
+            if self.presampled.contains_key(&(rkey, akey, gripper, grasp)) {
+                continue;
+            }
+            let allow = self.allowances(&c.predicted.stance, None).clone();
+            jobs.push(Job {
+                arm: gripper,
+                grasp,
+                target: self.grasp_target(grasp, theta, 0.0),
+                cached: self.ik_cache.get(&(gripper, grasp, akey)).cloned(),
+                allow,
+            });
+        }
+        if jobs.len() < 4 {
+            // not worth starting threads: sample on demand
+            return;
+        }
+        let threads = self.opts.threads.min(jobs.len()).max(1);
+        let chunk = jobs.len().div_ceil(threads);
+        let (arms, world, rest, n) = (
+            &self.arms,
+            &self.world,
+            &self.setup.rest,
+            self.opts.ik_solutions,
+        );
+        let q_template = &self.q_full;
+        let done: Vec<Done> = crossbeam::thread::scope(|scope| {
+            let handles: Vec<_> = jobs
+                .chunks(chunk)
+                .map(|part| {
+                    scope.spawn(move |_| {
+                        let mut scratch = world.scratch();
+                        let mut q_full = q_template.clone();
+                        part.iter()
+                            .map(|j| {
+                                let mut d = Done {
+                                    sols: Vec::new(),
+                                    samples: Vec::new(),
+                                    ik_calls: 0,
+                                    collision_queries: 0,
+                                };
+                                d.sols = match (&j.cached, &j.target) {
+                                    (Some(c), _) => c.clone(),
+                                    (None, Some(t)) => solve_grasp_ik(
+                                        &arms[j.arm],
+                                        t,
+                                        &rest[j.arm],
+                                        n,
+                                        ik_seed_key(j.arm, j.grasp, akey),
+                                        &mut d.ik_calls,
+                                    ),
+                                    (None, None) => Vec::new(),
+                                };
+                                for q in &d.sols {
+                                    let mut robot = s.robot.clone();
+                                    robot[j.arm * ARM_DOF..(j.arm + 1) * ARM_DOF]
+                                        .copy_from_slice(q);
+                                    for (i, a) in arms.iter().enumerate().take(ARMS) {
+                                        a.chain.insert(
+                                            &robot[i * ARM_DOF..(i + 1) * ARM_DOF],
+                                            &mut q_full,
+                                        );
+                                    }
+                                    d.collision_queries += 1;
+                                    if let Ok(None) = world.first_collision(
+                                        &mut scratch,
+                                        &q_full,
+                                        &[theta],
+                                        &j.allow,
+                                    ) {
+                                        d.samples.push(robot);
+                                    }
+                                }
+                                d
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_default())
+                .collect()
+        })
+        .unwrap_or_default();
+        if done.len() != jobs.len() {
+            // a worker failed: fall back to sampling on demand
+            return;
+        }
+        for (j, d) in jobs.iter().zip(done) {
+            counters.ik_calls += d.ik_calls;
+            counters.collision_queries += d.collision_queries;
+            if j.cached.is_none() {
+                if d.sols.is_empty() {
+                    let msg = format!(
+                        "IK: the {} arm cannot reach grasp {} at {:.2} rad",
+                        super::ARM_NAMES[j.arm],
+                        self.grasp_name_of(j.grasp),
+                        theta
+                    );
+                    self.note_failure(msg);
+                }
+                self.ik_cache.insert((j.arm, j.grasp, akey), d.sols);
+            }
+            self.presampled
+                .insert((rkey, akey, j.arm, j.grasp), d.samples);
+        }
+    }
+}

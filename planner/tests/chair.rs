@@ -1,0 +1,335 @@
+//! The chair domain on the project's assets: fold and unfold with BFS and A*, independent
+//! validation of the plans, and unreachable goals.
+
+use std::path::PathBuf;
+
+use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths};
+use planner::validate::{validate_chair_plan, ValidationConfig};
+use planner::{plan, Failure, Plan, SearchConfig, SearchKind, SearchOutcome, StepKind};
+
+fn assets() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
+}
+
+fn setup() -> ChairSetup {
+    ChairSetup::load(&SetupPaths {
+        scene: assets().join("scene.toml"),
+        ..SetupPaths::default()
+    })
+    .expect("the project's assets load")
+}
+
+fn run(setup: &ChairSetup, from: f64, to: f64, kind: SearchKind) -> SearchOutcome {
+    run_with(
+        setup,
+        ChairConfig::default(),
+        from,
+        to,
+        kind,
+        SearchConfig::default().seed,
+    )
+}
+
+/// A fresh domain with `opts`, planned from the rest posture at `from` to `to`.
+fn run_with(
+    setup: &ChairSetup,
+    opts: ChairConfig,
+    from: f64,
+    to: f64,
+    kind: SearchKind,
+    seed: u64,
+) -> SearchOutcome {
+    let mut d = ChairDomain::new(setup.clone(), opts, to).unwrap();
+    let start = d.start_at_rest(from);
+    plan(
+        &mut d,
+        start,
+        &SearchConfig {
+            kind,
+            seed,
+            ..SearchConfig::default()
+        },
+    )
+}
+
+fn check_valid(setup: &ChairSetup, p: &Plan, goal: f64) {
+    let rep =
+        validate_chair_plan(p, setup, [None, None], goal, &ValidationConfig::default()).unwrap();
+    assert!(rep.valid, "plan fails validation: {:#?}", rep.errors);
+    assert!(rep.collision_checks > 100);
+    assert!(rep.max_position_residual < 1e-3);
+}
+
+fn limits(s: &ChairSetup) -> (f64, f64) {
+    let l = s.chair.variables()[0].limits;
+    (l.lower, l.upper)
+}
+
+#[test]
+fn fold_needs_a_mid_motion_regrasp_and_both_searches_agree() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let a = run(&s, open, folded, SearchKind::AStar);
+    let b = run(&s, open, folded, SearchKind::Bfs);
+    let (pa, pb) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
+    assert_eq!(
+        pa.steps.len(),
+        pb.steps.len(),
+        "BFS and A* disagree on the step count"
+    );
+    for p in [pa, pb] {
+        assert!(
+            p.regrasps_mid_motion(open, folded) >= 1,
+            "fold without a mid-motion regrasp: {:?}",
+            p.steps.iter().map(|s| s.kind).collect::<Vec<_>>()
+        );
+        // two chair moves with a regrasp between them
+        assert_eq!(
+            p.steps
+                .iter()
+                .filter(|s| s.kind == StepKind::MoveObject)
+                .count(),
+            2
+        );
+        check_valid(&s, p, folded);
+    }
+    assert!(a.stats.expanded <= b.stats.expanded);
+    assert!(a.stats.counters.ik_calls > 0 && a.stats.counters.collision_queries > 0);
+}
+
+#[test]
+fn unfold_plans_with_both_searches() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let a = run(&s, folded, open, SearchKind::AStar);
+    let b = run(&s, folded, open, SearchKind::Bfs);
+    let (pa, pb) = (
+        a.plan.as_ref().expect("A* unfolds"),
+        b.plan.as_ref().expect("BFS unfolds"),
+    );
+    assert_eq!(pa.steps.len(), pb.steps.len());
+    check_valid(&s, pa, open);
+    check_valid(&s, pb, open);
+}
+
+#[test]
+fn plans_are_self_contained_and_serialisable() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let o = run(&s, open, folded, SearchKind::AStar);
+    let p = o.plan.unwrap();
+    assert_eq!(p.robot_joints.len(), 14);
+    assert_eq!(p.object_joints, vec!["seat_joint".to_string()]);
+    for st in &p.steps {
+        assert!(st.path.iter().all(|r| r.len() == p.row_width()));
+    }
+    let json = serde_json::to_string(&p).unwrap();
+    let back: Plan = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.steps.len(), p.steps.len());
+    assert_eq!(back.robot_joints, p.robot_joints);
+    let mut worst = 0.0f64;
+    for (a, b) in back.steps.iter().zip(&p.steps) {
+        assert_eq!(
+            (a.kind, &a.grasp, a.path.len()),
+            (b.kind, &b.grasp, b.path.len())
+        );
+        for (ra, rb) in a.path.iter().zip(&b.path) {
+            for (x, y) in ra.iter().zip(rb) {
+                worst = worst.max((x - y).abs());
+            }
+        }
+    }
+    assert!(
+        worst < 1e-12,
+        "JSON round trip changed a path value by {worst}"
+    );
+}
+
+#[test]
+fn validator_rejects_a_tampered_plan() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let p = run(&s, open, folded, SearchKind::AStar).plan.unwrap();
+    // the chair moved during a grasp step
+    let mut bad = p.clone();
+    let gi = bad
+        .steps
+        .iter()
+        .position(|st| st.kind == StepKind::Grasp)
+        .unwrap();
+    let w = bad.robot_joints.len();
+    if let Some(r) = bad.steps[gi].path.last_mut() {
+        r[w] += 0.2;
+    }
+    let rep =
+        validate_chair_plan(&bad, &s, [None, None], folded, &ValidationConfig::default()).unwrap();
+    assert!(!rep.valid);
+    // an arm holding the chair drifts off its grasp
+    let mut bad = p.clone();
+    let mi = bad
+        .steps
+        .iter()
+        .position(|st| st.kind == StepKind::MoveObject)
+        .unwrap();
+    let n = bad.steps[mi].path.len();
+    bad.steps[mi].path[n / 2][1] += 0.3;
+    let rep =
+        validate_chair_plan(&bad, &s, [None, None], folded, &ValidationConfig::default()).unwrap();
+    assert!(!rep.valid);
+    assert!(
+        rep.errors.iter().any(|e| e.contains("slips")),
+        "{:?}",
+        rep.errors
+    );
+    // wrong goal
+    let rep =
+        validate_chair_plan(&p, &s, [None, None], open, &ValidationConfig::default()).unwrap();
+    assert!(!rep.valid);
+}
+
+#[test]
+fn goal_outside_the_joint_range_is_refused_with_reason() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    for kind in [SearchKind::AStar, SearchKind::Bfs] {
+        let o = run(&s, open, folded + 0.5, kind);
+        assert!(!o.found());
+        match &o.failure {
+            Some(Failure::InvalidRequest(r)) => assert!(r.contains("outside"), "{r}"),
+            f => panic!("unexpected {f:?}"),
+        }
+    }
+}
+
+#[test]
+fn grasp_set_without_a_finishing_grasp_cannot_fold() {
+    // Without the grasps from below, no grip on the seat is reachable at the folded angle: the
+    // request is refused before searching, with the reason.
+    let mut s = setup();
+    let (open, folded) = limits(&s);
+    s.grasps.retain(|g| !g.name.contains("bottom"));
+    for kind in [SearchKind::AStar, SearchKind::Bfs] {
+        let o = run(&s, open, folded, kind);
+        assert!(!o.found());
+        match &o.failure {
+            Some(Failure::Unreachable(r)) => assert!(r.contains("cannot do it"), "{r}"),
+            f => panic!("unexpected {f:?}"),
+        }
+        assert!(o.stats.counters.ik_calls > 0);
+    }
+}
+
+#[test]
+fn grasp_set_without_a_starting_grasp_exhausts_the_search() {
+    // Without the grasps from above, nothing can hold the unfolded seat (the grasps from below
+    // are blocked by the leg frame): the search exhausts its graph and says where it got stuck.
+    let mut s = setup();
+    let (open, folded) = limits(&s);
+    s.grasps
+        .retain(|g| !g.name.contains("top") || g.name.starts_with("back"));
+    for kind in [SearchKind::AStar, SearchKind::Bfs] {
+        let o = run(&s, open, folded, kind);
+        assert!(!o.found());
+        match &o.failure {
+            Some(Failure::Exhausted(r)) => assert!(!r.is_empty()),
+            f => panic!("unexpected {f:?}"),
+        }
+        assert!(o.stats.expanded > 10, "{:?}", o.stats);
+        assert!(o.stats.counters.collision_queries > 0);
+    }
+}
+
+#[test]
+fn replanning_from_a_held_mid_fold_state() {
+    // start with the chair half folded and nothing held: the planner plans from any state
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let mid = 0.5 * (open + folded);
+    let o = run(&s, mid, folded, SearchKind::AStar);
+    let p = o.plan.expect("plans from mid fold");
+    check_valid(&s, &p, folded);
+}
+
+#[test]
+fn search_is_deterministic_for_a_seed_and_follows_a_moved_chair() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let a = run(&s, open, folded, SearchKind::AStar);
+    let b = run(&s, open, folded, SearchKind::AStar);
+    assert_eq!(a.plan, b.plan);
+    assert_eq!(a.stats.expanded, b.stats.expanded);
+    // the chair estimate moved 3 cm: a domain told so plans like one built there
+    let mut moved = s.clone();
+    moved.chair_pose = nalgebra::Isometry3::translation(0.03, 0.0, 0.0) * s.chair_pose;
+    let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), folded).unwrap();
+    d.set_chair_pose(moved.chair_pose);
+    let start = d.start_at_rest(open);
+    let via_set = plan(&mut d, start, &SearchConfig::default());
+    let fresh = run(&moved, open, folded, SearchKind::AStar);
+    assert_eq!(via_set.plan, fresh.plan);
+    check_valid(&moved, via_set.plan.as_ref().unwrap(), folded);
+}
+
+#[test]
+fn bfs_and_astar_agree_across_discretisations_and_seeds() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    for (angles, seed) in [(8, 2), (32, 3)] {
+        let mut counts = Vec::new();
+        for kind in [SearchKind::AStar, SearchKind::Bfs] {
+            let opts = ChairConfig {
+                angles,
+                ..ChairConfig::default()
+            };
+            let o = run_with(&s, opts, open, folded, kind, seed);
+            let p = o.plan.expect("fold plans");
+            check_valid(&s, &p, folded);
+            counts.push(p.steps.len());
+        }
+        assert_eq!(counts[0], counts[1], "angles {angles}, seed {seed}");
+    }
+}
+
+#[test]
+fn parallel_intersection_sampling_gives_the_same_plans() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    for kind in [SearchKind::Bfs, SearchKind::AStar] {
+        let mut plans = Vec::new();
+        for threads in [1, 2] {
+            let opts = ChairConfig {
+                threads,
+                ..ChairConfig::default()
+            };
+            let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
+            plans.push((o.plan.expect("fold plans"), o.stats.expanded));
+        }
+        assert_eq!(plans[0], plans[1], "{kind:?}");
+    }
+}
+
+#[test]
+fn release_at_goal_backs_both_grippers_off_and_validates() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let mut counts = Vec::new();
+    for kind in [SearchKind::AStar, SearchKind::Bfs] {
+        let opts = ChairConfig {
+            release_at_goal: true,
+            ..ChairConfig::default()
+        };
+        let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
+        let p = o.plan.expect("plans");
+        let last_two: Vec<StepKind> = p.steps.iter().rev().take(2).map(|s| s.kind).collect();
+        assert_eq!(last_two, vec![StepKind::Release, StepKind::Release]);
+        // a release backs the arm off: its path moves
+        assert!(p
+            .steps
+            .iter()
+            .filter(|s| s.kind == StepKind::Release)
+            .all(|s| s.path.len() > 1));
+        check_valid(&s, &p, folded);
+        counts.push(p.steps.len());
+    }
+    assert_eq!(counts[0], counts[1]);
+}
