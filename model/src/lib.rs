@@ -10,6 +10,7 @@
 //! Kinematics use nalgebra `f64` types throughout; parry3d's `f32` glam types appear only
 //! inside [`collision`], converted at one boundary ([`convert`]).
 
+pub mod arms;
 pub mod collision;
 pub mod convert;
 pub mod error;
@@ -20,6 +21,7 @@ pub mod lint;
 pub mod scene;
 pub mod tree;
 
+pub use arms::{Arm, ArmError, ArmSpec};
 pub use error::ModelError;
 pub use kinematics::{Chain, MAX_CHAIN_DOF};
 pub use tree::{

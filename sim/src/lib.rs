@@ -1,10 +1,26 @@
-//! The simulator of the multi-step manipulation planner (filled by a later issue).
+//! The simulator: it stands in for the PR2's drivers and its head camera.
 //!
-//! Its place in the pipeline: it stands in for the PR2's drivers and its head camera. It will
-//! integrate commanded joints, move the chair when it is held correctly, close grippers on
-//! grasp points, render tag detections with noise (the estimator's `synthetic` module already
-//! makes them from a known chair state), and inject faults (slipping or missed grasps, a bumped
-//! chair, a blocked arm). A real robot replaces it with drivers that speak the same messages.
+//! Where it sits in the pipeline: the executor streams [`ipc_types::JointCommand`]s and
+//! [`ipc_types::GripperCommand`]s at its fixed rate; the simulator integrates them
+//! ([`Sim::apply_joint_command`], [`Sim::step`]) and answers with [`ipc_types::JointState`] and
+//! [`ipc_types::GripperState`]; at camera rate it renders the chair's AR tags as
+//! [`ipc_types::TagDetections`] for the estimator ([`Sim::camera_frame`]). A real robot replaces
+//! it with drivers that speak the same messages.
 //!
-//! Nothing is implemented here yet: the crate exists so that the workspace has the layout of
-//! `docs/ARCHITECTURE.md`.
+//! The world follows the chair's rules (`docs/ARCHITECTURE.md`): the chair's back stays on the
+//! ground, its joint moves only while the hands hold two links that the joint moves relative to
+//! each other, and then it follows the hands (least squares on the angle); a gripper closing
+//! within tolerance of a grasp point attaches to it; a hand pulled away loses its grasp.
+//! [`Fault`]s inject what the executor must survive: a slipping grasp, a bumped chair, a
+//! blocked arm. The library is used without IPC by tests; the `sim` process is a thin shell.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod camera;
+pub mod fault;
+mod world;
+
+pub use camera::CameraConfig;
+pub use fault::{Fault, FaultParseError};
+pub use world::{Sim, SimConfig, SimError, SimEvent, SimSetup};

@@ -1,0 +1,152 @@
+//! Faults the simulator can inject, as written on the command line (`--fault KIND@WHEN`).
+//!
+//! They are what the executor must survive: a grasp that closes on nothing, a chair knocked to
+//! another angle, an arm that stops following its commands.
+
+use std::fmt;
+use std::str::FromStr;
+
+use thiserror::Error;
+
+/// One injected fault.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fault {
+    /// `slip@N`: the N-th gripper closing of the run (counted from 1, over all grippers) closes
+    /// on nothing, even when the gripper is at a grasp point.
+    Slip {
+        /// Which closing (1 = the first).
+        closing: usize,
+    },
+    /// `bump@SECONDS:DEGREES`: at that simulated time the chair is knocked by that many degrees
+    /// (clamped to the joint's range); grasps it pulls away from the hands are lost.
+    Bump {
+        /// When (s of simulated time).
+        at: f64,
+        /// By how much (rad; positive folds).
+        delta: f64,
+    },
+    /// `block@SECONDS[:ARM]`: from that time on the arm (the first arm when none is named)
+    /// stops following its commands and stays where it is.
+    Block {
+        /// When (s of simulated time).
+        at: f64,
+        /// The arm's name, `None` for the first arm.
+        arm: Option<String>,
+    },
+}
+
+/// Why a `--fault` argument was refused.
+#[derive(Debug, Error, PartialEq)]
+#[error(
+    "--fault `{text}`: {reason} (expected slip@N, bump@SECONDS:DEGREES or block@SECONDS[:ARM])"
+)]
+pub struct FaultParseError {
+    /// The argument as given.
+    pub text: String,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+/// Longest simulated time a fault may be scheduled at (s): a day, far beyond any run.
+const MAX_FAULT_TIME: f64 = 86_400.0;
+
+impl FromStr for Fault {
+    type Err = FaultParseError;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let err = |reason: &str| FaultParseError {
+            text: text.to_string(),
+            reason: reason.to_string(),
+        };
+        let (kind, when) = text.split_once('@').ok_or_else(|| err("missing `@`"))?;
+        let time = |s: &str| -> Result<f64, FaultParseError> {
+            let t: f64 = s.parse().map_err(|_| err("the time is not a number"))?;
+            if !(0.0..=MAX_FAULT_TIME).contains(&t) {
+                return Err(err("the time must be within [0, 86400] s"));
+            }
+            Ok(t)
+        };
+        match kind {
+            "slip" => {
+                let closing: usize = when
+                    .parse()
+                    .map_err(|_| err("the closing number is not a whole number"))?;
+                if closing == 0 {
+                    return Err(err("closings are counted from 1"));
+                }
+                Ok(Fault::Slip { closing })
+            }
+            "bump" => {
+                let (t, deg) = when
+                    .split_once(':')
+                    .ok_or_else(|| err("missing `:DEGREES`"))?;
+                let deg: f64 = deg.parse().map_err(|_| err("the angle is not a number"))?;
+                if !(-360.0..=360.0).contains(&deg) {
+                    return Err(err("the angle must be within [-360, 360] degrees"));
+                }
+                Ok(Fault::Bump {
+                    at: time(t)?,
+                    delta: deg.to_radians(),
+                })
+            }
+            "block" => {
+                let (t, arm) = match when.split_once(':') {
+                    Some((t, arm)) if !arm.is_empty() => (t, Some(arm.to_string())),
+                    Some(_) => return Err(err("the arm name after `:` is empty")),
+                    None => (when, None),
+                };
+                Ok(Fault::Block { at: time(t)?, arm })
+            }
+            _ => Err(err("unknown fault kind")),
+        }
+    }
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Fault::Slip { closing } => write!(f, "slip@{closing}"),
+            Fault::Bump { at, delta } => write!(f, "bump@{at}:{}", delta.to_degrees()),
+            Fault::Block { at, arm: None } => write!(f, "block@{at}"),
+            Fault::Block { at, arm: Some(a) } => write!(f, "block@{at}:{a}"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_each_kind_and_prints_it_back() {
+        for text in ["slip@2", "bump@3.5:20", "block@4", "block@1.5:right"] {
+            let f: Fault = text.parse().unwrap();
+            assert_eq!(f.to_string(), text);
+        }
+        assert_eq!(
+            "bump@1:-10".parse::<Fault>().unwrap(),
+            Fault::Bump {
+                at: 1.0,
+                delta: -10f64.to_radians()
+            }
+        );
+    }
+
+    #[test]
+    fn bad_faults_say_what_is_wrong() {
+        for (text, says) in [
+            ("slip", "missing `@`"),
+            ("slip@0", "from 1"),
+            ("slip@x", "whole number"),
+            ("bump@1", "DEGREES"),
+            ("bump@1:1e300", "[-360, 360]"),
+            ("bump@NaN:3", "[0, 86400]"),
+            ("block@-1", "[0, 86400]"),
+            ("block@1:", "empty"),
+            ("melt@1", "unknown"),
+        ] {
+            let e = text.parse::<Fault>().unwrap_err().to_string();
+            assert!(e.contains(says), "{text}: {e}");
+        }
+    }
+}

@@ -1,0 +1,847 @@
+//! The simulated world: the robot's joints and grippers, the chair, and the camera.
+
+use nalgebra::Isometry3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use thiserror::Error;
+
+use ipc_types::capacity::MAX_TAGS_PER_FRAME;
+use ipc_types::{
+    GripperCommand, GripperReading, GripperState, JointCommand, JointState, TagDetection,
+    TagDetections,
+};
+use model::grasps::GraspSet;
+use model::scene::{Intrinsics, Scene};
+use model::{Arm, ArmError, ArmSpec, JointLimits, LinkId, ModelError, RobotModel};
+
+use crate::camera::{self, CameraConfig, CameraTag};
+use crate::fault::Fault;
+
+/// How the simulated robot behaves. Every threshold of the simulator lives here.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Time constant of the joints' first-order lag behind their commands (s).
+    pub joint_time_constant: f64,
+    /// Speed at which a gripper opens or closes (m/s of finger opening).
+    pub gripper_speed: f64,
+    /// A closing gripper attaches to a grasp when its tool frame is this close to it (m) ...
+    pub attach_distance: f64,
+    /// ... and turned from it by at most this much (rad).
+    pub attach_angle: f64,
+    /// Finger opening at which a gripper closing on a grasp meets the tube (m).
+    pub grasp_width: f64,
+    /// A held grasp is lost when the hand is pulled this far from it (m).
+    pub break_distance: f64,
+    /// Without a joint command for this long (s), the robot holds where it is.
+    pub command_timeout: f64,
+    /// Seed of the camera's noise and dropouts.
+    pub seed: u64,
+    /// The camera.
+    pub camera: CameraConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            joint_time_constant: 0.01,
+            gripper_speed: 0.2,
+            attach_distance: 0.01,
+            attach_angle: 10_f64.to_radians(),
+            grasp_width: 0.025,
+            break_distance: 0.03,
+            command_timeout: 0.1,
+            seed: 7,
+            camera: CameraConfig::default(),
+        }
+    }
+}
+
+/// What went wrong building the world or applying a message to it.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// A model file is broken or a name in the scene is unknown.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// An arm description does not fit the robot.
+    #[error(transparent)]
+    Arm(#[from] ArmError),
+    /// The grasp file is broken.
+    #[error(transparent)]
+    Grasps(#[from] model::grasps::GraspError),
+    /// A setting is out of its range.
+    #[error("sim config: {0}")]
+    Config(String),
+    /// A command carries more joints or grippers than the robot has.
+    #[error("{message}: {count} entries, the robot has {capacity}")]
+    TooMany {
+        /// Which message.
+        message: &'static str,
+        /// Entries it carries.
+        count: usize,
+        /// Entries the robot has.
+        capacity: usize,
+    },
+    /// A value in a command is NaN or infinite.
+    #[error("{message}: entry {index} is not finite")]
+    NotFinite {
+        /// Which message.
+        message: &'static str,
+        /// The entry.
+        index: usize,
+    },
+    /// A fault names an arm the robot does not have.
+    #[error("fault `{fault}` names arm `{arm}`, which the scene does not describe")]
+    UnknownArm {
+        /// The fault as written.
+        fault: String,
+        /// The arm it names.
+        arm: String,
+    },
+}
+
+/// Something that happened in the world, for the run's report and for tests.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimEvent {
+    /// A gripper closed on a grasp and holds it.
+    Attached {
+        /// When (s).
+        time: f64,
+        /// The arm.
+        arm: usize,
+        /// Index into the grasp set.
+        grasp: usize,
+    },
+    /// A gripper closed at a grasp point, but an injected slip made it close on nothing.
+    Slipped {
+        /// When (s).
+        time: f64,
+        /// The arm.
+        arm: usize,
+    },
+    /// A gripper let its grasp go (opened) or lost it (pulled away).
+    Detached {
+        /// When (s).
+        time: f64,
+        /// The arm.
+        arm: usize,
+        /// Index into the grasp set.
+        grasp: usize,
+        /// Whether it was pulled away rather than opened.
+        lost: bool,
+    },
+    /// The chair was knocked to another angle.
+    Bumped {
+        /// When (s).
+        time: f64,
+        /// The angle before (rad).
+        from: f64,
+        /// The angle after (rad).
+        to: f64,
+    },
+    /// An arm stopped following its commands.
+    Blocked {
+        /// When (s).
+        time: f64,
+        /// The arm.
+        arm: usize,
+    },
+    /// No joint command arrived within the timeout: the robot holds.
+    CommandTimeout {
+        /// When (s).
+        time: f64,
+    },
+}
+
+/// The models and scene facts the world is made of.
+#[derive(Debug, Clone)]
+pub struct SimSetup {
+    robot: RobotModel,
+    arms: Vec<Arm>,
+    chair: RobotModel,
+    chair_pose: Isometry3<f64>,
+    chair_limits: JointLimits,
+    grasps: GraspSet,
+    grasp_links: Vec<LinkId>,
+    tags: Vec<CameraTag>,
+    camera_link: Option<LinkId>,
+    camera_offset: Isometry3<f64>,
+    intrinsics: Option<Intrinsics>,
+    rest: Vec<f64>,
+}
+
+impl SimSetup {
+    /// Loads the robot, the chair and its grasps named by `scene`, and resolves `arms`.
+    pub fn from_scene(scene: &Scene, arms: &[ArmSpec]) -> Result<Self, SimError> {
+        let robot = RobotModel::from_urdf_file(&scene.robot.urdf)?;
+        let chair = RobotModel::from_urdf_file(&scene.chair.urdf)?;
+        let grasps = GraspSet::from_file(&scene.chair.grasps)?;
+        let arms = model::arms::resolve_arms(arms, &robot)?;
+        if chair.dof() != 1 {
+            return Err(SimError::Config(format!(
+                "the chair must have one joint variable, `{}` has {}",
+                chair.name(),
+                chair.dof()
+            )));
+        }
+        let chair_limits = chair.variables()[0].limits;
+        let grasp_links = grasps
+            .iter()
+            .map(|g| chair.link_id(&g.link))
+            .collect::<Result<Vec<_>, _>>()?;
+        let tags = scene
+            .tags
+            .iter()
+            .map(|t| CameraTag::resolve(t, &chair))
+            .collect::<Result<Vec<_>, _>>()?;
+        let camera_link = match &scene.camera.link {
+            Some(l) => Some(robot.link_id(l)?),
+            None => None,
+        };
+        let rest = scene.rest_configuration(&robot)?;
+        Ok(SimSetup {
+            robot,
+            arms,
+            chair,
+            chair_pose: scene.chair.pose,
+            chair_limits,
+            grasps,
+            grasp_links,
+            tags,
+            camera_link,
+            camera_offset: scene.camera.pose,
+            intrinsics: scene.camera.intrinsics,
+            rest,
+        })
+    }
+
+    /// The robot model.
+    pub fn robot(&self) -> &RobotModel {
+        &self.robot
+    }
+
+    /// The arms, in the scene's order (the gripper index of the messages).
+    pub fn arms(&self) -> &[Arm] {
+        &self.arms
+    }
+
+    /// The grasp set.
+    pub fn grasps(&self) -> &GraspSet {
+        &self.grasps
+    }
+
+    /// The robot's rest joint vector (the scene's rest posture).
+    pub fn rest(&self) -> &[f64] {
+        &self.rest
+    }
+
+    /// The chair joint's limits.
+    pub fn chair_limits(&self) -> JointLimits {
+        self.chair_limits
+    }
+
+    /// Pose of grasp `grasp` (the tool frame holding it) in the robot frame, chair at `angle`.
+    pub fn grasp_pose(&self, grasp: usize, angle: f64) -> Isometry3<f64> {
+        let mut scratch = vec![Isometry3::identity(); self.chair.links().len()];
+        self.grasp_pose_with(grasp, angle, &mut scratch)
+    }
+
+    /// [`SimSetup::grasp_pose`] with the chair's link poses computed into `scratch` (one per
+    /// chair link).
+    fn grasp_pose_with(
+        &self,
+        grasp: usize,
+        angle: f64,
+        scratch: &mut [Isometry3<f64>],
+    ) -> Isometry3<f64> {
+        self.chair.link_poses_into(&[angle], scratch);
+        self.chair_pose * scratch[self.grasp_links[grasp].0] * self.grasps.as_slice()[grasp].pose
+    }
+}
+
+/// One gripper's simulated state.
+#[derive(Debug, Clone, Copy)]
+struct Gripper {
+    opening: f64,
+    target: f64,
+    effort: f64,
+    held: Option<usize>,
+    /// Whether the current closing motion already decided what it closes on.
+    closing_decided: bool,
+}
+
+/// The simulated robot, chair and camera, advanced by [`Sim::step`].
+///
+/// Joints follow their commanded positions with a first-order lag inside their limits; a
+/// gripper that closes within tolerance of a grasp point attaches to it; the chair's angle
+/// follows the held links (least squares on the angle) only while the hands hold two chair
+/// links that the joint moves relative to each other (the chair's rules: its back stays on the
+/// ground, its joint moves only when both links it connects are held); the camera reports the
+/// chair's tags at its rate. After [`SimConfig::command_timeout`] without a joint command the
+/// robot holds still.
+#[derive(Debug)]
+pub struct Sim {
+    setup: SimSetup,
+    config: SimConfig,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    target: Vec<f64>,
+    grippers: Vec<Gripper>,
+    angle: f64,
+    time: f64,
+    last_command: f64,
+    holding_after_timeout: bool,
+    faults: Vec<(Fault, bool)>,
+    closings: usize,
+    blocked: Vec<bool>,
+    next_frame: f64,
+    frame_sequence: u64,
+    rng: ChaCha8Rng,
+    events: Vec<SimEvent>,
+    robot_poses: Vec<Isometry3<f64>>,
+    chair_poses: Vec<Isometry3<f64>>,
+}
+
+impl Sim {
+    /// A world at the rest posture with the chair at `angle`, grippers open, nothing held.
+    pub fn new(
+        setup: SimSetup,
+        config: SimConfig,
+        faults: &[Fault],
+        angle: f64,
+    ) -> Result<Sim, SimError> {
+        check_config(&config)?;
+        for f in faults {
+            if let Fault::Block { arm: Some(a), .. } = f {
+                if !setup.arms.iter().any(|arm| arm.name() == a) {
+                    return Err(SimError::UnknownArm {
+                        fault: f.to_string(),
+                        arm: a.clone(),
+                    });
+                }
+            }
+        }
+        let lim = setup.chair_limits;
+        if !angle.is_finite() || !lim.contains(angle, 1e-6) {
+            return Err(SimError::Config(format!(
+                "chair angle {angle} is outside the joint's range [{}, {}]",
+                lim.lower, lim.upper
+            )));
+        }
+        let mut q = setup.rest.clone();
+        let grippers = setup
+            .arms
+            .iter()
+            .map(|arm| {
+                let open = arm.spec().max_opening;
+                q[arm.gripper_variable()] = arm.gripper_value(open);
+                Gripper {
+                    opening: open,
+                    target: open,
+                    effort: 0.0,
+                    held: None,
+                    closing_decided: false,
+                }
+            })
+            .collect();
+        let n = q.len();
+        Ok(Sim {
+            robot_poses: vec![Isometry3::identity(); setup.robot.links().len()],
+            chair_poses: vec![Isometry3::identity(); setup.chair.links().len()],
+            blocked: vec![false; setup.arms.len()],
+            faults: faults.iter().map(|f| (f.clone(), false)).collect(),
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            setup,
+            config,
+            target: q.clone(),
+            qd: vec![0.0; n],
+            q,
+            grippers,
+            angle: angle.clamp(lim.lower, lim.upper),
+            time: 0.0,
+            last_command: 0.0,
+            holding_after_timeout: false,
+            closings: 0,
+            next_frame: 0.0,
+            frame_sequence: 0,
+            events: Vec::new(),
+        })
+    }
+
+    /// The models the world is made of.
+    pub fn setup(&self) -> &SimSetup {
+        &self.setup
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The robot's joint positions (the model's variable order).
+    pub fn joints(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// Places the robot at `q` (e.g. a start state), at rest, with its commands at `q`.
+    pub fn set_joints(&mut self, q: &[f64]) -> Result<(), SimError> {
+        self.setup.robot.check_configuration(q)?;
+        self.q.copy_from_slice(q);
+        self.target.copy_from_slice(q);
+        self.qd.iter_mut().for_each(|v| *v = 0.0);
+        Ok(())
+    }
+
+    /// The chair's angle (rad).
+    pub fn chair_angle(&self) -> f64 {
+        self.angle
+    }
+
+    /// What each gripper holds (index into the grasp set).
+    pub fn held(&self) -> impl Iterator<Item = Option<usize>> + '_ {
+        self.grippers.iter().map(|g| g.held)
+    }
+
+    /// Everything that happened so far.
+    pub fn events(&self) -> &[SimEvent] {
+        &self.events
+    }
+
+    /// Takes a joint command: its first `count` entries are the robot's first `count`
+    /// variables. The gripper joints' entries are ignored (the grippers follow
+    /// [`GripperCommand`]s).
+    pub fn apply_joint_command(&mut self, cmd: &JointCommand) -> Result<(), SimError> {
+        let p = cmd.positions();
+        if p.len() > self.q.len() {
+            return Err(SimError::TooMany {
+                message: "JointCommand",
+                count: p.len(),
+                capacity: self.q.len(),
+            });
+        }
+        if let Some(index) = p.iter().position(|v| !v.is_finite()) {
+            return Err(SimError::NotFinite {
+                message: "JointCommand",
+                index,
+            });
+        }
+        let vars = self.setup.robot.variables();
+        for (i, v) in p.iter().enumerate() {
+            if self.setup.arms.iter().any(|a| a.gripper_variable() == i) {
+                continue;
+            }
+            let lim = vars[i].limits;
+            self.target[i] = v.clamp(lim.lower, lim.upper);
+        }
+        self.last_command = self.time;
+        self.holding_after_timeout = false;
+        Ok(())
+    }
+
+    /// Takes a gripper command: entry `i` is arm `i`'s target opening.
+    pub fn apply_gripper_command(&mut self, cmd: &GripperCommand) -> Result<(), SimError> {
+        let g = cmd.grippers();
+        if g.len() > self.grippers.len() {
+            return Err(SimError::TooMany {
+                message: "GripperCommand",
+                count: g.len(),
+                capacity: self.grippers.len(),
+            });
+        }
+        if let Some(index) = g
+            .iter()
+            .position(|s| !s.opening.is_finite() || !s.max_effort.is_finite())
+        {
+            return Err(SimError::NotFinite {
+                message: "GripperCommand",
+                index,
+            });
+        }
+        for (i, s) in g.iter().enumerate() {
+            let max = self.setup.arms[i].spec().max_opening;
+            let target = s.opening.clamp(0.0, max);
+            let gr = &mut self.grippers[i];
+            if target < gr.target {
+                // A new closing motion: what it closes on is decided when it gets there.
+                gr.closing_decided = false;
+            }
+            gr.target = target;
+            gr.effort = s.max_effort.max(0.0);
+        }
+        Ok(())
+    }
+
+    /// Advances the world by `dt` seconds.
+    pub fn step(&mut self, dt: f64) {
+        if !(dt.is_finite() && dt > 0.0) {
+            return;
+        }
+        self.time += dt;
+        self.fire_faults();
+        if self.time - self.last_command > self.config.command_timeout
+            && !self.holding_after_timeout
+        {
+            self.holding_after_timeout = true;
+            self.target.copy_from_slice(&self.q);
+            self.events
+                .push(SimEvent::CommandTimeout { time: self.time });
+        }
+        let alpha = 1.0 - (-dt / self.config.joint_time_constant).exp();
+        let vars = self.setup.robot.variables();
+        for (i, var) in vars.iter().enumerate() {
+            let blocked = self
+                .setup
+                .arms
+                .iter()
+                .zip(&self.blocked)
+                .any(|(a, b)| *b && a.joint_variables().contains(&i));
+            let old = self.q[i];
+            let new = if blocked {
+                old
+            } else {
+                let lim = var.limits;
+                (old + alpha * (self.target[i] - old)).clamp(lim.lower, lim.upper)
+            };
+            self.q[i] = new;
+            self.qd[i] = (new - old) / dt;
+        }
+        self.step_grippers(dt);
+        self.follow_chair();
+    }
+
+    fn fire_faults(&mut self) {
+        for k in 0..self.faults.len() {
+            if self.faults[k].1 {
+                continue;
+            }
+            match self.faults[k].0.clone() {
+                Fault::Bump { at, delta } if self.time >= at => {
+                    self.faults[k].1 = true;
+                    let lim = self.setup.chair_limits;
+                    let from = self.angle;
+                    self.angle = (from + delta).clamp(lim.lower, lim.upper);
+                    self.events.push(SimEvent::Bumped {
+                        time: self.time,
+                        from,
+                        to: self.angle,
+                    });
+                }
+                Fault::Block { at, arm } if self.time >= at => {
+                    self.faults[k].1 = true;
+                    let i = arm
+                        .and_then(|a| self.setup.arms.iter().position(|x| x.name() == a))
+                        .unwrap_or(0);
+                    if i < self.blocked.len() {
+                        self.blocked[i] = true;
+                        self.events.push(SimEvent::Blocked {
+                            time: self.time,
+                            arm: i,
+                        });
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn slip_now(&mut self) -> bool {
+        let n = self.closings;
+        let mut slip = false;
+        for (f, fired) in &mut self.faults {
+            if let Fault::Slip { closing } = f {
+                if *closing == n && !*fired {
+                    *fired = true;
+                    slip = true;
+                }
+            }
+        }
+        slip
+    }
+
+    fn step_grippers(&mut self, dt: f64) {
+        self.setup
+            .robot
+            .link_poses_into(&self.q, &mut self.robot_poses);
+        for a in 0..self.grippers.len() {
+            let g = self.grippers[a];
+            let tool = self.setup.robot_base_tool(&self.robot_poses, a);
+            let mut g2 = g;
+            if let Some(grasp) = g.held {
+                if g.target > g.opening + 1e-9 {
+                    // Opening: the grasp is let go.
+                    g2.held = None;
+                    self.events.push(SimEvent::Detached {
+                        time: self.time,
+                        arm: a,
+                        grasp,
+                        lost: false,
+                    });
+                } else {
+                    g2.opening = self.config.grasp_width.min(g.opening);
+                }
+            }
+            if g2.held.is_none() {
+                let step = self.config.gripper_speed * dt;
+                let next = if g2.target > g2.opening {
+                    (g2.opening + step).min(g2.target)
+                } else {
+                    (g2.opening - step).max(g2.target)
+                };
+                let closing = next < g2.opening;
+                if closing && next <= self.config.grasp_width && !g2.closing_decided {
+                    g2.closing_decided = true;
+                    self.closings += 1;
+                    let at = self.grasp_at(&tool);
+                    if let Some(grasp) = at {
+                        if self.slip_now() {
+                            self.events.push(SimEvent::Slipped {
+                                time: self.time,
+                                arm: a,
+                            });
+                            g2.opening = next;
+                        } else {
+                            g2.held = Some(grasp);
+                            g2.opening = self.config.grasp_width;
+                            self.events.push(SimEvent::Attached {
+                                time: self.time,
+                                arm: a,
+                                grasp,
+                            });
+                        }
+                    } else {
+                        // Closed on nothing; a scheduled slip for this closing is used up.
+                        self.slip_now();
+                        g2.opening = next;
+                    }
+                } else {
+                    g2.opening = next;
+                }
+            }
+            let arm = &self.setup.arms[a];
+            self.q[arm.gripper_variable()] = arm.gripper_value(g2.opening);
+            self.grippers[a] = g2;
+        }
+    }
+
+    /// The free grasp (held by no gripper) whose pose `tool` is within the attach tolerance of.
+    fn grasp_at(&mut self, tool: &Isometry3<f64>) -> Option<usize> {
+        let mut best: Option<(usize, f64)> = None;
+        for k in 0..self.setup.grasps.len() {
+            if self.grippers.iter().any(|g| g.held == Some(k)) {
+                continue;
+            }
+            let pose = self
+                .setup
+                .grasp_pose_with(k, self.angle, &mut self.chair_poses);
+            let d = (pose.translation.vector - tool.translation.vector).norm();
+            let r = pose.rotation.angle_to(&tool.rotation);
+            if d <= self.config.attach_distance
+                && r <= self.config.attach_angle
+                && best.is_none_or(|(_, bd)| d < bd)
+            {
+                best = Some((k, d));
+            }
+        }
+        best.map(|(k, _)| k)
+    }
+
+    /// Moves the chair as the held links allow, then drops grasps pulled too far from the hand.
+    fn follow_chair(&mut self) {
+        self.setup
+            .robot
+            .link_poses_into(&self.q, &mut self.robot_poses);
+        let held: Vec<(usize, usize)> = self
+            .grippers
+            .iter()
+            .enumerate()
+            .filter_map(|(a, g)| g.held.map(|k| (a, k)))
+            .collect();
+        let links: Vec<LinkId> = held
+            .iter()
+            .map(|(_, k)| self.setup.chair.rigid_root(self.setup.grasp_links[*k]))
+            .collect();
+        let moves = links.len() >= 2 && links.iter().any(|l| *l != links[0]);
+        if moves {
+            self.angle = self.best_angle(&held);
+        }
+        for (a, k) in held {
+            let tool = self.setup.robot_base_tool(&self.robot_poses, a);
+            let pose = self
+                .setup
+                .grasp_pose_with(k, self.angle, &mut self.chair_poses);
+            if (pose.translation.vector - tool.translation.vector).norm()
+                > self.config.break_distance
+            {
+                self.grippers[a].held = None;
+                self.events.push(SimEvent::Detached {
+                    time: self.time,
+                    arm: a,
+                    grasp: k,
+                    lost: true,
+                });
+            }
+        }
+    }
+
+    /// Sum of squared distances from each holding tool frame to its grasp at `angle`.
+    fn closure_cost(&mut self, held: &[(usize, usize)], angle: f64) -> f64 {
+        let mut cost = 0.0;
+        for &(a, k) in held {
+            let tool = self.setup.robot_base_tool(&self.robot_poses, a);
+            let pose = self.setup.grasp_pose_with(k, angle, &mut self.chair_poses);
+            cost += (pose.translation.vector - tool.translation.vector).norm_squared();
+        }
+        cost
+    }
+
+    /// The chair angle that best fits the held grasps to the hands: Newton steps on the
+    /// closure cost with central differences, from the current angle, inside the joint range.
+    fn best_angle(&mut self, held: &[(usize, usize)]) -> f64 {
+        let lim = self.setup.chair_limits;
+        let h = 1e-4;
+        let mut x = self.angle;
+        for _ in 0..8 {
+            let f0 = self.closure_cost(held, x);
+            let fp = self.closure_cost(held, x + h);
+            let fm = self.closure_cost(held, x - h);
+            let g = (fp - fm) / (2.0 * h);
+            let c = (fp - 2.0 * f0 + fm) / (h * h);
+            let step = if c > 1e-12 {
+                -g / c
+            } else {
+                -g.signum() * 0.01
+            };
+            let next = (x + step.clamp(-0.2, 0.2)).clamp(lim.lower, lim.upper);
+            if (next - x).abs() < 1e-10 {
+                x = next;
+                break;
+            }
+            x = next;
+        }
+        x
+    }
+
+    /// The robot's measured joint state.
+    pub fn joint_state(&self) -> JointState {
+        let mut m = JointState::default();
+        m.header.stamp = self.time;
+        let n = self.q.len().min(ipc_types::capacity::MAX_JOINTS);
+        m.count = n as u32;
+        m.positions[..n].copy_from_slice(&self.q[..n]);
+        m.velocities[..n].copy_from_slice(&self.qd[..n]);
+        m
+    }
+
+    /// The grippers' measured state: opening, effort, and whether each holds something.
+    pub fn gripper_state(&self) -> GripperState {
+        let mut m = GripperState::default();
+        m.header.stamp = self.time;
+        let n = self.grippers.len().min(ipc_types::capacity::MAX_GRIPPERS);
+        m.count = n as u32;
+        for (out, g) in m.grippers[..n].iter_mut().zip(&self.grippers) {
+            *out = GripperReading {
+                opening: g.opening,
+                effort: if g.held.is_some() { g.effort } else { 0.0 },
+                holding: g.held.is_some() as u8,
+                reserved: [0; 7],
+            };
+        }
+        m
+    }
+
+    /// The camera's frame when one is due at the current time (camera rate), else `None`.
+    pub fn camera_frame(&mut self) -> Option<TagDetections> {
+        if self.time + 1e-12 < self.next_frame {
+            return None;
+        }
+        self.next_frame += 1.0 / self.config.camera.rate_hz;
+        while self.next_frame <= self.time {
+            self.next_frame += 1.0 / self.config.camera.rate_hz;
+        }
+        self.frame_sequence += 1;
+        self.setup
+            .robot
+            .link_poses_into(&self.q, &mut self.robot_poses);
+        self.setup
+            .chair
+            .link_poses_into(&[self.angle], &mut self.chair_poses);
+        let camera = match self.setup.camera_link {
+            Some(l) => self.robot_poses[l.0] * self.setup.camera_offset,
+            None => self.setup.camera_offset,
+        };
+        let to_camera = camera.inverse();
+        let mut frame = TagDetections::new(self.time, 0);
+        frame.header.sequence = self.frame_sequence;
+        for t in &self.setup.tags {
+            let in_camera = to_camera * self.setup.chair_pose * self.chair_poses[t.link.0] * t.pose;
+            if !camera::visible(
+                &in_camera,
+                &self.config.camera,
+                self.setup.intrinsics.as_ref(),
+            ) {
+                continue;
+            }
+            if self.rng.random::<f64>() < self.config.camera.dropout {
+                continue;
+            }
+            let seen = camera::perturb(&in_camera, &self.config.camera, &mut self.rng);
+            let q = seen.rotation.quaternion();
+            let p = seen.translation.vector;
+            if frame.detections().len() < MAX_TAGS_PER_FRAME {
+                // `push` cannot fail below the capacity.
+                let _ = frame.push(TagDetection::new(
+                    t.id,
+                    [p.x, p.y, p.z],
+                    [q.w, q.i, q.j, q.k],
+                ));
+            }
+        }
+        Some(frame)
+    }
+}
+
+impl SimSetup {
+    fn robot_base_tool(&self, robot_poses: &[Isometry3<f64>], arm: usize) -> Isometry3<f64> {
+        robot_poses[self.arms[arm].tip().0]
+    }
+}
+
+fn check_config(c: &SimConfig) -> Result<(), SimError> {
+    let positive = [
+        ("joint_time_constant", c.joint_time_constant, 10.0),
+        ("gripper_speed", c.gripper_speed, 10.0),
+        ("attach_distance", c.attach_distance, 1.0),
+        ("attach_angle", c.attach_angle, std::f64::consts::PI),
+        ("grasp_width", c.grasp_width, 1.0),
+        ("break_distance", c.break_distance, 1.0),
+        ("command_timeout", c.command_timeout, 3600.0),
+        ("camera.rate_hz", c.camera.rate_hz, 1000.0),
+        (
+            "camera.max_view_angle",
+            c.camera.max_view_angle,
+            std::f64::consts::FRAC_PI_2,
+        ),
+    ];
+    for (name, v, max) in positive {
+        if !(v.is_finite() && v > 0.0 && v <= max) {
+            return Err(SimError::Config(format!(
+                "{name} = {v} is outside (0, {max}]"
+            )));
+        }
+    }
+    let nonneg = [
+        ("camera.rot_sigma", c.camera.rot_sigma, 1.0),
+        ("camera.trans_sigma", c.camera.trans_sigma, 1.0),
+        ("camera.dropout", c.camera.dropout, 1.0),
+        ("camera.min_depth", c.camera.min_depth, 10.0),
+    ];
+    for (name, v, max) in nonneg {
+        if !(v.is_finite() && (0.0..=max).contains(&v)) {
+            return Err(SimError::Config(format!(
+                "{name} = {v} is outside [0, {max}]"
+            )));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,303 @@
+//! The simulated world against the project's assets: joints, grippers, the chair's rules,
+//! faults and the camera.
+
+use std::path::PathBuf;
+
+use ipc_types::{GripperCommand, GripperSetpoint, JointCommand};
+use model::ik::{IkConfig, IkSolver};
+use model::scene::Scene;
+use model::ArmSpec;
+use rand::SeedableRng;
+use sim::{CameraConfig, Fault, Sim, SimConfig, SimEvent, SimSetup};
+
+fn assets() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
+}
+
+/// The PR2's arms (in the scene file once the scene describes them).
+fn pr2_arms() -> Vec<ArmSpec> {
+    ["left", "right"]
+        .iter()
+        .map(|name| {
+            let p = &name[..1];
+            ArmSpec {
+                name: name.to_string(),
+                base: "torso_lift_link".into(),
+                tip: format!("{p}_gripper_tool_frame"),
+                hand: format!("{p}_gripper_palm_link"),
+                gripper_joint: format!("{p}_gripper_l_finger_joint"),
+                gripper_open: 0.548,
+                gripper_closed: 0.0,
+                max_opening: 0.09,
+            }
+        })
+        .collect()
+}
+
+fn setup() -> SimSetup {
+    let scene = Scene::from_file(assets().join("scene.toml")).expect("scene loads");
+    SimSetup::from_scene(&scene, &pr2_arms()).expect("sim setup")
+}
+
+fn quiet() -> SimConfig {
+    SimConfig {
+        camera: CameraConfig {
+            rot_sigma: 0.0,
+            trans_sigma: 0.0,
+            dropout: 0.0,
+            ..CameraConfig::default()
+        },
+        ..SimConfig::default()
+    }
+}
+
+fn command(q: &[f64]) -> JointCommand {
+    let zeros = vec![0.0; q.len()];
+    JointCommand::from_slices(0.0, q, &zeros, &zeros).expect("fits")
+}
+
+fn grippers(openings: &[f64]) -> GripperCommand {
+    let s: Vec<GripperSetpoint> = openings
+        .iter()
+        .map(|&opening| GripperSetpoint {
+            opening,
+            max_effort: 50.0,
+        })
+        .collect();
+    GripperCommand::from_slice(0.0, &s).expect("fits")
+}
+
+/// Runs the world for `seconds` with the same commands, re-sent every 10 ms.
+fn run(sim: &mut Sim, q: &[f64], open: &[f64], seconds: f64) {
+    let steps = (seconds / 0.001).round() as usize;
+    for i in 0..steps {
+        if i % 10 == 0 {
+            sim.apply_joint_command(&command(q)).unwrap();
+            sim.apply_gripper_command(&grippers(open)).unwrap();
+        }
+        sim.step(0.001);
+    }
+}
+
+/// The robot joint vector with `arm` at `grasp` (chair at `angle`), by IK seeded from `q`.
+fn at_grasp(sim: &Sim, q: &[f64], arm: usize, grasp: &str, angle: f64) -> Vec<f64> {
+    let s = sim.setup();
+    let (k, _) = s.grasps().find(grasp).expect("grasp exists");
+    let target = s.grasp_pose(k, angle);
+    let robot = s.robot();
+    let a = &s.arms()[arm];
+    let base = robot
+        .link_pose(q, robot.link_id(a.chain().base()).unwrap())
+        .unwrap();
+    let solver = IkSolver::new(a.chain().clone(), IkConfig::default());
+    let mut seed = vec![0.0; a.chain().dof()];
+    a.chain().extract(q, &mut seed);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let sol = solver
+        .solve(&(base.inverse() * target), &seed, &mut rng)
+        .expect("grasp reachable");
+    let mut out = q.to_vec();
+    a.chain().insert(&sol.q, &mut out);
+    out
+}
+
+#[test]
+fn joints_lag_behind_their_commands_inside_their_limits() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let mut q = sim.joints().to_vec();
+    let i = sim.setup().arms()[0].joint_variables()[3];
+    let lim = sim.setup().robot().variables()[i].limits;
+    q[i] = lim.lower - 1.0; // beyond the limit: clamped
+    sim.apply_joint_command(&command(&q)).unwrap();
+    let start = sim.joints()[i];
+    sim.step(0.01); // one time constant
+    let moved = (sim.joints()[i] - start) / (lim.lower - start);
+    assert!((moved - (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{moved}");
+    for _ in 0..90 {
+        sim.apply_joint_command(&command(&q)).unwrap();
+        sim.step(0.01);
+    }
+    assert!((sim.joints()[i] - lim.lower).abs() < 1e-3);
+    assert!(sim.joints()[i] >= lim.lower);
+    assert!(sim.joint_state().validate().is_ok());
+}
+
+#[test]
+fn a_gripper_closing_at_a_grasp_attaches_and_two_held_links_move_the_chair() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    let q = at_grasp(&sim, &rest, 0, "back_top_front_center", 0.0);
+    let q = at_grasp(&sim, &q, 1, "seat_front_top_center", 0.0);
+    run(&mut sim, &q, &[0.09, 0.09], 0.3);
+    assert!(
+        sim.held().all(|h| h.is_none()),
+        "open grippers hold nothing"
+    );
+    run(&mut sim, &q, &[0.0, 0.0], 0.5);
+    let held: Vec<_> = sim.held().collect();
+    assert!(
+        held.iter().all(|h| h.is_some()),
+        "{held:?} {:?}",
+        sim.events()
+    );
+    let gs = sim.gripper_state();
+    assert!(gs
+        .grippers()
+        .iter()
+        .all(|g| g.is_holding() && g.opening > 0.02));
+    assert!(
+        sim.chair_angle().abs() < 1e-4,
+        "holding still keeps the chair ({})",
+        sim.chair_angle()
+    );
+    // Fold to 0.3 rad along a closed-chain path: the chair follows the hands.
+    let mut q = q;
+    for k in 1..=30 {
+        let angle = 0.01 * k as f64;
+        q = at_grasp(&sim, &q, 1, "seat_front_top_center", angle);
+        run(&mut sim, &q, &[0.0, 0.0], 0.05);
+    }
+    run(&mut sim, &q, &[0.0, 0.0], 0.2);
+    assert!(
+        (sim.chair_angle() - 0.3).abs() < 0.01,
+        "{}",
+        sim.chair_angle()
+    );
+    assert!(sim.held().all(|h| h.is_some()));
+    // Opening lets go; the chair stays where it is.
+    run(&mut sim, &q, &[0.09, 0.0], 0.5);
+    assert_eq!(sim.held().collect::<Vec<_>>()[0], None);
+    let angle = sim.chair_angle();
+    run(&mut sim, &rest, &[0.09, 0.0], 0.5);
+    assert_eq!(
+        sim.chair_angle(),
+        angle,
+        "one held link cannot move the chair"
+    );
+}
+
+#[test]
+fn a_slip_closes_on_nothing() {
+    let mut sim = Sim::new(setup(), quiet(), &[Fault::Slip { closing: 1 }], 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    let q = at_grasp(&sim, &rest, 0, "back_top_front_center", 0.0);
+    run(&mut sim, &q, &[0.09, 0.09], 0.3);
+    run(&mut sim, &q, &[0.0, 0.09], 0.6);
+    assert_eq!(sim.held().next().unwrap(), None);
+    let g = sim.gripper_state().grippers()[0];
+    assert!(!g.is_holding() && g.opening < 1e-9, "{g:?}");
+    assert!(sim
+        .events()
+        .iter()
+        .any(|e| matches!(e, SimEvent::Slipped { arm: 0, .. })));
+    // The second closing is not slipped.
+    run(&mut sim, &q, &[0.09, 0.09], 0.6);
+    run(&mut sim, &q, &[0.0, 0.09], 0.6);
+    assert!(sim.held().next().unwrap().is_some(), "{:?}", sim.events());
+}
+
+#[test]
+fn a_bump_moves_the_chair_and_a_block_stops_an_arm() {
+    let faults = [
+        Fault::Bump {
+            at: 0.1,
+            delta: 20f64.to_radians(),
+        },
+        Fault::Block {
+            at: 0.2,
+            arm: Some("right".into()),
+        },
+    ];
+    let mut sim = Sim::new(setup(), quiet(), &faults, 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    run(&mut sim, &rest, &[0.09, 0.09], 0.15);
+    assert!((sim.chair_angle() - 20f64.to_radians()).abs() < 1e-12);
+    run(&mut sim, &rest, &[0.09, 0.09], 0.1);
+    let mut q = rest.clone();
+    let right = sim.setup().arms()[1].joint_variables()[0];
+    let left = sim.setup().arms()[0].joint_variables()[0];
+    q[right] -= 0.3;
+    q[left] += 0.3;
+    run(&mut sim, &q, &[0.09, 0.09], 0.3);
+    assert_eq!(sim.joints()[right], rest[right], "blocked arm stays");
+    assert!(
+        (sim.joints()[left] - q[left]).abs() < 1e-3,
+        "other arm follows"
+    );
+}
+
+#[test]
+fn without_commands_the_robot_holds_after_the_timeout() {
+    let slow = SimConfig {
+        joint_time_constant: 0.5,
+        ..quiet()
+    };
+    let mut sim = Sim::new(setup(), slow, &[], 0.0).unwrap();
+    let mut q = sim.joints().to_vec();
+    let i = sim.setup().arms()[0].joint_variables()[0];
+    q[i] += 0.5;
+    sim.apply_joint_command(&command(&q)).unwrap();
+    for _ in 0..150 {
+        sim.step(0.001);
+    }
+    let held = sim.joints()[i];
+    assert!(sim
+        .events()
+        .iter()
+        .any(|e| matches!(e, SimEvent::CommandTimeout { .. })));
+    for _ in 0..500 {
+        sim.step(0.001);
+    }
+    assert_eq!(sim.joints()[i], held, "holds where it was at the timeout");
+    assert!(held < q[i] - 1e-3, "it had not reached the command");
+}
+
+#[test]
+fn the_camera_reports_the_tags_at_its_rate_from_the_chair_model() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let mut frames = 0;
+    let mut seen = 0;
+    for _ in 0..1000 {
+        sim.step(0.001);
+        if let Some(f) = sim.camera_frame() {
+            frames += 1;
+            seen = seen.max(f.detections().len());
+            assert!(f.validate().is_ok());
+        }
+    }
+    assert!(
+        (29..=31).contains(&frames),
+        "{frames} frames in 1 s at 30 Hz"
+    );
+    assert!(seen >= 3, "the unfolded chair shows several tags ({seen})");
+}
+
+#[test]
+fn bad_commands_are_errors() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let mut q = sim.joints().to_vec();
+    q[4] = f64::NAN;
+    let e = sim
+        .apply_joint_command(&command(&q))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("entry 4 is not finite"), "{e}");
+    let long = vec![0.0; 25];
+    let e = sim
+        .apply_joint_command(&command(&long))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("25 entries"), "{e}");
+    let bad_arm = [Fault::Block {
+        at: 1.0,
+        arm: Some("third".into()),
+    }];
+    let e = Sim::new(setup(), quiet(), &bad_arm, 0.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("third"), "{e}");
+    let e = Sim::new(setup(), quiet(), &[], 9.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("outside the joint's range"), "{e}");
+}
