@@ -19,6 +19,7 @@
 
 pub mod camera;
 pub mod fault;
+pub mod node;
 mod world;
 
 pub use camera::CameraConfig;

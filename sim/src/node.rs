@@ -1,0 +1,151 @@
+//! The `sim` process: the simulated world behind iceoryx2 services.
+//!
+//! Every period it takes the newest [`JointCommand`] and [`GripperCommand`] (older queued ones
+//! are skipped; invalid ones are dropped and counted), advances the world, publishes
+//! [`JointState`] and [`GripperState`], and at camera rate [`TagDetections`]. The loop sleeps
+//! to absolute deadlines (no drift) and stops on SIGINT or SIGTERM, which iceoryx2's node
+//! reports. It never blocks on a peer: a dead executor only means no more commands, after
+//! which the world holds still ([`crate::SimConfig::command_timeout`]).
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use ipc_types::{
+    cleanup_dead_nodes, open_service, GripperCommand, GripperState, JointCommand, JointState,
+    MessagePublisher, MessageSubscriber, ServiceNames, TagDetections, TransportError,
+};
+use thiserror::Error;
+
+use crate::world::Sim;
+
+/// Settings of the `sim` process loop.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    /// Instance prefix of the service names.
+    pub instance: String,
+    /// Loop period (s).
+    pub period: f64,
+    /// Stop after this much simulated time (s); `None` runs until a signal.
+    pub duration: Option<f64>,
+}
+
+/// Counters of a finished run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NodeReport {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles that woke up after their deadline had passed by a whole period.
+    pub overruns: u64,
+    /// Commands dropped because they failed validation or did not fit the robot.
+    pub rejected: u64,
+    /// Commands skipped because a newer one was queued behind them.
+    pub skipped: u64,
+}
+
+/// Why the process loop stopped with an error.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    /// The instance prefix is not a valid service name prefix.
+    #[error("--instance: {0}")]
+    Names(#[from] ipc_types::NameError),
+    /// iceoryx2 could not create the node or a port.
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+    /// Opening, publishing or receiving failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The period is not a positive number of seconds up to one.
+    #[error("period {0} s is outside (0, 1] s")]
+    Period(f64),
+}
+
+/// Keeps the newest valid message of a subscriber, counting what it drops.
+fn newest<T: ipc_types::Message + Copy>(
+    sub: &mut MessageSubscriber<ipc::Service, T>,
+    report: &mut NodeReport,
+) -> Result<Option<T>, NodeError> {
+    let mut last = None;
+    loop {
+        match sub.receive() {
+            Ok(Some(sample)) => {
+                if last.is_some() {
+                    report.skipped += 1;
+                }
+                last = Some(*sample.payload());
+            }
+            Ok(None) => return Ok(last),
+            Err(TransportError::InvalidIncoming { sequence, error }) => {
+                report.rejected += 1;
+                tracing::warn!("dropped {} #{sequence}: {error}", T::TOPIC.suffix());
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// Runs the world behind its services until a signal (or `duration`).
+pub fn run(mut sim: Sim, config: &NodeConfig) -> Result<NodeReport, NodeError> {
+    if !(config.period > 0.0 && config.period <= 1.0) {
+        return Err(NodeError::Period(config.period));
+    }
+    let names = ServiceNames::new(&config.instance)?;
+    let cleaned = cleanup_dead_nodes::<ipc::Service>(Config::global_config())
+        .map_err(|e| NodeError::Ipc(format!("listing nodes: {e:?}")))?;
+    if cleaned.cleaned > 0 {
+        tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
+    }
+    let node_name = NodeName::new("sim").map_err(|e| NodeError::Ipc(format!("{e:?}")))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .create::<ipc::Service>()
+        .map_err(|e| NodeError::Ipc(format!("create node: {e:?}")))?;
+    let mut joint_cmd = MessageSubscriber::new(&open_service::<_, JointCommand>(&node, &names)?)?;
+    let mut gripper_cmd =
+        MessageSubscriber::new(&open_service::<_, GripperCommand>(&node, &names)?)?;
+    let mut joint_state = MessagePublisher::new(&open_service::<_, JointState>(&node, &names)?)?;
+    let mut gripper_state =
+        MessagePublisher::new(&open_service::<_, GripperState>(&node, &names)?)?;
+    let mut tags = MessagePublisher::new(&open_service::<_, TagDetections>(&node, &names)?)?;
+
+    let period = Duration::from_secs_f64(config.period);
+    let mut report = NodeReport::default();
+    let start = Instant::now();
+    let mut deadline = start;
+    // `wait(0)` returns at once; it fails only when SIGINT or SIGTERM arrived.
+    while node.wait(Duration::ZERO).is_ok() {
+        if let Some(cmd) = newest(&mut joint_cmd, &mut report)? {
+            if let Err(e) = sim.apply_joint_command(&cmd) {
+                report.rejected += 1;
+                tracing::warn!("joint command refused: {e}");
+            }
+        }
+        if let Some(cmd) = newest(&mut gripper_cmd, &mut report)? {
+            if let Err(e) = sim.apply_gripper_command(&cmd) {
+                report.rejected += 1;
+                tracing::warn!("gripper command refused: {e}");
+            }
+        }
+        sim.step(config.period);
+        let js = sim.joint_state();
+        joint_state.send_copy(&js)?;
+        let gs = sim.gripper_state();
+        gripper_state.send_copy(&gs)?;
+        if let Some(frame) = sim.camera_frame() {
+            tags.send_copy(&frame)?;
+        }
+        report.cycles += 1;
+        if config.duration.is_some_and(|d| sim.time() >= d) {
+            break;
+        }
+        deadline += period;
+        let now = Instant::now();
+        if now >= deadline + period {
+            // Late by a whole period: count it and start again from now, never burst.
+            report.overruns += 1;
+            deadline = now;
+        } else if deadline > now {
+            std::thread::sleep(deadline - now);
+        }
+    }
+    Ok(report)
+}
