@@ -145,6 +145,9 @@ pub struct RobotSection {
     pub torso_lift: f64,
     /// Rest joint state, joint name to value (rad or m); joints not listed rest at 0.
     pub rest: BTreeMap<String, f64>,
+    /// The robot's arms (`[[robot.arms]]`), in gripper-index order; resolve them against the
+    /// robot with [`crate::arms::resolve_arms`].
+    pub arms: Vec<crate::arms::ArmSpec>,
 }
 
 /// The `[chair]` section.
@@ -226,6 +229,8 @@ struct RawRobot {
     torso_lift: f64,
     #[serde(default)]
     rest: BTreeMap<String, f64>,
+    #[serde(default)]
+    arms: Vec<crate::arms::ArmSpec>,
 }
 
 #[derive(Deserialize)]
@@ -414,7 +419,26 @@ impl Scene {
             },
             torso_lift: cx.finite("robot.torso_lift", raw.robot.torso_lift)?,
             rest: raw.robot.rest,
+            arms: raw.robot.arms,
         };
+        for (i, arm) in robot.arms.iter().enumerate() {
+            for (field, v) in [
+                ("name", &arm.name),
+                ("base", &arm.base),
+                ("tip", &arm.tip),
+                ("hand", &arm.hand),
+                ("gripper_joint", &arm.gripper_joint),
+            ] {
+                cx.non_empty(&format!("robot.arms[{i}].{field}"), v)?;
+            }
+            for (field, v) in [
+                ("gripper_open", arm.gripper_open),
+                ("gripper_closed", arm.gripper_closed),
+                ("max_opening", arm.max_opening),
+            ] {
+                cx.finite(&format!("robot.arms[{i}].{field}"), v)?;
+            }
+        }
         for (joint, v) in &robot.rest {
             cx.non_empty("robot.rest (joint name)", joint)?;
             cx.finite(&format!("robot.rest.{joint}"), *v)?;

@@ -13,7 +13,7 @@ use ipc_types::{
 };
 use model::grasps::GraspSet;
 use model::scene::{Intrinsics, Scene};
-use model::{Arm, ArmError, ArmSpec, JointLimits, LinkId, ModelError, RobotModel};
+use model::{Arm, ArmError, JointLimits, LinkId, ModelError, RobotModel};
 
 use crate::camera::{self, CameraConfig, CameraTag};
 use crate::fault::Fault;
@@ -172,8 +172,14 @@ pub struct SimSetup {
 }
 
 impl SimSetup {
-    /// Loads the robot, the chair and its grasps named by `scene`, and resolves `arms`.
-    pub fn from_scene(scene: &Scene, arms: &[ArmSpec]) -> Result<Self, SimError> {
+    /// Loads the robot, the chair and its grasps named by `scene`, and resolves its arms.
+    pub fn from_scene(scene: &Scene) -> Result<Self, SimError> {
+        if scene.robot.arms.is_empty() {
+            return Err(SimError::Config(
+                "the scene describes no arms ([[robot.arms]])".into(),
+            ));
+        }
+        let arms = &scene.robot.arms;
         let robot = RobotModel::from_urdf_file(&scene.robot.urdf)?;
         let chair = RobotModel::from_urdf_file(&scene.chair.urdf)?;
         let grasps = GraspSet::from_file(&scene.chair.grasps)?;

@@ -9,34 +9,14 @@ use ipc_types::{
     open_service, JointCommand, JointState, MessagePublisher, MessageSubscriber, ServiceNames,
 };
 use model::scene::Scene;
-use model::ArmSpec;
 use sim::node::{run, NodeConfig};
 use sim::{Sim, SimConfig, SimSetup};
-
-fn pr2_arms() -> Vec<ArmSpec> {
-    ["left", "right"]
-        .iter()
-        .map(|name| {
-            let p = &name[..1];
-            ArmSpec {
-                name: name.to_string(),
-                base: "torso_lift_link".into(),
-                tip: format!("{p}_gripper_tool_frame"),
-                hand: format!("{p}_gripper_palm_link"),
-                gripper_joint: format!("{p}_gripper_l_finger_joint"),
-                gripper_open: 0.548,
-                gripper_closed: 0.0,
-                max_opening: 0.09,
-            }
-        })
-        .collect()
-}
 
 #[test]
 fn publishes_state_follows_commands_and_counts_invalid_ones() {
     let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
     let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
-    let setup = SimSetup::from_scene(&scene, &pr2_arms()).unwrap();
+    let setup = SimSetup::from_scene(&scene).unwrap();
     let joint = setup.arms()[0].joint_variables()[0];
     let sim = Sim::new(setup, SimConfig::default(), &[], 0.0).unwrap();
     let instance = format!("simtest_{}", std::process::id());

@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use ipc_types::{GripperCommand, GripperSetpoint, JointCommand};
 use model::ik::{IkConfig, IkSolver};
 use model::scene::Scene;
-use model::ArmSpec;
 use rand::SeedableRng;
 use sim::{CameraConfig, Fault, Sim, SimConfig, SimEvent, SimSetup};
 
@@ -14,29 +13,9 @@ fn assets() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
 }
 
-/// The PR2's arms (in the scene file once the scene describes them).
-fn pr2_arms() -> Vec<ArmSpec> {
-    ["left", "right"]
-        .iter()
-        .map(|name| {
-            let p = &name[..1];
-            ArmSpec {
-                name: name.to_string(),
-                base: "torso_lift_link".into(),
-                tip: format!("{p}_gripper_tool_frame"),
-                hand: format!("{p}_gripper_palm_link"),
-                gripper_joint: format!("{p}_gripper_l_finger_joint"),
-                gripper_open: 0.548,
-                gripper_closed: 0.0,
-                max_opening: 0.09,
-            }
-        })
-        .collect()
-}
-
 fn setup() -> SimSetup {
     let scene = Scene::from_file(assets().join("scene.toml")).expect("scene loads");
-    SimSetup::from_scene(&scene, &pr2_arms()).expect("sim setup")
+    SimSetup::from_scene(&scene).expect("sim setup")
 }
 
 fn quiet() -> SimConfig {
