@@ -1,10 +1,11 @@
 //! `msp demo`: the main job. Until the closed loop (simulator, estimator, executor processes)
 //! exists, it runs the most complete real pipeline there is:
 //!
-//! 1. load the robot, the chair, the grasps and the scene; build the collision world with its
-//!    automatically computed allowed-collision matrix; and, for every grasp, both arms and the
-//!    chair unfolded, half folded and folded, solve IK from the rest posture and check the
-//!    grasping state for collisions: the grasp reachability map;
+//! 1. load the robot, the chair, the grasps and the scene into the planner's chair domain and,
+//!    for every grasp, both arms and the chair unfolded, half folded and folded, run the
+//!    planner's grasp check (IK from the rest posture, collisions, pre-grasp posture; the same
+//!    check as `msp grasps`, which also draws it) and print its summary: the grasp
+//!    reachability map;
 //! 2. plan the fold (unfolded to folded) and the unfold with A*, from the rest posture;
 //! 3. replay each plan independently through the model (IK residuals, joint limits, collisions
 //!    at fine resolution, chair moved only when held by both hands).
@@ -13,16 +14,12 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
-use model::collision::Allowances;
-use model::ik::{IkConfig, IkSolver};
-use planner::chair::ChairSetup;
-use rand::SeedableRng;
 use serde::Serialize;
 
+use crate::grasps::{chair_limits, grasps_report, GraspsArgs, GraspsJson};
 use crate::output::print_json;
 
 /// Arguments of `msp demo`.
@@ -42,14 +39,17 @@ pub struct DemoArgs {
     no_map: bool,
 }
 
+/// One grasp, arm and angle of the map.
 #[derive(Serialize)]
 struct Cell {
     grasp: String,
     link: String,
     arm: String,
     angle: f64,
-    /// `ok`, `no_ik`, or `collision: a ~ b`.
+    /// `ok`, or the verdict of `msp grasps` (`out_of_reach`, `collides`, `pregrasp_blocked`).
     result: String,
+    /// Why not, in words (empty when `ok`).
+    reason: String,
 }
 
 #[derive(Serialize)]
@@ -62,15 +62,16 @@ struct DemoJson {
 #[derive(Serialize)]
 struct MapJson {
     robot: String,
-    robot_dof: usize,
     chair: String,
     grasps: usize,
     collision_shapes: usize,
     checked_pairs: usize,
-    acm_ms: f64,
+    /// Time to load the models and build the planner's domain (ms).
+    setup_ms: f64,
     angles: Vec<f64>,
     reachable: usize,
     cells: Vec<Cell>,
+    /// Time of the grasp checks (ms).
     ms: f64,
 }
 
@@ -109,6 +110,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             threads: 1,
             seed: 1,
             time_limit_ms: 60_000,
+            render: None,
         };
         let rep = crate::plan::plan_report(&plan_args)?;
         if !args.json {
@@ -148,165 +150,94 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-/// Solves IK for every grasp, arm and test angle and checks each grasping state for collisions.
+/// The planner's grasp check for every grasp, arm and test angle (`msp grasps`).
 fn reachability_map(args: &DemoArgs) -> anyhow::Result<MapJson> {
-    let t_start = Instant::now();
-    // The planner's own setup and collision world, so that the map shows exactly what the
-    // planner searches over.
+    let angles = match &args.angles {
+        Some(text) => Some(
+            text.split(',')
+                .map(|s| {
+                    s.trim()
+                        .parse::<f64>()
+                        .with_context(|| format!("`{s}` is not an angle"))
+                })
+                .collect::<anyhow::Result<Vec<f64>>>()?,
+        ),
+        None => None,
+    };
     let files = crate::plan::ModelFiles {
         scene: args.scene.clone(),
         robot: None,
         object: None,
         grasps: None,
     };
-    let setup = ChairSetup::load(&files.setup_paths(0))
-        .with_context(|| format!("loading the setup from {}", args.scene.display()))?;
-    let (robot, chair) = (&setup.robot, &setup.chair);
-    let seat = chair.variable_index("seat_joint")?;
-    let seat_limits = chair.variables()[seat].limits;
-    let angles: Vec<f64> = match &args.angles {
-        Some(text) => text
-            .split(',')
-            .map(|s| {
-                s.trim()
-                    .parse::<f64>()
-                    .with_context(|| format!("`{s}` is not an angle"))
-            })
-            .collect::<anyhow::Result<_>>()?,
-        None => vec![
-            seat_limits.lower,
-            0.5 * (seat_limits.lower + seat_limits.upper),
-            1.45f64.min(seat_limits.upper),
-        ],
-    };
-    let mut object_q = chair.zero_configuration();
-    for &a in &angles {
-        object_q[seat] = a;
-        chair
-            .check_configuration(&object_q)
-            .with_context(|| format!("chair angle {a}"))?;
-    }
-
-    let t_acm = Instant::now();
-    let world = setup.collision_world(2000)?;
-    let acm_ms = t_acm.elapsed().as_secs_f64() * 1e3;
-
-    // The rest posture: the torso at its planning height, each arm at its rest.
-    let mut rest = setup.base_configuration();
-    for (prefix, arm_rest) in ["l", "r"].iter().zip(&setup.rest) {
-        robot
-            .chain("torso_lift_link", &format!("{prefix}_gripper_tool_frame"))?
-            .insert(arm_rest, &mut rest);
-    }
-    let torso_link = robot.link_id("torso_lift_link")?;
-    let torso_pose = robot.link_pose(&rest, torso_link)?;
-    let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
-
-    let mut scratch = world.scratch();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mut cells = Vec::new();
-    for arm in ["r", "l"] {
-        let chain = robot.chain("torso_lift_link", &format!("{arm}_gripper_tool_frame"))?;
-        let hand = robot.link_id(&format!("{arm}_gripper_palm_link"))?;
-        let solver = IkSolver::new(chain.clone(), IkConfig::default());
-        let mut seed = vec![0.0; chain.dof()];
-        chain.extract(&rest, &mut seed);
-        for &angle in &angles {
-            object_q[seat] = angle;
-            let link_poses = chair.link_poses(&object_q);
-            for g in &setup.grasps {
-                let held = chair.link_id(&g.link)?;
-                let target = torso_from_chair * link_poses[held.0] * g.pose;
-                let result = match solver.solve(&target, &seed, &mut rng) {
-                    Err(_) => "no_ik".to_string(),
-                    Ok(sol) => {
-                        let mut q = rest.clone();
-                        chain.insert(&sol.q, &mut q);
-                        let mut allow = Allowances::none();
-                        world.grasp_allowances(hand, held, &mut allow);
-                        match world.first_collision(&mut scratch, &q, &object_q, &allow)? {
-                            None => "ok".to_string(),
-                            Some((a, b)) => {
-                                format!(
-                                    "collision: {} ~ {}",
-                                    world.part_name(a),
-                                    world.part_name(b)
-                                )
-                            }
-                        }
-                    }
-                };
-                cells.push(Cell {
-                    grasp: g.name.clone(),
-                    link: g.link.clone(),
-                    arm: arm.to_string(),
-                    angle,
-                    result,
-                });
-            }
+    // By default: unfolded, half folded, and nearly folded (1.45 rad, where the from-below
+    // seat grasps work and the from-above ones no longer do).
+    let angles = match angles {
+        Some(a) => a,
+        None => {
+            let setup = planner::chair::ChairSetup::load(&files.setup_paths(0))
+                .with_context(|| format!("loading the setup from {}", args.scene.display()))?;
+            let limits = chair_limits(&setup)?;
+            vec![
+                limits.lower,
+                0.5 * (limits.lower + limits.upper),
+                1.45f64.min(limits.upper),
+            ]
         }
-    }
+    };
+    let rep: GraspsJson = grasps_report(&GraspsArgs {
+        angles: Some(angles),
+        render: None,
+        json: args.json,
+        files,
+    })?;
     Ok(MapJson {
-        robot: robot.name().to_string(),
-        robot_dof: robot.dof(),
-        chair: chair.name().to_string(),
-        grasps: setup.grasps.len(),
-        collision_shapes: world.body_count(),
-        checked_pairs: world.checked_pair_count(),
-        acm_ms,
-        reachable: cells.iter().filter(|c| c.result == "ok").count(),
-        angles: angles.clone(),
-        cells,
-        ms: t_start.elapsed().as_secs_f64() * 1e3,
+        robot: rep.robot,
+        chair: rep.chair,
+        grasps: rep.grasps,
+        collision_shapes: rep.collision_shapes,
+        checked_pairs: rep.checked_pairs,
+        setup_ms: rep.setup_ms,
+        angles: rep.angles,
+        reachable: rep.feasible,
+        cells: rep
+            .checks
+            .into_iter()
+            .map(|c| Cell {
+                grasp: c.grasp,
+                link: c.link,
+                arm: c.arm,
+                angle: c.angle,
+                result: if c.feasible {
+                    "ok".to_string()
+                } else {
+                    c.verdict.to_string()
+                },
+                reason: c.reason,
+            })
+            .collect(),
+        ms: rep.check_ms,
     })
 }
 
+/// The map's summary: how many grasp states are reachable, per arm and angle.
 fn print_map(out: &MapJson) {
-    let angles = &out.angles;
     println!(
-        "{} ({} DOF) and {} with {} grasps; {} collision shapes, {} pairs checked (ACM in {:.0} ms)",
-        out.robot, out.robot_dof, out.chair, out.grasps, out.collision_shapes, out.checked_pairs, out.acm_ms
+        "{} and {} with {} grasps; {} collision shapes, {} pairs checked",
+        out.robot, out.chair, out.grasps, out.collision_shapes, out.checked_pairs
     );
+    let per_panel = out.grasps.max(1);
+    let mut line = String::from("grasps reachable (planner's check, other arm at rest):");
+    for c in out.cells.chunks(per_panel) {
+        let ok = c.iter().filter(|x| x.result == "ok").count();
+        line.push_str(&format!(" {} {:.2} rad {ok};", c[0].arm, c[0].angle));
+    }
+    println!("{}", line.trim_end_matches(';'));
     println!(
-        "grasp reachability (IK from the rest posture + collision check), chair angle in rad:"
-    );
-    print!("{:<24} {:>3}", "grasp", "arm");
-    for a in angles {
-        print!(" {:>10.2}", a);
-    }
-    println!();
-    let per_row = angles.len();
-    let mut ids: Vec<&str> = Vec::new();
-    for c in &out.cells {
-        if !ids.contains(&c.grasp.as_str()) {
-            ids.push(&c.grasp);
-        }
-    }
-    for arm in ["r", "l"] {
-        for id in &ids {
-            print!("{:<24} {:>3}", id, arm);
-            for c in out
-                .cells
-                .iter()
-                .filter(|c| c.arm == arm && c.grasp == *id)
-                .take(per_row)
-            {
-                let short = if c.result == "ok" {
-                    "ok".to_string()
-                } else if c.result == "no_ik" {
-                    "-".to_string()
-                } else {
-                    "collides".to_string()
-                };
-                print!(" {:>10}", short);
-            }
-            println!();
-        }
-    }
-    println!(
-        "{} of {} grasp states reachable; {:.0} ms in all",
+        "{} of {} grasp states reachable; {:.0} ms (setup {:.0} ms); `msp grasps --render FILE.png --json` draws and explains them",
         out.reachable,
         out.cells.len(),
-        out.ms
+        out.ms,
+        out.setup_ms
     );
 }

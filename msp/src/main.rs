@@ -1,7 +1,7 @@
 //! `msp`: the launcher and offline tools of the multi-step manipulation planner.
 //!
 //! Subcommands: `demo` (the most complete job the project can run end to end), `urdf`
-//! (inspect a URDF: check, forward and inverse kinematics), `plan` (fold or unfold the chair),
+//! (inspect a URDF: check, forward and inverse kinematics), `plan` (fold or unfold the chair, `--render` draws it), `grasps` (grasp feasibility, drawn),
 //! `estimate` (chair state from tag
 //! detections), and `bench` (measured figures for
 //! BENCHMARKS.md). Exit codes: 0 success, 1 a well-formed request with no answer (IK found no
@@ -12,8 +12,10 @@ mod bench_estimate;
 mod bench_plan;
 mod demo;
 mod estimate;
+mod grasps;
 mod output;
 mod plan;
+mod render;
 mod urdf;
 
 use std::process::ExitCode;
@@ -37,6 +39,9 @@ enum Command {
     Urdf(urdf::UrdfCommand),
     /// Plan a chair fold or unfold: the multi-step search over stances.
     Plan(plan::PlanArgs),
+    /// Grasp feasibility per arm and chair angle (the planner's checks), with reasons and a
+    /// picture.
+    Grasps(grasps::GraspsArgs),
     /// Estimate the chair's pose and angle from recorded tag detections.
     Estimate(estimate::EstimateArgs),
     /// Measure the project's figures (see BENCHMARKS.md).
@@ -56,6 +61,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(args),
         Command::Urdf(cmd) => urdf::run(cmd),
         Command::Plan(args) => plan::run_plan(args),
+        Command::Grasps(args) => grasps::run(args),
         Command::Estimate(args) => estimate::run_estimate(args),
         Command::Bench(cmd) => bench::run(cmd),
     };

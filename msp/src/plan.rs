@@ -126,6 +126,9 @@ pub struct PlanArgs {
     /// Give up after this many milliseconds.
     #[arg(long, default_value_t = 60_000)]
     pub time_limit_ms: u64,
+    /// Draw the plan as a strip of keyframes (one panel per step) into this PNG file.
+    #[arg(long, value_name = "FILE.png")]
+    pub render: Option<PathBuf>,
 }
 
 /// One step as `msp plan --json` prints it.
@@ -276,6 +279,9 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         ..SearchConfig::default()
     };
     let outcome = planner::plan(&mut domain, start, &cfg);
+    if let (Some(file), Some(p)) = (&args.render, &outcome.plan) {
+        crate::render::plan_strip::render_plan(&setup, p, file)?;
+    }
     let validation = match (&outcome.plan, args.validate) {
         (Some(p), true) => Some(
             validate_chair_plan(p, &setup, [None, None], to, &ValidationConfig::default())
