@@ -1,7 +1,8 @@
 //! `msp`: the launcher and offline tools of the multi-step manipulation planner.
 //!
 //! Subcommands: `demo` (the most complete job the project can run end to end), `urdf`
-//! (inspect a URDF: check, forward and inverse kinematics), `plan` (fold or unfold the chair, `--render` draws it), `grasps` (grasp feasibility, drawn),
+//! (inspect a URDF: check, forward and inverse kinematics), `plan` (fold or unfold the chair;
+//! `--render` draws it), `grasps` (grasp feasibility per arm and chair angle, drawn),
 //! `estimate` (chair state from tag
 //! detections), and `bench` (measured figures for
 //! BENCHMARKS.md). Exit codes: 0 success, 1 a well-formed request with no answer (IK found no
