@@ -279,8 +279,10 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         ..SearchConfig::default()
     };
     let outcome = planner::plan(&mut domain, start, &cfg);
-    if let (Some(file), Some(p)) = (&args.render, &outcome.plan) {
-        crate::render::plan_strip::render_plan(&setup, p, file)?;
+    match (&args.render, &outcome.plan) {
+        (Some(file), Some(p)) => crate::render::plan_strip::render_plan(&setup, p, file)?,
+        (Some(file), None) => eprintln!("no plan, so {} was not drawn", file.display()),
+        _ => {}
     }
     let validation = match (&outcome.plan, args.validate) {
         (Some(p), true) => Some(

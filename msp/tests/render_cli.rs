@@ -283,3 +283,25 @@ fn the_grasp_json_agrees_with_the_planner_for_every_grasp_and_angle() {
     // The check means something only if both outcomes occur.
     assert!(feasible > 0 && infeasible > 0);
 }
+
+#[test]
+fn nothing_is_drawn_without_a_plan_and_an_unwritable_picture_is_bad_input() {
+    let file = temp_png("none.png");
+    let o = msp(&["plan", "--to", "2.0", "--render", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!file.exists());
+    assert!(stderr(&o).contains("not drawn"), "{}", stderr(&o));
+    let o = msp(&[
+        "grasps",
+        "--angles",
+        "0",
+        "--render",
+        "/nonexistent-dir/g.png",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("/nonexistent-dir/g.png"),
+        "{}",
+        stderr(&o)
+    );
+}
