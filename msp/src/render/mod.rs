@@ -41,7 +41,8 @@ fn panel(
 ) -> anyhow::Result<Canvas> {
     let mut out = Canvas::new(width, height, BACKGROUND)?;
     let picture_h = height.saturating_sub(LABEL_BAND + BORDER_PX).max(1);
-    let mut picture = Canvas::new(width - 2 * BORDER_PX, picture_h, BACKGROUND)?;
+    let picture_w = width.saturating_sub(2 * BORDER_PX).max(1);
+    let mut picture = Canvas::new(picture_w, picture_h, BACKGROUND)?;
     scene::draw(scene, view, &mut picture);
     out.draw_canvas(BORDER_PX as i32, LABEL_BAND as i32, &picture);
     for (i, line) in labels.iter().take(2).enumerate() {

@@ -35,8 +35,8 @@ fn chair_color(_link: &str, g: &Geometry) -> Rgb {
     }
 }
 
-/// The robot's full joint vector for named values (the rest at the setup's base
-/// configuration: torso at its planning height, everything else 0).
+/// The robot's full joint vector for named values; every joint not named is as in the
+/// setup's base configuration (torso at its planning height, everything else 0).
 pub fn robot_configuration(
     setup: &ChairSetup,
     names: &[String],
