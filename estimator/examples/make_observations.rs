@@ -5,15 +5,15 @@
 //! Run from the workspace root: `cargo run -p estimator --example make_observations`.
 
 use estimator::offline::{synthetic_observations, SyntheticFile};
-use estimator::synthetic::{ChairState, Noise};
-use estimator::{ChairGeometry, TagSpec};
+use estimator::synthetic::{ChairState, Noise, SyntheticChair};
+use estimator::TagSpec;
 use model::scene::Scene;
 use model::RobotModel;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = Scene::from_file("assets/scene.toml")?;
     let tags: Vec<TagSpec> = scene.tags.clone();
-    let geom = ChairGeometry::from_urdf_file(&scene.chair.urdf, &tags)?;
+    let chair = SyntheticChair::new(&RobotModel::from_urdf_file(&scene.chair.urdf)?, &tags)?;
     let robot = RobotModel::from_urdf_file(&scene.robot.urdf)?;
     let camera = scene.camera_pose_at_rest(&robot)?;
     let spec = SyntheticFile {
@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         outlier_frame: Some(4),
         seed: 7,
     };
-    let mut obs = synthetic_observations(&geom, &spec);
+    let mut obs = synthetic_observations(&chair, &spec);
     obs.description = Some(
         "Synthetic: scene chair at 0.6 rad, scene base pose, scene camera (rest posture); noise 0.5 deg / 2 mm per axis, seed 7; frame 4 has one outlier per link (30 deg, 5 cm). Made by `cargo run -p estimator --example make_observations`.".into(),
     );

@@ -3,6 +3,17 @@
 use nalgebra::{Isometry3, Matrix6, Quaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// Length of a vector without overflow for huge components (`norm` of `[1e300, 0, 0]` is
+/// infinite; this is 1e300).
+pub fn length(v: &Vector3<f64>) -> f64 {
+    let m = v.amax();
+    if m == 0.0 || !m.is_finite() {
+        m
+    } else {
+        m * (v / m).norm()
+    }
+}
+
 /// Uncertainty attached to one detection.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Uncertainty {
@@ -100,21 +111,60 @@ impl PoseJson {
         }
     }
 
-    /// To an isometry; `None` if not finite or the quaternion is not unit (tolerance 1e-6 on
-    /// the norm; it is renormalised within the tolerance).
+    /// To an isometry; `None` if not finite or the quaternion is not unit (see
+    /// [`Self::check`]).
     pub fn to_isometry(&self) -> Option<Isometry3<f64>> {
+        self.check(f64::INFINITY).ok()
+    }
+
+    /// To an isometry, or what is wrong with it: a NaN or infinite component, a quaternion
+    /// whose norm is off 1 by more than [`model::math::UNIT_QUATERNION_TOLERANCE`] (within it
+    /// the quaternion is renormalised), or a translation longer than `max_distance` (m).
+    pub fn check(&self, max_distance: f64) -> Result<Isometry3<f64>, PoseProblem> {
         let [x, y, z, w] = self.rotation_xyzw;
         let q = Quaternion::new(w, x, y, z);
         let t = Vector3::from(self.translation);
-        if !q.coords.iter().chain(t.iter()).all(|v| v.is_finite()) || (q.norm() - 1.0).abs() > 1e-6
-        {
-            return None;
+        if !q.coords.iter().chain(t.iter()).all(|v| v.is_finite()) {
+            return Err(PoseProblem::NonFinite);
         }
-        Some(Isometry3::from_parts(
+        let norm = q.norm();
+        if (norm - 1.0).abs() > model::math::UNIT_QUATERNION_TOLERANCE {
+            return Err(PoseProblem::NonUnitQuaternion { norm });
+        }
+        let distance = length(&t);
+        if distance > max_distance {
+            return Err(PoseProblem::TooFar {
+                distance,
+                max: max_distance,
+            });
+        }
+        Ok(Isometry3::from_parts(
             t.into(),
             nalgebra::UnitQuaternion::from_quaternion(q),
         ))
     }
+}
+
+/// What is wrong with a [`PoseJson`].
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum PoseProblem {
+    /// A component is NaN or infinite.
+    #[error("a component is not finite")]
+    NonFinite,
+    /// The quaternion is not of unit norm.
+    #[error("its quaternion has norm {norm:.6}, not 1 (tolerance 1e-6)")]
+    NonUnitQuaternion {
+        /// The norm.
+        norm: f64,
+    },
+    /// The translation is outside the physical range.
+    #[error("its translation is {} m long, outside the physical range [0, {max}] m", crate::offline::fmt_num(*distance))]
+    TooFar {
+        /// Its length (m).
+        distance: f64,
+        /// The limit (m).
+        max: f64,
+    },
 }
 
 /// A JSON observations file: one or more frames of detections (see `docs/ESTIMATOR.md`).
@@ -147,9 +197,13 @@ pub struct FrameJson {
     pub camera_pose: Option<PoseJson>,
     /// Detections.
     pub detections: Vec<DetectionJson>,
+    /// The true chair state of this frame, if known; overrides the file-level one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth: Option<TruthJson>,
 }
 
-/// The true chair state of a synthetic file.
+/// The true chair state of a frame or a file (synthetic or measured by other means), so that
+/// the estimates can be scored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TruthJson {

@@ -3,7 +3,7 @@
 use thiserror::Error;
 
 /// Errors while building a [`crate::ChairGeometry`] from a chair description and tag placements.
-#[derive(Debug, Error, Clone, PartialEq)]
+#[derive(Debug, Error)]
 pub enum GeometryError {
     /// A tag placement names a link the chair does not have.
     #[error("tag {tag}: link `{link}` is not a link of the chair")]
@@ -16,32 +16,11 @@ pub enum GeometryError {
     /// Two tag placements share one id.
     #[error("tag id {0} is placed twice")]
     DuplicateTagId(u32),
-    /// A joint names a parent link that is neither the base nor the child of another joint.
-    #[error("joint `{joint}`: parent link `{parent}` is not connected to the base link `{base}`")]
-    Disconnected {
-        /// The joint name.
-        joint: String,
-        /// Its parent link.
-        parent: String,
-        /// The base link of the chair.
-        base: String,
-    },
-    /// Two joints have the same child link.
-    #[error("link `{0}` is the child of more than one joint")]
-    DuplicateChild(String),
-    /// The chair must have exactly one independent revolute joint (the chair angle).
-    #[error("the chair must have exactly one independent revolute joint, found {0}")]
-    IndependentJointCount(usize),
-    /// A mimic joint follows a joint other than the chair's independent joint.
+    /// The chair must have exactly one independent joint variable (the chair angle).
     #[error(
-        "mimic joint `{joint}` follows `{leader}`, which is not the chair's independent joint"
+        "the chair must have exactly one independent revolute joint, found {0} joint variables"
     )]
-    BadMimicLeader {
-        /// The mimic joint.
-        joint: String,
-        /// The joint it follows.
-        leader: String,
-    },
+    IndependentJointCount(usize),
     /// A joint kind the estimator cannot handle (prismatic, floating, ...).
     #[error("joint `{joint}`: kind {kind} is not supported by the estimator")]
     UnsupportedJoint {
@@ -60,7 +39,7 @@ pub enum GeometryError {
         /// The capacity.
         max: usize,
     },
-    /// A pose, axis or limit is NaN or infinite, or an axis is zero.
+    /// A pose or size is NaN, infinite or degenerate.
     #[error("{what}: not finite or degenerate")]
     NonFinite {
         /// Which value.
@@ -68,7 +47,7 @@ pub enum GeometryError {
     },
     /// The chair model could not be read or queried.
     #[error("chair model: {0}")]
-    Model(String),
+    Model(#[from] model::ModelError),
 }
 
 /// Errors of one estimate (one frame of detections). Per-tag problems (unknown id, NaN, ...)

@@ -1,14 +1,41 @@
-//! The single-frame estimator: one set of detections → chair angle, base pose, residual.
+//! The single-frame estimator: one set of detections → chair angle, base pose, their
+//! covariance, and what happened to every tag.
+//!
+//! Two stages. A closed-form estimate (per-body fused poses, the angle from every measured
+//! body pair by quaternion-plane projection, the base from the base body or through the model)
+//! starts a joint fit: weighted Gauss-Newton on SE(3) × ℝ (base pose and angle) over every
+//! inlier tag, with a Huber loss, whose inverse normal matrix scaled by the residuals is the
+//! reported covariance. Tags are gated by a chi-square test on their normalised error with the
+//! detection's own uncertainty; when some fail, a consensus over two-tag hypotheses picks the
+//! inliers, and a body whose tags agree with each other is re-admitted whenever the chair
+//! fitted with it explains them.
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{
+    Isometry3, Matrix3, Quaternion, SMatrix, SVector, Translation3, UnitQuaternion, Vector3,
+    Vector4,
+};
 use serde::Serialize;
 
-use crate::detection::{Detection, Uncertainty};
+use model::math::{finite_iso, wrap_angle};
+
+use crate::detection::{length, Detection, Uncertainty};
 use crate::error::EstimateError;
-use crate::geometry::{ChairGeometry, MAX_LINKS};
+use crate::geometry::{ChairGeometry, LinkPair, MAX_LINKS, MAX_PAIRS};
 
 /// Most detections one estimate accepts.
 pub const MAX_DETECTIONS: usize = 32;
+
+/// The covariance of an estimate: 7 × 7, parameters in the order angle (rad), base position
+/// x y z (m, robot frame), base rotation vector x y z (rad, a small rotation applied on the
+/// left of the base orientation, robot-frame axes).
+pub type Covariance = SMatrix<f64, 7, 7>;
+
+type Vector7 = SVector<f64, 7>;
+type Jacobian = SMatrix<f64, 6, 7>;
+
+/// Median of the chi-square distribution with 6 degrees of freedom (a tag's normalised
+/// squared error when its stated uncertainty is right).
+const CHI2_6_MEDIAN: f64 = 5.348;
 
 /// Tuning of the single-frame estimator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -17,18 +44,32 @@ pub struct EstimatorConfig {
     pub default_rot_sigma: f64,
     /// Translation noise (m, per axis) of a detection with [`Uncertainty::Default`].
     pub default_trans_sigma: f64,
-    /// A tag whose measured orientation differs from the fitted chair's by more than this
-    /// (rad) is an outlier.
-    pub tag_rot_gate: f64,
-    /// A tag whose measured position differs from the fitted chair's by more than this (m)
-    /// is an outlier.
-    pub tag_trans_gate: f64,
-    /// A joint measurement whose residual exceeds this (rad) is not used when another joint
-    /// measurement is available, and flags the estimate otherwise.
+    /// A tag whose normalised squared error against the fitted chair (position and rotation
+    /// errors divided by the detection's own standard deviations, 6 degrees of freedom) exceeds
+    /// this is an outlier. 33.1 is the chi-square 6-dof quantile at 1 − 10⁻⁵. The gate widens
+    /// by the frame's robust variance factor when a whole frame is noisier than stated.
+    pub gate_chi2: f64,
+    /// The same for the two-tag hypotheses of the consensus search, which predict the other
+    /// tags less precisely than a fit to all of them.
+    pub hypothesis_gate_chi2: f64,
+    /// Huber threshold on a tag's normalised error (standard deviations, 6-D norm): beyond it
+    /// the tag's weight falls as `k / error`.
+    pub huber_k: f64,
+    /// Degrees of freedom of the prior on the residual variance factor: the factor that scales
+    /// the covariance is `max(1, (χ² + ν₀) / (dof + ν₀))`, so a frame with few residuals leans
+    /// on the detections' stated uncertainty, and none claims more precision than it states.
+    pub prior_dof: f64,
+    /// Most Gauss-Newton iterations of one fit.
+    pub max_iterations: usize,
+    /// A body-pair measurement whose residual exceeds this (rad) is not used when another
+    /// pair is available, and flags the estimate otherwise.
     pub max_joint_residual: f64,
     /// A detection quaternion whose norm differs from 1 by more than this is rejected (within
     /// it, the quaternion is renormalised).
     pub unit_tolerance: f64,
+    /// A detection farther than this from the camera (m) is rejected: no fiducial camera sees
+    /// a tag there, so the number is a corrupted value.
+    pub max_tag_distance: f64,
     /// An angle beyond the joint limits by more than this (rad) is flagged.
     pub limit_tolerance: f64,
     /// Angle standard deviation (rad) at which the frame quality drops to exp(-1/2).
@@ -40,10 +81,14 @@ impl Default for EstimatorConfig {
         Self {
             default_rot_sigma: 0.5_f64.to_radians(),
             default_trans_sigma: 0.002,
-            tag_rot_gate: 6.0_f64.to_radians(),
-            tag_trans_gate: 0.03,
+            gate_chi2: 33.1,
+            hypothesis_gate_chi2: 25.0 * 33.1,
+            huber_k: 4.0,
+            prior_dof: 6.0,
+            max_iterations: 10,
             max_joint_residual: 6.0_f64.to_radians(),
             unit_tolerance: 1e-3,
+            max_tag_distance: 20.0,
             limit_tolerance: 5.0_f64.to_radians(),
             quality_std_ref: 2.0_f64.to_radians(),
         }
@@ -65,6 +110,13 @@ pub enum TagRejection {
         /// Its norm.
         norm: f64,
     },
+    /// The tag is farther from the camera than [`EstimatorConfig::max_tag_distance`].
+    TooFar {
+        /// Its distance (m).
+        distance: f64,
+        /// The limit (m).
+        max: f64,
+    },
     /// The weight or covariance is not positive and finite.
     BadUncertainty,
     /// The tag disagrees with the chair state fitted to the other tags.
@@ -73,6 +125,8 @@ pub enum TagRejection {
         rot_err: f64,
         /// Position error (m) against the fitted chair.
         trans_err: f64,
+        /// Normalised squared error (chi-square, 6 dof) with the detection's own uncertainty.
+        chi2: f64,
     },
 }
 
@@ -86,6 +140,8 @@ pub enum TagStatus {
         rot_err: f64,
         /// Position error (m) against the fitted chair.
         trans_err: f64,
+        /// Normalised squared error (chi-square, 6 dof) with the detection's own uncertainty.
+        chi2: f64,
     },
     /// Dropped.
     Rejected(TagRejection),
@@ -96,7 +152,7 @@ pub enum TagStatus {
 pub struct TagOutcome {
     /// The detection's tag id.
     pub tag_id: u32,
-    /// Index of the link carrying it, if the id is known.
+    /// Index of the body carrying it, if the id is known.
     pub link: Option<usize>,
     /// Used or rejected, and why.
     pub status: TagStatus,
@@ -109,17 +165,17 @@ pub struct Flags(pub u32);
 impl Flags {
     /// The base link has no usable tag: its pose comes through the chair model from other links.
     pub const BASE_FROM_MODEL: Flags = Flags(1 << 0);
-    /// Only one of several possible joint measurements could be made.
+    /// Only some of the possible body-pair measurements could be made.
     pub const PARTIAL_JOINTS: Flags = Flags(1 << 1);
     /// Some detections had an unknown id.
     pub const UNKNOWN_TAGS: Flags = Flags(1 << 2);
     /// Some ids were detected more than once.
     pub const DUPLICATE_TAGS: Flags = Flags(1 << 3);
-    /// Some detections were NaN, non-unit or had a bad uncertainty.
+    /// Some detections were NaN, non-unit, too far or had a bad uncertainty.
     pub const INVALID_TAGS: Flags = Flags(1 << 4);
     /// Some detections were rejected as outliers.
     pub const OUTLIERS: Flags = Flags(1 << 5);
-    /// The residual of every joint measurement exceeds the limit.
+    /// The residual of every body-pair measurement exceeds the limit.
     pub const HIGH_RESIDUAL: Flags = Flags(1 << 6);
     /// The angle is outside the joint limits (beyond the tolerance).
     pub const OUT_OF_RANGE: Flags = Flags(1 << 7);
@@ -162,38 +218,63 @@ impl Flags {
     }
 }
 
-/// One measurement of the chair angle from the pair of links a joint connects.
+/// One closed-form measurement of the chair angle from a pair of bodies joined through the
+/// chair's joints (see [`LinkPair`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct JointMeasurement {
-    /// Index of the child link of the joint (in [`ChairGeometry::links`]).
-    pub link: usize,
-    /// The chair angle it implies (rad), after undoing a mimic multiplier/offset.
+    /// The two bodies (indices into [`ChairGeometry::links`]).
+    pub links: [usize; 2],
+    /// Radians of relative rotation per radian of chair angle.
+    pub rate: f64,
+    /// The chair angle it implies (rad).
     pub angle: f64,
-    /// Standard deviation of `angle` (rad) from the tags' noise.
+    /// Standard deviation of `angle` (rad) from the tags' stated noise.
     pub angle_std: f64,
     /// Angle (rad) between the measured relative rotation and the nearest rotation about the
-    /// joint axis.
+    /// pair's axis.
     pub residual: f64,
-    /// Whether it entered the fused angle.
+    /// Whether it entered the initial angle.
     pub used: bool,
 }
+
+const EMPTY_JOINT: JointMeasurement = JointMeasurement {
+    links: [0, 0],
+    rate: 0.0,
+    angle: 0.0,
+    angle_std: 0.0,
+    residual: 0.0,
+    used: false,
+};
 
 /// The result of one estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// Chair angle (rad).
+    /// Chair angle (rad), from the joint fit.
     pub angle: f64,
-    /// Its standard deviation (rad) from the tags' noise.
+    /// Its standard deviation (rad): `sqrt` of the covariance's first diagonal entry.
     pub angle_std: f64,
-    /// Residual (rad) of the fused angle: weighted mean of the used joint measurements'.
+    /// The closed-form (quaternion-projection) angle that started the fit (rad): a diagnostic.
+    pub angle_initial: f64,
+    /// Residual (rad) of the closed-form angle: weighted mean of the used pair measurements'.
     pub residual: f64,
     /// Pose of the base link in the robot frame.
     pub base_pose: Isometry3<f64>,
+    /// Standard deviation (m) of the base position along the robot frame's x, y, z.
+    pub base_position_std: Vector3<f64>,
+    /// Standard deviation (rad) of the base orientation about the robot frame's x, y, z.
+    pub base_rotation_std: Vector3<f64>,
+    /// Covariance of (angle, base position, base rotation); see [`Covariance`].
+    pub covariance: Covariance,
+    /// Square roots of the residual variance factors that scaled the covariance: position,
+    /// rotation (1 when the residuals match the stated uncertainty).
+    pub noise_scale: [f64; 2],
+    /// Gauss-Newton iterations of the final fit.
+    pub iterations: usize,
     /// Conditions that lowered the quality.
     pub flags: Flags,
     /// Frame quality in [0, 1].
     pub quality: f64,
-    joints: [JointMeasurement; MAX_LINKS],
+    joints: [JointMeasurement; MAX_PAIRS],
     n_joints: usize,
     tags: [TagOutcome; MAX_DETECTIONS],
     n_tags: usize,
@@ -205,7 +286,7 @@ impl Measurement {
         &self.tags[..self.n_tags]
     }
 
-    /// The joint measurements made.
+    /// The closed-form body-pair measurements made.
     pub fn joints(&self) -> &[JointMeasurement] {
         &self.joints[..self.n_joints]
     }
@@ -299,16 +380,29 @@ impl LinkAcc {
     }
 }
 
+/// The closed-form estimate that starts the joint fit.
 #[derive(Debug, Clone, Copy)]
-struct Fit {
+struct Initial {
     angle: f64,
-    angle_std: f64,
     residual: f64,
     base_pose: Isometry3<f64>,
     flags: Flags,
-    joints: [JointMeasurement; MAX_LINKS],
+    joints: [JointMeasurement; MAX_PAIRS],
     n_joints: usize,
 }
+
+/// The result of the joint fit.
+#[derive(Debug, Clone, Copy)]
+struct Solution {
+    angle: f64,
+    base_pose: Isometry3<f64>,
+    covariance: Covariance,
+    noise_scale: [f64; 2],
+    iterations: usize,
+}
+
+/// Per-tag errors against a chair state: (rotation error rad, position error m, chi-square).
+type Errors = [(f64, f64, f64); MAX_DETECTIONS];
 
 /// Projects a rotation onto the rotations about `axis`: returns (angle, residual).
 ///
@@ -330,29 +424,8 @@ pub fn project_onto_axis(q: &UnitQuaternion<f64>, axis: &Vector3<f64>) -> (f64, 
     (angle, residual)
 }
 
-fn wrap(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let r = a.rem_euclid(two_pi);
-    if r > std::f64::consts::PI {
-        r - two_pi
-    } else {
-        r
-    }
-}
-
-fn finite_iso(p: &Isometry3<f64>) -> bool {
-    p.translation.vector.iter().all(|v| v.is_finite())
-        && p.rotation.coords.iter().all(|v| v.is_finite())
-        && (p.rotation.coords.norm() - 1.0).abs() < 1e-6
-}
-
-/// Chair angle implied by a joint angle of link `motion`.
-fn chair_angle(geom: &ChairGeometry, link: usize, joint_angle: f64) -> Option<(f64, f64)> {
-    let m = geom.links()[link].motion?;
-    if m.multiplier.abs() < 1e-9 {
-        return None;
-    }
-    Some((wrap(joint_angle - m.offset) / m.multiplier, m.multiplier))
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 /// The single-frame estimator: holds the chair geometry and the configuration; `estimate` is
@@ -361,27 +434,12 @@ fn chair_angle(geom: &ChairGeometry, link: usize, joint_angle: f64) -> Option<(f
 pub struct Estimator {
     geom: ChairGeometry,
     config: EstimatorConfig,
-    /// Number of links that can measure the angle (moving links whose parent may carry tags).
-    n_angle_links: usize,
 }
 
 impl Estimator {
     /// An estimator for this chair.
     pub fn new(geom: ChairGeometry, config: EstimatorConfig) -> Self {
-        let has_tags = |l: usize| geom.tags().iter().any(|t| t.link == l);
-        let n_angle_links = (1..geom.links().len())
-            .filter(|&l| {
-                let link = &geom.links()[l];
-                has_tags(l)
-                    && link.parent.is_some_and(has_tags)
-                    && link.motion.is_some_and(|m| m.multiplier.abs() > 1e-9)
-            })
-            .count();
-        Self {
-            geom,
-            config,
-            n_angle_links,
-        }
+        Self { geom, config }
     }
 
     /// The chair geometry.
@@ -414,18 +472,17 @@ impl Estimator {
                 max: MAX_DETECTIONS,
             });
         }
-        let cfg = &self.config;
         let mut flags = Flags::default();
-        let pending = TagStatus::Used {
-            rot_err: 0.0,
-            trans_err: 0.0,
-        };
         let mut outcomes = [TagOutcome {
             tag_id: 0,
             link: None,
-            status: pending,
+            status: TagStatus::Used {
+                rot_err: 0.0,
+                trans_err: 0.0,
+                chi2: 0.0,
+            },
         }; MAX_DETECTIONS];
-        let empty = Obs {
+        let mut obs = [Obs {
             det: 0,
             tag: 0,
             link: 0,
@@ -433,18 +490,172 @@ impl Estimator {
             link_pose: Isometry3::identity(),
             w_rot: 0.0,
             w_trans: 0.0,
+        }; MAX_DETECTIONS];
+        let n_obs = self.validate(camera_pose, detections, &mut outcomes, &mut obs, &mut flags);
+        let n_det = detections.len();
+        let obs = &obs[..n_obs];
+        if obs.is_empty() {
+            return Err(EstimateError::NoUsableDetections { detections: n_det });
+        }
+
+        // Closed form on every tag, joint fit, chi-square gate.
+        let cfg = &self.config;
+        let mut inlier = [true; MAX_DETECTIONS];
+        let mut errs: Errors = [(0.0, 0.0, 0.0); MAX_DETECTIONS];
+        let mut init = self.initial(obs, &inlier[..n_obs])?;
+        let mut sol = self.refine(obs, &inlier[..n_obs], init.angle, &init.base_pose);
+        let mut all_in = match &sol {
+            Some(s) => self.gate(
+                obs,
+                s.angle,
+                &s.base_pose,
+                cfg.gate_chi2,
+                &mut errs,
+                &mut inlier,
+            ),
+            None => 0,
         };
-        let mut obs = [empty; MAX_DETECTIONS];
-        let mut n_obs = 0;
+        if all_in < n_obs || init.flags.contains(Flags::HIGH_RESIDUAL) {
+            // Consensus: the two-tag hypothesis that most tags agree with, then fit and gate.
+            let Some((angle, base, count)) = self.consensus(obs) else {
+                return Err(EstimateError::NoConsensus {
+                    inliers: 1,
+                    usable: n_obs,
+                });
+            };
+            if count < 2 {
+                return Err(EstimateError::NoConsensus {
+                    inliers: count,
+                    usable: n_obs,
+                });
+            }
+            self.gate(
+                obs,
+                angle,
+                &base,
+                cfg.hypothesis_gate_chi2,
+                &mut errs,
+                &mut inlier,
+            );
+            sol = self.refine(obs, &inlier[..n_obs], angle, &base);
+            for _ in 0..2 {
+                let Some(s) = sol else { break };
+                self.gate(
+                    obs,
+                    s.angle,
+                    &s.base_pose,
+                    cfg.gate_chi2,
+                    &mut errs,
+                    &mut inlier,
+                );
+                sol = self.refine(obs, &inlier[..n_obs], s.angle, &s.base_pose);
+            }
+            let start = sol.map(|s| (s.angle, s.base_pose)).unwrap_or((angle, base));
+            sol = self.readmit_links(obs, &mut inlier, &mut errs, start, sol);
+            all_in = inlier[..n_obs].iter().filter(|i| **i).count();
+            if all_in < 2 {
+                return Err(EstimateError::NoConsensus {
+                    inliers: all_in,
+                    usable: n_obs,
+                });
+            }
+            init = self.initial(obs, &inlier[..n_obs])?;
+        }
+        let Some(sol) = sol else {
+            return Err(self.unobservable(obs, &inlier[..n_obs]));
+        };
+        self.errors(obs, sol.angle, &sol.base_pose, &mut errs);
+        for (k, o) in obs.iter().enumerate() {
+            let (rot_err, trans_err, chi2) = errs[k];
+            outcomes[o.det].status = if inlier[k] {
+                TagStatus::Used {
+                    rot_err,
+                    trans_err,
+                    chi2,
+                }
+            } else {
+                flags.insert(Flags::OUTLIERS);
+                TagStatus::Rejected(TagRejection::Outlier {
+                    rot_err,
+                    trans_err,
+                    chi2,
+                })
+            };
+        }
+        flags.insert(init.flags);
+
+        // Flags that depend on the final inlier set.
+        let mut per_link = [0usize; MAX_LINKS];
+        for (k, o) in obs.iter().enumerate() {
+            if inlier[k] {
+                per_link[o.link] += 1;
+            }
+        }
+        if per_link[..self.geom.links().len()].contains(&1) {
+            flags.insert(Flags::SINGLE_TAG_LINK);
+        }
+        let j = self.geom.joint();
+        if sol.angle < j.lower - cfg.limit_tolerance || sol.angle > j.upper + cfg.limit_tolerance {
+            flags.insert(Flags::OUT_OF_RANGE);
+        }
+        let angle_std = sol.covariance[(0, 0)].sqrt();
+        let mut quality = (-0.5 * (angle_std / cfg.quality_std_ref).powi(2)).exp()
+            * (-0.5 * (init.residual / cfg.max_joint_residual).powi(2)).exp();
+        for (f, factor) in [
+            (Flags::BASE_FROM_MODEL, 0.7),
+            (Flags::PARTIAL_JOINTS, 0.9),
+            (Flags::UNKNOWN_TAGS, 0.95),
+            (Flags::DUPLICATE_TAGS, 0.9),
+            (Flags::INVALID_TAGS, 0.9),
+            (Flags::OUTLIERS, 0.9),
+            (Flags::HIGH_RESIDUAL, 0.3),
+            (Flags::OUT_OF_RANGE, 0.3),
+            (Flags::SINGLE_TAG_LINK, 0.9),
+        ] {
+            if flags.contains(f) {
+                quality *= factor;
+            }
+        }
+        let c = &sol.covariance;
+        Ok(Measurement {
+            angle: sol.angle,
+            angle_std,
+            angle_initial: init.angle,
+            residual: init.residual,
+            base_pose: sol.base_pose,
+            base_position_std: Vector3::new(c[(1, 1)], c[(2, 2)], c[(3, 3)]).map(f64::sqrt),
+            base_rotation_std: Vector3::new(c[(4, 4)], c[(5, 5)], c[(6, 6)]).map(f64::sqrt),
+            covariance: sol.covariance,
+            noise_scale: sol.noise_scale,
+            iterations: sol.iterations,
+            flags,
+            quality,
+            joints: init.joints,
+            n_joints: init.n_joints,
+            tags: outcomes,
+            n_tags: n_det,
+        })
+    }
+
+    /// Validates every detection and moves the good ones to the robot frame; returns their
+    /// number.
+    fn validate(
+        &self,
+        camera_pose: &Isometry3<f64>,
+        detections: &[Detection],
+        outcomes: &mut [TagOutcome; MAX_DETECTIONS],
+        obs: &mut [Obs; MAX_DETECTIONS],
+        flags: &mut Flags,
+    ) -> usize {
+        let cfg = &self.config;
         let var_r0 = cfg.default_rot_sigma * cfg.default_rot_sigma;
         let var_t0 = cfg.default_trans_sigma * cfg.default_trans_sigma;
-
-        // 1. Validate and move to the robot frame.
+        let mut n_obs = 0;
         for (i, d) in detections.iter().enumerate() {
             outcomes[i].tag_id = d.tag_id;
             let tag = self.geom.tag_index(d.tag_id);
             outcomes[i].link = tag.map(|t| self.geom.tags()[t].link);
-            let reject = |r| TagStatus::Rejected(r);
+            let reject = TagStatus::Rejected;
             let finite = d
                 .rotation
                 .coords
@@ -464,6 +675,15 @@ impl Estimator {
             let norm = d.rotation.norm();
             if (norm - 1.0).abs() > cfg.unit_tolerance {
                 outcomes[i].status = reject(TagRejection::NonUnitQuaternion { norm });
+                flags.insert(Flags::INVALID_TAGS);
+                continue;
+            }
+            let distance = length(&d.translation);
+            if distance > cfg.max_tag_distance {
+                outcomes[i].status = reject(TagRejection::TooFar {
+                    distance,
+                    max: cfg.max_tag_distance,
+                });
                 flags.insert(Flags::INVALID_TAGS);
                 continue;
             }
@@ -511,183 +731,201 @@ impl Estimator {
             };
             n_obs += 1;
         }
-        let n_det = detections.len();
-        let obs = &obs[..n_obs];
-        if obs.is_empty() {
-            return Err(EstimateError::NoUsableDetections { detections: n_det });
-        }
-
-        // 2. Fit to all, check every tag against the fit.
-        let mut inlier = [true; MAX_DETECTIONS];
-        let mut fit = self.fit(obs, &inlier[..n_obs])?;
-        let mut errs = [(0.0, 0.0); MAX_DETECTIONS];
-        let mut all_in = self.score(obs, &fit, &mut errs);
-        if all_in < n_obs || fit.flags.contains(Flags::HIGH_RESIDUAL) {
-            // 3. Consensus: hypotheses from pairs of tags across each joint.
-            let best = self.consensus(obs);
-            let Some((best_fit, count)) = best else {
-                return Err(EstimateError::NoConsensus {
-                    inliers: 1,
-                    usable: n_obs,
-                });
-            };
-            if count < 2 {
-                return Err(EstimateError::NoConsensus {
-                    inliers: count,
-                    usable: n_obs,
-                });
-            }
-            fit = best_fit;
-            // Refine twice: fit to the inliers, re-score (which may re-admit tags).
-            for _ in 0..2 {
-                self.score(obs, &fit, &mut errs);
-                for (k, e) in errs[..n_obs].iter().enumerate() {
-                    inlier[k] = e.0 <= cfg.tag_rot_gate && e.1 <= cfg.tag_trans_gate;
-                }
-                fit = self.fit(obs, &inlier[..n_obs])?;
-            }
-            all_in = self.score(obs, &fit, &mut errs);
-            if all_in < 2 {
-                return Err(EstimateError::NoConsensus {
-                    inliers: all_in,
-                    usable: n_obs,
-                });
-            }
-            for (k, e) in errs[..n_obs].iter().enumerate() {
-                inlier[k] = e.0 <= cfg.tag_rot_gate && e.1 <= cfg.tag_trans_gate;
-            }
-        }
-        for (k, o) in obs.iter().enumerate() {
-            let (rot_err, trans_err) = errs[k];
-            outcomes[o.det].status = if inlier[k] {
-                TagStatus::Used { rot_err, trans_err }
-            } else {
-                flags.insert(Flags::OUTLIERS);
-                TagStatus::Rejected(TagRejection::Outlier { rot_err, trans_err })
-            };
-        }
-        flags.insert(fit.flags);
-
-        // Flags that depend on the final inlier set.
-        let mut per_link = [0usize; MAX_LINKS];
-        for (k, o) in obs.iter().enumerate() {
-            if inlier[k] {
-                per_link[o.link] += 1;
-            }
-        }
-        if per_link[..self.geom.links().len()].contains(&1) {
-            flags.insert(Flags::SINGLE_TAG_LINK);
-        }
-        let j = self.geom.joint();
-        if fit.angle < j.lower - cfg.limit_tolerance || fit.angle > j.upper + cfg.limit_tolerance {
-            flags.insert(Flags::OUT_OF_RANGE);
-        }
-
-        let mut quality = (-0.5 * (fit.angle_std / cfg.quality_std_ref).powi(2)).exp()
-            * (-0.5 * (fit.residual / cfg.max_joint_residual).powi(2)).exp();
-        for (f, factor) in [
-            (Flags::BASE_FROM_MODEL, 0.7),
-            (Flags::PARTIAL_JOINTS, 0.9),
-            (Flags::UNKNOWN_TAGS, 0.95),
-            (Flags::DUPLICATE_TAGS, 0.9),
-            (Flags::INVALID_TAGS, 0.9),
-            (Flags::OUTLIERS, 0.9),
-            (Flags::HIGH_RESIDUAL, 0.3),
-            (Flags::OUT_OF_RANGE, 0.3),
-            (Flags::SINGLE_TAG_LINK, 0.9),
-        ] {
-            if flags.contains(f) {
-                quality *= factor;
-            }
-        }
-
-        Ok(Measurement {
-            angle: fit.angle,
-            angle_std: fit.angle_std,
-            residual: fit.residual,
-            base_pose: fit.base_pose,
-            flags,
-            quality,
-            joints: fit.joints,
-            n_joints: fit.n_joints,
-            tags: outcomes,
-            n_tags: n_det,
-        })
+        n_obs
     }
 
-    /// Tag errors against a fit; returns the number within the gates.
-    fn score(&self, obs: &[Obs], fit: &Fit, errs: &mut [(f64, f64); MAX_DETECTIONS]) -> usize {
-        let links = self.geom.all_links_in_base(fit.angle);
-        let mut n = 0;
+    /// The error of `AngleUnobservable` for an inlier set: the bodies without inlier tags.
+    fn unobservable(&self, obs: &[Obs], inlier: &[bool]) -> EstimateError {
+        let mut missing = String::new();
+        for (l, link) in self.geom.links().iter().enumerate() {
+            if !obs.iter().zip(inlier).any(|(o, i)| *i && o.link == l) {
+                if !missing.is_empty() {
+                    missing.push_str(", ");
+                }
+                missing.push_str(&link.name);
+            }
+        }
+        EstimateError::AngleUnobservable { missing }
+    }
+
+    /// Per-tag errors against a chair state (rotation rad, position m, chi-square with the
+    /// detection's own uncertainty).
+    fn errors(&self, obs: &[Obs], angle: f64, base: &Isometry3<f64>, errs: &mut Errors) {
+        let links = self.geom.link_poses(angle);
         for (k, o) in obs.iter().enumerate() {
-            let pred = fit.base_pose * links[o.link] * self.geom.tags()[o.tag].pose;
+            let pred = base * links[o.link] * self.geom.tags()[o.tag].pose;
             let rot_err = pred.rotation.angle_to(&o.meas.rotation);
             let trans_err = (pred.translation.vector - o.meas.translation.vector).norm();
-            errs[k] = (rot_err, trans_err);
-            if rot_err <= self.config.tag_rot_gate && trans_err <= self.config.tag_trans_gate {
-                n += 1;
+            let chi2 = rot_err * rot_err * o.w_rot + trans_err * trans_err * o.w_trans;
+            errs[k] = (
+                rot_err,
+                trans_err,
+                if chi2.is_finite() { chi2 } else { f64::MAX },
+            );
+        }
+    }
+
+    /// The frame's robust variance factor (≥ 1): the median normalised squared error over the
+    /// median of its distribution, so the gate widens when a whole frame is noisier than its
+    /// detections say (a few outliers do not move the median).
+    fn gate_scale(&self, errs: &Errors, n: usize, within: Option<&[bool]>) -> f64 {
+        let mut v = [0.0; MAX_DETECTIONS];
+        let mut m = 0;
+        for k in 0..n {
+            if within.is_none_or(|w| w[k]) {
+                v[m] = errs[k].2;
+                m += 1;
             }
+        }
+        if m < 3 {
+            return 1.0;
+        }
+        v[..m].sort_unstable_by(f64::total_cmp);
+        (v[m / 2] / CHI2_6_MEDIAN).max(1.0)
+    }
+
+    /// Marks as inliers the tags whose chi-square is within `gate` (times the frame's robust
+    /// variance factor); returns their number.
+    fn gate(
+        &self,
+        obs: &[Obs],
+        angle: f64,
+        base: &Isometry3<f64>,
+        gate: f64,
+        errs: &mut Errors,
+        inlier: &mut [bool; MAX_DETECTIONS],
+    ) -> usize {
+        self.errors(obs, angle, base, errs);
+        let scale = self.gate_scale(errs, obs.len(), None);
+        let mut n = 0;
+        for k in 0..obs.len() {
+            inlier[k] = errs[k].2 <= gate * scale;
+            n += usize::from(inlier[k]);
         }
         n
     }
 
-    /// Best hypothesis from tag pairs across a joint: (fit, inlier count).
-    fn consensus(&self, obs: &[Obs]) -> Option<(Fit, usize)> {
+    /// Re-admits every body that has usable tags but no inlier when its tags agree with each
+    /// other and the chair fitted with them explains each of them within the gate. So
+    /// consensus cannot discard a whole link whose tags are consistent with the chair model
+    /// (it still discards one that is not, e.g. a link rotated off its joint axis).
+    fn readmit_links(
+        &self,
+        obs: &[Obs],
+        inlier: &mut [bool; MAX_DETECTIONS],
+        errs: &mut Errors,
+        start: (f64, Isometry3<f64>),
+        mut sol: Option<Solution>,
+    ) -> Option<Solution> {
+        let n = obs.len();
         let cfg = &self.config;
-        let mut best: Option<(Fit, usize, f64)> = None;
-        let mut errs = [(0.0, 0.0); MAX_DETECTIONS];
-        for b in obs {
-            let link = &self.geom.links()[b.link];
-            let (Some(p), Some(m)) = (link.parent, link.motion) else {
+        for l in 0..self.geom.links().len() {
+            let has_obs = obs.iter().any(|o| o.link == l);
+            let has_inlier = obs
+                .iter()
+                .zip(inlier.iter())
+                .any(|(o, i)| *i && o.link == l);
+            if !has_obs || has_inlier || !self.link_self_consistent(obs, l) {
+                continue;
+            }
+            let mut trial = *inlier;
+            for (k, o) in obs.iter().enumerate() {
+                if o.link == l {
+                    trial[k] = true;
+                }
+            }
+            let (a0, b0) = sol.map(|s| (s.angle, s.base_pose)).unwrap_or(start);
+            let Some(s) = self.refine(obs, &trial[..n], a0, &b0) else {
                 continue;
             };
-            for a in obs.iter().filter(|a| a.link == p) {
-                let rel = link.origin.rotation.inverse()
-                    * a.link_pose.rotation.inverse()
-                    * b.link_pose.rotation;
-                let (phi, residual) = project_onto_axis(&rel, &m.axis);
-                if residual > cfg.max_joint_residual {
-                    continue;
-                }
-                let Some((angle, _)) = chair_angle(&self.geom, b.link, phi) else {
-                    continue;
-                };
-                let base_pose = a.link_pose * self.geom.link_in_base(p, angle).inverse();
-                let hyp = Fit {
-                    angle,
-                    angle_std: 0.0,
-                    residual,
-                    base_pose,
-                    flags: Flags::default(),
-                    joints: [JointMeasurement {
-                        link: 0,
-                        angle: 0.0,
-                        angle_std: 0.0,
-                        residual: 0.0,
-                        used: false,
-                    }; MAX_LINKS],
-                    n_joints: 0,
-                };
-                let count = self.score(obs, &hyp, &mut errs);
-                let cost: f64 = errs[..obs.len()]
-                    .iter()
-                    .filter(|e| e.0 <= cfg.tag_rot_gate && e.1 <= cfg.tag_trans_gate)
-                    .map(|e| (e.0 / cfg.tag_rot_gate).powi(2) + (e.1 / cfg.tag_trans_gate).powi(2))
-                    .sum();
-                let better = match &best {
-                    None => true,
-                    Some((_, c, k)) => count > *c || (count == *c && cost < *k),
-                };
-                if better {
-                    best = Some((hyp, count, cost));
+            let mut e: Errors = [(0.0, 0.0, 0.0); MAX_DETECTIONS];
+            self.errors(obs, s.angle, &s.base_pose, &mut e);
+            let scale = self.gate_scale(&e, n, Some(&trial[..n]));
+            if (0..n).all(|k| !trial[k] || e[k].2 <= cfg.gate_chi2 * scale) {
+                *inlier = trial;
+                *errs = e;
+                sol = Some(s);
+            }
+        }
+        sol
+    }
+
+    /// Whether the usable tags of body `l` agree with each other: each within the gate of the
+    /// body pose fused from all of them.
+    fn link_self_consistent(&self, obs: &[Obs], l: usize) -> bool {
+        let mut acc = LinkAcc::EMPTY;
+        for o in obs.iter().filter(|o| o.link == l) {
+            let p_link = &self.geom.tags()[o.tag].pose.translation.vector;
+            acc.add(
+                &o.link_pose.rotation,
+                &o.meas.translation.vector,
+                p_link,
+                o.w_rot,
+                o.w_trans,
+            );
+        }
+        let Some(pose) = acc.pose() else {
+            return false;
+        };
+        obs.iter().filter(|o| o.link == l).all(|o| {
+            let pred = pose * self.geom.tags()[o.tag].pose;
+            let r = pred.rotation.angle_to(&o.meas.rotation);
+            let t = (pred.translation.vector - o.meas.translation.vector).norm();
+            r * r * o.w_rot + t * t * o.w_trans <= self.config.gate_chi2
+        })
+    }
+
+    /// The chair angle implied by a pair's measured relative rotation angle `phi`: of the
+    /// solutions `(phi + 2πn) / rate`, the one nearest the middle of the joint range.
+    fn pair_angle(&self, pair: &LinkPair, phi: f64) -> f64 {
+        let j = self.geom.joint();
+        let mid = 0.5 * (j.lower + j.upper);
+        let turn = std::f64::consts::TAU / pair.rate;
+        let a = phi / pair.rate;
+        a + ((mid - a) / turn).round() * turn
+    }
+
+    /// Best hypothesis from pairs of tags on two bodies of a [`LinkPair`]: (angle, base pose,
+    /// number of tags within the hypothesis gate). Ties go to the smaller truncated cost.
+    fn consensus(&self, obs: &[Obs]) -> Option<(f64, Isometry3<f64>, usize)> {
+        let gate = self.config.hypothesis_gate_chi2;
+        let mut best: Option<(f64, Isometry3<f64>, usize, f64)> = None;
+        let mut errs: Errors = [(0.0, 0.0, 0.0); MAX_DETECTIONS];
+        for pair in self.geom.pairs() {
+            for a in obs.iter().filter(|o| o.link == pair.a) {
+                for b in obs.iter().filter(|o| o.link == pair.b) {
+                    let rel = pair.rotation.inverse()
+                        * a.link_pose.rotation.inverse()
+                        * b.link_pose.rotation;
+                    let (phi, _) = project_onto_axis(&rel, &pair.axis);
+                    let angle = self.pair_angle(pair, phi);
+                    let base = a.link_pose * self.geom.link_in_base(pair.a, angle).inverse();
+                    self.errors(obs, angle, &base, &mut errs);
+                    let mut count = 0;
+                    let mut cost = 0.0;
+                    for e in &errs[..obs.len()] {
+                        if e.2 <= gate {
+                            count += 1;
+                        }
+                        cost += e.2.min(gate);
+                    }
+                    let better = match &best {
+                        None => true,
+                        Some((_, _, c, k)) => count > *c || (count == *c && cost < *k),
+                    };
+                    if better {
+                        best = Some((angle, base, count, cost));
+                    }
                 }
             }
         }
-        best.map(|(f, c, _)| (f, c))
+        best.map(|(a, b, c, _)| (a, b, c))
     }
 
-    /// Least-squares-style fit to the inlier observations.
-    fn fit(&self, obs: &[Obs], inlier: &[bool]) -> Result<Fit, EstimateError> {
+    /// The closed-form estimate from the inlier tags: per-body fused poses, the angle from
+    /// every measured body pair (quaternion-plane projection), fused by inverse variance, and
+    /// the base pose from the base body or through the model from the others.
+    fn initial(&self, obs: &[Obs], inlier: &[bool]) -> Result<Initial, EstimateError> {
         let cfg = &self.config;
         let nl = self.geom.links().len();
         let mut acc = [LinkAcc::EMPTY; MAX_LINKS];
@@ -706,32 +944,19 @@ impl Estimator {
             poses[l] = acc[l].pose();
         }
 
-        // Joint measurements.
-        let mut joints = [JointMeasurement {
-            link: 0,
-            angle: 0.0,
-            angle_std: 0.0,
-            residual: 0.0,
-            used: false,
-        }; MAX_LINKS];
+        let mut joints = [EMPTY_JOINT; MAX_PAIRS];
         let mut n_joints = 0;
-        for l in 1..nl {
-            let link = &self.geom.links()[l];
-            let (Some(p), Some(m)) = (link.parent, link.motion) else {
+        for pair in self.geom.pairs() {
+            let (Some(pa), Some(pb)) = (poses[pair.a], poses[pair.b]) else {
                 continue;
             };
-            let (Some(pp), Some(pc)) = (poses[p], poses[l]) else {
-                continue;
-            };
-            let rel = link.origin.rotation.inverse() * pp.rotation.inverse() * pc.rotation;
-            let (phi, residual) = project_onto_axis(&rel, &m.axis);
-            let Some((angle, mult)) = chair_angle(&self.geom, l, phi) else {
-                continue;
-            };
-            let var = (1.0 / acc[p].w_rot + 1.0 / acc[l].w_rot) / (mult * mult);
+            let rel = pair.rotation.inverse() * pa.rotation.inverse() * pb.rotation;
+            let (phi, residual) = project_onto_axis(&rel, &pair.axis);
+            let var = (1.0 / acc[pair.a].w_rot + 1.0 / acc[pair.b].w_rot) / (pair.rate * pair.rate);
             joints[n_joints] = JointMeasurement {
-                link: l,
-                angle,
+                links: [pair.a, pair.b],
+                rate: pair.rate,
+                angle: self.pair_angle(pair, phi),
                 angle_std: var.sqrt(),
                 residual,
                 used: false,
@@ -739,16 +964,7 @@ impl Estimator {
             n_joints += 1;
         }
         if n_joints == 0 {
-            let mut missing = String::new();
-            for (pose, link) in poses.iter().zip(self.geom.links()) {
-                if pose.is_none() {
-                    if !missing.is_empty() {
-                        missing.push_str(", ");
-                    }
-                    missing.push_str(&link.name);
-                }
-            }
-            return Err(EstimateError::AngleUnobservable { missing });
+            return Err(self.unobservable(obs, inlier));
         }
         let mut flags = Flags::default();
         let any_ok = joints[..n_joints]
@@ -758,6 +974,7 @@ impl Estimator {
             flags.insert(Flags::HIGH_RESIDUAL);
         }
         // Fuse: inverse-variance weighted, around the first measurement to avoid wrap issues.
+        // (The pairs share bodies, so this is a starting value; the fit gives the variance.)
         let reference = joints[0].angle;
         let (mut sw, mut swa, mut swr) = (0.0, 0.0, 0.0);
         let mut used = 0;
@@ -769,22 +986,27 @@ impl Estimator {
             used += 1;
             let w = 1.0 / (j.angle_std * j.angle_std);
             sw += w;
-            swa += w * wrap(j.angle - reference);
+            swa += w * wrap_angle(j.angle - reference);
             swr += w * j.residual;
         }
-        if used < self.n_angle_links {
+        let possible = self
+            .geom
+            .pairs()
+            .iter()
+            .filter(|p| obs.iter().any(|o| o.link == p.a) && obs.iter().any(|o| o.link == p.b))
+            .count()
+            .max(1);
+        if used < self.geom.pairs().len() || used < possible {
             flags.insert(Flags::PARTIAL_JOINTS);
         }
         let angle = reference + swa / sw;
-        let angle_std = (1.0 / sw).sqrt();
         let residual = swr / sw;
 
-        // Base pose: from the base link's tags, else through the model from the other links.
         let base_pose = match poses[0] {
             Some(p) => p,
             None => {
                 flags.insert(Flags::BASE_FROM_MODEL);
-                let links = self.geom.all_links_in_base(angle);
+                let links = self.geom.link_poses(angle);
                 let mut b = LinkAcc::EMPTY;
                 for l in 1..nl {
                     if let Some(p) = poses[l] {
@@ -798,19 +1020,140 @@ impl Estimator {
                         );
                     }
                 }
-                b.pose().ok_or_else(|| EstimateError::AngleUnobservable {
-                    missing: self.geom.base_link().to_string(),
-                })?
+                b.pose().ok_or_else(|| self.unobservable(obs, inlier))?
             }
         };
-        Ok(Fit {
+        Ok(Initial {
             angle,
-            angle_std,
             residual,
             base_pose,
             flags,
             joints,
             n_joints,
+        })
+    }
+
+    /// One tag's residual (position, rotation vector; robot frame) and its Jacobian with
+    /// respect to (angle, base translation, base rotation on the left).
+    fn residual(
+        &self,
+        o: &Obs,
+        base: &Isometry3<f64>,
+        motion: &crate::geometry::BodyMotion,
+    ) -> (Vector3<f64>, Vector3<f64>, Jacobian) {
+        let tag = &self.geom.tags()[o.tag];
+        let in_base = motion.poses[o.link] * tag.pose;
+        let s = in_base.translation.vector;
+        let rs = base.rotation * s;
+        let p_pred = base.translation.vector + rs;
+        let r_pred = base.rotation * in_base.rotation;
+        let r_p = p_pred - o.meas.translation.vector;
+        let r_r = (r_pred * o.meas.rotation.inverse()).scaled_axis();
+        let omega = motion.omega[o.link];
+        let dp_dangle = base.rotation * (omega.cross(&s) + motion.v0[o.link]);
+        let dr_dangle = base.rotation * omega;
+        let mut j = Jacobian::zeros();
+        j.fixed_view_mut::<3, 1>(0, 0).copy_from(&dp_dangle);
+        j.fixed_view_mut::<3, 3>(0, 1)
+            .copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(0, 4).copy_from(&(-skew(&rs)));
+        j.fixed_view_mut::<3, 1>(3, 0).copy_from(&dr_dangle);
+        j.fixed_view_mut::<3, 3>(3, 4)
+            .copy_from(&Matrix3::identity());
+        (r_p, r_r, j)
+    }
+
+    /// The joint fit: robust (Huber) weighted Gauss-Newton on (angle, base pose) over the
+    /// inlier tags from `(angle, base)`. `None` when the inliers do not determine the state
+    /// (the normal matrix is singular: the angle is unobservable from them).
+    fn refine(
+        &self,
+        obs: &[Obs],
+        inlier: &[bool],
+        angle: f64,
+        base: &Isometry3<f64>,
+    ) -> Option<Solution> {
+        let cfg = &self.config;
+        let n = inlier.iter().filter(|i| **i).count();
+        let mut bodies = [false; MAX_LINKS];
+        for (o, _) in obs.iter().zip(inlier).filter(|(_, i)| **i) {
+            bodies[o.link] = true;
+        }
+        if bodies.iter().filter(|b| **b).count() < 2 {
+            return None;
+        }
+        let (mut angle, mut base) = (angle, *base);
+        let mut iterations = 0;
+        // Accumulates the weighted normal equations at the current state; `scale` divides the
+        // position and rotation weights (the residual variance factors, 1 while iterating).
+        let normal = |angle: f64, base: &Isometry3<f64>, scale: [f64; 2]| {
+            let motion = self.geom.body_motion(angle);
+            let mut h = SMatrix::<f64, 7, 7>::zeros();
+            let mut g = Vector7::zeros();
+            let (mut chi_p, mut chi_r) = (0.0, 0.0);
+            for (o, _) in obs.iter().zip(inlier).filter(|(_, i)| **i) {
+                let (r_p, r_r, j) = self.residual(o, base, &motion);
+                let (cp, cr) = (r_p.norm_squared() * o.w_trans, r_r.norm_squared() * o.w_rot);
+                let d = (cp + cr).sqrt();
+                let rho = if d <= cfg.huber_k {
+                    1.0
+                } else {
+                    cfg.huber_k / d
+                };
+                chi_p += rho * cp;
+                chi_r += rho * cr;
+                let wp = rho * o.w_trans / scale[0];
+                let wr = rho * o.w_rot / scale[1];
+                let jp = j.fixed_rows::<3>(0);
+                let jr = j.fixed_rows::<3>(3);
+                h += jp.transpose() * jp * wp + jr.transpose() * jr * wr;
+                g += jp.transpose() * r_p * wp + jr.transpose() * r_r * wr;
+            }
+            (h, g, chi_p, chi_r)
+        };
+        for _ in 0..cfg.max_iterations {
+            iterations += 1;
+            let (h, g, _, _) = normal(angle, &base, [1.0, 1.0]);
+            let damped = h + SMatrix::<f64, 7, 7>::identity() * (1e-12 * h.trace());
+            let step = -damped.cholesky()?.solve(&g);
+            if !step.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            // Keep steps within the linearisation's reach (a trust region of 0.3 rad).
+            let big = step[0].abs().max(step.fixed_rows::<3>(4).norm());
+            let step = if big > 0.3 { step * (0.3 / big) } else { step };
+            angle += step[0];
+            base = Isometry3::from_parts(
+                Translation3::from(base.translation.vector + step.fixed_rows::<3>(1)),
+                UnitQuaternion::from_scaled_axis(step.fixed_rows::<3>(4).into_owned())
+                    * base.rotation,
+            );
+            if step[0].abs() < 1e-10
+                && step.fixed_rows::<3>(1).norm() < 1e-10
+                && step.fixed_rows::<3>(4).norm() < 1e-10
+            {
+                break;
+            }
+        }
+        // Covariance: the inverse normal matrix with the weights divided by the residual
+        // variance factors (position and rotation apart, each shrunk towards 1 by the prior).
+        let (_, _, chi_p, chi_r) = normal(angle, &base, [1.0, 1.0]);
+        let dof = (3 * n) as f64 - 3.5;
+        // Never below 1: a frame whose residuals happen to be small does not claim more
+        // precision than its detections state.
+        let factor = |chi: f64| ((chi + cfg.prior_dof) / (dof.max(0.0) + cfg.prior_dof)).max(1.0);
+        let scale = [factor(chi_p), factor(chi_r)];
+        let (h, _, _, _) = normal(angle, &base, scale);
+        let covariance = h.cholesky()?.inverse();
+        if !angle.is_finite() || !covariance.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(Solution {
+            angle,
+            base_pose: base,
+            covariance,
+            noise_scale: [scale[0].sqrt(), scale[1].sqrt()],
+            iterations,
         })
     }
 }

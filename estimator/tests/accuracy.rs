@@ -23,35 +23,21 @@ struct Stats {
 
 fn run(seed: u64, outliers: bool) -> Stats {
     let geom = synthetic::reference_chair();
+    let chair = synthetic::SyntheticChair::reference();
     let est = Estimator::new(geom.clone(), EstimatorConfig::default());
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut dets = Vec::new();
     let (mut sq, mut max, mut brm, mut btm) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
     let n = 1000;
     for _ in 0..n {
-        let state = synthetic::random_state(&geom, &mut rng);
+        let state = chair.random_state(&mut rng);
         let cam = camera();
-        synthetic::detections(
-            &geom,
-            &state,
-            &cam,
-            &Noise::reference(),
-            &mut rng,
-            &mut dets,
-        );
-        let mut bad = Vec::new();
-        if outliers {
-            for l in 0..geom.links().len() {
-                let idx: Vec<usize> = (0..dets.len())
-                    .filter(|&i| geom.tags()[geom.tag_index(dets[i].tag_id).unwrap()].link == l)
-                    .collect();
-                let k = idx[rng.random_range(0..idx.len())];
-                let rot = rng.random_range(20.0_f64..180.0).to_radians();
-                let tr = rng.random_range(0.0..0.10);
-                synthetic::make_outlier(&mut dets[k], rot, tr, &mut rng);
-                bad.push(dets[k].tag_id);
-            }
-        }
+        chair.detections(&state, &cam, &Noise::reference(), &mut rng, &mut dets);
+        let bad = if outliers {
+            chair.one_outlier_per_link(&mut dets, &mut rng)
+        } else {
+            Vec::new()
+        };
         let m = est.estimate(&cam, &dets).expect("estimate");
         let e = (m.angle - state.angle).to_degrees();
         sq += e * e;
@@ -86,12 +72,13 @@ fn run(seed: u64, outliers: bool) -> Stats {
 #[test]
 fn noise_free_is_exact() {
     let geom = synthetic::reference_chair();
+    let chair = synthetic::SyntheticChair::reference();
     let est = Estimator::new(geom.clone(), EstimatorConfig::default());
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut dets = Vec::new();
     for _ in 0..100 {
-        let state = synthetic::random_state(&geom, &mut rng);
-        synthetic::detections(&geom, &state, &camera(), &Noise::NONE, &mut rng, &mut dets);
+        let state = chair.random_state(&mut rng);
+        chair.detections(&state, &camera(), &Noise::NONE, &mut rng, &mut dets);
         let m = est.estimate(&camera(), &dets).unwrap();
         assert!((m.angle - state.angle).abs() < 1e-9);
         assert!(m.residual < 1e-7);
@@ -100,7 +87,8 @@ fn noise_free_is_exact() {
             (m.base_pose.translation.vector - state.base_pose.translation.vector).norm() < 1e-9
         );
         assert!(m.flags.is_empty(), "{:?}", m.flags);
-        assert_eq!(m.joints().len(), 2);
+        // back-seat, back-legs and seat-legs (through the mimic)
+        assert_eq!(m.joints().len(), 3);
     }
 }
 
@@ -133,6 +121,7 @@ fn one_outlier_per_link_1000_states() {
 fn state_is_unchanged_by_camera_pose() {
     // The same tags seen from two camera poses give the same estimate (no noise).
     let geom = synthetic::reference_chair();
+    let chair = synthetic::SyntheticChair::reference();
     let est = Estimator::new(geom.clone(), EstimatorConfig::default());
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let state = ChairState {
@@ -145,7 +134,7 @@ fn state_is_unchanged_by_camera_pose() {
             Translation3::new(rng.random(), rng.random(), 1.0 + rng.random::<f64>()),
             synthetic::random_rotation(&mut rng),
         );
-        synthetic::detections(&geom, &state, &cam, &Noise::NONE, &mut rng, &mut dets);
+        chair.detections(&state, &cam, &Noise::NONE, &mut rng, &mut dets);
         let m = est.estimate(&cam, &dets).unwrap();
         assert!((m.angle - 0.7).abs() < 1e-9);
     }

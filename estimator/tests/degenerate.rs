@@ -15,6 +15,7 @@ const ANGLE: f64 = 0.9;
 
 fn setup() -> (Estimator, Isometry3<f64>, Vec<Detection>) {
     let geom = synthetic::reference_chair();
+    let chair = synthetic::SyntheticChair::reference();
     let est = Estimator::new(geom.clone(), EstimatorConfig::default());
     let cam = Isometry3::from_parts(
         Translation3::new(0.0, 0.0, 1.3),
@@ -29,7 +30,7 @@ fn setup() -> (Estimator, Isometry3<f64>, Vec<Detection>) {
     };
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut dets = Vec::new();
-    synthetic::detections(&geom, &state, &cam, &Noise::NONE, &mut rng, &mut dets);
+    chair.detections(&state, &cam, &Noise::NONE, &mut rng, &mut dets);
     (est, cam, dets)
 }
 
@@ -63,13 +64,20 @@ fn no_legs_tags_uses_the_seat() {
 }
 
 #[test]
-fn no_back_tags_is_unobservable() {
+fn no_back_tags_uses_seat_and_legs_and_the_base_from_the_model() {
+    // The seat-to-legs rotation (1.8 theta through the mimic) observes the angle; the base
+    // comes through the model.
     let (est, cam, mut dets) = setup();
+    let full = est.estimate(&cam, &dets).unwrap();
     dets.retain(|d| d.tag_id >= 10);
-    match est.estimate(&cam, &dets) {
-        Err(EstimateError::AngleUnobservable { missing }) => assert_eq!(missing, "chair_back"),
-        other => panic!("{other:?}"),
-    }
+    let m = est.estimate(&cam, &dets).unwrap();
+    assert!((m.angle - ANGLE).abs() < 1e-9, "{}", m.angle);
+    assert!(m.flags.contains(Flags::BASE_FROM_MODEL));
+    assert!(m.flags.contains(Flags::PARTIAL_JOINTS));
+    assert_eq!(m.joints().len(), 1);
+    assert!((m.joints()[0].rate - 1.8).abs() < 1e-9);
+    assert!(m.base_pose.rotation.angle_to(&full.base_pose.rotation) < 1e-9);
+    assert!((m.base_pose.translation.vector - full.base_pose.translation.vector).norm() < 1e-9);
 }
 
 #[test]
@@ -213,14 +221,18 @@ fn bad_weights_are_rejected() {
     dets[0].uncertainty = Uncertainty::Weight(-1.0);
     dets[1].uncertainty = Uncertainty::Weight(f64::NAN);
     dets[2].uncertainty = Uncertainty::from_covariance(&Matrix6::zeros());
-    let e = est.estimate(&cam, &dets).unwrap_err();
-    // All three back tags are rejected: the angle is unobservable, and the error says why.
-    assert_eq!(
-        e,
-        EstimateError::AngleUnobservable {
-            missing: "chair_back".into()
-        }
-    );
+    let m = est.estimate(&cam, &dets).unwrap();
+    // All three back tags are rejected, each with its reason; the seat and the legs still
+    // give the angle, and the base comes through the model.
+    for id in [0, 1, 2] {
+        assert_eq!(
+            status_of(&m, id),
+            vec![TagStatus::Rejected(TagRejection::BadUncertainty)]
+        );
+    }
+    assert!(m.flags.contains(Flags::INVALID_TAGS));
+    assert!(m.flags.contains(Flags::BASE_FROM_MODEL));
+    assert!((m.angle - ANGLE).abs() < 1e-9);
 }
 
 #[test]
@@ -261,6 +273,7 @@ fn a_whole_link_rotated_off_axis_is_caught() {
 #[test]
 fn out_of_range_angle_is_flagged() {
     let geom = synthetic::reference_chair();
+    let chair = synthetic::SyntheticChair::reference();
     let est = Estimator::new(geom.clone(), EstimatorConfig::default());
     let cam = Isometry3::identity();
     let state = ChairState {
@@ -269,7 +282,7 @@ fn out_of_range_angle_is_flagged() {
     };
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut dets = Vec::new();
-    synthetic::detections(&geom, &state, &cam, &Noise::NONE, &mut rng, &mut dets);
+    chair.detections(&state, &cam, &Noise::NONE, &mut rng, &mut dets);
     let m = est.estimate(&cam, &dets).unwrap();
     assert!((m.angle + 0.5).abs() < 1e-9);
     assert!(m.flags.contains(Flags::OUT_OF_RANGE));

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 struct Rig {
     est: Estimator,
-    geom: estimator::ChairGeometry,
+    chair: synthetic::SyntheticChair,
     cam: Isometry3<f64>,
     rng: ChaCha8Rng,
     dets: Vec<estimator::Detection>,
@@ -19,10 +19,9 @@ struct Rig {
 
 impl Rig {
     fn new() -> Self {
-        let geom = synthetic::reference_chair();
         Self {
-            est: Estimator::new(geom.clone(), EstimatorConfig::default()),
-            geom,
+            est: Estimator::new(synthetic::reference_chair(), EstimatorConfig::default()),
+            chair: synthetic::SyntheticChair::reference(),
             cam: Isometry3::from_parts(
                 Translation3::new(0.0, 0.0, 1.3),
                 UnitQuaternion::from_euler_angles(-2.2, 0.0, -std::f64::consts::FRAC_PI_2),
@@ -37,8 +36,7 @@ impl Rig {
             base_pose: Isometry3::translation(1.0, 0.0, 0.0),
             angle,
         };
-        synthetic::detections(
-            &self.geom,
+        self.chair.detections(
             &state,
             &self.cam,
             &Noise::reference(),

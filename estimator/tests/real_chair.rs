@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use estimator::detection::ObservationsJson;
 use estimator::offline::{self, SyntheticFile, Workload};
-use estimator::synthetic::{ChairState, Noise};
+use estimator::synthetic::{ChairState, Noise, SyntheticChair};
 use estimator::{ChairGeometry, Estimator, EstimatorConfig, TagSpec};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
@@ -57,15 +57,23 @@ fn loads_the_chair_urdf() {
     assert_eq!(g.joint().child_link, "chair_seat");
     assert_eq!((g.joint().lower, g.joint().upper), (0.0, 1.5));
     let legs = g.links().iter().find(|l| l.name == "chair_legs").unwrap();
-    assert!(legs.motion.unwrap().multiplier != 1.0);
+    assert!((legs.multiplier - 0.6).abs() < 1e-12);
+    // back-seat (rate 1), back-legs (0.6) and seat-legs (1.6: the axes are opposite).
+    let mut rates: Vec<f64> = g.pairs().iter().map(|p| p.rate).collect();
+    rates.sort_by(f64::total_cmp);
+    assert_eq!(rates.len(), 3);
+    for (r, want) in rates.iter().zip([0.6, 1.0, 1.6]) {
+        assert!((r - want).abs() < 1e-9, "{rates:?}");
+    }
 }
 
 #[test]
 fn accuracy_on_the_real_chair() {
     let g = geometry();
+    let chair = SyntheticChair::for_geometry(&g, &tags()).unwrap();
     let est = Estimator::new(g.clone(), EstimatorConfig::default());
     for outliers in [false, true] {
-        let w = Workload::generate(&g, camera(), 1000, &Noise::reference(), outliers, 9);
+        let w = Workload::generate(&chair, camera(), 1000, &Noise::reference(), outliers, 9);
         let a = w.accuracy(&est);
         eprintln!("real chair, outliers {outliers}: {a:?}");
         assert_eq!(a.failures, 0);
@@ -89,7 +97,8 @@ fn observations_file_round_trip() {
         outlier_frame: Some(4),
         seed: 1,
     };
-    let obs = offline::synthetic_observations(&g, &spec);
+    let chair = SyntheticChair::for_geometry(&g, &tags()).unwrap();
+    let obs = offline::synthetic_observations(&chair, &spec);
     let text = serde_json::to_string_pretty(&obs).unwrap();
     let back: ObservationsJson = serde_json::from_str(&text).unwrap();
     let rep = offline::process(&est, &back, None).unwrap();
@@ -106,9 +115,10 @@ fn scene_tags_meet_the_accuracy_bounds() {
     let scene = model::scene::Scene::from_file(assets().join("scene.toml")).unwrap();
     let tags: Vec<TagSpec> = scene.tags.clone();
     let g = ChairGeometry::from_urdf_file(&scene.chair.urdf, &tags).unwrap();
+    let chair = SyntheticChair::for_geometry(&g, &tags).unwrap();
     let est = Estimator::new(g.clone(), EstimatorConfig::default());
     for outliers in [false, true] {
-        let w = Workload::generate(&g, camera(), 1000, &Noise::reference(), outliers, 21);
+        let w = Workload::generate(&chair, camera(), 1000, &Noise::reference(), outliers, 21);
         let a = w.accuracy(&est);
         assert_eq!(a.failures, 0);
         assert!(a.rms_deg <= 0.5 && a.max_deg <= 2.0, "{a:?}");

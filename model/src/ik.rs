@@ -18,6 +18,8 @@ use nalgebra::{Isometry3, Matrix6, Vector3, Vector6};
 use rand::Rng;
 use thiserror::Error;
 
+use crate::math::wrap_angle;
+
 use crate::kinematics::{Chain, MAX_CHAIN_DOF};
 
 /// Tolerances and effort limits of the solver.
@@ -125,15 +127,6 @@ pub fn pose_error(
     let ep = target.translation.vector - current.translation.vector;
     let er = (target.rotation * current.rotation.inverse()).scaled_axis();
     (ep, er)
-}
-
-fn wrap_angle(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut r = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
-    if r <= -std::f64::consts::PI {
-        r += two_pi;
-    }
-    r
 }
 
 struct Attempt {

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use estimator::offline::Workload;
-use estimator::synthetic::{self, Noise};
+use estimator::synthetic::{self, Noise, SyntheticChair};
 use estimator::{Estimator, EstimatorConfig};
 use nalgebra::Isometry3;
 use serde::Serialize;
@@ -33,27 +33,61 @@ pub struct BenchEstimateArgs {
     pub max_tags: Option<usize>,
 }
 
+/// Accuracy and time of one workload.
 #[derive(Serialize)]
 struct Part {
     us_per_estimate: f64,
     rms_deg: f64,
     max_deg: f64,
+    base_rms_mm: f64,
+    base_max_mm: f64,
+    yaw_rms_deg: f64,
+    reported_std_deg: f64,
+    max_sigma: f64,
     failures: usize,
+}
+
+impl Part {
+    fn measure(est: &Estimator, w: &Workload) -> Self {
+        let a = w.accuracy(est);
+        Part {
+            us_per_estimate: time_per_estimate(est, w),
+            rms_deg: a.rms_deg,
+            max_deg: a.max_deg,
+            base_rms_mm: a.base_rms_mm,
+            base_max_mm: a.base_max_mm,
+            yaw_rms_deg: a.yaw_rms_deg,
+            reported_std_deg: a.reported_std_deg,
+            max_sigma: a.max_sigma,
+            failures: a.failures,
+        }
+    }
+}
+
+/// One noise level: clean and with one outlier per link.
+#[derive(Serialize)]
+struct Level {
+    rot_noise_deg: f64,
+    trans_noise_mm: f64,
+    #[serde(flatten)]
+    clean: Part,
+    outliers: Part,
 }
 
 #[derive(Serialize)]
 struct BenchReport {
-    us_per_estimate: f64,
-    rms_deg: f64,
-    max_deg: f64,
     tags: usize,
     samples: usize,
     seed: u64,
+    chair: String,
+    /// The reference level (0.5 deg / 2 mm, the estimator's default uncertainty).
     rot_noise_deg: f64,
     trans_noise_m: f64,
-    chair: String,
-    failures: usize,
+    #[serde(flatten)]
+    reference: Part,
     outliers: Part,
+    /// Every level of `Noise::levels()`, each detection stating its noise.
+    levels: Vec<Level>,
 }
 
 fn time_per_estimate(est: &Estimator, w: &Workload) -> f64 {
@@ -74,82 +108,85 @@ fn time_per_estimate(est: &Estimator, w: &Workload) -> f64 {
 
 /// Runs `msp bench estimate`.
 pub fn run_bench_estimate(args: &BenchEstimateArgs) -> anyhow::Result<ExitCode> {
-    let (est, camera, chair): (Estimator, Isometry3<f64>, String) = if args.reference_chair {
-        (
-            Estimator::new(synthetic::reference_chair(), EstimatorConfig::default()),
-            Isometry3::from_parts(
-                nalgebra::Translation3::new(0.05, 0.0, 1.3),
-                nalgebra::UnitQuaternion::from_euler_angles(
-                    -2.2,
-                    0.0,
-                    -std::f64::consts::FRAC_PI_2,
+    let (est, generator, camera, chair): (Estimator, SyntheticChair, Isometry3<f64>, String) =
+        if args.reference_chair {
+            (
+                Estimator::new(synthetic::reference_chair(), EstimatorConfig::default()),
+                SyntheticChair::reference(),
+                Isometry3::from_parts(
+                    nalgebra::Translation3::new(0.05, 0.0, 1.3),
+                    nalgebra::UnitQuaternion::from_euler_angles(
+                        -2.2,
+                        0.0,
+                        -std::f64::consts::FRAC_PI_2,
+                    ),
                 ),
-            ),
-            "reference".into(),
-        )
-    } else {
-        let (e, c) = crate::estimate::load_scene_estimator(&args.scene, None)?;
-        (e, c, args.scene.display().to_string())
-    };
-    let noise = Noise::reference();
-    let geom = est.geometry();
-    let keep = args.max_tags.unwrap_or(usize::MAX).min(geom.tags().len());
-    let trim = |mut w: Workload| {
-        for (_, d) in &mut w.cases {
-            d.truncate(keep);
-        }
+                "reference".into(),
+            )
+        } else {
+            let (e, c, tags) = crate::estimate::load_scene_estimator(&args.scene, None)?;
+            let g = SyntheticChair::for_geometry(e.geometry(), &tags)?;
+            (e, g, c, args.scene.display().to_string())
+        };
+    let keep = args
+        .max_tags
+        .unwrap_or(usize::MAX)
+        .min(generator.tag_count());
+    let kept: Vec<u32> = generator.tag_ids().take(keep).collect();
+    let workload = |noise: &Noise, outliers: bool, seed: u64| {
+        let mut w = Workload::generate(&generator, camera, args.samples, noise, outliers, seed);
+        w.retain(|id| kept.contains(&id));
         w
     };
-    let clean = trim(Workload::generate(
-        geom,
-        camera,
-        args.samples,
-        &noise,
-        false,
-        args.seed,
-    ));
-    let dirty = trim(Workload::generate(
-        geom,
-        camera,
-        args.samples,
-        &noise,
-        true,
-        args.seed + 1,
-    ));
-    let a = clean.accuracy(&est);
-    let b = dirty.accuracy(&est);
+    let noise = Noise::reference();
+    let reference = Part::measure(&est, &workload(&noise, false, args.seed));
+    let outliers = Part::measure(&est, &workload(&noise, true, args.seed + 1));
+    let levels = Noise::levels()
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            let seed = args.seed + 10 + 2 * k as u64;
+            Level {
+                rot_noise_deg: n.rot_sigma.to_degrees(),
+                trans_noise_mm: n.trans_sigma * 1e3,
+                clean: Part::measure(&est, &workload(n, false, seed)),
+                outliers: Part::measure(&est, &workload(n, true, seed + 1)),
+            }
+        })
+        .collect();
     let report = BenchReport {
-        us_per_estimate: time_per_estimate(&est, &clean),
-        rms_deg: a.rms_deg,
-        max_deg: a.max_deg,
         tags: keep,
         samples: args.samples,
         seed: args.seed,
+        chair,
         rot_noise_deg: noise.rot_sigma.to_degrees(),
         trans_noise_m: noise.trans_sigma,
-        chair,
-        failures: a.failures,
-        outliers: Part {
-            us_per_estimate: time_per_estimate(&est, &dirty),
-            rms_deg: b.rms_deg,
-            max_deg: b.max_deg,
-            failures: b.failures,
-        },
+        reference,
+        outliers,
+        levels,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
+        let line = |what: &str, p: &Part| {
+            println!(
+                "{what}: {:.2} us/estimate, angle rms {:.3} deg (reported {:.3}), max {:.3} deg ({:.2} sigma), base rms {:.2} mm, max {:.2} mm, yaw rms {:.3} deg, {} failures",
+                p.us_per_estimate, p.rms_deg, p.reported_std_deg, p.max_deg, p.max_sigma, p.base_rms_mm, p.base_max_mm, p.yaw_rms_deg, p.failures
+            )
+        };
         println!(
-            "estimate ({} tags, {} samples, chair {}): {:.2} us/estimate, angle error rms {:.3} deg, max {:.3} deg, {} failures",
-            report.tags, report.samples, report.chair, report.us_per_estimate, report.rms_deg, report.max_deg, report.failures
+            "estimate ({} tags, {} samples, chair {})",
+            report.tags, report.samples, report.chair
         );
-        println!(
-            "with one outlier per link: {:.2} us/estimate, rms {:.3} deg, max {:.3} deg, {} failures",
-            report.outliers.us_per_estimate,
-            report.outliers.rms_deg,
-            report.outliers.max_deg,
-            report.outliers.failures
-        );
+        line("reference noise", &report.reference);
+        line("with one outlier per link", &report.outliers);
+        for l in &report.levels {
+            line(
+                &format!("{:.1} deg / {:.0} mm", l.rot_noise_deg, l.trans_noise_mm),
+                &l.clean,
+            );
+            line("  with one outlier per link", &l.outliers);
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

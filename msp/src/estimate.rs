@@ -33,7 +33,7 @@ pub struct EstimateArgs {
 pub(crate) fn load_scene_estimator(
     scene_path: &Path,
     chair: Option<&Path>,
-) -> anyhow::Result<(Estimator, Isometry3<f64>)> {
+) -> anyhow::Result<(Estimator, Isometry3<f64>, Vec<TagSpec>)> {
     let scene = Scene::from_file(scene_path)
         .with_context(|| format!("reading scene {}", scene_path.display()))?;
     let tags: Vec<TagSpec> = scene.tags.clone();
@@ -50,12 +50,16 @@ pub(crate) fn load_scene_estimator(
                 .context("camera pose at the robot's rest posture")?
         }
     };
-    Ok((Estimator::new(geom, EstimatorConfig::default()), camera))
+    Ok((
+        Estimator::new(geom, EstimatorConfig::default()),
+        camera,
+        tags,
+    ))
 }
 
 /// Runs `msp estimate`.
 pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
-    let (est, camera) = load_scene_estimator(&args.scene, args.chair.as_deref())?;
+    let (est, camera, _) = load_scene_estimator(&args.scene, args.chair.as_deref())?;
     let text = std::fs::read_to_string(&args.observations)
         .with_context(|| format!("reading {}", args.observations.display()))?;
     let obs: ObservationsJson = serde_json::from_str(&text)
@@ -83,15 +87,20 @@ pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
             match (&f.error, f.angle_deg, &f.base_pose) {
                 (Some(e), _, _) => println!("t={:.3}s  no estimate: {e}", f.time),
                 (None, Some(a), Some(b)) => {
+                    let ps = f.base_position_std_mm.unwrap_or([f64::NAN; 3]);
+                    let rs = f.base_rotation_std_deg.unwrap_or([f64::NAN; 3]);
                     println!(
-                        "t={:.3}s  angle {:.2} deg (+-{:.2}), residual {:.2} deg, quality {:.2}, base xyz [{:.3}, {:.3}, {:.3}] q_xyzw [{:.4}, {:.4}, {:.4}, {:.4}]",
+                        "t={:.3}s  angle {:.2} deg (+-{:.2}; closed form {:.2}), residual {:.2} deg, quality {:.2}, base xyz [{:.4}, {:.4}, {:.4}] m (+-[{:.1}, {:.1}, {:.1}] mm) q_xyzw [{:.4}, {:.4}, {:.4}, {:.4}] (+-[{:.2}, {:.2}, {:.2}] deg)",
                         f.time,
                         a,
                         f.angle_std_deg.unwrap_or(f64::NAN),
+                        f.angle_initial_deg.unwrap_or(f64::NAN),
                         f.residual_deg.unwrap_or(f64::NAN),
                         f.quality.unwrap_or(0.0),
                         b.translation[0], b.translation[1], b.translation[2],
+                        ps[0], ps[1], ps[2],
                         b.rotation_xyzw[0], b.rotation_xyzw[1], b.rotation_xyzw[2], b.rotation_xyzw[3],
+                        rs[0], rs[1], rs[2],
                     );
                     if !f.flags.is_empty() {
                         println!("          flags: {}", f.flags.join(", "));
@@ -107,8 +116,11 @@ pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
                 f.filtered.rate_deg_s,
                 f.filtered.confidence,
                 if f.filtered.stale { ", STALE" } else { "" },
-                f.truth_error_deg
-                    .map(|e| format!(", error vs truth {e:.2} deg"))
+                f.truth_error
+                    .map(|e| format!(
+                        ", error vs truth {:.2} deg ({:.1} sigma), base {:.1} mm, yaw {:.2} deg",
+                        e.angle_deg, e.angle_sigma, e.base_mm, e.yaw_deg
+                    ))
                     .unwrap_or_default(),
             );
         }
@@ -123,11 +135,37 @@ pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
             c.reacquisitions
         );
     }
-    Ok(if report.frames_ok > 0 {
-        ExitCode::SUCCESS
+    if let Some(t) = &report.truth_summary {
+        if !args.json {
+            println!(
+                "against the truth ({} of {} frames estimated): angle rms {:.3} deg, max {:.3} deg ({:.2} sigma); base rms {:.2} mm, max {:.2} mm; yaw rms {:.3} deg",
+                t.estimated, t.frames, t.rms_deg, t.max_deg, t.max_sigma, t.base_rms_mm, t.base_max_mm, t.yaw_rms_deg
+            );
+        }
+    }
+    // The rule (docs/ESTIMATOR.md): 0 when every frame gave an estimate, 1 when some frame
+    // gave none (the report still covers every frame; stderr names them), 2 for bad input.
+    let failed: Vec<String> = report
+        .frames
+        .iter()
+        .enumerate()
+        .filter_map(|(i, f)| {
+            f.error
+                .as_ref()
+                .map(|e| format!("frame {i} (t = {} s): {e}", f.time))
+        })
+        .collect();
+    if failed.is_empty() {
+        Ok(ExitCode::SUCCESS)
     } else {
-        ExitCode::from(1)
-    })
+        eprintln!(
+            "{} of {} frames gave no estimate:\n  {}",
+            failed.len(),
+            report.frames.len(),
+            failed.join("\n  ")
+        );
+        Ok(ExitCode::from(1))
+    }
 }
 
 fn rejection_name(r: &estimator::TagRejection) -> &'static str {
@@ -137,6 +175,7 @@ fn rejection_name(r: &estimator::TagRejection) -> &'static str {
         Duplicate => "duplicate",
         NonFinite => "NaN",
         NonUnitQuaternion { .. } => "non-unit quaternion",
+        TooFar { .. } => "too far",
         BadUncertainty => "bad uncertainty",
         Outlier { .. } => "outlier",
     }
