@@ -1084,11 +1084,13 @@ impl Estimator {
         }
         let (mut angle, mut base) = (angle, *base);
         let mut iterations = 0;
-        // Accumulates the weighted normal equations at the current state; `scale` divides the
-        // position and rotation weights (the residual variance factors, 1 while iterating).
-        let normal = |angle: f64, base: &Isometry3<f64>, scale: [f64; 2]| {
+        // The weighted normal equations at a state, the position and rotation parts of the
+        // normal matrix apart (so the covariance can scale them by their own variance factors),
+        // and the two Huber-weighted chi-square sums.
+        let normal = |angle: f64, base: &Isometry3<f64>| {
             let motion = self.geom.body_motion(angle);
-            let mut h = SMatrix::<f64, 7, 7>::zeros();
+            let mut h_p = SMatrix::<f64, 7, 7>::zeros();
+            let mut h_r = SMatrix::<f64, 7, 7>::zeros();
             let mut g = Vector7::zeros();
             let (mut chi_p, mut chi_r) = (0.0, 0.0);
             for (o, _) in obs.iter().zip(inlier).filter(|(_, i)| **i) {
@@ -1102,18 +1104,20 @@ impl Estimator {
                 };
                 chi_p += rho * cp;
                 chi_r += rho * cr;
-                let wp = rho * o.w_trans / scale[0];
-                let wr = rho * o.w_rot / scale[1];
+                let wp = rho * o.w_trans;
+                let wr = rho * o.w_rot;
                 let jp = j.fixed_rows::<3>(0);
                 let jr = j.fixed_rows::<3>(3);
-                h += jp.transpose() * jp * wp + jr.transpose() * jr * wr;
+                h_p += jp.transpose() * jp * wp;
+                h_r += jr.transpose() * jr * wr;
                 g += jp.transpose() * r_p * wp + jr.transpose() * r_r * wr;
             }
-            (h, g, chi_p, chi_r)
+            (h_p, h_r, g, chi_p, chi_r)
         };
-        for _ in 0..cfg.max_iterations {
+        let (mut h_p, mut h_r, mut g, mut chi_p, mut chi_r) = normal(angle, &base);
+        loop {
             iterations += 1;
-            let (h, g, _, _) = normal(angle, &base, [1.0, 1.0]);
+            let h = h_p + h_r;
             let damped = h + SMatrix::<f64, 7, 7>::identity() * (1e-12 * h.trace());
             let step = -damped.cholesky()?.solve(&g);
             if !step.iter().all(|v| v.is_finite()) {
@@ -1128,23 +1132,24 @@ impl Estimator {
                 UnitQuaternion::from_scaled_axis(step.fixed_rows::<3>(4).into_owned())
                     * base.rotation,
             );
-            if step[0].abs() < 1e-10
-                && step.fixed_rows::<3>(1).norm() < 1e-10
-                && step.fixed_rows::<3>(4).norm() < 1e-10
-            {
+            // Converged when the step is far below any standard deviation (1e-9 rad or m):
+            // the normal matrix of this iteration then serves for the covariance.
+            let converged = step[0].abs() < 1e-9
+                && step.fixed_rows::<3>(1).norm() < 1e-9
+                && step.fixed_rows::<3>(4).norm() < 1e-9;
+            if converged || iterations >= cfg.max_iterations {
                 break;
             }
+            (h_p, h_r, g, chi_p, chi_r) = normal(angle, &base);
         }
         // Covariance: the inverse normal matrix with the weights divided by the residual
         // variance factors (position and rotation apart, each shrunk towards 1 by the prior).
-        let (_, _, chi_p, chi_r) = normal(angle, &base, [1.0, 1.0]);
         let dof = (3 * n) as f64 - 3.5;
         // Never below 1: a frame whose residuals happen to be small does not claim more
         // precision than its detections state.
         let factor = |chi: f64| ((chi + cfg.prior_dof) / (dof.max(0.0) + cfg.prior_dof)).max(1.0);
         let scale = [factor(chi_p), factor(chi_r)];
-        let (h, _, _, _) = normal(angle, &base, scale);
-        let covariance = h.cholesky()?.inverse();
+        let covariance = (h_p / scale[0] + h_r / scale[1]).cholesky()?.inverse();
         if !angle.is_finite() || !covariance.iter().all(|v| v.is_finite()) {
             return None;
         }

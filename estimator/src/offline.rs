@@ -223,7 +223,7 @@ pub enum ObservationsError {
     #[error("observations version {0} is not supported (expected 1)")]
     Version(u32),
     /// A frame has no camera pose and there is no default.
-    #[error("frame {frame} (t = {time}): no camera pose in the frame, the file or the scene")]
+    #[error("frame {frame} (t = {time:.3} s): no camera pose in the frame, the file or the scene")]
     NoCameraPose {
         /// Frame index.
         frame: usize,
@@ -247,7 +247,7 @@ pub enum ObservationsError {
         time: f64,
     },
     /// A detection's translation is outside the physical range.
-    #[error("frame {frame} (t = {time} s), detection {index} (tag {id}): translation {} m from the camera is outside the physical range [0, {max}] m", fmt_num(*distance))]
+    #[error("frame {frame} (t = {time:.3} s), detection {index} (tag {id}): translation {} m from the camera is outside the physical range [0, {max}] m", fmt_num(*distance))]
     TagTooFar {
         /// Frame index.
         frame: usize,
@@ -279,7 +279,7 @@ fn deg(r: f64) -> f64 {
 fn place(frame: Option<(usize, f64)>) -> String {
     match frame {
         None => "the file level".to_string(),
-        Some((i, t)) => format!("frame {i} (t = {t} s)"),
+        Some((i, t)) => format!("frame {i} (t = {t:.3} s)"),
     }
 }
 

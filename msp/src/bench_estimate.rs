@@ -37,6 +37,7 @@ pub struct BenchEstimateArgs {
 #[derive(Serialize)]
 struct Part {
     us_per_estimate: f64,
+    cpu_us_per_estimate: f64,
     rms_deg: f64,
     max_deg: f64,
     base_rms_mm: f64,
@@ -50,8 +51,10 @@ struct Part {
 impl Part {
     fn measure(est: &Estimator, w: &Workload) -> Self {
         let a = w.accuracy(est);
+        let (us_per_estimate, cpu_us_per_estimate) = time_per_estimate(est, w);
         Part {
-            us_per_estimate: time_per_estimate(est, w),
+            us_per_estimate,
+            cpu_us_per_estimate,
             rms_deg: a.rms_deg,
             max_deg: a.max_deg,
             base_rms_mm: a.base_rms_mm,
@@ -90,9 +93,24 @@ struct BenchReport {
     levels: Vec<Level>,
 }
 
-fn time_per_estimate(est: &Estimator, w: &Workload) -> f64 {
+/// CPU time of the calling thread (s): unlike the wall clock, not inflated when other
+/// processes share the cores.
+fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec and CLOCK_THREAD_CPUTIME_ID exists on Linux;
+    // on failure `ts` stays zero and the figure reads 0.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// (wall-clock, thread CPU) microseconds per estimate over at least 0.3 s of repeats.
+fn time_per_estimate(est: &Estimator, w: &Workload) -> (f64, f64) {
     let mut n = 0usize;
     let start = Instant::now();
+    let cpu0 = thread_cpu_seconds();
     loop {
         for (_, dets) in &w.cases {
             let r = est.estimate(&w.camera_pose, std::hint::black_box(dets));
@@ -103,7 +121,11 @@ fn time_per_estimate(est: &Estimator, w: &Workload) -> f64 {
             break;
         }
     }
-    start.elapsed().as_secs_f64() * 1e6 / n as f64
+    let cpu = thread_cpu_seconds() - cpu0;
+    (
+        start.elapsed().as_secs_f64() * 1e6 / n as f64,
+        cpu * 1e6 / n as f64,
+    )
 }
 
 /// Runs `msp bench estimate`.
@@ -170,8 +192,8 @@ pub fn run_bench_estimate(args: &BenchEstimateArgs) -> anyhow::Result<ExitCode> 
     } else {
         let line = |what: &str, p: &Part| {
             println!(
-                "{what}: {:.2} us/estimate, angle rms {:.3} deg (reported {:.3}), max {:.3} deg ({:.2} sigma), base rms {:.2} mm, max {:.2} mm, yaw rms {:.3} deg, {} failures",
-                p.us_per_estimate, p.rms_deg, p.reported_std_deg, p.max_deg, p.max_sigma, p.base_rms_mm, p.base_max_mm, p.yaw_rms_deg, p.failures
+                "{what}: {:.2} us/estimate ({:.2} us CPU), angle rms {:.3} deg (reported {:.3}), max {:.3} deg ({:.2} sigma), base rms {:.2} mm, max {:.2} mm, yaw rms {:.3} deg, {} failures",
+                p.us_per_estimate, p.cpu_us_per_estimate, p.rms_deg, p.reported_std_deg, p.max_deg, p.max_sigma, p.base_rms_mm, p.base_max_mm, p.yaw_rms_deg, p.failures
             )
         };
         println!(

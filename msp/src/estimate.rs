@@ -152,7 +152,7 @@ pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
         .filter_map(|(i, f)| {
             f.error
                 .as_ref()
-                .map(|e| format!("frame {i} (t = {} s): {e}", f.time))
+                .map(|e| format!("frame {i} (t = {:.3} s): {e}", f.time))
         })
         .collect();
     if failed.is_empty() {
