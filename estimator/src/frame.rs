@@ -320,6 +320,21 @@ struct Obs {
     w_trans: f64,
 }
 
+impl Obs {
+    /// A placeholder for the fixed arrays (overwritten before use).
+    fn empty() -> Obs {
+        Obs {
+            det: 0,
+            tag: 0,
+            link: 0,
+            meas: Isometry3::identity(),
+            link_pose: Isometry3::identity(),
+            w_rot: 0.0,
+            w_trans: 0.0,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct LinkAcc {
     q: Vector4<f64>,
@@ -482,15 +497,7 @@ impl Estimator {
                 chi2: 0.0,
             },
         }; MAX_DETECTIONS];
-        let mut obs = [Obs {
-            det: 0,
-            tag: 0,
-            link: 0,
-            meas: Isometry3::identity(),
-            link_pose: Isometry3::identity(),
-            w_rot: 0.0,
-            w_trans: 0.0,
-        }; MAX_DETECTIONS];
+        let mut obs = [Obs::empty(); MAX_DETECTIONS];
         let n_obs = self.validate(camera_pose, detections, &mut outcomes, &mut obs, &mut flags);
         let n_det = detections.len();
         let obs = &obs[..n_obs];
@@ -1160,5 +1167,87 @@ impl Estimator {
             noise_scale: [scale[0].sqrt(), scale[1].sqrt()],
             iterations,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{reference_chair, ChairState, Noise, SyntheticChair};
+    use rand::SeedableRng;
+
+    /// Observations of the reference chair; with `seat_off_axis` the seat's tags all agree with
+    /// each other but their link is turned 20 deg about x (off its joint axis).
+    fn setup(seat_off_axis: bool) -> (Estimator, [Obs; MAX_DETECTIONS], usize, ChairState) {
+        let est = Estimator::new(reference_chair(), EstimatorConfig::default());
+        let chair = SyntheticChair::reference();
+        let cam = Isometry3::translation(0.0, 0.0, 1.3);
+        let state = ChairState {
+            base_pose: Isometry3::translation(1.0, 0.1, 0.0),
+            angle: 0.8,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut dets = Vec::new();
+        chair.detections(&state, &cam, &Noise::reference(), &mut rng, &mut dets);
+        if seat_off_axis {
+            let off = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 20f64.to_radians());
+            for d in dets.iter_mut().filter(|d| (10..=12).contains(&d.tag_id)) {
+                let p = cam
+                    * Isometry3::from_parts(
+                        d.translation.into(),
+                        UnitQuaternion::new_normalize(d.rotation),
+                    );
+                let p = cam.inverse() * Isometry3::from_parts(p.translation, off * p.rotation);
+                *d = Detection::from_pose(d.tag_id, &p);
+            }
+        }
+        let mut outcomes = [TagOutcome {
+            tag_id: 0,
+            link: None,
+            status: TagStatus::Rejected(TagRejection::UnknownId),
+        }; MAX_DETECTIONS];
+        let mut obs = [Obs::empty(); MAX_DETECTIONS];
+        let mut flags = Flags::default();
+        let n = est.validate(&cam, &dets, &mut outcomes, &mut obs, &mut flags);
+        (est, obs, n, state)
+    }
+
+    /// Runs the re-admission with the seat's tags excluded; returns whether they are back.
+    fn seat_readmitted(seat_off_axis: bool) -> bool {
+        let (est, obs, n, state) = setup(seat_off_axis);
+        let obs = &obs[..n];
+        let seat = est
+            .geometry()
+            .links()
+            .iter()
+            .position(|l| l.name == "chair_seat")
+            .unwrap();
+        let mut inlier = [false; MAX_DETECTIONS];
+        for (k, o) in obs.iter().enumerate() {
+            inlier[k] = o.link != seat;
+        }
+        let sol = est.refine(obs, &inlier[..n], state.angle, &state.base_pose);
+        assert!(sol.is_some(), "back and legs observe the angle");
+        let mut errs: Errors = [(0.0, 0.0, 0.0); MAX_DETECTIONS];
+        let start = (state.angle, state.base_pose);
+        est.readmit_links(obs, &mut inlier, &mut errs, start, sol);
+        let back: Vec<bool> = obs
+            .iter()
+            .zip(&inlier)
+            .filter(|(o, _)| o.link == seat)
+            .map(|(_, i)| *i)
+            .collect();
+        assert_eq!(back.len(), 3);
+        back.iter().all(|b| *b)
+    }
+
+    #[test]
+    fn a_consistent_link_dropped_by_consensus_is_readmitted() {
+        assert!(seat_readmitted(false));
+    }
+
+    #[test]
+    fn a_link_off_its_joint_axis_is_not_readmitted() {
+        assert!(!seat_readmitted(true));
     }
 }
