@@ -1,7 +1,37 @@
 //! The one error type of the model crate: every failure names the file, link, joint or value
 //! that caused it, so a user with a broken URDF knows what to fix.
 
+use std::fmt;
+
 use thiserror::Error;
+
+/// A number as messages print it: in plain decimal in the ranges people write (1e-4 to 1e6, and
+/// zero), in scientific notation outside them, so that a hostile 1e308 reads `1e308` and not as
+/// 309 digits. A precision (`{:.3}`) is kept in both forms; a small value printed with a
+/// precision stays in plain decimal (`0.000`), as a fixed-width column expects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+/// Magnitude from which [`Num`] switches to scientific notation.
+const NUM_LARGE: f64 = 1e6;
+/// Magnitude under which [`Num`] without a precision switches to scientific notation.
+const NUM_SMALL: f64 = 1e-4;
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        let a = v.abs();
+        let plain = !v.is_finite()
+            || a == 0.0
+            || (a < NUM_LARGE && (a >= NUM_SMALL || f.precision().is_some()));
+        match (plain, f.precision()) {
+            (true, Some(p)) => write!(f, "{v:.p$}"),
+            (true, None) => write!(f, "{v}"),
+            (false, Some(p)) => write!(f, "{v:.p$e}"),
+            (false, None) => write!(f, "{v:e}"),
+        }
+    }
+}
 
 /// What went wrong while loading a model or querying it.
 #[derive(Debug, Error)]
@@ -19,6 +49,27 @@ pub enum ModelError {
     /// unknown joint type, a non-numeric value).
     #[error("malformed URDF: {0}")]
     Parse(String),
+    /// A URDF file's content is wrong: the file, and what is wrong with it.
+    #[error("{path}: {error}")]
+    InFile {
+        /// The file.
+        path: String,
+        /// What is wrong with its content.
+        error: Box<ModelError>,
+    },
+    /// The XML nests elements deeper than [`crate::tree::MAX_URDF_DEPTH`]: refused before
+    /// parsing, because the parser recurses once per level and a deep enough document
+    /// overflows the stack (a real URDF nests about six levels).
+    #[error(
+        "the URDF nests elements more than {limit} levels deep (at line {line}); a URDF needs \
+         about six, and deeper documents are refused before parsing"
+    )]
+    TooDeep {
+        /// The depth limit.
+        limit: usize,
+        /// The line where the limit was passed.
+        line: usize,
+    },
     /// The robot has no links at all.
     #[error("the URDF has no links")]
     NoLinks,
@@ -77,7 +128,7 @@ pub enum ModelError {
     #[error("joint `{0}` has a zero-length axis")]
     ZeroAxis(String),
     /// Lower limit above upper limit.
-    #[error("joint `{joint}` has lower limit {lower} above upper limit {upper}")]
+    #[error("joint `{joint}` has lower limit {} above upper limit {}", Num(*.lower), Num(*.upper))]
     InvertedLimits {
         /// The joint.
         joint: String,
@@ -112,7 +163,7 @@ pub enum ModelError {
         got: usize,
     },
     /// A joint value that is NaN or infinite.
-    #[error("joint `{joint}` value {value} is not finite")]
+    #[error("joint `{joint}` value {} is not finite", Num(*.value))]
     NonFiniteValue {
         /// The joint.
         joint: String,
@@ -120,7 +171,12 @@ pub enum ModelError {
         value: f64,
     },
     /// A joint value outside the joint's limits.
-    #[error("joint `{joint}` value {value} is outside its limits [{lower}, {upper}]")]
+    #[error(
+        "joint `{joint}` value {} is outside its limits [{}, {}]",
+        Num(*.value),
+        Num(*.lower),
+        Num(*.upper)
+    )]
     OutOfLimits {
         /// The joint.
         joint: String,

@@ -23,7 +23,8 @@
 //! `R = Rz(yaw) * Ry(pitch) * Rx(roll)`, i.e. [`UnitQuaternion::from_euler_angles`]`(r, p, y)`.
 //!
 //! Loading rejects an empty set, duplicate or empty ids, empty link names, arrays that do not
-//! have three entries, non-finite numbers and unknown keys; every error names the source (file
+//! have three entries, non-finite numbers, numbers outside their physical range
+//! ([`crate::ranges`]: positions within 100 m, angles within one turn) and unknown keys; every error names the source (file
 //! path or `<string>`) and, where it applies, the grasp id.
 
 use std::collections::HashSet;
@@ -33,6 +34,9 @@ use std::path::Path;
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use serde::Deserialize;
 use thiserror::Error;
+
+use crate::error::Num;
+use crate::ranges::{self, PhysicalRange};
 
 /// Name used in errors for grasp sets parsed from a string rather than a file.
 const INLINE_SOURCE: &str = "<string>";
@@ -107,6 +111,20 @@ pub enum GraspError {
         id: String,
         /// `xyz` or `rpy`.
         field: &'static str,
+    },
+    /// A number lies outside its physical range (see [`crate::ranges`]).
+    #[error("{path}: grasp \"{id}\": `{field}` value {} is outside the physical range {range}", Num(*.value))]
+    OutOfRange {
+        /// Source of the text.
+        path: String,
+        /// The grasp id.
+        id: String,
+        /// `xyz` or `rpy`.
+        field: &'static str,
+        /// The value found.
+        value: f64,
+        /// The range it must lie in.
+        range: PhysicalRange,
     },
     /// A grasp refers to a link the object model does not have.
     #[error("grasp \"{id}\" refers to unknown link \"{link}\" (object links: {known})")]
@@ -202,8 +220,14 @@ struct RawGrasp {
     description: String,
 }
 
-/// Checks a 3-vector field of grasp `id`.
-fn vec3(path: &str, id: &str, field: &'static str, v: &[f64]) -> Result<[f64; 3], GraspError> {
+/// Checks a 3-vector field of grasp `id`: three finite numbers within `range`.
+fn vec3(
+    path: &str,
+    id: &str,
+    field: &'static str,
+    v: &[f64],
+    range: PhysicalRange,
+) -> Result<[f64; 3], GraspError> {
     let arr: [f64; 3] = v.try_into().map_err(|_| GraspError::BadArrayLength {
         path: path.to_owned(),
         id: id.to_owned(),
@@ -215,6 +239,15 @@ fn vec3(path: &str, id: &str, field: &'static str, v: &[f64]) -> Result<[f64; 3]
             path: path.to_owned(),
             id: id.to_owned(),
             field,
+        });
+    }
+    if let Some(&value) = arr.iter().find(|x| !range.contains(**x)) {
+        return Err(GraspError::OutOfRange {
+            path: path.to_owned(),
+            id: id.to_owned(),
+            field,
+            value,
+            range,
         });
     }
     Ok(arr)
@@ -272,8 +305,8 @@ impl GraspSet {
                     id: g.id,
                 });
             }
-            let xyz = vec3(path, &g.id, "xyz", &g.xyz)?;
-            let rpy = vec3(path, &g.id, "rpy", &g.rpy)?;
+            let xyz = vec3(path, &g.id, "xyz", &g.xyz, ranges::POSITION)?;
+            let rpy = vec3(path, &g.id, "rpy", &g.rpy, ranges::ANGLE)?;
             grasps.push(Grasp {
                 pose: pose_from_xyz_rpy(xyz, rpy),
                 id: g.id,
@@ -573,6 +606,21 @@ mod tests {
         assert!(matches!(&e, GraspError::NonFinite { id, field: "xyz", .. } if id == "n"));
         let e = err(&one("i", "l", "[0, 0, 0]", "[0, inf, 0]"));
         assert!(matches!(&e, GraspError::NonFinite { field: "rpy", .. }));
+    }
+
+    #[test]
+    fn rejects_values_outside_their_physical_range() {
+        let e = err(&one("far", "l", "[1e308, 0, 0]", "[0, 0, 0]"));
+        assert!(matches!(&e, GraspError::OutOfRange { id, field: "xyz", .. } if id == "far"));
+        let msg = e.to_string();
+        assert!(
+            msg.contains("1e308") && msg.contains("[-100, 100] m"),
+            "{msg}"
+        );
+        assert!(msg.len() < 200, "no 309-digit numbers: {msg}");
+        let e = err(&one("spun", "l", "[0, 0, 0]", "[0, 0, 1e300]"));
+        assert!(matches!(&e, GraspError::OutOfRange { field: "rpy", .. }));
+        GraspSet::from_toml_str(&one("edge", "l", "[100, -100, 0]", "[6.28, -6.28, 0]")).unwrap();
     }
 
     #[test]

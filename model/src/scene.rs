@@ -34,7 +34,9 @@
 //! rpy = [0, 1.5707963267948966, 0]      # tag z axis = outward normal
 //! ```
 //!
-//! Loading rejects non-finite numbers, arrays that are not three long, empty names, duplicate
+//! Loading rejects non-finite numbers, numbers outside their physical range
+//! ([`crate::ranges`]: positions within 100 m, angles within one turn, tag sizes from 1 mm to
+//! 1 m), arrays that are not three long, empty names, duplicate
 //! tag ids, tag sizes that are not positive, non-positive intrinsics and unknown keys; each
 //! error names the source and the offending field.
 
@@ -45,7 +47,9 @@ use nalgebra::Isometry3;
 use serde::Deserialize;
 use thiserror::Error;
 
+use crate::error::Num;
 use crate::grasps::pose_from_xyz_rpy;
+use crate::ranges::{self, PhysicalRange};
 
 /// Why a scene file could not be loaded.
 #[derive(Debug, Error)]
@@ -75,6 +79,18 @@ pub enum SceneError {
         /// Dotted name of the field (e.g. `chair.pose.xyz`).
         field: String,
     },
+    /// A number lies outside its physical range (see [`crate::ranges`]).
+    #[error("{path}: `{field}` value {} is outside the physical range {range}", Num(*.value))]
+    OutOfRange {
+        /// Source of the text.
+        path: String,
+        /// Dotted name of the field.
+        field: String,
+        /// The value found.
+        value: f64,
+        /// The range it must lie in.
+        range: PhysicalRange,
+    },
     /// An `xyz` or `rpy` array does not have three numbers.
     #[error("{path}: `{field}` must have 3 numbers, found {len}")]
     BadArrayLength {
@@ -101,8 +117,8 @@ pub enum SceneError {
         /// The repeated id.
         id: u32,
     },
-    /// A tag size is not a positive finite number.
-    #[error("{path}: tag {id}: size must be a positive number of metres, found {size}")]
+    /// A tag size is not a finite number within [`crate::ranges::TAG_SIZE`].
+    #[error("{path}: tag {id}: size must lie in {}, found {}", ranges::TAG_SIZE, Num(*.size))]
     BadTagSize {
         /// Source of the text.
         path: String,
@@ -284,21 +300,35 @@ impl Ctx<'_> {
         }
     }
 
-    fn vec3(&self, field: &str, v: &[f64]) -> Result<[f64; 3], SceneError> {
+    fn in_range(&self, field: &str, v: f64, range: PhysicalRange) -> Result<f64, SceneError> {
+        self.finite(field, v)?;
+        if range.contains(v) {
+            Ok(v)
+        } else {
+            Err(SceneError::OutOfRange {
+                path: self.path.to_owned(),
+                field: field.to_owned(),
+                value: v,
+                range,
+            })
+        }
+    }
+
+    fn vec3(&self, field: &str, v: &[f64], range: PhysicalRange) -> Result<[f64; 3], SceneError> {
         let arr: [f64; 3] = v.try_into().map_err(|_| SceneError::BadArrayLength {
             path: self.path.to_owned(),
             field: field.to_owned(),
             len: v.len(),
         })?;
         for x in arr {
-            self.finite(field, x)?;
+            self.in_range(field, x, range)?;
         }
         Ok(arr)
     }
 
     fn pose(&self, field: &str, p: &RawPose) -> Result<Isometry3<f64>, SceneError> {
-        let xyz = self.vec3(&format!("{field}.xyz"), &p.xyz)?;
-        let rpy = self.vec3(&format!("{field}.rpy"), &p.rpy)?;
+        let xyz = self.vec3(&format!("{field}.xyz"), &p.xyz, ranges::POSITION)?;
+        let rpy = self.vec3(&format!("{field}.rpy"), &p.rpy, ranges::ANGLE)?;
         Ok(pose_from_xyz_rpy(xyz, rpy))
     }
 
@@ -352,11 +382,23 @@ impl Ctx<'_> {
 impl Scene {
     /// The robot's rest joint vector: the scene's rest posture, with the torso (when the robot
     /// has `torso_lift_joint`) at its planning value, and every other variable at 0. A rest
-    /// entry that names no variable of `robot` is an error naming it.
+    /// entry that names no variable of `robot` is an error naming it, a value off its joint's
+    /// limits (a continuous joint's limits being [`ranges::ANGLE`]) an error naming both.
     pub fn rest_configuration(
         &self,
         robot: &crate::RobotModel,
     ) -> Result<Vec<f64>, crate::ModelError> {
+        for (name, &value) in &self.robot.rest {
+            let joint = robot.joint_by_name(name)?;
+            if joint.kind == crate::JointKind::Continuous && !ranges::ANGLE.contains(value) {
+                return Err(crate::ModelError::OutOfLimits {
+                    joint: name.clone(),
+                    value,
+                    lower: ranges::ANGLE.lower,
+                    upper: ranges::ANGLE.upper,
+                });
+            }
+        }
         let mut q = robot
             .configuration_from_named(self.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)))?;
         if let Ok(i) = robot.variable_index("torso_lift_joint") {
@@ -450,7 +492,7 @@ impl Scene {
                 });
             }
             cx.non_empty(&format!("tags[id = {}].link", t.id), &t.link)?;
-            if !(t.size.is_finite() && t.size > 0.0) {
+            if !ranges::TAG_SIZE.contains(t.size) {
                 return Err(SceneError::BadTagSize {
                     path: path.to_owned(),
                     id: t.id,
@@ -626,6 +668,24 @@ mod tests {
         );
         let e = err(&SCENE.replace("xyz = [0.2, 0.0, 0.0]", "xyz = [0.2, nan, 0.0]"));
         assert!(e.to_string().contains("tags[id = 7].xyz"), "{e}");
+    }
+
+    #[test]
+    fn rejects_values_outside_their_physical_range() {
+        let e = err(&SCENE.replace(
+            "rpy = [0.0, 0.0, 3.141592653589793]",
+            "rpy = [0.0, 0.0, 1e300]",
+        ));
+        assert!(
+            matches!(&e, SceneError::OutOfRange { field, value, .. } if field == "chair.pose.rpy" && *value == 1e300)
+        );
+        let msg = e.to_string();
+        assert!(msg.contains("1e300") && msg.contains("rad"), "{msg}");
+        assert!(msg.len() < 200, "no 301-digit numbers: {msg}");
+        let e = err(&SCENE.replace("xyz = [0.8, 0.0, 0.0]", "xyz = [1e308, 0.0, 0.0]"));
+        assert!(matches!(&e, SceneError::OutOfRange { field, .. } if field == "chair.pose.xyz"));
+        let e = err(&SCENE.replace("size = 0.06", "size = 1e300"));
+        assert!(matches!(e, SceneError::BadTagSize { id: 7, .. }), "{e}");
     }
 
     #[test]

@@ -226,24 +226,96 @@ pub fn sample_variable(limits: &JointLimits, continuous: bool, rng: &mut impl ra
     }
 }
 
+/// Deepest element nesting accepted in URDF text. A URDF nests about six levels
+/// (`robot/link/collision/geometry/box`); urdf-rs's XML parser recurses once per level, so a
+/// hostile document some thousands of levels deep would overflow the stack.
+pub const MAX_URDF_DEPTH: usize = 64;
+
+/// The line at which the element nesting of XML `text` first goes deeper than `limit`, if it
+/// does. A linear scan that only counts tags (comments, CDATA, declarations and quoted
+/// attribute values skipped): it decides nothing else about the document, which the parser
+/// checks afterwards.
+fn xml_too_deep(text: &str, limit: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let line_at = |i: usize| 1 + b[..i].iter().filter(|&&c| c == b'\n').count();
+    let skip_to = |from: usize, end: &[u8]| -> usize {
+        b[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(b.len(), |p| from + p + end.len())
+    };
+    let mut depth = 0usize;
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<!") || rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, b">");
+        } else {
+            // An opening tag: find its end outside quoted attribute values.
+            let start = i;
+            let mut quote = None;
+            i += 1;
+            while i < b.len() {
+                match (quote, b[i]) {
+                    (Some(q), c) if c == q => quote = None,
+                    (None, c @ (b'"' | b'\'')) => quote = Some(c),
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            if i >= b.len() || b[i - 1] != b'/' {
+                depth += 1;
+                if depth > limit {
+                    return Some(line_at(start));
+                }
+            }
+            i += 1;
+        }
+    }
+    None
+}
+
 fn finite3(v: [f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
 impl RobotModel {
-    /// Loads a model from a URDF file.
+    /// Loads a model from a URDF file; an error in its content names the file
+    /// ([`ModelError::InFile`]).
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
             path: path.display().to_string(),
             source,
         })?;
-        Self::from_urdf_str(&text)
+        Self::from_urdf_str(&text).map_err(|e| ModelError::InFile {
+            path: path.display().to_string(),
+            error: Box::new(e),
+        })
     }
 
     /// Loads a model from URDF text. Elements that ordinary URDF parsers ignore (gazebo,
-    /// transmission) are ignored; meshes are kept by name but have no collision shape.
+    /// transmission) are ignored; meshes are kept by name but have no collision shape. Text
+    /// that nests elements deeper than [`MAX_URDF_DEPTH`] is refused before it is parsed.
     pub fn from_urdf_str(text: &str) -> Result<Self, ModelError> {
+        if let Some(line) = xml_too_deep(text, MAX_URDF_DEPTH) {
+            return Err(ModelError::TooDeep {
+                limit: MAX_URDF_DEPTH,
+                line,
+            });
+        }
         let robot =
             urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse(e.to_string()))?;
         Self::from_urdf(&robot)

@@ -38,7 +38,7 @@ pub struct IkBenchArgs {
     #[arg(long, default_value = "assets/pr2.urdf")]
     robot: PathBuf,
     /// Targets per arm.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::output::positive_count)]
     targets: usize,
     /// Random seed.
     #[arg(long, default_value_t = 7)]
@@ -58,7 +58,7 @@ pub struct ModelBenchArgs {
     #[arg(long, default_value = "assets/scene.toml")]
     scene: PathBuf,
     /// Number of random states.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = crate::output::positive_count)]
     states: usize,
     /// Random seed.
     #[arg(long, default_value_t = 7)]

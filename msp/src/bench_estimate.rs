@@ -17,7 +17,7 @@ pub struct BenchEstimateArgs {
     #[arg(long)]
     pub json: bool,
     /// Number of random chair states.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::output::positive_count)]
     pub samples: usize,
     /// Random seed.
     #[arg(long, default_value_t = 42)]

@@ -16,7 +16,7 @@ use serde::Serialize;
 #[derive(Args, Debug)]
 pub struct BenchPlanArgs {
     /// Runs per search.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = crate::output::positive_count)]
     pub runs: usize,
     /// Print JSON.
     #[arg(long)]
@@ -287,6 +287,6 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
     Ok(if a.found() && b.found() {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        crate::output::no_answer("A* and BFS did not both find the fold")
     })
 }

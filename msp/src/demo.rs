@@ -109,6 +109,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             threads: 1,
             seed: 1,
             time_limit_ms: 60_000,
+            start: crate::plan::StartArgs::default(),
         };
         let rep = crate::plan::plan_report(&plan_args)?;
         if !args.json {
@@ -144,7 +145,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     Ok(if ok {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        crate::output::no_answer("the fold and the unfold were not both planned and valid")
     })
 }
 

@@ -126,7 +126,10 @@ pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
     Ok(if report.frames_ok > 0 {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        crate::output::no_answer(&format!(
+            "none of the {} frames gave an estimate",
+            report.frames.len()
+        ))
     })
 }
 

@@ -5,7 +5,9 @@
 //! `estimate` (chair state from tag
 //! detections), and `bench` (measured figures for
 //! BENCHMARKS.md). Exit codes: 0 success, 1 a well-formed request with no answer (IK found no
-//! solution, a plan was not found), 2 bad input (a malformed file, an unknown link, a NaN).
+//! solution, a plan was not found), with the reason on stderr; 2 bad input (a malformed file,
+//! an unknown link, a NaN, a value off its limits or its physical range, a zero count), with
+//! one `error:` line on stderr that names the problem.
 
 mod bench;
 mod bench_estimate;
@@ -62,7 +64,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", output::error_message(&e));
             ExitCode::from(2)
         }
     }

@@ -1,19 +1,34 @@
 //! `msp plan`: plan a fold or an unfold (or any chair angle to any other) for the PR2 and print
 //! the plan, as a table or as JSON (`--json`, with every step's joint path under `--paths`).
 //!
-//! Exit codes: 0 a plan was found; 1 no plan (the JSON says why, with the search statistics);
-//! errors in the input files are reported by the caller (exit 2).
+//! The plan starts from the scene's rest posture with both grippers free, or from any state
+//! given with `--start-joints` and `--start-grasps` (replanning from the middle of a plan).
+//!
+//! Exit codes: 0 a plan was found; 1 no plan (the reason on stderr, and in the JSON with the
+//! search statistics); 2 bad input: an unreadable or out-of-range input file, a start or goal
+//! off the joint limits, an unknown joint or grasp, a start grasp the start joints do not hold,
+//! a start state in collision (reported by the caller, one `error:` line).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
+use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
-use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths};
+use model::error::Num;
+use model::{JointKind, RobotModel};
+use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ARMS, ARM_DOF};
 use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
-use planner::{Plan, SearchConfig, SearchKind, SearchOutcome, SearchStats};
+use planner::{
+    Attachment, Failure, GraspId, Plan, SearchConfig, SearchKind, SearchOutcome, SearchStats,
+    Stance, WorldState,
+};
 use serde::Serialize;
+
+use crate::output::{no_answer, positive_count};
+
+/// The grippers as `--start-grasps` names them, in the chair domain's order.
+const ARM_NAMES: [&str; ARMS] = ["left", "right"];
 
 /// Which canned task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -74,6 +89,21 @@ impl ModelFiles {
     }
 }
 
+/// The start state of `msp plan` (default: the scene's rest posture, both grippers free).
+#[derive(Args, Debug, Clone, Default)]
+pub struct StartArgs {
+    /// Start arm joints as `NAME=VALUE,...` (rad); unnamed arm joints are at the scene's rest
+    /// posture. The chair joint (`seat_joint=RAD`) may be given here instead of `--from`, so a
+    /// row of `msp plan --json --paths` can be pasted with its `joint_names`.
+    #[arg(long, default_value = "", allow_hyphen_values = true)]
+    pub start_joints: String,
+    /// Grasps held at the start as `left=GRASP,right=GRASP` (either may be left out: free).
+    /// Each arm's tool frame must be at its grasp's pose at the start chair angle, within the
+    /// validator's held-grasp tolerance (1 mm, 0.01 rad).
+    #[arg(long, default_value = "")]
+    pub start_grasps: String,
+}
+
 /// Arguments of `msp plan`.
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -104,11 +134,11 @@ pub struct PlanArgs {
     /// Densify the grasp set: this many extra grasps between neighbours on each tube.
     #[arg(long, default_value_t = 0)]
     pub densify: usize,
-    /// Candidate chair angles spread over the joint range (the goal is added).
-    #[arg(long, default_value_t = 16)]
+    /// Candidate chair angles spread over the joint range (the goal is added; at least 2).
+    #[arg(long, default_value_t = 16, value_parser = positive_count)]
     pub angles: usize,
-    /// Cap on world states sampled per stance intersection.
-    #[arg(long, default_value_t = 3)]
+    /// Cap on world states sampled per stance intersection (at least 1).
+    #[arg(long, default_value_t = 3, value_parser = positive_count)]
     pub samples: usize,
     /// Require both grippers to have released the chair at the goal.
     #[arg(long)]
@@ -117,8 +147,9 @@ pub struct PlanArgs {
     /// a plan (the published method's way; slower).
     #[arg(long)]
     pub eager_paths: bool,
-    /// Threads for sampling stance intersections in parallel (same plans as one thread).
-    #[arg(long, default_value_t = 1)]
+    /// Threads for sampling stance intersections in parallel (same plans as one thread; at
+    /// least 1).
+    #[arg(long, default_value_t = 1, value_parser = positive_count)]
     pub threads: usize,
     /// Seed of the random streams.
     #[arg(long, default_value_t = 1)]
@@ -126,6 +157,9 @@ pub struct PlanArgs {
     /// Give up after this many milliseconds.
     #[arg(long, default_value_t = 60_000)]
     pub time_limit_ms: u64,
+    /// The start state.
+    #[command(flatten)]
+    pub start: StartArgs,
 }
 
 /// One step as `msp plan --json` prints it.
@@ -241,7 +275,182 @@ pub fn scenario_angles(scenario: Scenario, lower: f64, upper: f64) -> (f64, f64)
     }
 }
 
-/// Plans as `args` asks (and validates when asked), returning the report.
+/// A start state as the command line gives it, checked against the setup.
+#[derive(Debug)]
+pub struct StartState {
+    /// The chair angle (rad).
+    pub chair: f64,
+    /// Both arms' joints, left then right, in chain order.
+    pub robot: Vec<f64>,
+    /// The grasp each arm holds (by index in the setup's grasp set).
+    pub held: [Option<GraspId>; ARMS],
+}
+
+/// Parses and checks `--start-joints` / `--start-grasps` (with the `--from` angle, if given):
+/// every joint named must be an arm joint of the chains the planner moves (or the chair joint),
+/// within its limits (a continuous joint within [`model::ranges::ANGLE`]); every grasp must
+/// exist and be held, i.e. the arm's tool frame at the grasp's pose at the start chair angle.
+pub fn start_state(
+    args: &StartArgs,
+    from: Option<f64>,
+    default_from: f64,
+    domain: &ChairDomain,
+) -> anyhow::Result<StartState> {
+    let setup = domain.setup();
+    let chair_var = setup.chair.variables()[0].name.clone();
+    let mut robot = domain.start_at_rest(default_from).robot;
+    let mut chair_from_joints = None;
+    let chains: Vec<&model::Chain> = (0..ARMS)
+        .map(|i| domain.arm_chain(i).context("the chair domain has two arms"))
+        .collect::<anyhow::Result<_>>()?;
+    for (name, value) in crate::urdf::parse_named_values(&args.start_joints)
+        .context("--start-joints must be NAME=VALUE,...")?
+    {
+        if name == chair_var {
+            chair_from_joints = Some(value);
+            continue;
+        }
+        let slot = chains.iter().enumerate().find_map(|(i, c)| {
+            c.variable_names()
+                .iter()
+                .position(|n| *n == name)
+                .map(|k| (i, k))
+        });
+        let Some((arm, k)) = slot else {
+            let known = joint_kind(&setup.robot, &name);
+            bail!(
+                "--start-joints: `{name}` {}; the start state names the arm joints {} and the chair joint `{chair_var}`",
+                match known {
+                    Some(_) => "is not an arm joint the planner moves (it stays at the scene's value)",
+                    None => "is not a joint of the robot",
+                },
+                chains
+                    .iter()
+                    .flat_map(|c| c.variable_names().iter().map(|n| format!("`{n}`")))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        };
+        if joint_kind(&setup.robot, &name) == Some(JointKind::Continuous)
+            && !model::ranges::ANGLE.contains(value)
+        {
+            bail!(
+                "--start-joints: `{name}` (continuous) value {} is outside {}",
+                Num(value),
+                model::ranges::ANGLE
+            );
+        }
+        robot[arm * ARM_DOF + k] = value;
+    }
+    for (i, c) in chains.iter().enumerate() {
+        c.check(&robot[i * ARM_DOF..(i + 1) * ARM_DOF])
+            .context("--start-joints")?;
+    }
+    let chair = match (from, chair_from_joints) {
+        (Some(a), Some(b)) if a != b => bail!(
+            "--from {} and --start-joints {chair_var}={} disagree on the start chair angle",
+            Num(a),
+            Num(b)
+        ),
+        (Some(a), _) | (None, Some(a)) => a,
+        (None, None) => default_from,
+    };
+    check_chair_angle(
+        domain,
+        if from.is_some() {
+            "--from"
+        } else {
+            "the start chair angle"
+        },
+        chair,
+    )?;
+    let held = start_grasps(&args.start_grasps, domain)?;
+    let tol = ValidationConfig::default();
+    for (arm, g) in held.iter().enumerate() {
+        let Some(g) = *g else { continue };
+        let name = &setup.grasps[g as usize].name;
+        let target = domain
+            .grasp_target(g, chair, 0.0)
+            .with_context(|| format!("grasp `{name}` has no pose"))?;
+        let tool = chains[arm].fk(&robot[arm * ARM_DOF..(arm + 1) * ARM_DOF]);
+        let dp = (tool.translation.vector - target.translation.vector).norm();
+        let da = tool.rotation.angle_to(&target.rotation);
+        if dp > tol.position_tolerance || da > tol.orientation_tolerance {
+            bail!(
+                "--start-grasps: the {} arm does not hold `{name}` at chair angle {:.3} rad: its tool frame is {:.4} m and {:.4} rad from the grasp pose (tolerance {} m, {} rad)",
+                ARM_NAMES[arm],
+                Num(chair),
+                Num(dp),
+                Num(da),
+                tol.position_tolerance,
+                tol.orientation_tolerance
+            );
+        }
+    }
+    Ok(StartState { chair, robot, held })
+}
+
+/// The kind of a robot joint, if the robot has one of that name.
+fn joint_kind(robot: &RobotModel, name: &str) -> Option<JointKind> {
+    robot.joint_by_name(name).ok().map(|j| j.kind)
+}
+
+/// Parses `left=GRASP,right=GRASP` into grasp indices.
+fn start_grasps(text: &str, domain: &ChairDomain) -> anyhow::Result<[Option<GraspId>; ARMS]> {
+    let grasps = &domain.setup().grasps;
+    let mut held = [None; ARMS];
+    for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let Some((arm, grasp)) = item.split_once('=') else {
+            bail!("--start-grasps: `{item}` is not ARM=GRASP (ARM is left or right)");
+        };
+        let (arm, grasp) = (arm.trim(), grasp.trim());
+        let Some(i) = ARM_NAMES.iter().position(|a| *a == arm) else {
+            bail!("--start-grasps: unknown arm `{arm}` (left or right)");
+        };
+        if held[i].is_some() {
+            bail!("--start-grasps: the {arm} arm is given twice");
+        }
+        let Some(g) = grasps.iter().position(|g| g.name == grasp) else {
+            bail!(
+                "--start-grasps: unknown grasp `{grasp}` for the {arm} arm ({} grasps in the set, e.g. `{}`)",
+                grasps.len(),
+                grasps.first().map_or("", |g| g.name.as_str())
+            );
+        };
+        held[i] = Some(g as GraspId);
+    }
+    if let [Some(a), Some(b)] = held {
+        if a == b {
+            bail!(
+                "--start-grasps: both arms hold `{}`; a grasp holds one gripper",
+                grasps[a as usize].name
+            );
+        }
+    }
+    Ok(held)
+}
+
+/// Refuses a chair angle off the chair joint's limits (bad input, exit 2), naming `what`.
+fn check_chair_angle(domain: &ChairDomain, what: &str, angle: f64) -> anyhow::Result<()> {
+    let (lo, hi) = domain.chair_limits();
+    if !angle.is_finite() {
+        bail!("{what} must be a finite angle in radians");
+    }
+    if angle < lo - planner::chair::ANGLE_EPS || angle > hi + planner::chair::ANGLE_EPS {
+        bail!(
+            "{what} {} rad is outside the {} range [{}, {}] rad",
+            Num(angle),
+            domain.setup().chair.variables()[0].name,
+            Num(lo),
+            Num(hi)
+        );
+    }
+    Ok(())
+}
+
+/// Plans as `args` asks (and validates when asked), returning the report. Bad input (the
+/// start or goal off the limits, an inconsistent start state, a request the planner refuses as
+/// invalid) is an error.
 pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
     let t0 = Instant::now();
     let setup = ChairSetup::load(&args.files.setup_paths(args.densify))
@@ -253,21 +462,39 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         .map(|v| v.limits)
         .context("the chair model has no joint variable")?;
     let (s_from, s_to) = scenario_angles(args.scenario, limits.lower, limits.upper);
-    let from = args.from.unwrap_or(s_from);
     let to = args.to.unwrap_or(s_to);
-    if !from.is_finite() || !to.is_finite() {
-        anyhow::bail!("--from and --to must be finite angles in radians");
-    }
     let opts = ChairConfig {
         angles: args.angles,
         release_at_goal: args.release_at_goal,
         lazy_paths: !args.eager_paths,
+        threads: args.threads,
         ..ChairConfig::default()
     };
     let mut domain =
         ChairDomain::new(setup.clone(), opts, to).context("building the chair domain")?;
+    check_chair_angle(
+        &domain,
+        if args.to.is_some() {
+            "--to"
+        } else {
+            "the goal"
+        },
+        to,
+    )?;
+    let start_state = start_state(&args.start, args.from, s_from, &domain)?;
+    let from = start_state.chair;
     let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let start = domain.start_at_rest(from);
+    let mut stance = Stance::free::<ARMS>();
+    for (i, g) in start_state.held.iter().enumerate() {
+        if let Some(g) = g {
+            stance = stance.with(i, Attachment::Holding(*g))?;
+        }
+    }
+    let start = WorldState {
+        stance,
+        object: vec![from],
+        robot: start_state.robot,
+    };
     let cfg = SearchConfig {
         kind: args.search.into(),
         seed: args.seed,
@@ -276,9 +503,15 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         ..SearchConfig::default()
     };
     let outcome = planner::plan(&mut domain, start, &cfg);
+    if let Some(Failure::InvalidRequest(reason)) = &outcome.failure {
+        bail!("the planner refused the request: {reason}");
+    }
+    let start_holding = start_state
+        .held
+        .map(|g| g.map(|g| setup.grasps[g as usize].name.clone()));
     let validation = match (&outcome.plan, args.validate) {
         (Some(p), true) => Some(
-            validate_chair_plan(p, &setup, [None, None], to, &ValidationConfig::default())
+            validate_chair_plan(p, &setup, start_holding, to, &ValidationConfig::default())
                 .context("validating the plan")?,
         ),
         _ => None,
@@ -302,8 +535,20 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
     Ok(if succeeded(&rep) {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        no_answer(&failure_reason(&rep))
     })
+}
+
+/// Why a report is not a success, in one line.
+pub fn failure_reason(rep: &PlanJson) -> String {
+    match (&rep.reason, &rep.validation) {
+        (Some(r), _) => r.clone(),
+        (None, Some(v)) if !v.valid => format!(
+            "the plan failed validation: {}",
+            v.errors.first().map_or("no reason given", String::as_str)
+        ),
+        _ => "no plan".into(),
+    }
 }
 
 /// Prints a plan report as a table.

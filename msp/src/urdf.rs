@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use rand::SeedableRng;
 use serde::Serialize;
 
-use crate::output::{print_json, PoseJson};
+use crate::output::{error_message, no_answer, print_json, Num, PoseJson};
 
 /// The `urdf` subcommands.
 #[derive(Subcommand, Debug)]
@@ -165,7 +165,7 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
                 print_json(&serde_json::json!({
                     "ok": false,
                     "problems": [{"severity": "error", "subject": a.file.display().to_string(),
-                                  "message": format!("{e:#}")}],
+                                  "message": error_message(&e)}],
                 }))?;
                 return Ok(ExitCode::from(2));
             }
@@ -188,10 +188,11 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
                 velocity: lim.map(|l| l.velocity),
                 mimic: j.mimic.map(|mm| {
                     format!(
-                        "{} x{} {:+}",
+                        "{} x{} {}{}",
                         m.joints()[mm.leader.0].name,
-                        mm.multiplier,
-                        mm.offset
+                        Num(mm.multiplier),
+                        if mm.offset < 0.0 { "-" } else { "+" },
+                        Num(mm.offset.abs())
                     )
                 }),
             }
@@ -225,7 +226,7 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
             out.joints.len(),
             out.dof
         );
-        print_tree(&m, m.root_link(), 0);
+        print_tree(&m, m.root_link());
         if out.problems.is_empty() {
             println!("no problems found");
         }
@@ -236,27 +237,45 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_tree(m: &RobotModel, link: model::LinkId, depth: usize) {
-    if depth == 0 {
-        println!("{}", m.link_name(link));
+/// Deepest indentation of `msp urdf check`'s tree, in levels.
+const MAX_INDENT: usize = 32;
+
+/// Prints the link tree below `root`, depth first. Iterative (an explicit stack), so that a
+/// kinematic chain thousands of links long prints instead of overflowing the stack.
+fn print_tree(m: &RobotModel, root: model::LinkId) {
+    println!("{}", m.link_name(root));
+    let mut by_parent: Vec<Vec<&model::Joint>> = vec![Vec::new(); m.links().len()];
+    for j in m.joints() {
+        by_parent[j.parent.0].push(j);
     }
-    for j in m.joints().iter().filter(|j| j.parent == link) {
+    let children = |link: model::LinkId| by_parent[link.0].iter().copied();
+    let mut stack: Vec<(&model::Joint, usize)> = children(root).map(|j| (j, 0)).collect();
+    stack.reverse();
+    while let Some((j, depth)) = stack.pop() {
         let extra = match (j.kind, j.limits, j.mimic) {
             (_, _, Some(mm)) => format!(", mimic {}", m.joints()[mm.leader.0].name),
             (JointKind::Revolute | JointKind::Prismatic, Some(l), None) => {
-                format!(" [{}, {}]", l.lower, l.upper)
+                format!(" [{}, {}]", Num(l.lower), Num(l.upper))
             }
             _ => String::new(),
         };
+        // Deep chains are indented up to a cap (a 20,000-link chain would otherwise print
+        // 800 MB of spaces); past it the depth is written out.
+        let indent = if depth <= MAX_INDENT {
+            "  ".repeat(depth)
+        } else {
+            format!("{}[depth {depth}] ", "  ".repeat(MAX_INDENT))
+        };
         println!(
-            "{}`- {} ({}{}) -> {}",
-            "  ".repeat(depth),
+            "{indent}`- {} ({}{}) -> {}",
             j.name,
             j.kind.as_str(),
             extra,
             m.link_name(j.child)
         );
-        print_tree(m, j.child, depth + 1);
+        let start = stack.len();
+        stack.extend(children(j.child).map(|c| (c, depth + 1)));
+        stack[start..].reverse();
     }
 }
 
@@ -277,7 +296,12 @@ fn fk(a: &FkArgs) -> anyhow::Result<ExitCode> {
         print_json(&out)?;
     } else {
         let t = out.translation;
-        println!("translation: {:.6} {:.6} {:.6}", t[0], t[1], t[2]);
+        println!(
+            "translation: {:.6} {:.6} {:.6}",
+            Num(t[0]),
+            Num(t[1]),
+            Num(t[2])
+        );
         println!("rotation:");
         for row in out.rotation {
             println!("  {:+.6} {:+.6} {:+.6}", row[0], row[1], row[2]);
@@ -298,10 +322,23 @@ pub fn parse_target(text: &str) -> anyhow::Result<Isometry3<f64>> {
     if v.iter().any(|x| !x.is_finite()) {
         bail!("target contains a value that is not finite: {text}");
     }
+    if let Some(x) = v[..3]
+        .iter()
+        .find(|x| !model::ranges::POSITION.contains(**x))
+    {
+        bail!(
+            "target position {} is outside the physical range {}",
+            Num(*x),
+            model::ranges::POSITION
+        );
+    }
     let q = Quaternion::new(v[3], v[4], v[5], v[6]);
     let norm = q.norm();
     if (norm - 1.0).abs() > 1e-3 {
-        bail!("target quaternion has norm {norm:.6}; it must be a unit quaternion (qw qx qy qz)");
+        bail!(
+            "target quaternion has norm {:.6}; it must be a unit quaternion (qw qx qy qz)",
+            Num(norm)
+        );
     }
     Ok(Isometry3::from_parts(
         Translation3::new(v[0], v[1], v[2]),
@@ -398,7 +435,7 @@ fn ik(a: &IkArgs) -> anyhow::Result<ExitCode> {
                     "no solution within tolerance: the target is probably out of reach".into(),
                 ),
             },
-            ExitCode::from(1),
+            ExitCode::FAILURE,
         ),
         Err(e) => return Err(e.into()),
     };
@@ -418,5 +455,8 @@ fn ik(a: &IkArgs) -> anyhow::Result<ExitCode> {
             out.position_residual, out.orientation_residual, out.iterations, out.restarts
         );
     }
-    Ok(code)
+    Ok(match (&out.reason, out.found) {
+        (Some(reason), false) => no_answer(reason),
+        _ => code,
+    })
 }

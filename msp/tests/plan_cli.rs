@@ -1,6 +1,7 @@
 //! `msp plan` as a user meets it: the fold plans with a mid-motion regrasp, `--paths` carries
-//! the joint paths, an unreachable goal gives `found: false` with the reason and exit code 1,
-//! and a broken input file gives exit code 2 (never a panic).
+//! the joint paths, a grasp set that cannot reach the goal gives `found: false` with the reason
+//! and exit code 1, and bad input (a goal off the chair's limits, a broken input file) gives
+//! exit code 2 (never a panic).
 
 mod common;
 
@@ -58,13 +59,23 @@ fn paths_carry_joint_names_once_and_one_row_per_point() {
 }
 
 #[test]
-fn goal_outside_the_range_is_found_false_with_reason_and_exit_1() {
+fn goal_outside_the_range_is_bad_input_with_exit_2() {
+    // README's rule: a value off its limits is bad input (exit 2), not "no plan" (exit 1).
     let o = msp(&["plan", "--from", "0", "--to", "2.0", "--json"]);
-    assert_eq!(o.status.code(), Some(1));
-    let v = json(&o);
-    assert_eq!(v["found"], false);
-    assert!(v["reason"].as_str().unwrap().contains("outside"));
-    assert!(v["stats"].is_object());
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("--to 2 rad is outside the seat_joint range [0, 1.5]"),
+        "{err}"
+    );
+    assert!(o.stdout.is_empty(), "no report for bad input");
+    let o = msp(&["plan", "--from", "-0.5"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--from -0.5 rad is outside"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -92,6 +103,8 @@ fn a_grasp_set_that_cannot_fold_is_found_false_and_exit_1() {
     let v = json(&o);
     assert_eq!(v["found"], false);
     assert!(v["reason"].as_str().unwrap().contains("cannot do it"));
+    // The reason goes to stderr too, also when the report is JSON.
+    assert!(stderr(&o).contains("cannot do it"), "{}", stderr(&o));
     assert!(v["stats"]["counters"]["ik_calls"].as_u64().unwrap() > 0);
 }
 

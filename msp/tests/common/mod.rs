@@ -43,3 +43,22 @@ pub fn write_temp(name: &str, text: &str) -> PathBuf {
     std::fs::write(&p, text).expect("temporary file");
     p
 }
+
+/// Runs a bad-input case and asserts what every one must give: exit code 2, exactly one line on
+/// stderr starting `error:` that names each of `names`, and no panic. Returns stderr.
+pub fn bad_input(args: &[&str], names: &[&str]) -> String {
+    let o = msp(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    assert!(err.starts_with("error: "), "{args:?}: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: one line: {err}"
+    );
+    for n in names {
+        assert!(err.contains(n), "{args:?}: `{n}` not named in: {err}");
+    }
+    err
+}
