@@ -359,7 +359,8 @@ impl Ctx<'_> {
         if r.fx <= 0.0 || r.fy <= 0.0 {
             return Err(bad(format!(
                 "focal lengths must be positive (fx = {}, fy = {})",
-                r.fx, r.fy
+                Num(r.fx),
+                Num(r.fy)
             )));
         }
         if r.width == 0 || r.height == 0 {

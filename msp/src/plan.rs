@@ -331,15 +331,7 @@ pub fn start_state(
                     .join(", ")
             );
         };
-        if joint_kind(&setup.robot, &name) == Some(JointKind::Continuous)
-            && !model::ranges::ANGLE.contains(value)
-        {
-            bail!(
-                "--start-joints: `{name}` (continuous) value {} is outside {}",
-                Num(value),
-                model::ranges::ANGLE
-            );
-        }
+        crate::urdf::check_continuous_value(&setup.robot, "--start-joints", &name, value)?;
         robot[arm * ARM_DOF + k] = value;
     }
     for (i, c) in chains.iter().enumerate() {

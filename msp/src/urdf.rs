@@ -111,6 +111,27 @@ pub fn parse_named_values(text: &str) -> anyhow::Result<Vec<(String, f64)>> {
     Ok(out)
 }
 
+/// Refuses a value of a continuous joint outside [`model::ranges::ANGLE`] (the URDF gives such a
+/// joint no limits, so the limit check alone would accept 1e300 rad), naming `flag`.
+pub fn check_continuous_value(
+    m: &RobotModel,
+    flag: &str,
+    name: &str,
+    value: f64,
+) -> anyhow::Result<()> {
+    let continuous = m
+        .joint_by_name(name)
+        .is_ok_and(|j| j.kind == JointKind::Continuous);
+    if continuous && !model::ranges::ANGLE.contains(value) {
+        bail!(
+            "{flag}: `{name}` (continuous) value {} is outside {}",
+            Num(value),
+            model::ranges::ANGLE
+        );
+    }
+    Ok(())
+}
+
 fn parse_numbers(text: &str) -> anyhow::Result<Vec<f64>> {
     text.split(|c: char| c == ',' || c.is_whitespace())
         .filter(|s| !s.is_empty())
@@ -282,8 +303,13 @@ fn print_tree(m: &RobotModel, root: model::LinkId) {
 fn fk(a: &FkArgs) -> anyhow::Result<ExitCode> {
     let m = load(&a.file)?;
     let named = parse_named_values(&a.joints)?;
-    let q = m.configuration_from_named(named.iter().map(|(n, v)| (n.as_str(), *v)))?;
-    m.check_configuration(&q)?;
+    for (n, v) in &named {
+        check_continuous_value(&m, "--joints", n, *v)?;
+    }
+    let q = m
+        .configuration_from_named(named.iter().map(|(n, v)| (n.as_str(), *v)))
+        .context("--joints")?;
+    m.check_configuration(&q).context("--joints")?;
     let tip = m.link_id(&a.tip)?;
     let base = match &a.base {
         Some(b) => m.link_id(b)?,
@@ -393,6 +419,10 @@ fn ik(a: &IkArgs) -> anyhow::Result<ExitCode> {
                 chain.variable_names()[i]
             );
         }
+        for (n, v) in chain.variable_names().iter().zip(&seed) {
+            check_continuous_value(&m, "--seed", n, *v)?;
+        }
+        chain.check(&seed).context("--seed")?;
     } else {
         for (s, l) in seed.iter_mut().zip(chain.limits()) {
             *s = s.clamp(l.lower, l.upper);

@@ -112,19 +112,34 @@ fn huge_values_on_the_command_line_are_refused_compactly() {
     let err = bad_input(&["plan", "--to", "-1e300"], &["--to", "-1e300"]);
     assert!(err.len() < 300, "{err}");
     bad_input(&ik_args("1e308 0 0 1 0 0 0"), &["target position", "1e308"]);
-    let err = bad_input(
-        &[
+    let mut seeded = ik_args("0.5 0.2 1.0 1 0 0 0");
+    seeded.extend(["--seed", "l_elbow_flex_joint=1e308"]);
+    bad_input(
+        &seeded,
+        &["--seed", "l_elbow_flex_joint", "1e308", "limits"],
+    );
+    for (joints, names) in [
+        (
+            "l_forearm_roll_joint=1e300",
+            ["--joints", "l_forearm_roll_joint", "continuous", "1e300"],
+        ),
+        (
+            "l_elbow_flex_joint=1e308",
+            ["--joints", "l_elbow_flex_joint", "1e308", "limits"],
+        ),
+    ] {
+        let fk = [
             "urdf",
             "fk",
             "assets/pr2.urdf",
             "--tip",
             "l_gripper_tool_frame",
             "--joints",
-            "l_elbow_flex_joint=1e308",
-        ],
-        &["l_elbow_flex_joint", "1e308", "limits"],
-    );
-    assert!(err.len() < 300, "{err}");
+            joints,
+        ];
+        let err = bad_input(&fk, &names);
+        assert!(err.len() < 300, "{err}");
+    }
 }
 
 #[test]
