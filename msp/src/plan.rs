@@ -20,15 +20,12 @@ use model::{JointKind, RobotModel};
 use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ARMS, ARM_DOF};
 use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
 use planner::{
-    Attachment, Failure, GraspId, Plan, SearchConfig, SearchKind, SearchOutcome, SearchStats,
-    Stance, WorldState,
+    Attachment, Domain, Failure, GraspId, Plan, SearchConfig, SearchKind, SearchOutcome,
+    SearchStats, Stance, WorldState,
 };
 use serde::Serialize;
 
 use crate::output::{no_answer, positive_count};
-
-/// The grippers as `--start-grasps` names them, in the chair domain's order.
-const ARM_NAMES: [&str; ARMS] = ["left", "right"];
 
 /// Which canned task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -370,7 +367,7 @@ pub fn start_state(
         if dp > tol.position_tolerance || da > tol.orientation_tolerance {
             bail!(
                 "--start-grasps: the {} arm does not hold `{name}` at chair angle {:.3} rad: its tool frame is {:.4} m and {:.4} rad from the grasp pose (tolerance {} m, {} rad)",
-                ARM_NAMES[arm],
+                domain.gripper_names()[arm],
                 Num(chair),
                 Num(dp),
                 Num(da),
@@ -390,14 +387,18 @@ fn joint_kind(robot: &RobotModel, name: &str) -> Option<JointKind> {
 /// Parses `left=GRASP,right=GRASP` into grasp indices.
 fn start_grasps(text: &str, domain: &ChairDomain) -> anyhow::Result<[Option<GraspId>; ARMS]> {
     let grasps = &domain.setup().grasps;
+    let arm_names = domain.gripper_names();
     let mut held = [None; ARMS];
     for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let Some((arm, grasp)) = item.split_once('=') else {
             bail!("--start-grasps: `{item}` is not ARM=GRASP (ARM is left or right)");
         };
         let (arm, grasp) = (arm.trim(), grasp.trim());
-        let Some(i) = ARM_NAMES.iter().position(|a| *a == arm) else {
-            bail!("--start-grasps: unknown arm `{arm}` (left or right)");
+        let Some(i) = arm_names.iter().position(|a| a == arm) else {
+            bail!(
+                "--start-grasps: unknown arm `{arm}` ({})",
+                arm_names.join(" or ")
+            );
         };
         if held[i].is_some() {
             bail!("--start-grasps: the {arm} arm is given twice");

@@ -88,8 +88,9 @@ pub fn run(cmd: &UrdfCommand) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// Loads a URDF; the model's errors name the file already (`ModelError::Io`, `InFile`).
 fn load(file: &PathBuf) -> anyhow::Result<RobotModel> {
-    RobotModel::from_urdf_file(file).with_context(|| format!("loading {}", file.display()))
+    Ok(RobotModel::from_urdf_file(file)?)
 }
 
 /// Parses `NAME=VALUE,NAME=VALUE` pairs.
