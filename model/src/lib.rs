@@ -19,6 +19,7 @@ pub mod ik;
 pub mod kinematics;
 pub mod lint;
 pub mod math;
+pub mod ranges;
 pub mod scene;
 pub mod tree;
 

@@ -17,13 +17,13 @@ pub fn finite_iso(p: &Isometry3<f64>) -> bool {
 
 /// An angle (rad) wrapped into `(-π, π]`: the same direction, the short way round.
 pub fn wrap_angle(a: f64) -> f64 {
+    // The inverse kinematics' original formula, kept bit for bit: plans depend on its rounding.
     let two_pi = std::f64::consts::TAU;
-    let r = a.rem_euclid(two_pi);
-    if r > std::f64::consts::PI {
-        r - two_pi
-    } else {
-        r
+    let mut r = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+    if r <= -std::f64::consts::PI {
+        r += two_pi;
     }
+    r
 }
 
 #[cfg(test)]

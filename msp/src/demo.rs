@@ -111,6 +111,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             seed: 1,
             time_limit_ms: 60_000,
             render: None,
+            start: crate::plan::StartArgs::default(),
         };
         let rep = crate::plan::plan_report(&plan_args)?;
         if !args.json {
@@ -146,7 +147,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     Ok(if ok {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        crate::output::no_answer("the fold and the unfold were not both planned and valid")
     })
 }
 

@@ -158,13 +158,12 @@ pub fn run_estimate(args: &EstimateArgs) -> anyhow::Result<ExitCode> {
     if failed.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
-        eprintln!(
+        Ok(crate::output::no_answer(&format!(
             "{} of {} frames gave no estimate:\n  {}",
             failed.len(),
             report.frames.len(),
             failed.join("\n  ")
-        );
-        Ok(ExitCode::from(1))
+        )))
     }
 }
 

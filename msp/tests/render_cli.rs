@@ -63,6 +63,8 @@ fn decode(path: &Path) -> Picture {
 }
 
 fn temp_png(name: &str) -> PathBuf {
+    // Any file of this test run, in its own directory.
+
     let dir = std::env::temp_dir().join(format!("msp-render-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
@@ -287,7 +289,25 @@ fn the_grasp_json_agrees_with_the_planner_for_every_grasp_and_angle() {
 #[test]
 fn nothing_is_drawn_without_a_plan_and_an_unwritable_picture_is_bad_input() {
     let file = temp_png("none.png");
-    let o = msp(&["plan", "--to", "2.0", "--render", file.to_str().unwrap()]);
+    // A well-formed request with no answer: without the grasps from below nothing can hold the
+    // seat at the folded angle.
+    let text = std::fs::read_to_string(root().join("assets/chair_grasps.toml")).unwrap();
+    let mut kept = String::new();
+    for block in text.split("[[grasp]]").skip(1) {
+        if !block.contains("bottom") {
+            kept.push_str("[[grasp]]");
+            kept.push_str(block);
+        }
+    }
+    let grasps = temp_png("no_bottom.toml");
+    std::fs::write(&grasps, kept).unwrap();
+    let o = msp(&[
+        "plan",
+        "--grasps",
+        grasps.to_str().unwrap(),
+        "--render",
+        file.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(!file.exists());
     assert!(stderr(&o).contains("not drawn"), "{}", stderr(&o));
