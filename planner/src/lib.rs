@@ -31,6 +31,7 @@ pub mod state;
 pub mod store;
 pub mod toy;
 pub mod validate;
+pub mod wire;
 
 pub use domain::{Action, Candidate, Counters, Domain, RequestError};
 pub use plan::{Plan, PlanStep, StepKind};

@@ -1,0 +1,204 @@
+//! The executor's one configuration type: loop period, the acceleration and jerk limits (the
+//! URDF gives positions and velocities, see [`crate::limits`]), the path tube, the gripper
+//! handling and every divergence threshold.
+
+use std::time::Duration;
+
+/// Acceleration and jerk limit of one joint (rad/s², rad/s³, or m/s², m/s³).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointDynamics {
+    /// Largest |acceleration|.
+    pub acceleration: f64,
+    /// Largest |jerk|.
+    pub jerk: f64,
+}
+
+/// Gripper handling of grasp and release steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GripperConfig {
+    /// Opening commanded to open a gripper (m).
+    pub open: f64,
+    /// Opening commanded to close a gripper on a grasp (m; below any object's width, the effort
+    /// limit stops the fingers on the object).
+    pub closed: f64,
+    /// Effort limit of the command (N).
+    pub effort: f64,
+    /// Time given to the fingers after a command before the state is checked (s).
+    pub settle_s: f64,
+    /// A gripper whose opening is below this after closing has closed on nothing (m).
+    pub empty_below: f64,
+}
+
+/// Divergence thresholds, each with the reason it reports ([`crate::Reason`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonitorConfig {
+    /// Largest |measured - commanded| of any joint (rad or m) before it counts as tracking error.
+    pub tracking_error: f64,
+    /// Consecutive cycles above [`Self::tracking_error`] that make a divergence.
+    pub tracking_cycles: u32,
+    /// Largest |estimated - expected| chair angle (rad).
+    pub chair_error: f64,
+    /// Consecutive cycles (with a fresh estimate) above [`Self::chair_error`] that make a
+    /// divergence.
+    pub chair_cycles: u32,
+    /// Cycles without a new joint state after which the arms are stopped at once.
+    pub joint_state_timeout_cycles: u32,
+    /// A chair estimate older than this (its own age plus the time since it arrived, s), or
+    /// flagged stale, is stale: no chair step starts on it.
+    pub chair_max_age_s: f64,
+    /// Cycles a chair step waits for a fresh estimate before it gives up and replans.
+    pub chair_wait_cycles: u32,
+}
+
+/// Everything the executor is configured with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExecutorConfig {
+    /// Control period (default 1 ms).
+    pub period: Duration,
+    /// Acceleration and jerk limits of every joint without an override.
+    pub dynamics: JointDynamics,
+    /// Per-joint overrides, by the joint's name in the robot model.
+    pub dynamics_overrides: Vec<(String, JointDynamics)>,
+    /// Radius of the tube around each free-arm step's polyline (joint space, Euclidean, rad)
+    /// the executed joint vector stays in.
+    pub path_tolerance: f64,
+    /// Largest distance (joint space, Euclidean) between the joints at hand-over and a new
+    /// plan's first row; a plan farther away is rejected.
+    pub start_tolerance: f64,
+    /// Gripper handling.
+    pub gripper: GripperConfig,
+    /// Divergence thresholds.
+    pub monitor: MonitorConfig,
+    /// Replans after which a divergence ends in `Fault`.
+    pub max_replans: u32,
+    /// Capacity of the telemetry queue (records; a full queue drops and counts).
+    pub telemetry_capacity: usize,
+}
+
+impl Default for ExecutorConfig {
+    fn default() -> Self {
+        ExecutorConfig {
+            period: Duration::from_millis(1),
+            // the PR2 arm controllers are run well below these; they keep a 1 rad move under
+            // a second while the jerk stays smooth at 1 kHz
+            dynamics: JointDynamics {
+                acceleration: 6.0,
+                jerk: 60.0,
+            },
+            dynamics_overrides: Vec::new(),
+            path_tolerance: 0.01,
+            start_tolerance: 0.005,
+            gripper: GripperConfig {
+                open: 0.085,
+                closed: 0.0,
+                effort: 50.0,
+                settle_s: 0.3,
+                empty_below: 0.004,
+            },
+            monitor: MonitorConfig {
+                tracking_error: 0.05,
+                tracking_cycles: 5,
+                chair_error: 0.08,
+                chair_cycles: 3,
+                joint_state_timeout_cycles: 10,
+                chair_max_age_s: 0.2,
+                chair_wait_cycles: 500,
+            },
+            max_replans: 3,
+            telemetry_capacity: 8192,
+        }
+    }
+}
+
+/// A configuration value that cannot be used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ConfigError {
+    /// A value that must be positive and finite is not.
+    #[error("config `{name}` must be positive and finite, it is {value}")]
+    NotPositive {
+        /// The field.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A count that must be at least 1 is 0.
+    #[error("config `{0}` must be at least 1")]
+    ZeroCount(&'static str),
+    /// A dynamics override names a joint the robot model does not have.
+    #[error("dynamics override for `{0}`, which is not a joint variable of the robot model")]
+    UnknownJoint(String),
+    /// A joint's URDF velocity limit is missing or not positive.
+    #[error(
+        "joint `{joint}` has velocity limit {value} in the URDF; the executor needs a positive one"
+    )]
+    NoVelocityLimit {
+        /// The joint.
+        joint: String,
+        /// Its limit.
+        value: f64,
+    },
+    /// The robot has more joints than a message carries.
+    #[error("the robot has {0} joint variables, messages carry at most {max}", max = ipc_types::capacity::MAX_JOINTS)]
+    TooManyJoints(usize),
+    /// The closure model does not fit the robot or chair.
+    #[error("closure model: {0}")]
+    Closure(String),
+}
+
+impl ExecutorConfig {
+    /// Checks every value; the executor is built only from a valid configuration.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |name: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::NotPositive { name, value })
+            }
+        };
+        positive("period", self.period.as_secs_f64())?;
+        positive("dynamics.acceleration", self.dynamics.acceleration)?;
+        positive("dynamics.jerk", self.dynamics.jerk)?;
+        for (_, d) in &self.dynamics_overrides {
+            positive("dynamics_overrides.acceleration", d.acceleration)?;
+            positive("dynamics_overrides.jerk", d.jerk)?;
+        }
+        positive("path_tolerance", self.path_tolerance)?;
+        positive("start_tolerance", self.start_tolerance)?;
+        positive("gripper.open", self.gripper.open)?;
+        positive("gripper.effort", self.gripper.effort)?;
+        positive("gripper.settle_s", self.gripper.settle_s)?;
+        positive("gripper.empty_below", self.gripper.empty_below)?;
+        if !(self.gripper.closed.is_finite() && self.gripper.closed >= 0.0) {
+            return Err(ConfigError::NotPositive {
+                name: "gripper.closed",
+                value: self.gripper.closed,
+            });
+        }
+        let m = &self.monitor;
+        positive("monitor.tracking_error", m.tracking_error)?;
+        positive("monitor.chair_error", m.chair_error)?;
+        positive("monitor.chair_max_age_s", m.chair_max_age_s)?;
+        for (name, n) in [
+            ("monitor.tracking_cycles", m.tracking_cycles),
+            ("monitor.chair_cycles", m.chair_cycles),
+            (
+                "monitor.joint_state_timeout_cycles",
+                m.joint_state_timeout_cycles,
+            ),
+            ("monitor.chair_wait_cycles", m.chair_wait_cycles),
+        ] {
+            if n == 0 {
+                return Err(ConfigError::ZeroCount(name));
+            }
+        }
+        if self.telemetry_capacity == 0 {
+            return Err(ConfigError::ZeroCount("telemetry_capacity"));
+        }
+        Ok(())
+    }
+
+    /// The period in seconds.
+    pub fn dt(&self) -> f64 {
+        self.period.as_secs_f64()
+    }
+}

@@ -1,0 +1,986 @@
+//! The executor's cycle and state machine:
+//! `Idle -> Executing(step i) -> Stopping -> Replanning -> Executing(new plan) | Fault`, with
+//! `Done` after the last step.
+//!
+//! Each [`Executor::cycle`] reads the latest inputs (whatever arrived, never waiting), runs the
+//! divergence monitor, advances the state machine, writes the joint and gripper commands, the
+//! status and (on entering `Replanning`) a plan request, and pushes telemetry into the
+//! lock-free queue. Every transition is logged with its [`Reason`] and cycle number. After
+//! [`Executor::new`] a cycle allocates nothing: plans are handed over by swapping boxes, and
+//! every buffer a path needs is sized from the `ipc_types` capacities at construction.
+
+use ipc_types::capacity::{MAX_GRIPPERS, MAX_JOINTS, MAX_PLANNED_JOINTS, PLAN_ROW_LEN};
+use ipc_types::{
+    ChairEstimate, DivergenceKind, ExecutorState, ExecutorStatus, GripperCommand, GripperSetpoint,
+    GripperState, JointCommand, JointState, Message, Plan, PlanRequest, PlanStatus, StepKind,
+    NO_GRASP,
+};
+use model::RobotModel;
+
+use crate::closure::ClosureModel;
+use crate::config::{ConfigError, ExecutorConfig};
+use crate::limits::Limits;
+use crate::path::{Bounds, ChairPath, FreePath, PathError, Row};
+use crate::profile::Generator;
+use crate::telemetry::{CycleRecord, Record, StepEnd, TelemetryQueue, Transition};
+
+/// The executor's state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum State {
+    /// No plan: hold still.
+    Idle,
+    /// Running step `step` of the plan.
+    Executing {
+        /// Step index.
+        step: u32,
+    },
+    /// Jerk-limited stop to zero velocity after a divergence.
+    Stopping,
+    /// Stopped, a plan request sent, waiting for the plan.
+    Replanning,
+    /// The plan is done: hold still.
+    Done,
+    /// Replanning failed or attempts are exhausted (or the joints are not measured): hold still.
+    Fault,
+}
+
+impl State {
+    /// The wire code of the status message.
+    pub fn wire(self) -> ExecutorState {
+        match self {
+            State::Idle => ExecutorState::Idle,
+            State::Executing { .. } => ExecutorState::Executing,
+            State::Stopping => ExecutorState::Stopping,
+            State::Replanning => ExecutorState::WaitingForPlan,
+            State::Done => ExecutorState::Done,
+            State::Fault => ExecutorState::Failed,
+        }
+    }
+}
+
+/// Why a plan was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Rejection {
+    /// It failed validation.
+    Invalid,
+    /// It answers another request.
+    WrongRequest,
+    /// A planned joint is not a joint of the robot.
+    UnknownJoint,
+    /// Its first row is farther than `start_tolerance` from the current joints.
+    StartMismatch,
+    /// It has no steps.
+    Empty,
+}
+
+/// Why a transition happened (divergences are the ones [`Reason::divergence`] maps).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Reason {
+    /// A plan was accepted.
+    PlanAccepted,
+    /// A step finished; the next begins.
+    StepDone,
+    /// The last step finished.
+    PlanDone,
+    /// A joint stayed farther than the threshold from its command for N cycles.
+    TrackingError,
+    /// The chair estimate left the expected angle while nobody moved it.
+    ChairMoved,
+    /// During a chair step the estimate did not follow the commanded angle (a grasp that
+    /// holds nothing).
+    ChairNotFollowing,
+    /// A gripper closed on nothing (fully closed, or not holding).
+    GraspEmpty,
+    /// No joint state for K cycles: stopped at once.
+    StaleJointState,
+    /// A chair step waited too long for a fresh chair estimate.
+    StaleChairEstimate,
+    /// The stop is complete: the plan request is sent.
+    StopComplete,
+    /// A start was asked for ([`Executor::request_plan`]).
+    Start,
+    /// The planner answered with a status other than `Ok`.
+    PlanFailed(u8),
+    /// A plan was refused.
+    PlanRejected(Rejection),
+    /// Divergences used up the replans allowed.
+    AttemptsExhausted,
+    /// A step's path could not be parameterised.
+    BadPath,
+}
+
+impl Reason {
+    /// The divergence kind of the status message (None for reasons that are not divergences).
+    /// A stale joint state has no code of its own there and is reported as invalid input.
+    pub fn divergence(self) -> DivergenceKind {
+        match self {
+            Reason::TrackingError => DivergenceKind::TrackingError,
+            Reason::ChairMoved => DivergenceKind::ChairMismatch,
+            Reason::ChairNotFollowing | Reason::GraspEmpty => DivergenceKind::GraspFailed,
+            Reason::StaleChairEstimate => DivergenceKind::StaleEstimate,
+            Reason::StaleJointState => DivergenceKind::InvalidInput,
+            _ => DivergenceKind::None,
+        }
+    }
+}
+
+/// What arrived since the last cycle (each `None` when nothing new came).
+#[derive(Default)]
+pub struct Inputs<'a> {
+    /// The latest joint state.
+    pub joints: Option<&'a JointState>,
+    /// The latest gripper state.
+    pub grippers: Option<&'a GripperState>,
+    /// The latest chair estimate.
+    pub chair: Option<&'a ChairEstimate>,
+    /// A new plan. If the executor takes it, it swaps its previous plan box into this one
+    /// (no copy, no allocation).
+    pub plan: Option<&'a mut Box<Plan>>,
+}
+
+/// What a cycle produces.
+pub struct Outputs {
+    /// The joint command (every robot joint).
+    pub joints: JointCommand,
+    /// The gripper command.
+    pub grippers: GripperCommand,
+    /// The status.
+    pub status: ExecutorStatus,
+    /// The plan request, valid when [`Outputs::request_ready`] is set this cycle.
+    pub request: PlanRequest,
+    /// Set in the cycle a new plan request is made.
+    pub request_ready: bool,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Outputs {
+            joints: JointCommand::default(),
+            grippers: GripperCommand::default(),
+            status: ExecutorStatus::default(),
+            request: PlanRequest::default(),
+            request_ready: false,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// Gripper command given at `t0` (step time); the state is checked at `t0 + settle`.
+    Gripper { t0: f64, close: bool },
+    /// Following the step's free path, started at step time `t0`.
+    Free { t0: f64 },
+    /// Waiting for a fresh chair estimate before a chair step.
+    WaitChair { since: u64 },
+    /// Following the chair path, started at step time `t0`.
+    Chair { t0: f64 },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Active {
+    None,
+    Free,
+    Chair,
+}
+
+/// The executor. Build it at start-up; then call [`Executor::cycle`] once per period.
+pub struct Executor {
+    cfg: ExecutorConfig,
+    dt: f64,
+    limits: Limits,
+    n_robot: usize,
+    n_grippers: usize,
+    gen: Generator,
+    plan: Box<Plan>,
+    joint_ids: [usize; MAX_PLANNED_JOINTS],
+    bounds: Bounds,
+    free: FreePath,
+    chair: ChairPath,
+    closure: Option<ClosureModel>,
+    state: State,
+    step: usize,
+    step_cycle: u64,
+    phase: Phase,
+    active: Active,
+    /// Step time at which the current motion's stop began.
+    stop_t0: f64,
+    planned_s: f64,
+    cmd_q: [f64; MAX_JOINTS],
+    cmd_v: [f64; MAX_JOINTS],
+    cmd_a: [f64; MAX_JOINTS],
+    prev_q: [f64; MAX_JOINTS],
+    chair_cmd: f64,
+    prev_chair_cmd: f64,
+    grip: [GripperSetpoint; MAX_GRIPPERS],
+    held: [Option<u32>; MAX_GRIPPERS],
+    joints: JointState,
+    have_joints: bool,
+    joints_age: u32,
+    gripper_state: GripperState,
+    chair_est: ChairEstimate,
+    chair_rx_cycle: Option<u64>,
+    tracking_count: u32,
+    chair_count: u32,
+    goal: f64,
+    request_id: u64,
+    replans: u32,
+    requested: u32,
+    last_divergence: DivergenceKind,
+    pending_request: bool,
+    telemetry: TelemetryQueue,
+    dropped: u64,
+    tracking_error: f64,
+    chair_error: f64,
+    closure_error: [f64; MAX_GRIPPERS],
+    cycle: u64,
+}
+
+impl std::fmt::Debug for Executor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Executor")
+            .field("state", &self.state)
+            .field("cycle", &self.cycle)
+            .finish_non_exhaustive()
+    }
+}
+
+fn row() -> Row {
+    [0.0; MAX_PLANNED_JOINTS]
+}
+
+impl Executor {
+    /// Builds the executor for `robot` (joint order and URDF limits) with `grippers` grippers
+    /// and the current joint positions `initial` (held until a plan arrives). Everything the
+    /// loop needs is allocated here.
+    pub fn new(
+        cfg: ExecutorConfig,
+        robot: &RobotModel,
+        grippers: usize,
+        initial: &[f64],
+        closure: Option<ClosureModel>,
+        telemetry: TelemetryQueue,
+    ) -> Result<Executor, ConfigError> {
+        cfg.validate()?;
+        let limits = Limits::new(robot, &cfg)?;
+        if grippers > MAX_GRIPPERS {
+            return Err(ConfigError::Closure(format!(
+                "{grippers} grippers, messages carry at most {MAX_GRIPPERS}"
+            )));
+        }
+        if initial.len() != limits.len() {
+            return Err(ConfigError::TooManyJoints(initial.len()));
+        }
+        let mut cmd_q = [0.0; MAX_JOINTS];
+        cmd_q[..initial.len()].copy_from_slice(initial);
+        let open = GripperSetpoint {
+            opening: cfg.gripper.open,
+            max_effort: cfg.gripper.effort,
+        };
+        Ok(Executor {
+            dt: cfg.dt(),
+            n_robot: limits.len(),
+            limits,
+            n_grippers: grippers,
+            gen: Generator::new(),
+            plan: Plan::new_boxed(),
+            joint_ids: [0; MAX_PLANNED_JOINTS],
+            bounds: Bounds {
+                n: 0,
+                lower: row(),
+                upper: row(),
+                velocity: row(),
+                acceleration: row(),
+                jerk: row(),
+            },
+            free: FreePath::new(),
+            chair: ChairPath::new(),
+            closure,
+            state: State::Idle,
+            step: 0,
+            step_cycle: 0,
+            phase: Phase::Free { t0: 0.0 },
+            active: Active::None,
+            stop_t0: 0.0,
+            planned_s: 0.0,
+            cmd_q,
+            cmd_v: [0.0; MAX_JOINTS],
+            cmd_a: [0.0; MAX_JOINTS],
+            prev_q: cmd_q,
+            chair_cmd: 0.0,
+            prev_chair_cmd: 0.0,
+            grip: [open; MAX_GRIPPERS],
+            held: [None; MAX_GRIPPERS],
+            joints: JointState::default(),
+            have_joints: false,
+            joints_age: 0,
+            gripper_state: GripperState::default(),
+            chair_est: ChairEstimate::default(),
+            chair_rx_cycle: None,
+            tracking_count: 0,
+            chair_count: 0,
+            goal: 0.0,
+            request_id: 0,
+            replans: 0,
+            requested: 0,
+            last_divergence: DivergenceKind::None,
+            pending_request: false,
+            telemetry,
+            dropped: 0,
+            tracking_error: 0.0,
+            chair_error: 0.0,
+            closure_error: [0.0; MAX_GRIPPERS],
+            cycle: 0,
+            cfg,
+        })
+    }
+
+    /// The state.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ExecutorConfig {
+        &self.cfg
+    }
+
+    /// The limits in use (robot joint order).
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// What the executor believes each gripper holds.
+    pub fn held(&self) -> &[Option<u32>] {
+        &self.held[..self.n_grippers]
+    }
+
+    /// The active plan.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// Telemetry records dropped because the queue was full.
+    pub fn dropped_records(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Asks for a first plan to `goal` (the request goes out on the next cycle).
+    pub fn request_plan(&mut self, goal: f64) {
+        self.goal = goal;
+        self.replans = 0;
+        self.pending_request = true;
+    }
+
+    fn push(&mut self, r: Record) {
+        if self.telemetry.push(r).is_err() {
+            self.dropped += 1;
+        }
+    }
+
+    fn transition(&mut self, to: State, reason: Reason) {
+        let from = self.state;
+        self.state = to;
+        let d = reason.divergence();
+        if d != DivergenceKind::None {
+            self.last_divergence = d;
+        }
+        self.push(Record::Transition(Transition {
+            cycle: self.cycle,
+            from,
+            to,
+            reason,
+        }));
+    }
+
+    fn chair_fresh(&self) -> bool {
+        let Some(rx) = self.chair_rx_cycle else {
+            return false;
+        };
+        let age = self.chair_est.age + (self.cycle - rx) as f64 * self.dt;
+        !self.chair_est.is_stale() && age <= self.cfg.monitor.chair_max_age_s
+    }
+
+    fn read_inputs(&mut self, inputs: &Inputs<'_>) {
+        match inputs.joints {
+            Some(js) if js.len() == self.n_robot && js.validate().is_ok() => {
+                self.joints = *js;
+                self.have_joints = true;
+                self.joints_age = 0;
+            }
+            _ => self.joints_age = self.joints_age.saturating_add(1),
+        }
+        if let Some(g) = inputs.grippers {
+            if g.validate().is_ok() {
+                self.gripper_state = *g;
+            }
+        }
+        if let Some(c) = inputs.chair {
+            if c.validate().is_ok() {
+                self.chair_est = *c;
+                self.chair_rx_cycle = Some(self.cycle);
+            }
+        }
+    }
+
+    /// Copies the plan's joint ids and limits; checks it against the robot and the current
+    /// command.
+    fn check_plan(&mut self, plan: &Plan) -> Result<(), Rejection> {
+        if plan.validate().is_err() {
+            return Err(Rejection::Invalid);
+        }
+        if plan.steps().is_empty() {
+            return Err(Rejection::Empty);
+        }
+        let ids = plan.joint_ids();
+        if ids.iter().any(|&i| i as usize >= self.n_robot) {
+            return Err(Rejection::UnknownJoint);
+        }
+        let first = plan.steps()[0].first_point as usize;
+        let row0 = &plan.points[first];
+        let mut d2 = 0.0;
+        for (k, &id) in ids.iter().enumerate() {
+            d2 += (row0[k] - self.cmd_q[id as usize]).powi(2);
+        }
+        if d2.sqrt() > self.cfg.start_tolerance {
+            return Err(Rejection::StartMismatch);
+        }
+        Ok(())
+    }
+
+    fn take_plan(&mut self, slot: &mut Box<Plan>) {
+        std::mem::swap(&mut self.plan, slot);
+        let ids = self.plan.joint_ids();
+        let n = ids.len();
+        self.bounds.n = n;
+        for (k, &id) in ids.iter().enumerate() {
+            let i = id as usize;
+            self.joint_ids[k] = i;
+            self.bounds.lower[k] = self.limits.lower[i];
+            self.bounds.upper[k] = self.limits.upper[i];
+            self.bounds.velocity[k] = self.limits.velocity[i];
+            self.bounds.acceleration[k] = self.limits.acceleration[i];
+            self.bounds.jerk[k] = self.limits.jerk[i];
+        }
+        if let Some(last) = self.plan.steps().last() {
+            if self.state == State::Idle || self.state == State::Done {
+                self.goal = last.chair_to;
+            }
+        }
+        self.chair_cmd = self.plan.steps()[0].chair_from;
+    }
+
+    fn handle_plan(&mut self, slot: &mut Box<Plan>) {
+        let accepting = match self.state {
+            State::Idle | State::Done => true,
+            State::Replanning => true,
+            _ => false,
+        };
+        if !accepting {
+            return;
+        }
+        if self.state == State::Replanning && slot.request_id != self.request_id {
+            let r = Reason::PlanRejected(Rejection::WrongRequest);
+            self.push(Record::Transition(Transition {
+                cycle: self.cycle,
+                from: self.state,
+                to: self.state,
+                reason: r,
+            }));
+            return;
+        }
+        if slot.status() != Some(PlanStatus::Ok) {
+            if self.state == State::Replanning {
+                self.transition(State::Fault, Reason::PlanFailed(slot.status));
+            }
+            return;
+        }
+        match self.check_plan(slot) {
+            Ok(()) => {
+                self.take_plan(slot);
+                self.start_step(0, Reason::PlanAccepted);
+            }
+            Err(r) => {
+                let to = if self.state == State::Replanning {
+                    State::Fault
+                } else {
+                    self.state
+                };
+                self.transition(to, Reason::PlanRejected(r));
+            }
+        }
+    }
+
+    fn current_planned(&self) -> Row {
+        let mut r = row();
+        for k in 0..self.bounds.n {
+            r[k] = self.cmd_q[self.joint_ids[k]];
+        }
+        r
+    }
+
+    fn step_rows(&self, s: usize) -> (usize, usize) {
+        let st = &self.plan.steps()[s];
+        (st.first_point as usize, st.point_count as usize)
+    }
+
+    fn prepare_free(&mut self, s: usize) -> Result<f64, PathError> {
+        let (first, count) = self.step_rows(s);
+        let start = self.current_planned();
+        let rows = &self.plan.points[first..first + count];
+        self.free.prepare(
+            &start,
+            rows,
+            &self.bounds,
+            self.cfg.path_tolerance - self.cfg.start_tolerance,
+            &mut self.gen,
+        )
+    }
+
+    /// Enters step `s` (or `Done` after the last one) in this cycle.
+    fn start_step(&mut self, s: usize, reason: Reason) {
+        if s >= self.plan.steps().len() {
+            self.active = Active::None;
+            self.transition(State::Done, Reason::PlanDone);
+            return;
+        }
+        self.step = s;
+        self.step_cycle = self.cycle;
+        self.tracking_count = 0;
+        self.chair_count = 0;
+        let st = self.plan.steps()[s];
+        self.chair_cmd = st.chair_from;
+        let kind = st.kind().unwrap_or(StepKind::MoveArm);
+        let result = match kind {
+            StepKind::Grasp | StepKind::MoveArm => self.prepare_free(s).map(|d| {
+                self.phase = Phase::Free { t0: 0.0 };
+                self.active = Active::Free;
+                d + if kind == StepKind::Grasp {
+                    self.cfg.gripper.settle_s
+                } else {
+                    0.0
+                }
+            }),
+            StepKind::Release => {
+                // open first; the back-off path is prepared when the gripper has settled
+                self.phase = Phase::Gripper {
+                    t0: 0.0,
+                    close: false,
+                };
+                self.active = Active::None;
+                if let Some(a) = st.arm() {
+                    self.set_gripper(a as usize, false);
+                }
+                // the duration is completed once the path is prepared
+                Ok(self.cfg.gripper.settle_s)
+            }
+            StepKind::MoveObject => {
+                self.phase = Phase::WaitChair { since: self.cycle };
+                self.active = Active::None;
+                Ok(0.0)
+            }
+        };
+        self.transition(State::Executing { step: s as u32 }, reason);
+        match result {
+            Ok(d) => self.planned_s = d,
+            Err(_) => self.transition(State::Fault, Reason::BadPath),
+        }
+    }
+
+    fn set_gripper(&mut self, g: usize, close: bool) {
+        if g < self.n_grippers {
+            self.grip[g].opening = if close {
+                self.cfg.gripper.closed
+            } else {
+                self.cfg.gripper.open
+            };
+        }
+    }
+
+    fn finish_step(&mut self) {
+        let executed = (self.cycle - self.step_cycle) as f64 * self.dt;
+        self.push(Record::StepEnd(StepEnd {
+            cycle: self.cycle,
+            step: self.step as u32,
+            planned_s: self.planned_s,
+            executed_s: executed,
+        }));
+        self.start_step(self.step + 1, Reason::StepDone);
+    }
+
+    /// Writes the planned joints of a setpoint into the robot command.
+    fn command(&mut self, q: &Row, v: &Row, a: &Row) {
+        for k in 0..self.bounds.n {
+            let i = self.joint_ids[k];
+            self.cmd_q[i] = q[k];
+            self.cmd_v[i] = v[k];
+            self.cmd_a[i] = a[k];
+        }
+    }
+
+    fn hold(&mut self) {
+        self.cmd_v[..self.n_robot].fill(0.0);
+        self.cmd_a[..self.n_robot].fill(0.0);
+    }
+
+    /// Advances the current step by one cycle (at step time `tau`).
+    fn advance(&mut self, tau: f64) {
+        let st = self.plan.steps()[self.step];
+        let kind = st.kind().unwrap_or(StepKind::MoveArm);
+        let (mut q, mut v, mut a) = (row(), row(), row());
+        match self.phase {
+            Phase::Free { t0 } => {
+                let done = self.free.eval(tau - t0, &mut q, &mut v, &mut a);
+                self.command(&q, &v, &a);
+                if done {
+                    let t_end = t0 + self.free.duration();
+                    match kind {
+                        StepKind::Grasp => {
+                            self.active = Active::None;
+                            if let Some(g) = st.arm() {
+                                self.set_gripper(g as usize, true);
+                            }
+                            self.phase = Phase::Gripper {
+                                t0: t_end,
+                                close: true,
+                            };
+                            self.advance_gripper(tau, st);
+                        }
+                        _ => {
+                            self.active = Active::None;
+                            self.finish_step();
+                        }
+                    }
+                }
+            }
+            Phase::Gripper { .. } => {
+                self.hold();
+                self.advance_gripper(tau, st);
+            }
+            Phase::WaitChair { since } => {
+                self.hold();
+                if self.chair_fresh() {
+                    let (first, count) = self.step_rows(self.step);
+                    let start = self.current_planned();
+                    let rows = &self.plan.points[first..first + count];
+                    match self.chair.prepare(
+                        &start,
+                        rows,
+                        &self.bounds,
+                        self.cfg.path_tolerance - self.cfg.start_tolerance,
+                        &mut self.gen,
+                    ) {
+                        Ok(d) => {
+                            self.planned_s = tau + d;
+                            self.phase = Phase::Chair { t0: tau };
+                            self.active = Active::Chair;
+                            self.advance(tau);
+                        }
+                        Err(_) => self.transition(State::Fault, Reason::BadPath),
+                    }
+                } else if self.cycle - since >= u64::from(self.cfg.monitor.chair_wait_cycles) {
+                    self.diverge(Reason::StaleChairEstimate, tau);
+                }
+            }
+            Phase::Chair { t0 } => {
+                let mut theta = self.chair_cmd;
+                let done = self
+                    .chair
+                    .eval(tau - t0, &mut q, &mut v, &mut a, &mut theta);
+                self.command(&q, &v, &a);
+                self.chair_cmd = theta;
+                if done {
+                    self.active = Active::None;
+                    self.finish_step();
+                }
+            }
+        }
+    }
+
+    fn advance_gripper(&mut self, tau: f64, st: ipc_types::PlanStep) {
+        let Phase::Gripper { t0, close } = self.phase else {
+            return;
+        };
+        if tau < t0 + self.cfg.gripper.settle_s {
+            return;
+        }
+        let g = st.arm().map_or(usize::MAX, usize::from);
+        let reading = self.gripper_state.grippers().get(g).copied();
+        if close {
+            let ok = reading
+                .is_some_and(|r| r.is_holding() && r.opening >= self.cfg.gripper.empty_below);
+            if !ok {
+                self.diverge(Reason::GraspEmpty, tau);
+                return;
+            }
+            if g < MAX_GRIPPERS {
+                self.held[g] = st.grasp();
+            }
+            self.finish_step();
+        } else {
+            if g < MAX_GRIPPERS {
+                self.held[g] = None;
+            }
+            // the gripper is open: back off along the step's path
+            let t_end = t0 + self.cfg.gripper.settle_s;
+            match self.prepare_free(self.step) {
+                Ok(d) => {
+                    self.planned_s = t_end + d;
+                    self.phase = Phase::Free { t0: t_end };
+                    self.active = Active::Free;
+                    self.advance(tau);
+                }
+                Err(_) => self.transition(State::Fault, Reason::BadPath),
+            }
+        }
+    }
+
+    /// A divergence: stop (or fault when the replans are used up).
+    fn diverge(&mut self, reason: Reason, tau: f64) {
+        self.stop_t0 = tau;
+        let r = match self.active {
+            Active::Free => {
+                let t0 = match self.phase {
+                    Phase::Free { t0 } => t0,
+                    _ => 0.0,
+                };
+                self.free.begin_stop(tau - t0, &mut self.gen)
+            }
+            Active::Chair => {
+                let t0 = match self.phase {
+                    Phase::Chair { t0 } => t0,
+                    _ => 0.0,
+                };
+                self.chair.begin_stop(tau - t0, &mut self.gen)
+            }
+            Active::None => Ok(()),
+        };
+        self.transition(State::Stopping, reason);
+        if r.is_err() {
+            self.hold();
+            self.transition(State::Fault, Reason::BadPath);
+        }
+    }
+
+    fn advance_stop(&mut self, tau: f64) {
+        let (mut q, mut v, mut a) = (row(), row(), row());
+        let done = match (self.active, self.phase) {
+            (Active::Free, Phase::Free { t0 }) => {
+                let d = self.free.eval(tau - t0, &mut q, &mut v, &mut a);
+                self.command(&q, &v, &a);
+                d
+            }
+            (Active::Chair, Phase::Chair { t0 }) => {
+                let mut theta = self.chair_cmd;
+                let d = self
+                    .chair
+                    .eval(tau - t0, &mut q, &mut v, &mut a, &mut theta);
+                self.command(&q, &v, &a);
+                self.chair_cmd = theta;
+                d
+            }
+            _ => {
+                self.hold();
+                true
+            }
+        };
+        if !done {
+            return;
+        }
+        self.active = Active::None;
+        self.hold();
+        if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles || !self.have_joints {
+            self.transition(State::Fault, Reason::StaleJointState);
+        } else if self.replans >= self.cfg.max_replans {
+            self.transition(State::Fault, Reason::AttemptsExhausted);
+        } else {
+            self.replans += 1;
+            self.pending_request = true;
+            self.transition(State::Replanning, Reason::StopComplete);
+        }
+    }
+
+    fn make_request(&mut self, out: &mut Outputs) {
+        self.request_id += 1;
+        self.requested += 1;
+        let mut stance = [NO_GRASP; MAX_GRIPPERS];
+        let readings = self.gripper_state.grippers();
+        for (g, s) in stance.iter_mut().enumerate().take(self.n_grippers) {
+            // a grasp counts as held only if the gripper still reports holding
+            let holding = readings.get(g).is_some_and(|r| r.is_holding());
+            if let (Some(id), true) = (self.held[g], holding) {
+                *s = id;
+            }
+        }
+        let r = &mut out.request;
+        r.header.stamp = self.cycle as f64 * self.dt;
+        r.request_id = self.request_id;
+        r.goal_angle = self.goal;
+        r.robot = self.joints;
+        r.grippers = self.gripper_state;
+        r.chair = self.chair_est;
+        r.stance = stance;
+        out.request_ready = true;
+    }
+
+    fn monitor(&mut self, tau: f64) {
+        let m = self.cfg.monitor;
+        if self.joints_age >= m.joint_state_timeout_cycles {
+            self.diverge(Reason::StaleJointState, tau);
+            return;
+        }
+        // tracking: the measured joints against the command the plant was given last cycle
+        let mut err = 0.0f64;
+        if self.joints_age == 0 {
+            for i in 0..self.n_robot {
+                err = err.max((self.joints.positions[i] - self.prev_q[i]).abs());
+            }
+            self.tracking_count = if err > m.tracking_error {
+                self.tracking_count + 1
+            } else {
+                0
+            };
+        }
+        self.tracking_error = err;
+        if self.tracking_count >= m.tracking_cycles {
+            self.diverge(Reason::TrackingError, tau);
+            return;
+        }
+        // chair: the estimate against the angle the plan expects (the commanded angle)
+        self.chair_error = 0.0;
+        if self.chair_fresh() {
+            let e = (self.chair_est.angle - self.prev_chair_cmd).abs();
+            self.chair_error = e;
+            self.chair_count = if e > m.chair_error {
+                self.chair_count + 1
+            } else {
+                0
+            };
+            if self.chair_count >= m.chair_cycles {
+                let in_chair_step = matches!(self.phase, Phase::Chair { .. });
+                self.diverge(
+                    if in_chair_step {
+                        Reason::ChairNotFollowing
+                    } else {
+                        Reason::ChairMoved
+                    },
+                    tau,
+                );
+            }
+        }
+    }
+
+    /// One control cycle. Allocation-free.
+    pub fn cycle(&mut self, inputs: Inputs<'_>, out: &mut Outputs) {
+        out.request_ready = false;
+        let Inputs {
+            joints,
+            grippers,
+            chair,
+            plan,
+        } = inputs;
+        self.read_inputs(&Inputs {
+            joints,
+            grippers,
+            chair,
+            plan: None,
+        });
+        self.prev_q = self.cmd_q;
+        self.prev_chair_cmd = self.chair_cmd;
+        if let Some(slot) = plan {
+            self.handle_plan(slot);
+        }
+        let tau = (self.cycle - self.step_cycle) as f64 * self.dt;
+        match self.state {
+            State::Executing { .. } => {
+                self.monitor(tau);
+                if matches!(self.state, State::Executing { .. }) {
+                    self.advance(tau);
+                }
+                // a stop begun this cycle gives this cycle's command already
+                if self.state == State::Stopping {
+                    self.advance_stop(tau);
+                }
+            }
+            // a stale joint state does not interrupt a stop; the fault is decided at its end
+            State::Stopping => self.advance_stop(tau),
+            State::Idle | State::Done | State::Replanning | State::Fault => self.hold(),
+        }
+        if self.pending_request && self.state != State::Fault {
+            self.pending_request = false;
+            if self.state != State::Replanning {
+                self.transition(State::Replanning, Reason::Start);
+            }
+            self.make_request(out);
+        }
+        self.closure();
+        self.write_outputs(out);
+        let rec = CycleRecord {
+            cycle: self.cycle,
+            state: self.state,
+            tracking_error: self.tracking_error,
+            chair_error: self.chair_error,
+            chair_angle: self.chair_cmd,
+            closure_error: self.closure_error,
+        };
+        self.push(Record::Cycle(rec));
+        self.cycle += 1;
+    }
+
+    fn closure(&mut self) {
+        self.closure_error = [0.0; MAX_GRIPPERS];
+        if let Some(c) = self.closure.as_mut() {
+            if self.held.iter().any(Option::is_some) {
+                c.errors(
+                    &self.cmd_q[..self.n_robot],
+                    self.chair_cmd,
+                    &self.held[..self.n_grippers],
+                    &mut self.closure_error[..self.n_grippers],
+                );
+            }
+        }
+    }
+
+    fn write_outputs(&mut self, out: &mut Outputs) {
+        let stamp = self.cycle as f64 * self.dt;
+        let n = self.n_robot;
+        let j = &mut out.joints;
+        j.header.stamp = stamp;
+        j.count = n as u32;
+        j.positions[..n].copy_from_slice(&self.cmd_q[..n]);
+        j.velocities[..n].copy_from_slice(&self.cmd_v[..n]);
+        j.accelerations[..n].copy_from_slice(&self.cmd_a[..n]);
+        let g = &mut out.grippers;
+        g.header.stamp = stamp;
+        g.count = self.n_grippers as u32;
+        g.grippers[..self.n_grippers].copy_from_slice(&self.grip[..self.n_grippers]);
+        let s = &mut out.status;
+        s.header.stamp = stamp;
+        s.plan_request_id = self.request_id;
+        s.state = self.state.wire() as u8;
+        s.divergence = self.last_divergence as u8;
+        let steps = self.plan.steps().len();
+        s.step_count = steps as u32;
+        s.step_index = match self.state {
+            State::Executing { step } => step,
+            State::Done => steps as u32,
+            _ => (self.step as u32).min(steps as u32),
+        };
+        s.progress = if steps == 0 {
+            0.0
+        } else {
+            (f64::from(s.step_index) / steps as f64).clamp(0.0, 1.0)
+        };
+        s.tracking_error = self.tracking_error;
+        s.chair_error = self.chair_error;
+        s.plans_requested = self.requested;
+        s.timing.period = self.dt;
+    }
+
+    /// The chair angle the command holds (the plan's expected angle now).
+    pub fn chair_command(&self) -> f64 {
+        self.chair_cmd
+    }
+
+    /// Width of a plan row this executor reads.
+    pub const ROW_LEN: usize = PLAN_ROW_LEN;
+}

@@ -1,0 +1,676 @@
+//! Time-parameterisation of one plan step's path, into storage allocated once at start-up.
+//!
+//! * [`FreePath`] (free-arm steps): the polyline of the step's rows, started at the current
+//!   command, is simplified greedily (a vertex is dropped only when every dropped row lies
+//!   within `tolerance / 2` of the chord that replaces it, so the chord stays inside the tube of
+//!   the original polyline), and each remaining straight segment gets a rest-to-rest
+//!   jerk-limited profile on its arc length, with limits `limit_j / |u_j|` for its unit
+//!   direction `u`. The joints move on the straight segment, so they never leave the tube;
+//!   corners are passed at rest, so velocity and acceleration are continuous.
+//! * [`ChairPath`] (chair steps): the arm joints as a natural cubic spline (C²) of the chair
+//!   angle through the closed-chain rows; one rest-to-rest profile on the chair angle with
+//!   limits that bound every joint's velocity, acceleration and jerk through the spline's
+//!   derivatives (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`,
+//!   `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`). The spline is checked against the joint
+//!   limits and the tube at preparation.
+//!
+//! Both stop on the same parameter (a jerk-limited stop computed online from the current
+//! state), so a stop keeps the arms on the path (and on the closed chain while the chair is
+//! held).
+
+use ipc_types::capacity::{MAX_PLANNED_JOINTS, MAX_PLAN_POINTS, PLAN_ROW_LEN};
+
+use crate::profile::{Generator, Profile, ProfileError, Sample};
+
+/// Joint values of the planned joints (the first `n` entries are used).
+pub type Row = [f64; MAX_PLANNED_JOINTS];
+
+/// Limits of the planned joints, in plan order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    /// Number of planned joints.
+    pub n: usize,
+    /// Lowest positions.
+    pub lower: Row,
+    /// Highest positions.
+    pub upper: Row,
+    /// Largest |velocity|.
+    pub velocity: Row,
+    /// Largest |acceleration|.
+    pub acceleration: Row,
+    /// Largest |jerk|.
+    pub jerk: Row,
+}
+
+/// A step path that cannot be executed.
+#[derive(Debug, thiserror::Error, Clone, Copy, PartialEq)]
+pub enum PathError {
+    /// The chair angle of a chair step goes back or repeats with different joints.
+    #[error("chair step: the chair angle is not monotonic at row {row}")]
+    NotMonotonic {
+        /// The row.
+        row: usize,
+    },
+    /// The chair step does not move the chair.
+    #[error("chair step: the chair angle does not change")]
+    NoChairMotion,
+    /// The spline through the chair step's rows leaves a joint's limits.
+    #[error("chair step: the joint path leaves the limits of planned joint {joint}")]
+    LeavesLimits {
+        /// Planned joint index.
+        joint: usize,
+    },
+    /// The spline through the chair step's rows leaves the path tube.
+    #[error("chair step: the joint path leaves the tube by up to {deviation} rad")]
+    LeavesTube {
+        /// Bound on the deviation.
+        deviation: f64,
+    },
+    /// A profile could not be computed.
+    #[error(transparent)]
+    Profile(#[from] ProfileError),
+}
+
+fn dist(a: &Row, b: &Row, n: usize) -> f64 {
+    let mut s = 0.0;
+    for j in 0..n {
+        s += (a[j] - b[j]).powi(2);
+    }
+    s.sqrt()
+}
+
+/// Distance from `p` to the segment `[a, b]` (first `n` joints).
+fn dist_to_segment(p: &Row, a: &Row, b: &Row, n: usize) -> f64 {
+    let (mut ab2, mut ap_ab) = (0.0, 0.0);
+    for j in 0..n {
+        let d = b[j] - a[j];
+        ab2 += d * d;
+        ap_ab += (p[j] - a[j]) * d;
+    }
+    let t = if ab2 > 0.0 {
+        (ap_ab / ab2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut s = 0.0;
+    for j in 0..n {
+        s += (p[j] - (a[j] + t * (b[j] - a[j]))).powi(2);
+    }
+    s.sqrt()
+}
+
+fn row_of(src: &[f64; PLAN_ROW_LEN], n: usize) -> Row {
+    let mut r = [0.0; MAX_PLANNED_JOINTS];
+    r[..n].copy_from_slice(&src[..n]);
+    r
+}
+
+/// The timed free-arm path of one step.
+pub struct FreePath {
+    n: usize,
+    pts: Vec<Row>,
+    verts: Vec<Row>,
+    dirs: Vec<Row>,
+    lens: Vec<f64>,
+    lims: Vec<(f64, f64, f64)>,
+    profiles: Vec<Profile>,
+    t0: Vec<f64>,
+    seg: usize,
+    total: f64,
+    stop: Option<(usize, f64)>,
+    stop_profile: Profile,
+}
+
+impl std::fmt::Debug for FreePath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FreePath")
+            .field("segments", &self.lens.len())
+            .field("duration", &self.total)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Default for FreePath {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl FreePath {
+    /// Storage for the longest path a plan can carry (allocated here, once).
+    pub fn new() -> Self {
+        let cap = MAX_PLAN_POINTS + 1;
+        FreePath {
+            n: 0,
+            pts: Vec::with_capacity(cap),
+            verts: Vec::with_capacity(cap),
+            dirs: Vec::with_capacity(cap),
+            lens: Vec::with_capacity(cap),
+            lims: Vec::with_capacity(cap),
+            profiles: vec![Profile::default(); cap],
+            t0: Vec::with_capacity(cap + 1),
+            seg: 0,
+            total: 0.0,
+            stop: None,
+            stop_profile: Profile::default(),
+        }
+    }
+
+    /// Parameterises the path `start`, then `rows` (planned joints first in each row), keeping
+    /// it within `tolerance / 2` of that polyline. Returns the duration. Allocation-free.
+    pub fn prepare(
+        &mut self,
+        start: &Row,
+        rows: &[[f64; PLAN_ROW_LEN]],
+        bounds: &Bounds,
+        tolerance: f64,
+        gen: &mut Generator,
+    ) -> Result<f64, PathError> {
+        let n = bounds.n;
+        self.n = n;
+        self.pts.clear();
+        self.pts.push(*start);
+        self.pts.extend(rows.iter().map(|r| row_of(r, n)));
+        self.verts.clear();
+        self.verts.push(*start);
+        let eps = 0.5 * tolerance;
+        let last = self.pts.len() - 1;
+        let mut a = 0;
+        while a < last {
+            // gallop then bisect for the farthest end whose chord keeps every row between
+            // within eps (each accepted chord is checked, so the result is valid even where
+            // validity is not monotonic in the end index)
+            let valid = |e: usize| {
+                (a + 1..e)
+                    .all(|k| dist_to_segment(&self.pts[k], &self.pts[a], &self.pts[e], n) <= eps)
+            };
+            let mut good = a + 1;
+            let mut step = 1;
+            let mut bad = None;
+            while good < last {
+                let e = (good + step).min(last);
+                if valid(e) {
+                    good = e;
+                    step *= 2;
+                } else {
+                    bad = Some(e);
+                    break;
+                }
+            }
+            if let Some(mut hi) = bad {
+                while hi - good > 1 {
+                    let mid = (good + hi) / 2;
+                    if valid(mid) {
+                        good = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+            }
+            self.verts.push(self.pts[good]);
+            a = good;
+        }
+        self.dirs.clear();
+        self.lens.clear();
+        self.lims.clear();
+        self.t0.clear();
+        self.t0.push(0.0);
+        let mut k = 0;
+        for w in 1..self.verts.len() {
+            let (p, q) = (self.verts[w - 1], self.verts[w]);
+            let len = dist(&p, &q, n);
+            if len <= 1e-12 {
+                continue;
+            }
+            let mut u = [0.0; MAX_PLANNED_JOINTS];
+            let (mut v, mut acc, mut jerk) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            for j in 0..n {
+                u[j] = (q[j] - p[j]) / len;
+                let c = u[j].abs();
+                if c > 0.0 {
+                    v = v.min(bounds.velocity[j] / c);
+                    acc = acc.min(bounds.acceleration[j] / c);
+                    jerk = jerk.min(bounds.jerk[j] / c);
+                }
+            }
+            let d = gen.rest_to_rest(len, v, acc, jerk, &mut self.profiles[k])?;
+            // a segment keeps its own start vertex (a dropped zero-length one is skipped)
+            self.verts[k] = p;
+            self.dirs.push(u);
+            self.lens.push(len);
+            self.lims.push((v, acc, jerk));
+            let t = self.t0[k] + d;
+            self.t0.push(t);
+            k += 1;
+        }
+        // the end vertex of the last segment
+        let end = *self.verts.last().unwrap_or(start);
+        self.verts.truncate(k);
+        self.verts.push(end);
+        self.seg = 0;
+        self.total = self.t0[k];
+        self.stop = None;
+        Ok(self.total)
+    }
+
+    /// Duration of the prepared path (s).
+    pub fn duration(&self) -> f64 {
+        self.total
+    }
+
+    /// Number of straight segments.
+    pub fn segments(&self) -> usize {
+        self.lens.len()
+    }
+
+    fn sample_at(&mut self, tau: f64) -> (usize, Sample) {
+        let segs = self.lens.len();
+        while self.seg + 1 < segs && tau >= self.t0[self.seg + 1] {
+            self.seg += 1;
+        }
+        (
+            self.seg,
+            self.profiles[self.seg].at(tau - self.t0[self.seg]),
+        )
+    }
+
+    fn write(&self, seg: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) {
+        let (p, u) = (&self.verts[seg], &self.dirs[seg]);
+        for j in 0..self.n {
+            q[j] = p[j] + u[j] * s.p;
+            v[j] = u[j] * s.v;
+            a[j] = u[j] * s.a;
+        }
+    }
+
+    /// The setpoint at time `tau` since the step started (or since the stop began); returns
+    /// whether the motion (or the stop) is over.
+    pub fn eval(&mut self, tau: f64, q: &mut Row, v: &mut Row, a: &mut Row) -> bool {
+        if self.lens.is_empty() {
+            q[..self.n].copy_from_slice(&self.verts[0][..self.n]);
+            v[..self.n].fill(0.0);
+            a[..self.n].fill(0.0);
+            return true;
+        }
+        if let Some((seg, t_start)) = self.stop {
+            let t = tau - t_start;
+            let s = self.stop_profile.at(t);
+            self.write(seg, s, q, v, a);
+            return t >= self.stop_profile.duration();
+        }
+        if tau >= self.total {
+            let last = self.lens.len() - 1;
+            let end = Sample {
+                p: self.lens[last],
+                ..Sample::default()
+            };
+            self.write(last, end, q, v, a);
+            return true;
+        }
+        let (seg, s) = self.sample_at(tau);
+        self.write(seg, s, q, v, a);
+        false
+    }
+
+    /// Starts a jerk-limited stop on the current segment from the state at `tau`.
+    pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
+        if self.lens.is_empty() || self.stop.is_some() || tau >= self.total {
+            return Ok(());
+        }
+        let (seg, s) = self.sample_at(tau);
+        gen.stop(s.p, s.v, s.a, self.lims[seg], &mut self.stop_profile)?;
+        self.stop = Some((seg, tau));
+        Ok(())
+    }
+}
+
+/// The timed closed-chain path of one chair step.
+pub struct ChairPath {
+    n: usize,
+    u: Vec<f64>,
+    y: Vec<Row>,
+    m: Vec<Row>,
+    cp: Vec<f64>,
+    dir: f64,
+    theta0: f64,
+    length: f64,
+    lim: (f64, f64, f64),
+    profile: Profile,
+    stop_profile: Profile,
+    stop: Option<f64>,
+    interval: usize,
+    /// Largest distance of the spline from the rows' polyline, bounded at preparation.
+    deviation: f64,
+}
+
+impl std::fmt::Debug for ChairPath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChairPath")
+            .field("knots", &self.u.len())
+            .field("duration", &self.profile.duration())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Default for ChairPath {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Spline value and first three derivatives of every joint at one point.
+struct SplineAt {
+    q: Row,
+    d1: Row,
+    d2: Row,
+    d3: Row,
+}
+
+impl ChairPath {
+    /// Storage for the longest path a plan can carry (allocated here, once).
+    pub fn new() -> Self {
+        let cap = MAX_PLAN_POINTS + 1;
+        ChairPath {
+            n: 0,
+            u: Vec::with_capacity(cap),
+            y: Vec::with_capacity(cap),
+            m: Vec::with_capacity(cap),
+            cp: Vec::with_capacity(cap),
+            dir: 1.0,
+            theta0: 0.0,
+            length: 0.0,
+            lim: (1.0, 1.0, 1.0),
+            profile: Profile::default(),
+            stop_profile: Profile::default(),
+            stop: None,
+            interval: 0,
+            deviation: 0.0,
+        }
+    }
+
+    /// Parameterises the chair step whose rows are `rows` (planned joints, then the chair angle
+    /// at column `bounds.n`), starting the arms at `start`; the spline may deviate from the rows'
+    /// polyline by at most `tube`. Returns the duration. Allocation-free.
+    pub fn prepare(
+        &mut self,
+        start: &Row,
+        rows: &[[f64; PLAN_ROW_LEN]],
+        bounds: &Bounds,
+        tube: f64,
+        gen: &mut Generator,
+    ) -> Result<f64, PathError> {
+        let n = bounds.n;
+        self.n = n;
+        let (first, last) = match (rows.first(), rows.last()) {
+            (Some(f), Some(l)) => (f[n], l[n]),
+            _ => return Err(PathError::NoChairMotion),
+        };
+        if (last - first).abs() <= 1e-9 {
+            return Err(PathError::NoChairMotion);
+        }
+        self.dir = (last - first).signum();
+        self.theta0 = first;
+        self.u.clear();
+        self.y.clear();
+        for (r, row) in rows.iter().enumerate() {
+            let u = (row[n] - first) * self.dir;
+            let q = if r == 0 { *start } else { row_of(row, n) };
+            match self.u.last() {
+                Some(&prev) if u <= prev + 1e-9 => {
+                    // a repeated angle is dropped if its joints agree with the kept row
+                    let same = dist(&q, &self.y[self.y.len() - 1], n) <= 1e-6;
+                    if u < prev - 1e-9 || !same {
+                        return Err(PathError::NotMonotonic { row: r });
+                    }
+                }
+                _ => {
+                    self.u.push(u);
+                    self.y.push(q);
+                }
+            }
+        }
+        let k = self.u.len();
+        if k < 2 {
+            return Err(PathError::NoChairMotion);
+        }
+        self.length = self.u[k - 1];
+        self.solve_natural_spline();
+        // bounds on |q_u|, |q_uu|, |q_uuu| per joint, the tube deviation and the limits
+        let (mut m1, mut m2, mut m3) = (
+            [0.0f64; MAX_PLANNED_JOINTS],
+            [0.0f64; MAX_PLANNED_JOINTS],
+            [0.0f64; MAX_PLANNED_JOINTS],
+        );
+        let mut deviation = 0.0f64;
+        for i in 0..k - 1 {
+            let h = self.u[i + 1] - self.u[i];
+            let mut dev2 = 0.0;
+            for j in 0..n {
+                let (mi, mj) = (self.m[i][j], self.m[i + 1][j]);
+                let (yi, yj) = (self.y[i][j], self.y[i + 1][j]);
+                m2[j] = m2[j].max(mi.abs()).max(mj.abs());
+                m3[j] = m3[j].max((mj - mi).abs() / h);
+                // q'(B) with B = t/h in [0, 1]: s + h/6 (-(3(1-B)^2 - 1) mi + (3B^2 - 1) mj)
+                let slope = (yj - yi) / h;
+                let d1 = |b: f64| {
+                    let a = 1.0 - b;
+                    slope + h / 6.0 * (-(3.0 * a * a - 1.0) * mi + (3.0 * b * b - 1.0) * mj)
+                };
+                let mut peak = d1(0.0).abs().max(d1(1.0).abs());
+                if (mi - mj).abs() > 0.0 {
+                    let b = mi / (mi - mj);
+                    if (0.0..=1.0).contains(&b) {
+                        peak = peak.max(d1(b).abs());
+                    }
+                }
+                m1[j] = m1[j].max(peak);
+                // |spline - chord| = |(A^3 - A) mi + (B^3 - B) mj| h^2 / 6 <= 0.3849 (|mi| + |mj|) h^2 / 6
+                let e = 0.384_900_179_459_750_5 * (mi.abs() + mj.abs()) * h * h / 6.0;
+                dev2 += e * e;
+                // position extrema: q'(B) = 0 is a quadratic in B
+                let lo = bounds.lower[j];
+                let hi = bounds.upper[j];
+                let value = |b: f64| {
+                    let a = 1.0 - b;
+                    a * yi + b * yj + ((a * a * a - a) * mi + (b * b * b - b) * mj) * h * h / 6.0
+                };
+                // coefficients of q'(B) = c2 B^2 + c1 B + c0
+                let c2 = h / 6.0 * (-3.0 * mi + 3.0 * mj);
+                let c1 = h / 6.0 * (6.0 * mi);
+                let c0 = slope + h / 6.0 * (-2.0 * mi - mj);
+                let check = |b: f64| {
+                    if (0.0..=1.0).contains(&b) {
+                        let v = value(b);
+                        if v < lo || v > hi {
+                            return Err(PathError::LeavesLimits { joint: j });
+                        }
+                    }
+                    Ok(())
+                };
+                if c2.abs() > 1e-300 {
+                    let disc = c1 * c1 - 4.0 * c2 * c0;
+                    if disc >= 0.0 {
+                        let s = disc.sqrt();
+                        check((-c1 + s) / (2.0 * c2))?;
+                        check((-c1 - s) / (2.0 * c2))?;
+                    }
+                } else if c1.abs() > 1e-300 {
+                    check(-c0 / c1)?;
+                }
+                check(0.0)?;
+                check(1.0)?;
+            }
+            deviation = deviation.max(dev2.sqrt());
+        }
+        if deviation > tube {
+            return Err(PathError::LeavesTube { deviation });
+        }
+        self.deviation = deviation;
+        // chair-angle limits that keep every joint within its limits (see the module docs);
+        // each of the three terms of the jerk bound gets a third of the joint's jerk
+        let mut v = 1e3f64;
+        for j in 0..n {
+            let (vm, am, jm) = (bounds.velocity[j], bounds.acceleration[j], bounds.jerk[j]);
+            if m1[j] > 0.0 {
+                v = v.min(vm / m1[j]);
+            }
+            if m2[j] > 0.0 {
+                v = v.min((0.5 * am / m2[j]).sqrt());
+            }
+            if m3[j] > 0.0 {
+                v = v.min((jm / (3.0 * m3[j])).cbrt());
+            }
+        }
+        let mut acc = 1e3f64;
+        for j in 0..n {
+            let (am, jm) = (bounds.acceleration[j], bounds.jerk[j]);
+            if m1[j] > 0.0 {
+                acc = acc.min((am - m2[j] * v * v) / m1[j]);
+            }
+            if m2[j] > 0.0 {
+                acc = acc.min(jm / 3.0 / (3.0 * m2[j] * v));
+            }
+        }
+        let mut jerk = 1e4f64;
+        for j in 0..n {
+            if m1[j] > 0.0 {
+                let jm = bounds.jerk[j];
+                jerk = jerk.min((jm - m3[j] * v * v * v - 3.0 * m2[j] * v * acc) / m1[j]);
+            }
+        }
+        self.lim = (v, acc, jerk);
+        let d = gen.rest_to_rest(self.length, v, acc, jerk, &mut self.profile)?;
+        self.stop = None;
+        self.interval = 0;
+        Ok(d)
+    }
+
+    /// Natural cubic spline second derivatives `m` at the knots (Thomas algorithm; the matrix
+    /// is the same for every joint, so its forward sweep is done once).
+    fn solve_natural_spline(&mut self) {
+        let k = self.u.len();
+        let n = self.n;
+        self.m.clear();
+        self.m.resize(k, [0.0; MAX_PLANNED_JOINTS]);
+        self.cp.clear();
+        self.cp.resize(k, 0.0);
+        if k < 3 {
+            return;
+        }
+        // interior equations i = 1..k-2:
+        // h[i-1] m[i-1] + 2 (h[i-1] + h[i]) m[i] + h[i] m[i+1] = 6 (s[i] - s[i-1])
+        // forward sweep: cp[i] = h[i] / denom[i], the rhs is reduced in self.m
+        for i in 1..k - 1 {
+            let h0 = self.u[i] - self.u[i - 1];
+            let h1 = self.u[i + 1] - self.u[i];
+            let lower = if i > 1 { h0 } else { 0.0 };
+            let denom = 2.0 * (h0 + h1) - lower * self.cp[i - 1];
+            self.cp[i] = h1 / denom;
+            for j in 0..n {
+                let rhs = 6.0
+                    * ((self.y[i + 1][j] - self.y[i][j]) / h1
+                        - (self.y[i][j] - self.y[i - 1][j]) / h0);
+                let prev = if i > 1 { self.m[i - 1][j] } else { 0.0 };
+                self.m[i][j] = (rhs - lower * prev) / denom;
+            }
+        }
+        // back substitution (m[k-1] = 0 by the natural end condition)
+        for i in (1..k - 1).rev() {
+            let c = if i < k - 2 { self.cp[i] } else { 0.0 };
+            for j in 0..n {
+                let next = if i < k - 2 { self.m[i + 1][j] } else { 0.0 };
+                self.m[i][j] -= c * next;
+            }
+        }
+    }
+
+    fn spline(&mut self, u: f64) -> SplineAt {
+        let k = self.u.len();
+        while self.interval + 2 < k && u > self.u[self.interval + 1] {
+            self.interval += 1;
+        }
+        while self.interval > 0 && u < self.u[self.interval] {
+            self.interval -= 1;
+        }
+        let i = self.interval;
+        let h = self.u[i + 1] - self.u[i];
+        let b = ((u - self.u[i]) / h).clamp(0.0, 1.0);
+        let a = 1.0 - b;
+        let mut out = SplineAt {
+            q: [0.0; MAX_PLANNED_JOINTS],
+            d1: [0.0; MAX_PLANNED_JOINTS],
+            d2: [0.0; MAX_PLANNED_JOINTS],
+            d3: [0.0; MAX_PLANNED_JOINTS],
+        };
+        for j in 0..self.n {
+            let (yi, yj, mi, mj) = (
+                self.y[i][j],
+                self.y[i + 1][j],
+                self.m[i][j],
+                self.m[i + 1][j],
+            );
+            out.q[j] =
+                a * yi + b * yj + ((a * a * a - a) * mi + (b * b * b - b) * mj) * h * h / 6.0;
+            out.d1[j] = (yj - yi) / h - (3.0 * a * a - 1.0) / 6.0 * h * mi
+                + (3.0 * b * b - 1.0) / 6.0 * h * mj;
+            out.d2[j] = a * mi + b * mj;
+            out.d3[j] = (mj - mi) / h;
+        }
+        out
+    }
+
+    fn write(&mut self, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) -> f64 {
+        let u = s.p.clamp(0.0, self.length);
+        let sp = self.spline(u);
+        for j in 0..self.n {
+            q[j] = sp.q[j];
+            v[j] = sp.d1[j] * s.v;
+            a[j] = sp.d2[j] * s.v * s.v + sp.d1[j] * s.a;
+        }
+        // the third derivative is bounded at preparation; the command carries up to accelerations
+        let _ = sp.d3;
+        self.theta0 + self.dir * u
+    }
+
+    /// Duration of the prepared profile (s).
+    pub fn duration(&self) -> f64 {
+        self.profile.duration()
+    }
+
+    /// Bound on the distance of the executed joints from the rows' polyline (rad).
+    pub fn deviation(&self) -> f64 {
+        self.deviation
+    }
+
+    /// The setpoint at time `tau` since the step started (or since the stop began), and the
+    /// chair angle the arms hold it at; returns whether the motion (or the stop) is over.
+    pub fn eval(
+        &mut self,
+        tau: f64,
+        q: &mut Row,
+        v: &mut Row,
+        a: &mut Row,
+        theta: &mut f64,
+    ) -> bool {
+        if let Some(t_start) = self.stop {
+            let t = tau - t_start;
+            let s = self.stop_profile.at(t);
+            *theta = self.write(s, q, v, a);
+            return t >= self.stop_profile.duration();
+        }
+        let s = self.profile.at(tau);
+        *theta = self.write(s, q, v, a);
+        tau >= self.profile.duration()
+    }
+
+    /// Starts a jerk-limited stop on the chair angle from the state at `tau`.
+    pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
+        if self.stop.is_some() || tau >= self.profile.duration() {
+            return Ok(());
+        }
+        let s = self.profile.at(tau);
+        gen.stop(s.p, s.v, s.a, self.lim, &mut self.stop_profile)?;
+        self.stop = Some(tau);
+        Ok(())
+    }
+}

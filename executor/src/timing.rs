@@ -1,0 +1,132 @@
+//! The fixed-rate loop: absolute deadlines on a [`Clock`], overruns measured and counted, and
+//! never a burst: a cycle that ends after its successor's deadline skips the deadlines it
+//! missed (counted in [`LoopStats::missed`]) and waits for the next one in the future, so two
+//! cycles never start closer than one period.
+
+use std::time::Duration;
+
+use crate::clock::Clock;
+
+/// What one wake-up was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Wake {
+    /// Cycle number (0 for the first).
+    pub cycle: u64,
+    /// The deadline this cycle was released at (ns on the loop's clock).
+    pub deadline_ns: u64,
+    /// When the loop woke (ns).
+    pub woke_ns: u64,
+    /// Deadlines skipped just before this cycle because the previous one overran.
+    pub missed_before: u64,
+}
+
+impl Wake {
+    /// Wake-up lateness: how long after its deadline the cycle started (ns).
+    pub fn lateness_ns(&self) -> u64 {
+        self.woke_ns.saturating_sub(self.deadline_ns)
+    }
+}
+
+/// Counters of a [`FixedRateLoop`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LoopStats {
+    /// Cycles started.
+    pub cycles: u64,
+    /// Cycles whose work ended after the next deadline.
+    pub overruns: u64,
+    /// Deadlines skipped because of overruns.
+    pub missed: u64,
+    /// Largest wake-up lateness (ns).
+    pub max_lateness_ns: u64,
+    /// Sum of wake-up lateness (ns), for the mean.
+    pub total_lateness_ns: u64,
+}
+
+/// A loop released at `start + k * period` on its clock.
+#[derive(Debug)]
+pub struct FixedRateLoop<C: Clock> {
+    clock: C,
+    period_ns: u64,
+    next_ns: Option<u64>,
+    stats: LoopStats,
+}
+
+impl<C: Clock> FixedRateLoop<C> {
+    /// A loop with this period (the first deadline is one period after the first call to
+    /// [`Self::wait`]).
+    pub fn new(clock: C, period: Duration) -> Self {
+        FixedRateLoop {
+            clock,
+            period_ns: period.as_nanos().max(1) as u64,
+            next_ns: None,
+            stats: LoopStats::default(),
+        }
+    }
+
+    /// The clock.
+    pub fn clock(&self) -> &C {
+        &self.clock
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> LoopStats {
+        self.stats
+    }
+
+    /// Ends the previous cycle (counting an overrun if its work ran past the next deadline)
+    /// and sleeps until the next deadline. Allocation-free.
+    pub fn wait(&mut self) -> Wake {
+        let now = self.clock.now_ns();
+        let mut next = self.next_ns.unwrap_or(now + self.period_ns);
+        let mut missed = 0;
+        if now > next {
+            // the work ran past the deadline: skip every deadline already passed instead of
+            // running the missed cycles back to back
+            missed = (now - next) / self.period_ns + 1;
+            next += missed * self.period_ns;
+            self.stats.overruns += 1;
+            self.stats.missed += missed;
+        }
+        self.clock.sleep_until(next);
+        let woke = self.clock.now_ns();
+        let wake = Wake {
+            cycle: self.stats.cycles,
+            deadline_ns: next,
+            woke_ns: woke,
+            missed_before: missed,
+        };
+        self.stats.cycles += 1;
+        let late = wake.lateness_ns();
+        self.stats.max_lateness_ns = self.stats.max_lateness_ns.max(late);
+        self.stats.total_lateness_ns += late;
+        self.next_ns = Some(next + self.period_ns);
+        wake
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clock::VirtualClock;
+
+    #[test]
+    fn an_overrun_skips_missed_deadlines_instead_of_bursting() {
+        let clock = VirtualClock::new(0);
+        let mut l = FixedRateLoop::new(clock.clone(), Duration::from_millis(1));
+        let mut starts = Vec::new();
+        for k in 0..20u64 {
+            let w = l.wait();
+            starts.push(w.woke_ns);
+            // cycle 5 works for 2.5 periods
+            clock.advance(if k == 5 { 2_500_000 } else { 100_000 });
+        }
+        let s = l.stats();
+        assert_eq!(s.overruns, 1);
+        assert_eq!(s.missed, 2);
+        for w in starts.windows(2) {
+            assert!(w[1] - w[0] >= 1_000_000, "burst: {starts:?}");
+        }
+        // deadlines stay on the original grid
+        assert!(starts.iter().all(|t| t % 1_000_000 == 0));
+    }
+}
