@@ -48,6 +48,9 @@ pub struct MonitorConfig {
     pub chair_max_age_s: f64,
     /// Cycles a chair step waits for a fresh estimate before it gives up and replans.
     pub chair_wait_cycles: u32,
+    /// Cycles after a stop within which the measured joints must reach the held command
+    /// (within [`Self::tracking_error`]) before the plan request is sent; else `Fault`.
+    pub settle_cycles: u32,
 }
 
 /// Everything the executor is configured with.
@@ -103,6 +106,7 @@ impl Default for ExecutorConfig {
                 joint_state_timeout_cycles: 10,
                 chair_max_age_s: 0.2,
                 chair_wait_cycles: 500,
+                settle_cycles: 500,
             },
             max_replans: 3,
             telemetry_capacity: 8192,
@@ -140,6 +144,14 @@ pub enum ConfigError {
     /// The robot has more joints than a message carries.
     #[error("the robot has {0} joint variables, messages carry at most {max}", max = ipc_types::capacity::MAX_JOINTS)]
     TooManyJoints(usize),
+    /// The start tolerance is not below the path tolerance (it uses part of the tube).
+    #[error("config `start_tolerance` ({start}) must be below `path_tolerance` ({path})")]
+    StartTolerance {
+        /// The start tolerance.
+        start: f64,
+        /// The path tolerance.
+        path: f64,
+    },
     /// The closure model does not fit the robot or chair.
     #[error("closure model: {0}")]
     Closure(String),
@@ -164,6 +176,12 @@ impl ExecutorConfig {
         }
         positive("path_tolerance", self.path_tolerance)?;
         positive("start_tolerance", self.start_tolerance)?;
+        if self.start_tolerance >= self.path_tolerance {
+            return Err(ConfigError::StartTolerance {
+                start: self.start_tolerance,
+                path: self.path_tolerance,
+            });
+        }
         positive("gripper.open", self.gripper.open)?;
         positive("gripper.effort", self.gripper.effort)?;
         positive("gripper.settle_s", self.gripper.settle_s)?;
@@ -186,6 +204,7 @@ impl ExecutorConfig {
                 m.joint_state_timeout_cycles,
             ),
             ("monitor.chair_wait_cycles", m.chair_wait_cycles),
+            ("monitor.settle_cycles", m.settle_cycles),
         ] {
             if n == 0 {
                 return Err(ConfigError::ZeroCount(name));

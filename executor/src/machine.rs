@@ -107,6 +107,8 @@ pub enum Reason {
     AttemptsExhausted,
     /// A step's path could not be parameterised.
     BadPath,
+    /// After a stop the joints did not come to their command within `settle_cycles`.
+    NotSettled,
 }
 
 impl Reason {
@@ -227,6 +229,9 @@ pub struct Executor {
     requested: u32,
     last_divergence: DivergenceKind,
     pending_request: bool,
+    replan_since: u64,
+    path_error: Option<PathError>,
+    chair_fallbacks: u32,
     telemetry: TelemetryQueue,
     dropped: u64,
     tracking_error: f64,
@@ -324,6 +329,9 @@ impl Executor {
             requested: 0,
             last_divergence: DivergenceKind::None,
             pending_request: false,
+            replan_since: 0,
+            path_error: None,
+            chair_fallbacks: 0,
             telemetry,
             dropped: 0,
             tracking_error: 0.0,
@@ -357,6 +365,17 @@ impl Executor {
     /// The active plan.
     pub fn plan(&self) -> &Plan {
         &self.plan
+    }
+
+    /// Why the last [`Reason::BadPath`] happened.
+    pub fn path_error(&self) -> Option<PathError> {
+        self.path_error
+    }
+
+    /// Chair steps run on straight segments because the spline would have left a joint's
+    /// limits or the tube.
+    pub fn chair_fallbacks(&self) -> u32 {
+        self.chair_fallbacks
     }
 
     /// Telemetry records dropped because the queue was full.
@@ -523,9 +542,12 @@ impl Executor {
         (st.first_point as usize, st.point_count as usize)
     }
 
-    fn prepare_free(&mut self, s: usize) -> Result<f64, PathError> {
+    fn prepare_free(&mut self, s: usize, carry: bool) -> Result<f64, PathError> {
         let (first, count) = self.step_rows(s);
-        let start = self.current_planned();
+        let mut start = self.current_planned();
+        if carry && self.bounds.n < MAX_PLANNED_JOINTS {
+            start[self.bounds.n] = self.chair_cmd;
+        }
         let rows = &self.plan.points[first..first + count];
         self.free.prepare(
             &start,
@@ -533,7 +555,14 @@ impl Executor {
             &self.bounds,
             self.cfg.path_tolerance - self.cfg.start_tolerance,
             &mut self.gen,
+            carry,
         )
+    }
+
+    /// Whether the chair is being moved (a chair step's motion or its stop).
+    fn moving_chair(&self) -> bool {
+        self.active != Active::None
+            && self.plan.steps()[self.step].kind() == Some(StepKind::MoveObject)
     }
 
     /// Enters step `s` (or `Done` after the last one) in this cycle.
@@ -551,7 +580,7 @@ impl Executor {
         self.chair_cmd = st.chair_from;
         let kind = st.kind().unwrap_or(StepKind::MoveArm);
         let result = match kind {
-            StepKind::Grasp | StepKind::MoveArm => self.prepare_free(s).map(|d| {
+            StepKind::Grasp | StepKind::MoveArm => self.prepare_free(s, false).map(|d| {
                 self.phase = Phase::Free { t0: 0.0 };
                 self.active = Active::Free;
                 d + if kind == StepKind::Grasp {
@@ -582,7 +611,10 @@ impl Executor {
         self.transition(State::Executing { step: s as u32 }, reason);
         match result {
             Ok(d) => self.planned_s = d,
-            Err(_) => self.transition(State::Fault, Reason::BadPath),
+            Err(e) => {
+                self.path_error = Some(e);
+                self.transition(State::Fault, Reason::BadPath);
+            }
         }
     }
 
@@ -631,6 +663,9 @@ impl Executor {
             Phase::Free { t0 } => {
                 let done = self.free.eval(tau - t0, &mut q, &mut v, &mut a);
                 self.command(&q, &v, &a);
+                if kind == StepKind::MoveObject {
+                    self.chair_cmd = self.free.carried();
+                }
                 if done {
                     let t_end = t0 + self.free.duration();
                     match kind {
@@ -675,7 +710,28 @@ impl Executor {
                             self.active = Active::Chair;
                             self.advance(tau);
                         }
-                        Err(_) => self.transition(State::Fault, Reason::BadPath),
+                        Err(PathError::LeavesLimits { .. } | PathError::LeavesTube { .. }) => {
+                            // the spline would leave a joint's limits or the tube (rows at a
+                            // joint limit): straight segments between the rows, at rest at
+                            // each corner, with the chair angle carried along
+                            match self.prepare_free(self.step, true) {
+                                Ok(d) => {
+                                    self.chair_fallbacks += 1;
+                                    self.planned_s = tau + d;
+                                    self.phase = Phase::Free { t0: tau };
+                                    self.active = Active::Free;
+                                    self.advance(tau);
+                                }
+                                Err(e) => {
+                                    self.path_error = Some(e);
+                                    self.transition(State::Fault, Reason::BadPath);
+                                }
+                            }
+                        }
+                        Err(e) => {
+                            self.path_error = Some(e);
+                            self.transition(State::Fault, Reason::BadPath);
+                        }
                     }
                 } else if self.cycle - since >= u64::from(self.cfg.monitor.chair_wait_cycles) {
                     self.diverge(Reason::StaleChairEstimate, tau);
@@ -722,14 +778,17 @@ impl Executor {
             }
             // the gripper is open: back off along the step's path
             let t_end = t0 + self.cfg.gripper.settle_s;
-            match self.prepare_free(self.step) {
+            match self.prepare_free(self.step, false) {
                 Ok(d) => {
                     self.planned_s = t_end + d;
                     self.phase = Phase::Free { t0: t_end };
                     self.active = Active::Free;
                     self.advance(tau);
                 }
-                Err(_) => self.transition(State::Fault, Reason::BadPath),
+                Err(e) => {
+                    self.path_error = Some(e);
+                    self.transition(State::Fault, Reason::BadPath);
+                }
             }
         }
     }
@@ -767,6 +826,9 @@ impl Executor {
             (Active::Free, Phase::Free { t0 }) => {
                 let d = self.free.eval(tau - t0, &mut q, &mut v, &mut a);
                 self.command(&q, &v, &a);
+                if self.moving_chair() {
+                    self.chair_cmd = self.free.carried();
+                }
                 d
             }
             (Active::Chair, Phase::Chair { t0 }) => {
@@ -795,8 +857,17 @@ impl Executor {
         } else {
             self.replans += 1;
             self.pending_request = true;
+            self.replan_since = self.cycle;
             self.transition(State::Replanning, Reason::StopComplete);
         }
+    }
+
+    /// Whether the measured joints (fresh this cycle) are at the held command.
+    fn settled(&self) -> bool {
+        self.joints_age == 0
+            && (0..self.n_robot).all(|i| {
+                (self.joints.positions[i] - self.cmd_q[i]).abs() <= self.cfg.monitor.tracking_error
+            })
     }
 
     fn make_request(&mut self, out: &mut Outputs) {
@@ -856,7 +927,7 @@ impl Executor {
                 0
             };
             if self.chair_count >= m.chair_cycles {
-                let in_chair_step = matches!(self.phase, Phase::Chair { .. });
+                let in_chair_step = self.moving_chair();
                 self.diverge(
                     if in_chair_step {
                         Reason::ChairNotFollowing
@@ -906,11 +977,19 @@ impl Executor {
             State::Idle | State::Done | State::Replanning | State::Fault => self.hold(),
         }
         if self.pending_request && self.state != State::Fault {
-            self.pending_request = false;
-            if self.state != State::Replanning {
-                self.transition(State::Replanning, Reason::Start);
+            if self.state == State::Replanning && !self.settled() {
+                // plan from a state at rest: wait for the joints to reach the held command
+                if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles) {
+                    self.pending_request = false;
+                    self.transition(State::Fault, Reason::NotSettled);
+                }
+            } else {
+                self.pending_request = false;
+                if self.state != State::Replanning {
+                    self.transition(State::Replanning, Reason::Start);
+                }
+                self.make_request(out);
             }
-            self.make_request(out);
         }
         self.closure();
         self.write_outputs(out);

@@ -105,6 +105,16 @@ fn row_of(src: &[f64; PLAN_ROW_LEN], n: usize) -> Row {
     r
 }
 
+/// A row's joints plus, when there is room, the chair angle at column `n` (carried along the
+/// segments of a chair step that falls back to straight segments).
+fn row_with_chair(src: &[f64; PLAN_ROW_LEN], n: usize) -> Row {
+    let mut r = row_of(src, n);
+    if n < MAX_PLANNED_JOINTS {
+        r[n] = src[n];
+    }
+    r
+}
+
 /// The timed free-arm path of one step.
 pub struct FreePath {
     n: usize,
@@ -119,6 +129,8 @@ pub struct FreePath {
     total: f64,
     stop: Option<(usize, f64)>,
     stop_profile: Profile,
+    carry: bool,
+    carried: f64,
 }
 
 impl std::fmt::Debug for FreePath {
@@ -153,11 +165,15 @@ impl FreePath {
             total: 0.0,
             stop: None,
             stop_profile: Profile::default(),
+            carry: false,
+            carried: 0.0,
         }
     }
 
     /// Parameterises the path `start`, then `rows` (planned joints first in each row), keeping
-    /// it within `tolerance / 2` of that polyline. Returns the duration. Allocation-free.
+    /// it within `tolerance / 2` of that polyline. With `carry`, column `n` of `start` and of
+    /// the rows (the chair angle) is interpolated along ([`Self::carried`]). Returns the
+    /// duration. Allocation-free.
     pub fn prepare(
         &mut self,
         start: &Row,
@@ -165,12 +181,20 @@ impl FreePath {
         bounds: &Bounds,
         tolerance: f64,
         gen: &mut Generator,
+        carry: bool,
     ) -> Result<f64, PathError> {
         let n = bounds.n;
         self.n = n;
         self.pts.clear();
         self.pts.push(*start);
-        self.pts.extend(rows.iter().map(|r| row_of(r, n)));
+        // a chair step's angle rides along in the spare column (when `start[n]` holds it)
+        self.carry = carry && n < MAX_PLANNED_JOINTS;
+        if self.carry {
+            self.pts.extend(rows.iter().map(|r| row_with_chair(r, n)));
+        } else {
+            self.pts.extend(rows.iter().map(|r| row_of(r, n)));
+        }
+        self.carried = start[n.min(MAX_PLANNED_JOINTS - 1)];
         self.verts.clear();
         self.verts.push(*start);
         let eps = 0.5 * tolerance;
@@ -274,13 +298,22 @@ impl FreePath {
         )
     }
 
-    fn write(&self, seg: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) {
+    fn write(&mut self, seg: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) {
+        if self.carry {
+            let (c0, c1) = (self.verts[seg][self.n], self.verts[seg + 1][self.n]);
+            self.carried = c0 + (c1 - c0) * (s.p / self.lens[seg]).clamp(0.0, 1.0);
+        }
         let (p, u) = (&self.verts[seg], &self.dirs[seg]);
         for j in 0..self.n {
             q[j] = p[j] + u[j] * s.p;
             v[j] = u[j] * s.v;
             a[j] = u[j] * s.a;
         }
+    }
+
+    /// The chair angle carried along the last evaluated point (see [`Self::prepare`]).
+    pub fn carried(&self) -> f64 {
+        self.carried
     }
 
     /// The setpoint at time `tau` since the step started (or since the stop began); returns

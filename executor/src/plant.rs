@@ -273,7 +273,9 @@ impl Plant {
                 None
             };
             let step = self.cfg.gripper_speed * dt;
-            if closing {
+            if closing && self.held[g].is_some() {
+                // the fingers rest on the object
+            } else if closing {
                 let floor = stop_at.map_or(self.target[g], |(_, w)| w.max(self.target[g]));
                 r.opening = (r.opening - step).max(floor);
                 if let Some((id, w)) = stop_at {
