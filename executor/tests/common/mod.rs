@@ -216,6 +216,39 @@ pub fn start_from_request(r: &PlanRequest, p: &planner::Plan) -> WorldState {
     }
 }
 
+/// Plans from a request; loads the plan, or a plan with the failure's status, into the harness
+/// for the next cycle.
+pub fn try_answer(
+    run: &mut Run,
+    r: &PlanRequest,
+    template: &planner::Plan,
+) -> Result<planner::Plan, planner::Failure> {
+    let start = start_from_request(r, template);
+    let mut d = ChairDomain::new(setup().clone(), ChairConfig::default(), r.goal_angle).unwrap();
+    let out = planner::plan(
+        &mut d,
+        start,
+        &SearchConfig {
+            kind: SearchKind::AStar,
+            ..SearchConfig::default()
+        },
+    );
+    run.h.plan_ready = true;
+    match out.plan {
+        Some(p) => {
+            planner::wire::write_wire(&p, &setup().robot, r.request_id, &mut run.h.plan).unwrap();
+            Ok(p)
+        }
+        None => {
+            run.h
+                .plan
+                .begin(r.request_id, ipc_types::PlanStatus::Infeasible, &[])
+                .unwrap();
+            Err(out.failure.expect("a failure without a plan"))
+        }
+    }
+}
+
 /// Plans from a request and loads the answer into the harness for the next cycle.
 pub fn answer(run: &mut Run, r: &PlanRequest, template: &planner::Plan) -> planner::Plan {
     let start = start_from_request(r, template);

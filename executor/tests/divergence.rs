@@ -1,0 +1,343 @@
+//! Each divergence kind injected into the plant during the fold is detected within its
+//! configured number of cycles; the stop stays within limits and ends at zero velocity; the
+//! plan request carries the current state; a new plan (from the real planner, from that
+//! request) is followed to the goal.
+
+mod common;
+
+use common::*;
+use executor::{Reason, State};
+use ipc_types::{PlanRequest, StepKind, NO_GRASP};
+
+/// The first transition with a divergence reason.
+fn divergence(recs: &[executor::Record]) -> executor::telemetry::Transition {
+    *transitions(recs)
+        .iter()
+        .find(|t| t.to == State::Stopping)
+        .expect("a divergence was detected")
+}
+
+/// Runs until the request goes out; checks the stop and returns the request.
+fn until_request(
+    run: &mut Run,
+    cmds: &mut Vec<Cmd>,
+    recs: &mut Vec<executor::Record>,
+) -> PlanRequest {
+    let ok = run.h.out.request_ready || run_until(run, 20_000, cmds, recs, |h| h.out.request_ready);
+    assert!(ok, "no plan request: {:#?}", transitions(recs));
+    let last = cmds.last().unwrap();
+    assert!(
+        last.v.iter().all(|&v| v == 0.0),
+        "not at rest when replanning"
+    );
+    assert!(last.a.iter().all(|&a| a == 0.0));
+    check_limits(cmds, run.h.exec.limits(), config().dt()).unwrap();
+    run.h.out.request
+}
+
+fn check_request(run: &Run, r: &PlanRequest, stance: [u32; 2]) {
+    // the request carries the joint state measured at the start of its cycle; the plant has
+    // since applied that cycle's command, the last (sub-micro-radian) step of the stop
+    for (a, b) in r.robot.positions().iter().zip(run.h.plant.joints()) {
+        assert!((a - b).abs() < 1e-6, "request joints {a} vs measured {b}");
+    }
+    assert_eq!(r.grippers.grippers().len(), 2);
+    assert_eq!(r.stance(), &stance);
+    let (_, folded) = chair_limits();
+    assert_eq!(r.goal_angle, folded);
+    assert!(r.request_id > 0);
+}
+
+/// Answers the request with the planner and runs the new plan to the goal.
+fn follow_new_plan(
+    run: &mut Run,
+    r: &PlanRequest,
+    cmds: &mut Vec<Cmd>,
+    recs: &mut Vec<executor::Record>,
+) {
+    answer(run, r, fold_plan());
+    let ok = run_until(run, 200_000, cmds, recs, |h| {
+        is_state(h, State::Done) || is_state(h, State::Fault)
+    });
+    assert!(ok);
+    assert_eq!(run.h.exec.state(), State::Done, "{:#?}", transitions(recs));
+    let accepted = transitions(recs)
+        .iter()
+        .filter(|t| t.reason == Reason::PlanAccepted)
+        .count();
+    assert_eq!(accepted, 2, "the new plan was not taken");
+    check_limits(cmds, run.h.exec.limits(), config().dt()).unwrap();
+    let (_, folded) = chair_limits();
+    assert!(
+        (run.h.plant.chair_angle() - folded).abs() < 0.02,
+        "chair at {}",
+        run.h.plant.chair_angle()
+    );
+}
+
+/// The planned joint (robot index) that moves most in step 0.
+fn busiest_joint() -> usize {
+    let w = wire_plan(fold_plan());
+    let rows: Vec<&[f64]> = w.step_rows(0).unwrap().collect();
+    let (first, last) = (rows[0], rows[rows.len() - 1]);
+    let k = (0..w.joint_ids().len())
+        .max_by(|&a, &b| {
+            (last[a] - first[a])
+                .abs()
+                .total_cmp(&(last[b] - first[b]).abs())
+        })
+        .unwrap();
+    w.joint_ids()[k] as usize
+}
+
+#[test]
+fn a_blocked_joint_is_a_tracking_error_within_n_cycles() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let j = busiest_joint();
+    run.h.plant.faults.blocked_joint = Some((300, j));
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Stopping
+    });
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::TrackingError);
+    // independently: the measured joint (frozen from the state after cycle 299) against the
+    // command of the cycle before
+    let frozen = cmds[299].q[j];
+    let k1 = (301..cmds.len())
+        .find(|&k| (frozen - cmds[k - 1].q[j]).abs() > cfg.monitor.tracking_error)
+        .expect("the error exceeds the threshold");
+    let n = u64::from(cfg.monitor.tracking_cycles);
+    assert!(
+        d.cycle >= k1 as u64 && d.cycle < k1 as u64 + n,
+        "exceeded at cycle {k1}, detected at {}",
+        d.cycle
+    );
+    run.h.plant.faults.blocked_joint = None;
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+}
+
+#[test]
+fn a_knocked_chair_is_detected_and_replanned_from_its_new_angle() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    run.h.plant.faults.chair_bump = Some((500, 0.15));
+    let expected = fold_plan().steps[0].object_from[0];
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let mut k1 = None;
+    for k in 0..20_000u64 {
+        if let Some(e) = run.h.plant.inputs().chair {
+            if k1.is_none() && (e.angle - expected).abs() > cfg.monitor.chair_error {
+                k1 = Some(k);
+            }
+        }
+        let w = run.h.step();
+        cmds.push(record(&run.h, w.cycle));
+        drain(&run.queue, &mut recs);
+        if run.h.exec.state() == State::Stopping || run.h.exec.state() == State::Replanning {
+            break;
+        }
+    }
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::ChairMoved);
+    let k1 = k1.unwrap();
+    assert!(
+        d.cycle >= k1 && d.cycle < k1 + u64::from(cfg.monitor.chair_cycles),
+        "seen at {k1}, detected at {}",
+        d.cycle
+    );
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    assert!((r.chair.angle - run.h.plant.chair_angle()).abs() < 1e-12);
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+}
+
+#[test]
+fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_and_a_refused_replan_faults() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let g = fold_plan().steps[0].gripper.unwrap();
+    run.h.plant.faults.grasp_miss = Some(g);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() != State::Executing { step: 0 } && h.exec.state() != State::Idle
+    });
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::GraspEmpty);
+    let close = cmds
+        .iter()
+        .find(|c| c.grip[g] == cfg.gripper.closed)
+        .unwrap()
+        .cycle;
+    let settle = (cfg.gripper.settle_s / cfg.dt()).ceil() as u64;
+    assert!(
+        d.cycle >= close + settle - 1 && d.cycle <= close + settle + 1,
+        "closed at {close}, detected at {}",
+        d.cycle
+    );
+    run.h.plant.faults.grasp_miss = None;
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    assert_eq!(r.grippers.grippers()[g].holding, 0);
+    // the fingers closed through the grasp's tube: the planner refuses the start state (in
+    // collision), and the executor, told so, faults and holds still
+    let answer = try_answer(&mut run, &r, fold_plan());
+    assert!(
+        matches!(&answer, Err(planner::Failure::InvalidRequest(m)) if m.contains("collision")),
+        "{:?}",
+        answer.err()
+    );
+    run_until(&mut run, 10, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Fault
+    });
+    let last = *transitions(&recs).last().unwrap();
+    assert_eq!(last.to, State::Fault);
+    assert_eq!(
+        last.reason,
+        Reason::PlanFailed(ipc_types::PlanStatus::Infeasible as u8)
+    );
+    let c = cmds.last().unwrap();
+    assert!(c.v.iter().all(|&v| v == 0.0));
+}
+
+#[test]
+fn a_silent_joint_state_stops_at_once_and_faults() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    run.h.plant.faults.silent_joints_from = Some(400);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Fault
+    });
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::StaleJointState);
+    let k = u64::from(cfg.monitor.joint_state_timeout_cycles);
+    // the last joint state arrives in cycle 399; cycle 399 + k is the k-th without one
+    assert_eq!(d.cycle, 399 + k);
+    let last = transitions(&recs).last().copied().unwrap();
+    assert_eq!(
+        (last.to, last.reason),
+        (State::Fault, Reason::StaleJointState)
+    );
+    let c = cmds.last().unwrap();
+    assert!(c.v.iter().all(|&v| v == 0.0));
+    // it was moving when the stream stopped, so the stop took more than one cycle
+    assert!(last.cycle > d.cycle);
+    check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+}
+
+#[test]
+fn a_stale_chair_estimate_starts_no_chair_step() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let chair_step = fold_plan()
+        .steps
+        .iter()
+        .position(|s| s.kind == planner::StepKind::MoveObject)
+        .unwrap() as u32;
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        h.exec.state()
+            == State::Executing {
+                step: chair_step - 1,
+            }
+    });
+    run.h.plant.faults.estimate_stale_from = Some(0);
+    let begin = cmds.len();
+    run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        h.out.request_ready
+    });
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::StaleChairEstimate);
+    // while the chair step waited, nothing moved and the chair angle command did not change
+    let waiting: Vec<&Cmd> = cmds[begin..]
+        .iter()
+        .filter(|c| c.step == chair_step && c.state == ipc_types::ExecutorState::Executing)
+        .collect();
+    assert!(waiting.len() as u64 >= u64::from(cfg.monitor.chair_wait_cycles));
+    for w in waiting.windows(2) {
+        assert_eq!(w[0].q, w[1].q);
+        assert!(w[1].v.iter().all(|&v| v == 0.0));
+    }
+    let r = run.h.out.request;
+    assert_eq!(
+        r.chair.stale, 1,
+        "the request carries the freshest (stale) estimate"
+    );
+    let held: Vec<u32> = fold_plan().steps[..chair_step as usize]
+        .iter()
+        .filter(|s| s.kind == planner::StepKind::Grasp)
+        .map(|s| s.grasp_id.unwrap())
+        .collect();
+    let mut expect = [NO_GRASP; 2];
+    for s in &fold_plan().steps[..chair_step as usize] {
+        if s.kind == planner::StepKind::Grasp {
+            expect[s.gripper.unwrap()] = s.grasp_id.unwrap();
+        }
+    }
+    assert_eq!(held.len(), 2);
+    check_request(&run, &r, expect);
+}
+
+#[test]
+fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let wire = wire_plan(fold_plan());
+    let chair_step = wire
+        .steps()
+        .iter()
+        .position(|s| s.kind() == Some(StepKind::MoveObject))
+        .unwrap() as u32;
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Executing { step: chair_step }
+    });
+    run.h.plant.faults.chair_slips_from = Some(0);
+    // independently: the last estimate seen (while younger than the configured age) against
+    // the chair command of the cycle before
+    let mut last_est: Option<(f64, usize)> = None;
+    let mut k1 = None;
+    for _ in 0..20_000 {
+        let k = cmds.len();
+        if let Some(e) = run.h.plant.inputs().chair {
+            last_est = Some((e.angle, k));
+        }
+        let prev_cmd = recs.iter().rev().find_map(|r| match r {
+            executor::Record::Cycle(c) => Some(c.chair_angle),
+            _ => None,
+        });
+        if let (Some((a, at)), Some(p), None) = (last_est, prev_cmd, k1) {
+            let fresh = (k - at) as f64 * cfg.dt() <= cfg.monitor.chair_max_age_s;
+            if fresh && (a - p).abs() > cfg.monitor.chair_error {
+                k1 = Some(k as u64);
+            }
+        }
+        let w = run.h.step();
+        cmds.push(record(&run.h, w.cycle));
+        drain(&run.queue, &mut recs);
+        if run.h.exec.state() != (State::Executing { step: chair_step }) {
+            break;
+        }
+    }
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::ChairNotFollowing);
+    let k1 = k1.expect("the error exceeded the threshold");
+    assert!(
+        d.cycle >= k1 && d.cycle < k1 + u64::from(cfg.monitor.chair_cycles),
+        "exceeded at {k1}, detected at {}",
+        d.cycle
+    );
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    let mut expect = [NO_GRASP; 2];
+    for s in &fold_plan().steps[..chair_step as usize] {
+        if s.kind == planner::StepKind::Grasp {
+            expect[s.gripper.unwrap()] = s.grasp_id.unwrap();
+        }
+    }
+    check_request(&run, &r, expect);
+    assert!((r.chair.angle - run.h.plant.chair_angle()).abs() < 1e-9);
+}
