@@ -141,6 +141,7 @@ pub struct Inputs<'a> {
 }
 
 /// What a cycle produces.
+#[derive(Default)]
 pub struct Outputs {
     /// The joint command (every robot joint).
     pub joints: JointCommand,
@@ -152,18 +153,6 @@ pub struct Outputs {
     pub request: PlanRequest,
     /// Set in the cycle a new plan request is made.
     pub request_ready: bool,
-}
-
-impl Default for Outputs {
-    fn default() -> Self {
-        Outputs {
-            joints: JointCommand::default(),
-            grippers: GripperCommand::default(),
-            status: ExecutorStatus::default(),
-            request: PlanRequest::default(),
-            request_ready: false,
-        }
-    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -489,11 +478,7 @@ impl Executor {
     }
 
     fn handle_plan(&mut self, slot: &mut Box<Plan>) {
-        let accepting = match self.state {
-            State::Idle | State::Done => true,
-            State::Replanning => true,
-            _ => false,
-        };
+        let accepting = matches!(self.state, State::Idle | State::Done | State::Replanning);
         if !accepting {
             return;
         }
@@ -531,8 +516,8 @@ impl Executor {
 
     fn current_planned(&self) -> Row {
         let mut r = row();
-        for k in 0..self.bounds.n {
-            r[k] = self.cmd_q[self.joint_ids[k]];
+        for (v, &i) in r.iter_mut().zip(&self.joint_ids[..self.bounds.n]) {
+            *v = self.cmd_q[i];
         }
         r
     }

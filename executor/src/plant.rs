@@ -171,7 +171,7 @@ impl Plant {
         self.gs.header.stamp = stamp;
         self.gs.count = self.ng as u32;
         self.gs.grippers[..self.ng].copy_from_slice(&self.readings[..self.ng]);
-        self.fresh_estimate = self.cycle % self.cfg.estimate_every.max(1) == 0;
+        self.fresh_estimate = self.cycle.is_multiple_of(self.cfg.estimate_every.max(1));
         if self.fresh_estimate {
             self.seq_estimate += 1;
             let e = &mut self.est;

@@ -1,0 +1,83 @@
+//! No heap allocation in any cycle: a counting global allocator over more than 10,000 cycles of
+//! the fold that include step changes, a divergence (a knocked chair), the stop, the plan
+//! request and the hand-over of a new plan. Planning (between cycles) is not counted.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use common::*;
+use executor::{Reason, State};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn no_cycle_allocates_through_steps_a_stop_and_a_new_plan() {
+    // the instrument counts: one boxed value while counting is one allocation
+    let before = ALLOCS.load(Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    let b = std::hint::black_box(Box::new(7u64));
+    COUNTING.store(false, Ordering::SeqCst);
+    assert_eq!(ALLOCS.load(Ordering::SeqCst) - before, 1);
+    drop(b);
+    let mut run = harness(fold_plan(), config());
+    run.h.plant.faults.chair_bump = Some((3000, 0.15));
+    let mut recs = Vec::new();
+    let (mut cycles, mut during) = (0u64, 0u64);
+    let mut answered = false;
+    // the counter is per process; tests in this binary run one at a time (one test)
+    for _ in 0..200_000 {
+        let before = ALLOCS.load(Ordering::SeqCst);
+        COUNTING.store(true, Ordering::SeqCst);
+        run.h.step();
+        COUNTING.store(false, Ordering::SeqCst);
+        during += ALLOCS.load(Ordering::SeqCst) - before;
+        cycles += 1;
+        if run.h.out.request_ready {
+            let r = run.h.out.request;
+            answer(&mut run, &r, fold_plan());
+            answered = true;
+        }
+        drain(&run.queue, &mut recs);
+        if run.h.exec.state() == State::Done || run.h.exec.state() == State::Fault {
+            break;
+        }
+    }
+    let t = transitions(&recs);
+    assert_eq!(run.h.exec.state(), State::Done, "{t:#?}");
+    assert!(answered);
+    assert!(cycles >= 10_000, "only {cycles} cycles");
+    let count = |r: Reason| t.iter().filter(|x| x.reason == r).count();
+    assert!(count(Reason::StepDone) >= 4, "step changes");
+    assert_eq!(count(Reason::ChairMoved), 1, "the stop");
+    assert_eq!(count(Reason::PlanAccepted), 2, "the new plan");
+    assert_eq!(during, 0, "{during} allocations in {cycles} cycles");
+}
