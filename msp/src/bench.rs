@@ -29,6 +29,9 @@ pub enum BenchCommand {
     Estimate(crate::bench_estimate::BenchEstimateArgs),
     /// Multi-step planning of the chair fold: A* beside BFS, and scaling with the branching.
     Plan(crate::bench_plan::BenchPlanArgs),
+    /// The executor: cycle compute time, allocations, wake-up lateness beside cyclictest,
+    /// unloaded and loaded; the fold's execution time against its bound.
+    Executor(crate::bench_executor::BenchExecutorArgs),
 }
 
 /// Arguments of `msp bench ik`.
@@ -76,6 +79,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::Collision(a) => bench_collision(a),
         BenchCommand::Estimate(a) => crate::bench_estimate::run_bench_estimate(a),
         BenchCommand::Plan(a) => crate::bench_plan::run_bench_plan(a),
+        BenchCommand::Executor(a) => crate::bench_executor::run_bench_executor(a),
     }
 }
 

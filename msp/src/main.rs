@@ -9,6 +9,7 @@
 
 mod bench;
 mod bench_estimate;
+mod bench_executor;
 mod bench_plan;
 mod demo;
 mod estimate;

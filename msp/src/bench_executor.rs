@@ -1,0 +1,562 @@
+//! `msp bench executor`: the executor's timing figures.
+//!
+//! * The fold (planned by A* on the scene, converted through `planner::wire`) executed on the
+//!   in-process plant with the virtual clock: cycle compute time of `Executor::cycle` over the
+//!   whole fold, allocations per cycle (a counting global allocator), and the execution time
+//!   `duration_s` against `lower_bound_s`, every path segment at its joints' URDF velocity
+//!   limit (no acceleration phase, which nothing can beat) plus the gripper settle times.
+//! * The same executor and plant on the monotonic clock at the configured period (1 kHz) for
+//!   `--seconds`, with the optional real-time set-up (SCHED_FIFO at `--priority`, mlockall,
+//!   pre-faulted stack; skipped with a warning where not permitted): compute time, allocations,
+//!   wake-up lateness; then `cyclictest` (rt-tests) with the same priority, period and number of
+//!   loops, the machine's own floor. Both again with both cores loaded by `stress-ng`.
+//!   `rt-tests` and `stress-ng` are installed from Debian's packages when missing.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::process::{Command, ExitCode, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use clap::Args;
+use executor::plant::{Plant, PlantConfig};
+use executor::rt::{setup_realtime, RtConfig};
+use executor::telemetry::{self, Drain};
+use executor::{
+    ClosureModel, Executor, ExecutorConfig, FixedRateLoop, GraspPoint, Inputs, MonotonicClock,
+    Outputs, State, VirtualClock,
+};
+use ipc_types::{Message, Plan as WirePlan, StepKind};
+use planner::chair::{ChairConfig, ChairDomain, ChairSetup};
+use planner::{SearchConfig, SearchKind};
+use serde::Serialize;
+
+use crate::output::print_json;
+
+/// Counts allocations while [`COUNTING`] is set (only around `Executor::cycle` in this bench;
+/// otherwise one relaxed load per allocation).
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: every call is forwarded unchanged to the system allocator.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded to the system allocator with the caller's layout.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded to the system allocator with the caller's pointer and layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded to the system allocator with the caller's arguments.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Arguments of `msp bench executor`.
+#[derive(Args, Debug)]
+pub struct BenchExecutorArgs {
+    /// Seconds of each real-time case (unloaded, loaded) and of each cyclictest run.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// SCHED_FIFO priority of the loop and of cyclictest.
+    #[arg(long, default_value_t = 80)]
+    pub priority: i32,
+    /// Leave out the loaded case.
+    #[arg(long)]
+    pub no_load: bool,
+    /// Tool frame link of each gripper (left, right), for the plant's grasps and the closure
+    /// error.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "l_gripper_tool_frame,r_gripper_tool_frame"
+    )]
+    pub tips: Vec<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// The model files.
+    #[command(flatten)]
+    pub files: crate::plan::ModelFiles,
+}
+
+/// Percentiles of a sample in microseconds.
+#[derive(Serialize, Debug, Clone, Copy, Default)]
+struct Quantiles {
+    p50_us: f64,
+    p99_us: f64,
+    p999_us: f64,
+    max_us: f64,
+}
+
+fn quantiles(ns: &mut [f64]) -> Quantiles {
+    if ns.is_empty() {
+        return Quantiles::default();
+    }
+    let (p50, p99) = crate::bench::percentiles(ns);
+    let at = |p: f64| ns[(((ns.len() - 1) as f64) * p).round() as usize];
+    Quantiles {
+        p50_us: p50 / 1e3,
+        p99_us: p99 / 1e3,
+        p999_us: at(0.999) / 1e3,
+        max_us: ns[ns.len() - 1] / 1e3,
+    }
+}
+
+/// One real-time case.
+#[derive(Serialize, Debug, Default)]
+struct Case {
+    cycles: u64,
+    compute_p50_us: f64,
+    compute_p99_us: f64,
+    compute_max_us: f64,
+    allocations_per_cycle: f64,
+    lateness_p50_us: f64,
+    lateness_p99_us: f64,
+    lateness_p999_us: f64,
+    lateness_max_us: f64,
+    overruns: u64,
+    missed: u64,
+    telemetry_records: u64,
+    telemetry_dropped: u64,
+    rt_applied: Vec<&'static str>,
+    rt_warnings: Vec<String>,
+    cyclictest_priority: Option<i32>,
+    cyclictest_p50_us: f64,
+    cyclictest_p99_us: f64,
+    cyclictest_p999_us: f64,
+    cyclictest_max_us: f64,
+    /// lateness p99 / cyclictest p99 (goal <= 1.5).
+    lateness_over_cyclictest_p99: f64,
+}
+
+/// The fold run on the virtual clock.
+#[derive(Serialize, Debug)]
+struct Fold {
+    steps: usize,
+    planned_joints: usize,
+    cycles: u64,
+    /// Execution time from the plan's hand-over to `Done` (s).
+    duration_s: f64,
+    /// Every segment at its velocity limit, plus the gripper settle times (s).
+    lower_bound_s: f64,
+    /// duration_s / lower_bound_s (goal <= 2).
+    ratio: f64,
+    /// Of which gripper settle (s), in both.
+    settle_s: f64,
+    /// Motion only: (duration - settle) / (bound - settle).
+    motion_ratio: f64,
+    chair_fallbacks: u32,
+    compute_p50_us: f64,
+    compute_p99_us: f64,
+    compute_max_us: f64,
+    allocations_per_cycle: f64,
+}
+
+#[derive(Serialize, Debug)]
+struct Report {
+    period_us: f64,
+    seconds_per_case: f64,
+    robot_joints: usize,
+    planned_joints: usize,
+    #[serde(flatten)]
+    unloaded: Case,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    loaded: Option<Case>,
+    fold: Fold,
+}
+
+struct World {
+    setup: ChairSetup,
+    plan: Box<WirePlan>,
+    q0: Vec<f64>,
+    chair0: f64,
+    tips: Vec<String>,
+    config: ExecutorConfig,
+}
+
+impl World {
+    fn closure(&self) -> anyhow::Result<ClosureModel> {
+        let grasps: Vec<GraspPoint> = self
+            .setup
+            .grasps
+            .iter()
+            .map(|g| GraspPoint {
+                link: g.link.clone(),
+                pose: g.pose,
+            })
+            .collect();
+        let tips: Vec<&str> = self.tips.iter().map(String::as_str).collect();
+        Ok(ClosureModel::new(
+            &self.setup.robot,
+            &tips,
+            self.setup.chair.clone(),
+            self.setup.chair_pose,
+            &grasps,
+        )?)
+    }
+
+    fn executor_and_plant(&self) -> anyhow::Result<(Executor, Plant, telemetry::TelemetryQueue)> {
+        let queue = telemetry::queue(self.config.telemetry_capacity);
+        let exec = Executor::new(
+            self.config.clone(),
+            &self.setup.robot,
+            self.tips.len(),
+            &self.q0,
+            Some(self.closure()?),
+            queue.clone(),
+        )?;
+        let l = self.setup.chair.variables()[0].limits;
+        let mut plant = Plant::new(
+            PlantConfig::default(),
+            &self.q0,
+            self.closure()?,
+            self.setup.grasps.len() as u32,
+            self.chair0,
+            (l.lower, l.upper),
+            self.config.gripper.open,
+        );
+        plant.start();
+        Ok((exec, plant, queue))
+    }
+}
+
+fn load_world(a: &BenchExecutorArgs) -> anyhow::Result<World> {
+    let setup = ChairSetup::load(&a.files.setup_paths(0)).context("loading the scene")?;
+    let l = setup.chair.variables()[0].limits;
+    let (open, folded) = (l.lower, l.upper);
+    let mut d = ChairDomain::new(setup.clone(), ChairConfig::default(), folded)?;
+    let start = d.start_at_rest(open);
+    let out = planner::plan(
+        &mut d,
+        start,
+        &SearchConfig {
+            kind: SearchKind::AStar,
+            ..SearchConfig::default()
+        },
+    );
+    let Some(p) = out.plan else {
+        bail!("the planner found no fold: {:?}", out.failure);
+    };
+    let plan = planner::wire::to_wire(&p, &setup.robot, 0)?;
+    let mut q0 = setup.base_configuration();
+    for (name, v) in p.robot_joints.iter().zip(&p.start_robot) {
+        q0[setup.robot.variable_index(name)?] = *v;
+    }
+    Ok(World {
+        setup,
+        plan,
+        q0,
+        chair0: open,
+        tips: a.tips.clone(),
+        config: ExecutorConfig::default(),
+    })
+}
+
+/// Runs `Executor::cycle` with allocation counting and timing; returns its duration (ns).
+fn timed_cycle(exec: &mut Executor, inputs: Inputs<'_>, out: &mut Outputs) -> f64 {
+    COUNTING.store(true, Ordering::SeqCst);
+    let t = Instant::now();
+    exec.cycle(inputs, out);
+    let ns = t.elapsed().as_nanos() as f64;
+    COUNTING.store(false, Ordering::SeqCst);
+    ns
+}
+
+fn run_fold(w: &World) -> anyhow::Result<Fold> {
+    let (mut exec, mut plant, queue) = w.executor_and_plant()?;
+    let mut lp = FixedRateLoop::new(VirtualClock::new(0), w.config.period);
+    let mut out = Outputs::default();
+    let mut slot = w.plan.boxed_copy();
+    let mut first = true;
+    let mut times = Vec::with_capacity(64_000);
+    let a0 = ALLOCS.load(Ordering::SeqCst);
+    let dt = w.config.dt();
+    let mut cycles = 0u64;
+    while cycles < 1_000_000 {
+        let _ = lp.wait();
+        let mut inputs = plant.inputs();
+        if first {
+            inputs.plan = Some(&mut slot);
+            first = false;
+        }
+        times.push(timed_cycle(&mut exec, inputs, &mut out));
+        plant.apply(&out.joints, &out.grippers, dt);
+        while queue.pop().is_some() {}
+        cycles += 1;
+        if matches!(exec.state(), State::Done | State::Fault) {
+            break;
+        }
+    }
+    if exec.state() != State::Done {
+        bail!("the fold did not execute to the end: {:?}", exec.state());
+    }
+    let allocs = ALLOCS.load(Ordering::SeqCst) - a0;
+    // the bound: each segment of each step at its velocity limit, plus the settle times
+    let limits = exec.limits();
+    let ids = w.plan.joint_ids();
+    let mut motion = 0.0;
+    let mut settle = 0.0;
+    for (s, st) in w.plan.steps().iter().enumerate() {
+        let rows: Vec<&[f64]> = w.plan.step_rows(s).into_iter().flatten().collect();
+        for r in rows.windows(2) {
+            motion += ids
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| (r[1][k] - r[0][k]).abs() / limits.velocity[i as usize])
+                .fold(0.0, f64::max);
+        }
+        if matches!(st.kind(), Some(StepKind::Grasp | StepKind::Release)) {
+            settle += w.config.gripper.settle_s;
+        }
+    }
+    // the plan is handed over in cycle 0 and reported done in the last cycle
+    let duration = (cycles - 1) as f64 * dt;
+    let bound = motion + settle;
+    let q = quantiles(&mut times);
+    Ok(Fold {
+        steps: w.plan.steps().len(),
+        planned_joints: ids.len(),
+        cycles,
+        duration_s: duration,
+        lower_bound_s: bound,
+        ratio: duration / bound,
+        settle_s: settle,
+        motion_ratio: (duration - settle) / motion,
+        chair_fallbacks: exec.chair_fallbacks(),
+        compute_p50_us: q.p50_us,
+        compute_p99_us: q.p99_us,
+        compute_max_us: q.max_us,
+        allocations_per_cycle: allocs as f64 / cycles as f64,
+    })
+}
+
+/// The executor and plant on the monotonic clock, in a thread of its own with the real-time
+/// set-up.
+fn run_realtime(w: Arc<World>, seconds: f64, priority: i32) -> anyhow::Result<Case> {
+    let handle = std::thread::Builder::new()
+        .name("executor-bench".into())
+        .spawn(move || -> anyhow::Result<Case> {
+            let (mut exec, mut plant, queue) = w.executor_and_plant()?;
+            let records = Arc::new(AtomicU64::new(0));
+            let counter = records.clone();
+            let drain = Drain::spawn(queue, Duration::from_millis(10), move |_| {
+                counter.fetch_add(1, Ordering::Relaxed);
+            })?;
+            let rt = setup_realtime(&RtConfig {
+                fifo_priority: Some(priority),
+                lock_memory: true,
+                cpu: None,
+                prefault_stack_bytes: 256 * 1024,
+            });
+            let n = (seconds / w.config.dt()).round().max(1.0) as usize;
+            let mut late = Vec::with_capacity(n);
+            let mut compute = Vec::with_capacity(n);
+            let mut out = Outputs::default();
+            let mut slot = w.plan.boxed_copy();
+            let mut lp = FixedRateLoop::new(MonotonicClock, w.config.period);
+            let dt = w.config.dt();
+            let a0 = ALLOCS.load(Ordering::SeqCst);
+            for k in 0..n {
+                let wake = lp.wait();
+                late.push(wake.lateness_ns() as f64);
+                let mut inputs = plant.inputs();
+                if k == 0 {
+                    inputs.plan = Some(&mut slot);
+                }
+                compute.push(timed_cycle(&mut exec, inputs, &mut out));
+                plant.apply(&out.joints, &out.grippers, dt);
+            }
+            let allocs = ALLOCS.load(Ordering::SeqCst) - a0;
+            let stats = lp.stats();
+            drain.stop();
+            let (c, l) = (quantiles(&mut compute), quantiles(&mut late));
+            Ok(Case {
+                cycles: n as u64,
+                compute_p50_us: c.p50_us,
+                compute_p99_us: c.p99_us,
+                compute_max_us: c.max_us,
+                allocations_per_cycle: allocs as f64 / n as f64,
+                lateness_p50_us: l.p50_us,
+                lateness_p99_us: l.p99_us,
+                lateness_p999_us: l.p999_us,
+                lateness_max_us: l.max_us,
+                overruns: stats.overruns,
+                missed: stats.missed,
+                telemetry_records: records.load(Ordering::Relaxed),
+                telemetry_dropped: exec.dropped_records(),
+                rt_applied: rt.applied,
+                rt_warnings: rt.warnings,
+                ..Case::default()
+            })
+        })?;
+    handle
+        .join()
+        .map_err(|_| anyhow::anyhow!("the benchmark thread panicked"))?
+}
+
+fn have(tool: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {tool}")])
+        .stdout(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Installs rt-tests and stress-ng from Debian's packages if either is missing.
+fn ensure_tools() -> anyhow::Result<()> {
+    if have("cyclictest") && have("stress-ng") {
+        return Ok(());
+    }
+    eprintln!("installing rt-tests and stress-ng (apt-get)");
+    let ok = Command::new("apt-get")
+        .args(["install", "-y", "rt-tests", "stress-ng"])
+        .env("DEBIAN_FRONTEND", "noninteractive")
+        .stdout(Stdio::null())
+        .status()
+        .context("running apt-get")?
+        .success();
+    if !ok || !have("cyclictest") || !have("stress-ng") {
+        bail!("could not install rt-tests and stress-ng (apt-get install -y rt-tests stress-ng)");
+    }
+    Ok(())
+}
+
+/// cyclictest with the loop's period and number of loops, at `priority` if permitted (else at
+/// the default policy, reported as `None`). Returns the latencies (ns) and the priority used.
+fn cyclictest(
+    loops: usize,
+    period_us: u64,
+    priority: i32,
+) -> anyhow::Result<(Vec<f64>, Option<i32>)> {
+    let run = |prio: Option<i32>| -> anyhow::Result<Option<Vec<f64>>> {
+        let mut c = Command::new("cyclictest");
+        c.args([
+            "-m",
+            "-q",
+            "-v",
+            "-i",
+            &period_us.to_string(),
+            "-l",
+            &loops.to_string(),
+        ]);
+        if let Some(p) = prio {
+            c.arg(format!("-p{p}"));
+        }
+        let out = c.output().context("running cyclictest")?;
+        if !out.status.success() {
+            return Ok(None);
+        }
+        // -v prints one line per loop: "thread: loop: latency_us"
+        let text = String::from_utf8_lossy(&out.stdout);
+        let v: Vec<f64> = text
+            .lines()
+            .filter_map(|l| {
+                let f: Vec<&str> = l.split(':').map(str::trim).collect();
+                (f.len() == 3)
+                    .then(|| f[2].parse::<f64>().ok())
+                    .flatten()
+                    .map(|us| us * 1e3)
+            })
+            .collect();
+        Ok((!v.is_empty()).then_some(v))
+    };
+    if let Some(v) = run(Some(priority))? {
+        return Ok((v, Some(priority)));
+    }
+    match run(None)? {
+        Some(v) => Ok((v, None)),
+        None => bail!("cyclictest gave no samples"),
+    }
+}
+
+fn measure_case(w: &Arc<World>, a: &BenchExecutorArgs) -> anyhow::Result<Case> {
+    let mut case = run_realtime(w.clone(), a.seconds, a.priority)?;
+    let period_us = w.config.period.as_micros() as u64;
+    let (mut ct, prio) = cyclictest(case.cycles as usize, period_us, a.priority)?;
+    let q = quantiles(&mut ct);
+    case.cyclictest_priority = prio;
+    case.cyclictest_p50_us = q.p50_us;
+    case.cyclictest_p99_us = q.p99_us;
+    case.cyclictest_p999_us = q.p999_us;
+    case.cyclictest_max_us = q.max_us;
+    case.lateness_over_cyclictest_p99 = case.lateness_p99_us / q.p99_us.max(1e-3);
+    Ok(case)
+}
+
+/// Runs `msp bench executor`.
+pub fn run_bench_executor(a: &BenchExecutorArgs) -> anyhow::Result<ExitCode> {
+    if !(a.seconds.is_finite() && a.seconds > 0.0) {
+        eprintln!("--seconds must be positive, got {}", a.seconds);
+        return Ok(ExitCode::from(2));
+    }
+    if !(1..=99).contains(&a.priority) {
+        eprintln!("--priority must be in 1..=99, got {}", a.priority);
+        return Ok(ExitCode::from(2));
+    }
+    ensure_tools()?;
+    let w = Arc::new(load_world(a)?);
+    let fold = run_fold(&w)?;
+    let unloaded = measure_case(&w, a)?;
+    let loaded = if a.no_load {
+        None
+    } else {
+        let secs = (3.0 * a.seconds).ceil() as u64 + 10;
+        let mut stress = Command::new("stress-ng")
+            .args(["--cpu", "2", "--timeout", &format!("{secs}s"), "--quiet"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .context("starting stress-ng")?;
+        std::thread::sleep(Duration::from_millis(500));
+        let case = measure_case(&w, a);
+        // our own child, by its pid
+        let _ = stress.kill();
+        let _ = stress.wait();
+        Some(case?)
+    };
+    let report = Report {
+        period_us: w.config.period.as_secs_f64() * 1e6,
+        seconds_per_case: a.seconds,
+        robot_joints: w.setup.robot.dof(),
+        planned_joints: w.plan.joint_ids().len(),
+        unloaded,
+        loaded,
+        fold,
+    };
+    if a.json {
+        print_json(&report)?;
+    } else {
+        let f = &report.fold;
+        println!(
+            "fold: {:.2} s executed vs {:.2} s bound (ratio {:.2}, motion only {:.2}); compute p50 {:.1} us p99 {:.1} us max {:.1} us; {} allocations per cycle",
+            f.duration_s, f.lower_bound_s, f.ratio, f.motion_ratio, f.compute_p50_us, f.compute_p99_us, f.compute_max_us, f.allocations_per_cycle
+        );
+        for (name, c) in [
+            ("unloaded", Some(&report.unloaded)),
+            ("loaded", report.loaded.as_ref()),
+        ] {
+            if let Some(c) = c {
+                println!(
+                    "{name}: compute p99 {:.1} us; lateness p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} us; cyclictest p99 {:.1} us (ratio {:.2}); overruns {}; rt {:?} {:?}",
+                    c.compute_p99_us, c.lateness_p50_us, c.lateness_p99_us, c.lateness_p999_us, c.lateness_max_us, c.cyclictest_p99_us, c.lateness_over_cyclictest_p99, c.overruns, c.rt_applied, c.rt_warnings
+                );
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
