@@ -144,6 +144,14 @@ struct Case {
     lateness_over_cyclictest_p99: f64,
 }
 
+/// One step of the fold: its parameterised duration against its bound.
+#[derive(Serialize, Debug)]
+struct StepFigures {
+    kind: &'static str,
+    executed_s: f64,
+    lower_bound_s: f64,
+}
+
 /// The fold run on the virtual clock.
 #[derive(Serialize, Debug)]
 struct Fold {
@@ -165,6 +173,7 @@ struct Fold {
     compute_p99_us: f64,
     compute_max_us: f64,
     allocations_per_cycle: f64,
+    per_step: Vec<StepFigures>,
 }
 
 #[derive(Serialize, Debug)]
@@ -287,6 +296,7 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     let a0 = ALLOCS.load(Ordering::SeqCst);
     let dt = w.config.dt();
     let mut cycles = 0u64;
+    let mut executed = Vec::new();
     while cycles < 1_000_000 {
         let _ = lp.wait();
         let mut inputs = plant.inputs();
@@ -296,7 +306,11 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
         }
         times.push(timed_cycle(&mut exec, inputs, &mut out));
         plant.apply(&out.joints, &out.grippers, dt);
-        while queue.pop().is_some() {}
+        while let Some(r) = queue.pop() {
+            if let executor::Record::StepEnd(e) = r {
+                executed.push(e.executed_s);
+            }
+        }
         cycles += 1;
         if matches!(exec.state(), State::Done | State::Fault) {
             break;
@@ -311,10 +325,12 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     let ids = w.plan.joint_ids();
     let mut motion = 0.0;
     let mut settle = 0.0;
+    let mut per_step = Vec::new();
     for (s, st) in w.plan.steps().iter().enumerate() {
         let rows: Vec<&[f64]> = w.plan.step_rows(s).into_iter().flatten().collect();
+        let mut step_bound = 0.0;
         for r in rows.windows(2) {
-            motion += ids
+            step_bound += ids
                 .iter()
                 .enumerate()
                 .map(|(k, &i)| (r[1][k] - r[0][k]).abs() / limits.velocity[i as usize])
@@ -322,8 +338,22 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
         }
         if matches!(st.kind(), Some(StepKind::Grasp | StepKind::Release)) {
             settle += w.config.gripper.settle_s;
+            step_bound += w.config.gripper.settle_s;
         }
+        motion += step_bound;
+        per_step.push(StepFigures {
+            kind: match st.kind() {
+                Some(StepKind::Grasp) => "grasp",
+                Some(StepKind::Release) => "release",
+                Some(StepKind::MoveArm) => "move_arm",
+                Some(StepKind::MoveObject) => "move_chair",
+                None => "invalid",
+            },
+            executed_s: executed.get(s).copied().unwrap_or(f64::NAN),
+            lower_bound_s: step_bound,
+        });
     }
+    motion -= settle;
     // the plan is handed over in cycle 0 and reported done in the last cycle
     let duration = (cycles - 1) as f64 * dt;
     let bound = motion + settle;
@@ -342,6 +372,7 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
         compute_p99_us: q.p99_us,
         compute_max_us: q.max_us,
         allocations_per_cycle: allocs as f64 / cycles as f64,
+        per_step,
     })
 }
 

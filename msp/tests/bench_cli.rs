@@ -52,3 +52,31 @@ fn bench_plan_reports_both_searches_and_the_step_count() {
     assert_eq!(v["steps"], v["bfs_steps"]);
     assert_eq!(v["steps"], 6);
 }
+
+#[test]
+fn bench_executor_reports_compute_allocations_lateness_and_the_fold_ratio() {
+    let v = bench(&[
+        "bench",
+        "executor",
+        "--seconds",
+        "0.2",
+        "--no-load",
+        "--json",
+    ]);
+    for key in [
+        "compute_p99_us",
+        "allocations_per_cycle",
+        "lateness_p99_us",
+        "cyclictest_p99_us",
+    ] {
+        assert!(number(&v, key) >= 0.0, "{key}");
+    }
+    assert_eq!(number(&v, "allocations_per_cycle"), 0.0);
+    assert!(
+        v.get("loaded").is_none(),
+        "--no-load still measured the loaded case"
+    );
+    let fold = &v["fold"];
+    assert!(number(fold, "duration_s") > number(fold, "lower_bound_s"));
+    assert!(number(fold, "ratio") > 1.0);
+}
