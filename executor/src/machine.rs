@@ -9,7 +9,7 @@
 //! [`Executor::new`] a cycle allocates nothing: plans are handed over by swapping boxes, and
 //! every buffer a path needs is sized from the `ipc_types` capacities at construction.
 
-use ipc_types::capacity::{MAX_GRIPPERS, MAX_JOINTS, MAX_PLANNED_JOINTS, PLAN_ROW_LEN};
+use ipc_types::capacity::{MAX_GRIPPERS, MAX_JOINTS, MAX_PLANNED_JOINTS};
 use ipc_types::{
     ChairEstimate, DivergenceKind, ExecutorState, ExecutorStatus, GripperCommand, GripperSetpoint,
     GripperState, JointCommand, JointState, Message, Plan, PlanRequest, PlanStatus, StepKind,
@@ -1044,7 +1044,4 @@ impl Executor {
     pub fn chair_command(&self) -> f64 {
         self.chair_cmd
     }
-
-    /// Width of a plan row this executor reads.
-    pub const ROW_LEN: usize = PLAN_ROW_LEN;
 }

@@ -391,12 +391,12 @@ impl Default for ChairPath {
     }
 }
 
-/// Spline value and first three derivatives of every joint at one point.
+/// Spline value and first two derivatives of every joint at one point (the third is bounded
+/// at preparation; the command carries positions, velocities and accelerations).
 struct SplineAt {
     q: Row,
     d1: Row,
     d2: Row,
-    d3: Row,
 }
 
 impl ChairPath {
@@ -633,7 +633,6 @@ impl ChairPath {
             q: [0.0; MAX_PLANNED_JOINTS],
             d1: [0.0; MAX_PLANNED_JOINTS],
             d2: [0.0; MAX_PLANNED_JOINTS],
-            d3: [0.0; MAX_PLANNED_JOINTS],
         };
         for j in 0..self.n {
             let (yi, yj, mi, mj) = (
@@ -647,7 +646,6 @@ impl ChairPath {
             out.d1[j] = (yj - yi) / h - (3.0 * a * a - 1.0) / 6.0 * h * mi
                 + (3.0 * b * b - 1.0) / 6.0 * h * mj;
             out.d2[j] = a * mi + b * mj;
-            out.d3[j] = (mj - mi) / h;
         }
         out
     }
@@ -660,8 +658,6 @@ impl ChairPath {
             v[j] = sp.d1[j] * s.v;
             a[j] = sp.d2[j] * s.v * s.v + sp.d1[j] * s.a;
         }
-        // the third derivative is bounded at preparation; the command carries up to accelerations
-        let _ = sp.d3;
         self.theta0 + self.dir * u
     }
 
