@@ -2,11 +2,18 @@
 //! other, against the object's links (the chair) and against the floor.
 //!
 //! Shapes come from the URDF collision elements (boxes, cylinders, capsules, spheres) as parry3d
-//! shapes. Pairs that need no checking are found automatically, the way MoveIt's setup assistant
-//! builds an SRDF: links joined by a joint (skipping links without geometry), and pairs that
-//! are never or always in contact over many random samples. Robot-object pairs are never
-//! disabled that way: those are what planning must check. Instead each query may carry
+//! shapes. A pair is skipped only when it provably cannot touch (sampling can show that a pair
+//! *can* touch, never that it cannot): links joined by a joint (skipping links without
+//! geometry), links joined by fixed joints alone, and links whose shapes, swept about the joints
+//! between them over the joint limits, never meet ([`crate::motion`]); a link that provably stays
+//! above the floor is not checked against it. Pairs in contact in every random sample are
+//! allowed too, but reported (`AllowReason::Always`) so that a user sees them. Robot-object
+//! pairs are never disabled: those are what planning must check. Instead each query may carry
 //! [`Allowances`], e.g. the fingers of a gripper may touch the chair link they hold.
+//!
+//! Besides the yes/no query, [`CollisionWorld::clearance`] gives the distance between the
+//! closest checked parts (capped), which the planner's conservative advancement uses to
+//! certify the motion between two checked states.
 
 use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
@@ -35,9 +42,13 @@ pub enum Part {
 pub enum AllowReason {
     /// Same kinematic joint connects them (possibly through links without geometry).
     Adjacent,
-    /// Never in contact over the random samples.
-    Never,
-    /// In contact in every random sample.
+    /// Joined by fixed joints only: their relative pose never changes.
+    Rigid,
+    /// Provably apart: their shapes, swept about the joints between each and their common
+    /// ancestor over the joint limits, never meet (see [`crate::motion`]).
+    Apart,
+    /// In contact in every random sample: allowed, and listed by `msp urdf check` (sampling
+    /// cannot prove it, so a user must see these pairs).
     Always,
     /// Allowed by hand.
     User,
@@ -48,12 +59,33 @@ impl AllowReason {
     pub fn as_str(self) -> &'static str {
         match self {
             AllowReason::Adjacent => "adjacent",
-            AllowReason::Never => "never",
+            AllowReason::Rigid => "rigid",
+            AllowReason::Apart => "apart",
             AllowReason::Always => "always",
             AllowReason::User => "user",
         }
     }
 }
+
+/// The clearance of a world state: the smallest distance between two checked parts, capped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clearance {
+    /// The smallest distance (m), at most the query's cap; 0 when two parts touch.
+    pub distance: f64,
+    /// The pair at that distance (`None` when every pair is at least the cap apart).
+    pub pair: Option<(Part, Part)>,
+}
+
+impl Clearance {
+    /// Whether two parts touch.
+    pub fn touching(&self) -> bool {
+        self.distance <= 0.0
+    }
+}
+
+/// Distance that parry's single-precision queries may be off by (m); clearances are reported
+/// this much smaller than parry computes, so that rounding can only make them more careful.
+pub const DISTANCE_SLACK: f64 = 1e-4;
 
 /// Extra pairs that one query may ignore (per-grasp allowances).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -222,18 +254,22 @@ pub struct CollisionScratch {
     segments: Vec<(Vector, Vector)>,
 }
 
-/// Summary of an allowed-collision computation.
+/// Summary of an allowed-collision computation: pairs of parts (links, the floor) per reason.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct AcmSummary {
     /// Pairs allowed because they are adjacent.
     pub adjacent: usize,
-    /// Pairs allowed because they never touched.
-    pub never: usize,
-    /// Pairs allowed because they always touched.
+    /// Pairs allowed because fixed joints alone join them.
+    pub rigid: usize,
+    /// Pairs allowed because they provably cannot meet within the joint limits.
+    pub apart: usize,
+    /// Pairs allowed because they touched in every random sample.
     pub always: usize,
-    /// Pairs still checked.
+    /// Pairs of parts with shapes still checked.
+    pub checked_parts: usize,
+    /// Shape pairs still checked.
     pub checked: usize,
-    /// Samples used.
+    /// Samples used for the always-in-contact test.
     pub samples: usize,
 }
 
@@ -471,6 +507,14 @@ impl CollisionWorld {
         self.rebuild_pairs();
     }
 
+    /// Stops checking several pairs at once (one rebuild of the pair list).
+    pub fn allow_all(&mut self, pairs: &[(Part, Part)], reason: AllowReason) {
+        for &(a, b) in pairs {
+            self.set_allowed(self.group(a), self.group(b), Some(reason));
+        }
+        self.rebuild_pairs();
+    }
+
     fn set_allowed(&mut self, ga: usize, gb: usize, reason: Option<AllowReason>) {
         self.acm[ga * self.n_groups + gb] = reason;
         self.acm[gb * self.n_groups + ga] = reason;
@@ -643,6 +687,59 @@ impl CollisionWorld {
         }
     }
 
+    /// The pairs whose relative pose can change when only the given variables move (indices
+    /// into the robot's and the object's joint vectors): parts joined through joints driven by
+    /// other variables (fixed joints, a gripper held open, the torso), and the two roots and
+    /// the floor, move as one body, and a pair inside one body keeps its distance. Used with
+    /// [`clearance`](Self::clearance) along a motion whose ends were checked in full.
+    pub fn motion_pairs(&self, robot_vars: &[usize], object_vars: &[usize]) -> MovingParts {
+        let mut cluster: Vec<usize> = (0..self.n_groups).collect();
+        fn find(c: &mut [usize], mut x: usize) -> usize {
+            while c[x] != x {
+                c[x] = c[c[x]];
+                x = c[x];
+            }
+            x
+        }
+        fn union(c: &mut [usize], a: usize, b: usize) {
+            let (ra, rb) = (find(c, a), find(c, b));
+            if ra != rb {
+                c[ra] = rb;
+            }
+        }
+        let nr = self.robot.links().len();
+        let merge = |model: &RobotModel, offset: usize, moving: &[usize], c: &mut [usize]| {
+            for j in model.joints() {
+                let var = match (j.variable, j.mimic) {
+                    (Some(v), _) => Some(v),
+                    (None, Some(m)) => model.joints()[m.leader.0].variable,
+                    _ => None,
+                };
+                if !var.is_some_and(|v| moving.contains(&v)) {
+                    union(c, offset + j.parent.0, offset + j.child.0);
+                }
+            }
+            union(c, offset + model.root_link().0, self.n_groups - 1);
+        };
+        merge(&self.robot, 0, robot_vars, &mut cluster);
+        if let Some((m, _)) = &self.object {
+            merge(m, nr, object_vars, &mut cluster);
+        }
+        let pairs = self
+            .pairs
+            .iter()
+            .copied()
+            .filter(|&(i, j)| {
+                let (gi, gj) = (self.bodies[i as usize].group, self.bodies[j as usize].group);
+                find(&mut cluster, gi) != find(&mut cluster, gj)
+            })
+            .collect();
+        MovingParts {
+            pairs,
+            generation: self.generation,
+        }
+    }
+
     /// Like [`first_collision`](Self::first_collision), but checks only the pairs that
     /// involve a moving part. The caller vouches that the other parts, as placed in this
     /// state, are free of each other (they are where a full check found them free). A
@@ -724,18 +821,56 @@ impl CollisionWorld {
         Ok(out)
     }
 
-    /// Finds the pairs that need no checking from `samples` random world states (robot and
-    /// object joints uniform within limits, continuous joints over one turn), as MoveIt's setup
-    /// assistant does: pairs never in contact and pairs always in contact are allowed. Pairs
-    /// between robot and object are left checked. Deterministic for a given `seed`.
+    /// Finds the pairs that need no checking: those that provably cannot touch (fixed to each
+    /// other, or apart over the joint limits; a link that provably stays above the floor) and
+    /// those in contact in every one of `samples` random world states (robot and object joints
+    /// uniform within limits, continuous joints over one turn; deterministic for `seed`), which
+    /// are reported as [`AllowReason::Always`]. Pairs between robot and object are left
+    /// checked. Pairs already allowed keep their reason.
     pub fn compute_allowed_collisions(&mut self, samples: usize, seed: u64) -> AcmSummary {
         let nr = self.robot.links().len();
         let floor_group = self.n_groups - 1;
+        let groups: Vec<usize> = {
+            let mut g: Vec<usize> = self.bodies.iter().map(|b| b.group).collect();
+            g.sort_unstable();
+            g.dedup();
+            g
+        };
+        // Provable categories, per pair of parts with shapes.
+        for (x, &ga) in groups.iter().enumerate() {
+            for &gb in &groups[x + 1..] {
+                if self.acm[ga * self.n_groups + gb].is_some() {
+                    continue;
+                }
+                let reason = match (self.part(ga), self.part(gb)) {
+                    (Part::Robot(a), Part::Robot(b)) => self.provable(&self.robot, a, b),
+                    (Part::Object(a), Part::Object(b)) => self
+                        .object
+                        .as_ref()
+                        .and_then(|(m, _)| self.provable(m, a, b)),
+                    (Part::Robot(a), Part::Floor) | (Part::Floor, Part::Robot(a)) => {
+                        crate::motion::provably_above_floor(&self.robot, a, &self.robot_base)
+                            .then_some(AllowReason::Apart)
+                    }
+                    (Part::Object(a), Part::Floor) | (Part::Floor, Part::Object(a)) => {
+                        self.object.as_ref().and_then(|(m, pose)| {
+                            crate::motion::provably_above_floor(m, a, pose)
+                                .then_some(AllowReason::Apart)
+                        })
+                    }
+                    _ => None,
+                };
+                if reason.is_some() {
+                    self.set_allowed(ga, gb, reason);
+                }
+            }
+        }
+        self.rebuild_pairs();
+        // Always in contact: count contacts over the pairs left (robot-object pairs excluded).
         let robot_object = |a: usize, b: usize| {
             let (a, b) = (a.min(b), a.max(b));
             a < nr && b >= nr && b != floor_group
         };
-        // Count contacts over all body pairs whose groups are not yet allowed.
         let candidates: Vec<(usize, usize)> = self
             .pairs
             .iter()
@@ -764,40 +899,121 @@ impl CollisionWorld {
                 }
             }
         }
-        let mut summary = AcmSummary {
-            samples,
-            ..AcmSummary::default()
-        };
-        let mut group_pairs: Vec<(usize, usize)> = candidates
-            .iter()
-            .map(|&(i, j)| {
+        if samples > 0 {
+            for &(i, j) in &candidates {
                 let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
-                (gi.min(gj), gi.max(gj))
-            })
-            .collect();
-        group_pairs.sort_unstable();
-        group_pairs.dedup();
-        for (a, b) in group_pairs {
-            let h = hits[a * self.n_groups + b];
-            if samples > 0 && h == 0 {
-                self.set_allowed(a, b, Some(AllowReason::Never));
-            } else if samples > 0 && h == samples {
-                self.set_allowed(a, b, Some(AllowReason::Always));
-            }
-        }
-        for a in 0..self.n_groups {
-            for b in (a + 1)..self.n_groups {
-                match self.acm[a * self.n_groups + b] {
-                    Some(AllowReason::Adjacent) => summary.adjacent += 1,
-                    Some(AllowReason::Never) => summary.never += 1,
-                    Some(AllowReason::Always) => summary.always += 1,
-                    _ => {}
+                let (a, b) = (gi.min(gj), gi.max(gj));
+                if hits[a * self.n_groups + b] == samples {
+                    self.set_allowed(a, b, Some(AllowReason::Always));
                 }
             }
         }
         self.rebuild_pairs();
-        summary.checked = self.pairs.len();
+        let mut summary = AcmSummary {
+            samples,
+            checked: self.pairs.len(),
+            ..AcmSummary::default()
+        };
+        for (x, &a) in groups.iter().enumerate() {
+            for &b in &groups[x + 1..] {
+                match self.acm[a * self.n_groups + b] {
+                    Some(AllowReason::Adjacent) => summary.adjacent += 1,
+                    Some(AllowReason::Rigid) => summary.rigid += 1,
+                    Some(AllowReason::Apart) => summary.apart += 1,
+                    Some(AllowReason::Always) => summary.always += 1,
+                    Some(AllowReason::User) => {}
+                    None => summary.checked_parts += 1,
+                }
+            }
+        }
         summary
+    }
+
+    /// Why two links of one model need no checking, if they provably cannot touch.
+    fn provable(&self, model: &RobotModel, a: LinkId, b: LinkId) -> Option<AllowReason> {
+        if model.rigid_root(a) == model.rigid_root(b) {
+            Some(AllowReason::Rigid)
+        } else if crate::motion::provably_apart(model, a, b) {
+            Some(AllowReason::Apart)
+        } else {
+            None
+        }
+    }
+
+    /// The clearance of the world state (`robot_q`, `object_q`): the smallest distance between
+    /// two checked parts that `allow` does not excuse, capped at `cap` metres (pairs further
+    /// apart than `cap` are not measured exactly), and reduced by [`DISTANCE_SLACK`]. With
+    /// `moving`, only the pairs with a moving part (see
+    /// [`first_collision_moving`](Self::first_collision_moving)).
+    pub fn clearance(
+        &self,
+        scratch: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+        moving: Option<&MovingParts>,
+        cap: f64,
+    ) -> Result<Clearance, ModelError> {
+        self.check_lengths(robot_q, object_q)?;
+        self.place(scratch, robot_q, object_q);
+        let pairs = match moving {
+            Some(m) if m.generation == self.generation => &m.pairs,
+            _ => &self.pairs,
+        };
+        let mut best = Clearance {
+            distance: cap,
+            pair: None,
+        };
+        for &(i, j) in pairs {
+            let (i, j) = (i as usize, j as usize);
+            let limit = (best.distance + DISTANCE_SLACK) as f32;
+            let Some(d) = self.pair_distance(scratch, i, j, limit) else {
+                continue;
+            };
+            let d = (d as f64 - DISTANCE_SLACK).max(0.0);
+            if d < best.distance {
+                let (a, b) = (
+                    self.part(self.bodies[i].group),
+                    self.part(self.bodies[j].group),
+                );
+                if !allow.is_empty() && allow.allows(a, b) {
+                    continue;
+                }
+                best = Clearance {
+                    distance: d,
+                    pair: Some((a, b)),
+                };
+                if d <= 0.0 {
+                    break;
+                }
+            }
+        }
+        Ok(best)
+    }
+
+    /// The distance between two placed bodies, or `None` when it is provably at least `limit`.
+    #[inline]
+    fn pair_distance(&self, s: &CollisionScratch, i: usize, j: usize, limit: f32) -> Option<f32> {
+        if !s.aabbs[i].loosened(limit).intersects(&s.aabbs[j]) {
+            return None;
+        }
+        let (bi, bj) = (&self.bodies[i].bound, &self.bodies[j].bound);
+        let reach = bi.radius + bj.radius + limit;
+        if reach.is_finite() {
+            let (p1, q1) = s.segments[i];
+            let (p2, q2) = s.segments[j];
+            if segment_distance_squared(p1, q1, p2, q2) >= reach * reach {
+                return None;
+            }
+        }
+        let pos12 = s.body_poses[i].inv_mul(&s.body_poses[j]);
+        // An unsupported pair counts as touching, so that a gap in the checker can only make
+        // the planner more careful.
+        Some(
+            DefaultQueryDispatcher
+                .distance(&pos12, &*self.bodies[i].shape.0, &*self.bodies[j].shape.0)
+                .map_or(0.0, |d| d.distance),
+        )
     }
 
     /// Every allowed pair with its reason, for reports (like an SRDF's disable_collisions).

@@ -17,6 +17,7 @@ pub mod grasps;
 pub mod ik;
 pub mod kinematics;
 pub mod lint;
+pub mod motion;
 pub mod scene;
 pub mod tree;
 

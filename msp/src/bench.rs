@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use model::collision::{Allowances, CollisionWorld};
+use model::collision::{AllowReason, Allowances, CollisionWorld, Part};
 use model::ik::{IkConfig, IkSolver};
 use model::RobotModel;
 use rand::SeedableRng;
@@ -417,13 +417,16 @@ fn bench_fk(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
 fn bench_collision(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
     let s = load_scene(&a.scene)?;
     let torso = s.robot.variable_index("torso_lift_joint")?;
+    let make = || {
+        CollisionWorld::new(
+            s.robot.clone(),
+            s.robot_base,
+            Some((s.chair.clone(), s.chair_pose)),
+            true,
+        )
+    };
     let t0 = Instant::now();
-    let mut world = CollisionWorld::new(
-        s.robot.clone(),
-        s.robot_base,
-        Some((s.chair.clone(), s.chair_pose)),
-        true,
-    )?;
+    let mut world = make()?;
     let acm = world.compute_allowed_collisions(2000, a.seed);
     let acm_ms = t0.elapsed().as_secs_f64() * 1e3;
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
@@ -435,48 +438,116 @@ fn bench_collision(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
             (q, s.chair.random_configuration(&mut rng))
         })
         .collect();
-    let mut scratch = world.scratch();
     let allow = Allowances::none();
-    let mut free = Vec::new();
-    for (rq, oq) in &states {
-        if !world.in_collision(&mut scratch, rq, oq, &allow)? {
-            free.push((rq.clone(), oq.clone()));
+    // The cost of each category: the world with the pairs skipped up to that category.
+    let allowed = world.allowed_pairs();
+    let mut categories = Vec::new();
+    for (name, reasons) in [
+        ("adjacent", &[AllowReason::Adjacent][..]),
+        (
+            "adjacent+rigid",
+            &[AllowReason::Adjacent, AllowReason::Rigid][..],
+        ),
+        (
+            "adjacent+rigid+apart (sound)",
+            &[
+                AllowReason::Adjacent,
+                AllowReason::Rigid,
+                AllowReason::Apart,
+            ][..],
+        ),
+        (
+            "sound+always (the planner's)",
+            &[
+                AllowReason::Adjacent,
+                AllowReason::Rigid,
+                AllowReason::Apart,
+                AllowReason::Always,
+            ][..],
+        ),
+    ] {
+        let mut w = make()?;
+        let pairs: Vec<(Part, Part)> = allowed
+            .iter()
+            .filter(|(_, _, r)| reasons.contains(r))
+            .map(|&(x, y, _)| (x, y))
+            .collect();
+        for r in reasons {
+            let these: Vec<(Part, Part)> = allowed
+                .iter()
+                .filter(|(_, _, q)| q == r)
+                .map(|&(x, y, _)| (x, y))
+                .filter(|p| pairs.contains(p))
+                .collect();
+            w.allow_all(&these, *r);
         }
-    }
-    let mut hits = 0usize;
-    let all_ns = time_batches(100, n.min(200), |i| {
-        let (rq, oq) = &states[i % n];
-        if let Ok(true) = world.in_collision(&mut scratch, rq, oq, &allow) {
-            hits += 1;
-        }
-    });
-    let nf = free.len().max(1);
-    let free_ns = if free.is_empty() {
-        f64::NAN
-    } else {
-        time_batches(100, nf.min(200), |i| {
-            let (rq, oq) = &free[i % nf];
-            if let Ok(true) = world.in_collision(&mut scratch, rq, oq, &allow) {
+        let mut scratch = w.scratch();
+        let free: Vec<usize> = (0..n)
+            .filter(|&i| {
+                !w.in_collision(&mut scratch, &states[i].0, &states[i].1, &allow)
+                    .unwrap_or(true)
+            })
+            .collect();
+        let mut hits = 0usize;
+        let all_ns = time_batches(100, n.min(200), |i| {
+            let (rq, oq) = &states[i % n];
+            if let Ok(true) = w.in_collision(&mut scratch, rq, oq, &allow) {
                 hits += 1;
             }
-        })
-    };
-    std::hint::black_box(hits);
+        });
+        let nf = free.len().max(1);
+        let free_ns = if free.is_empty() {
+            f64::NAN
+        } else {
+            time_batches(100, nf.min(200), |i| {
+                let (rq, oq) = &states[free[i % nf]];
+                if let Ok(true) = w.in_collision(&mut scratch, rq, oq, &allow) {
+                    hits += 1;
+                }
+            })
+        };
+        let clearance_ns = if free.is_empty() {
+            f64::NAN
+        } else {
+            time_batches(100, nf.min(200), |i| {
+                let (rq, oq) = &states[free[i % nf]];
+                if let Ok(c) = w.clearance(&mut scratch, rq, oq, &allow, None, 0.043) {
+                    hits += c.pair.is_some() as usize;
+                }
+            })
+        };
+        std::hint::black_box(hits);
+        categories.push(serde_json::json!({
+            "skipped": name,
+            "checked_pairs": w.checked_pair_count(),
+            "median_us_random_states": all_ns / 1e3,
+            "median_us_collision_free_states": free_ns / 1e3,
+            "median_us_clearance_free_states": clearance_ns / 1e3,
+            "collision_free_fraction": free.len() as f64 / n as f64,
+        }));
+    }
+    let always: Vec<String> = allowed
+        .iter()
+        .filter(|(_, _, r)| *r == AllowReason::Always)
+        .map(|&(x, y, _)| format!("{} ~ {}", world.part_name(x), world.part_name(y)))
+        .collect();
     let out = serde_json::json!({
-        "median_us_random_states": all_ns / 1e3,
-        "median_us_collision_free_states": free_ns / 1e3,
-        "collision_free_fraction": free.len() as f64 / n as f64,
         "shapes": world.body_count(),
         "checked_pairs": world.checked_pair_count(),
-        "acm": {"adjacent": acm.adjacent, "never": acm.never, "always": acm.always, "samples": acm.samples, "ms": acm_ms},
+        "acm": {"adjacent": acm.adjacent, "rigid": acm.rigid, "apart": acm.apart, "always": acm.always, "checked_link_pairs": acm.checked_parts, "samples": acm.samples, "ms": acm_ms},
+        "always_in_contact": always,
+        "categories": categories,
     });
     if a.json {
         print_json(&out)?;
     } else {
         println!(
-            "collision query: median {:.2} us over random states, {:.2} us over collision-free states ({} shapes, {} pairs checked)",
-            all_ns / 1e3, free_ns / 1e3, world.body_count(), world.checked_pair_count()
+            "{} shapes; link pairs skipped: {} adjacent, {} rigid, {} apart, {} always in contact; {} link pairs ({} shape pairs) checked",
+            world.body_count(), acm.adjacent, acm.rigid, acm.apart, acm.always, acm.checked_parts, world.checked_pair_count()
         );
+        for c in &categories {
+            println!("  skipping {}: {} shape pairs, median {:.2} us (random states), {:.2} us (free states), clearance {:.2} us", c["skipped"].as_str().unwrap_or(""), c["checked_pairs"], c["median_us_random_states"].as_f64().unwrap_or(f64::NAN), c["median_us_collision_free_states"].as_f64().unwrap_or(f64::NAN), c["median_us_clearance_free_states"].as_f64().unwrap_or(f64::NAN));
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

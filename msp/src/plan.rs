@@ -95,7 +95,8 @@ pub struct PlanArgs {
     /// Include every step's joint path in the JSON (joint names once, one row per point).
     #[arg(long)]
     pub paths: bool,
-    /// Replay the plan through the model independently and report the result.
+    /// Include the independent validator's report (every plan is validated; a plan the
+    /// validator rejects is refused either way).
     #[arg(long)]
     pub validate: bool,
     /// The model files.
@@ -275,18 +276,41 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         time_limit: Some(Duration::from_millis(args.time_limit_ms)),
         ..SearchConfig::default()
     };
-    let outcome = planner::plan(&mut domain, start, &cfg);
-    let validation = match (&outcome.plan, args.validate) {
-        (Some(p), true) => Some(
+    let mut outcome = planner::plan(&mut domain, start, &cfg);
+    // Every plan is replayed by the independent validator; one it rejects is not printed.
+    let validation = match &outcome.plan {
+        Some(p) => Some(
             validate_chair_plan(p, &setup, [None, None], to, &ValidationConfig::default())
                 .context("validating the plan")?,
         ),
-        _ => None,
+        None => None,
     };
-    Ok(report(&outcome, from, to, setup_ms, args.paths, validation))
+    let mut rejected = None;
+    if let Some(v) = validation.as_ref().filter(|v| !v.valid) {
+        let reason = format!(
+            "the independent validator rejected the plan: {}",
+            v.errors.first().map_or("no reason given", |e| e.as_str())
+        );
+        outcome.plan = None;
+        rejected = Some(reason);
+    }
+    let mut rep = report(
+        &outcome,
+        from,
+        to,
+        setup_ms,
+        args.paths,
+        validation.filter(|_| args.validate),
+    );
+    if let Some(reason) = rejected {
+        rep.found = false;
+        rep.reason = Some(reason);
+    }
+    Ok(rep)
 }
 
-/// Whether the report is a success: a plan, and a valid one when it was validated.
+/// Whether the report is a success: a plan that the validator accepted (a rejected plan is
+/// reported as not found).
 pub fn succeeded(rep: &PlanJson) -> bool {
     rep.found && rep.validation.as_ref().is_none_or(|v| v.valid)
 }
@@ -298,6 +322,12 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
         print_human(&rep);
+    }
+    if !succeeded(&rep) {
+        eprintln!(
+            "no plan: {}",
+            rep.reason.as_deref().unwrap_or("the validator rejected it")
+        );
     }
     Ok(if succeeded(&rep) {
         ExitCode::SUCCESS

@@ -53,6 +53,9 @@ pub enum RequestError {
     /// example no pair of grasps can hold the object at the goal).
     #[error("goal unreachable: {0}")]
     Unreachable(String),
+    /// The time limit passed while the request was being checked.
+    #[error("time limit")]
+    TimeLimit,
 }
 
 /// What a successor does, before it is checked.
@@ -123,6 +126,11 @@ pub trait Domain {
     /// order, after removing those already reached: a domain may do their expensive work ahead,
     /// for example sample their intersections in parallel. The default does nothing.
     fn prepare(&mut self, _state: &WorldState, _checks: &[Candidate], _counters: &mut Counters) {}
+
+    /// When the search will give up (`None`: never). A domain whose checks can take long
+    /// (sampling loops, IK restarts, path planning) stops them at this instant, without
+    /// caching what it did not finish, so that the search honours its time limit.
+    fn set_deadline(&mut self, _deadline: Option<std::time::Instant>) {}
 
     /// Sample up to `max` world states in the intersection of `from.stance` and `to` (which
     /// differ by `switch`), at `from`'s object state. Appended to `out`. Each is valid in both

@@ -135,7 +135,7 @@ pub enum Failure {
     #[error("no plan within the limit of {0} expansions")]
     ExpansionLimit(usize),
     /// The time limit was hit.
-    #[error("no plan within the time limit of {0} ms")]
+    #[error("time limit: no plan within {0} ms")]
     TimeLimit(u128),
 }
 
@@ -204,9 +204,14 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
         sample_buf: Vec::new(),
         started,
     };
+    s.domain
+        .set_deadline(cfg.time_limit.and_then(|t| started.checked_add(t)));
     let result = match s.domain.check_request(&start, &mut s.counters) {
         Err(RequestError::Invalid(reason)) => Err(Failure::InvalidRequest(reason)),
         Err(RequestError::Unreachable(reason)) => Err(Failure::Unreachable(reason)),
+        Err(RequestError::TimeLimit) => Err(Failure::TimeLimit(
+            cfg.time_limit.map_or(0, |t| t.as_millis()),
+        )),
         Ok(()) => s.search_and_repair(start),
     };
     s.stats.samples_stored = s.store.len() as u64;
@@ -392,6 +397,10 @@ impl<D: Domain> Search<'_, D> {
             let state = self.nodes[n].state.clone();
             self.domain.prepare(&state, &cands, &mut self.counters);
             for cand in cands {
+                // a single expansion may check thousands of successors (a dense grasp set)
+                if let Some(f) = self.over_limits() {
+                    return Err(f);
+                }
                 match self.accept(n, &cand) {
                     Accepted::Goal(child) => return Ok(child),
                     Accepted::Node(child) => queue.push_back(child),

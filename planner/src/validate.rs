@@ -7,10 +7,18 @@
 //! against the grasp pose at the row's chair angle); continuity between rows and steps; the
 //! chair angle changing only in `move_object` steps, and then only while the two grippers hold
 //! two links joined by a moving joint; grasps taken by free grippers and released by holding
-//! ones; and collisions at a fine resolution (every segment between rows subdivided so that no
-//! joint moves more than `resolution`). A gripper may touch the link it holds, and the link of a
-//! grasp it is approaching or leaving while its tool frame is within the approach distance of
-//! that grasp. Finally the chair must end at the goal.
+//! ones; and the motion guarantee between rows: every segment between two rows is subdivided so
+//! that no point of any robot or chair link moves more than `motion_step` between two checked
+//! states, and every checked state must keep a clearance of at least `motion_step` (then no
+//! state in between can touch: at any instant each point is within half a step of one of the
+//! two checked states). A gripper may touch the link it holds, and the link of a grasp it is
+//! approaching or leaving while its tool frame is within the approach distance of that grasp.
+//! Finally the chair must end at the goal.
+//!
+//! The validator's pair set is its own: every pair of parts that the geometry allows to
+//! touch, that is every pair except links joined by a joint or by fixed joints alone (and the
+//! chair against the floor, which it stands on). It does not read the planner's
+//! allowed-collision matrix, its motion checker or its allowances beyond the grasp contact.
 
 use model::collision::{Allowances, CollisionWorld, Part};
 use model::{Chain, LinkId};
@@ -23,8 +31,10 @@ use crate::plan::{Plan, StepKind};
 /// Tolerances of the validator.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValidationConfig {
-    /// Largest joint change between two collision-checked points (rad).
-    pub resolution: f64,
+    /// Largest motion bound between two checked states, and the clearance each must keep (m).
+    /// Finer than the planner's step (`MotionCheck::max_step`), and no more than the margin
+    /// the planner keeps, so that a plan that keeps the planner's guarantee passes.
+    pub motion_step: f64,
     /// Largest position residual of a held grasp (m).
     pub position_tolerance: f64,
     /// Largest orientation residual of a held grasp (rad).
@@ -34,19 +44,16 @@ pub struct ValidationConfig {
     pub approach_zone: f64,
     /// Tolerance on the final chair angle (rad).
     pub goal_tolerance: f64,
-    /// Samples for the allowed-collision matrix (the same procedure the planner uses).
-    pub acm_samples: usize,
 }
 
 impl Default for ValidationConfig {
     fn default() -> Self {
         ValidationConfig {
-            resolution: 0.01,
+            motion_step: 0.0025,
             position_tolerance: 1e-3,
             orientation_tolerance: 1e-2,
             approach_zone: 0.1,
             goal_tolerance: 1e-6,
-            acm_samples: 1000,
         }
     }
 }
@@ -62,6 +69,12 @@ pub struct ValidationReport {
     pub rows: usize,
     /// Collision queries made.
     pub collision_checks: usize,
+    /// Pairs of collision shapes the validator checks in every state.
+    pub pairs_checked: usize,
+    /// The motion bound between two checked states (mm).
+    pub motion_bound_mm: f64,
+    /// Smallest clearance seen between two checked parts (m, capped at `motion_step`).
+    pub min_clearance: f64,
     /// Largest held-grasp position residual seen (m).
     pub max_position_residual: f64,
     /// Largest held-grasp orientation residual seen (rad).
@@ -102,6 +115,8 @@ struct Replay<'a> {
     robot_map: Vec<usize>,
     q_full: Vec<f64>,
     moving_pairs: Vec<(LinkId, LinkId)>,
+    /// Per plan column: metres of travel of any point per unit change.
+    weights: Vec<f64>,
 }
 
 impl Replay<'_> {
@@ -183,9 +198,16 @@ pub fn validate_chair_plan(
             return Err(ValidationError::UnknownGripper(g.clone()));
         }
     }
-    let world = setup.collision_world(cfg.acm_samples)?;
+    let world = validator_world(setup)?;
     let chair = &setup.chair;
     let moving_pairs = chair.moving_link_pairs();
+    let robot_bound = model::motion::MotionBound::new(robot);
+    let chair_bound = model::motion::MotionBound::new(chair);
+    let mut weights: Vec<f64> = robot_map
+        .iter()
+        .map(|&i| robot_bound.per_variable()[i])
+        .collect();
+    weights.push(chair_bound.per_variable()[0]);
     let r = Replay {
         setup,
         cfg: *cfg,
@@ -196,8 +218,40 @@ pub fn validate_chair_plan(
         robot_map,
         q_full,
         moving_pairs,
+        weights,
     };
     Ok(r.run(plan, start_holding, goal))
+}
+
+/// The validator's own collision world: the robot, the chair and the floor, with every pair
+/// checked except links that cannot move relative to each other (joined by a joint, which
+/// `CollisionWorld::new` excludes, or by fixed joints alone) and the chair against the floor.
+fn validator_world(setup: &ChairSetup) -> Result<CollisionWorld, model::ModelError> {
+    let mut world = CollisionWorld::new(
+        setup.robot.clone(),
+        setup.robot_base,
+        Some((setup.chair.clone(), setup.robot_base * setup.chair_pose)),
+        true,
+    )?;
+    let mut rigid: Vec<(Part, Part)> = Vec::new();
+    for (model, part) in [
+        (&setup.robot, Part::Robot as fn(LinkId) -> Part),
+        (&setup.chair, Part::Object as fn(LinkId) -> Part),
+    ] {
+        let n = model.links().len();
+        for a in 0..n {
+            for b in a + 1..n {
+                if model.rigid_root(LinkId(a)) == model.rigid_root(LinkId(b)) {
+                    rigid.push((part(LinkId(a)), part(LinkId(b))));
+                }
+            }
+        }
+    }
+    for k in 0..setup.chair.links().len() {
+        rigid.push((Part::Object(LinkId(k)), Part::Floor));
+    }
+    world.allow_all(&rigid, model::collision::AllowReason::User);
+    Ok(world)
 }
 
 impl Replay<'_> {
@@ -207,7 +261,10 @@ impl Replay<'_> {
         start_holding: [Option<String>; ARMS],
         goal: f64,
     ) -> ValidationReport {
-        let mut rep = ValidationReport::default();
+        let mut rep = ValidationReport {
+            min_clearance: self.cfg.motion_step,
+            ..ValidationReport::default()
+        };
         let nr = plan.robot_joints.len();
         let width = nr + plan.object_joints.len();
         let limits = self.setup.chair.variables()[0].limits;
@@ -384,6 +441,8 @@ impl Replay<'_> {
             }
             _ => rep.error("the plan has no final state".into()),
         }
+        rep.pairs_checked = self.world.checked_pair_count();
+        rep.motion_bound_mm = self.cfg.motion_step * 1e3;
         rep.valid = rep.errors.is_empty();
         rep
     }
@@ -403,14 +462,17 @@ impl Replay<'_> {
         step_arm: Option<usize>,
         last_released: &[Option<String>; ARMS],
     ) {
-        let d = a
+        let d: f64 = self
+            .weights
             .iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        let n = ((d / self.cfg.resolution).ceil() as usize).max(1);
+            .zip(a.iter().zip(b))
+            .map(|(w, (x, y))| w * (x - y).abs())
+            .sum();
+        let n = ((d / self.cfg.motion_step).ceil() as usize).max(1);
         let mut p = vec![0.0; a.len()];
-        for k in 1..=n {
+        // the first row of the plan is checked too (later rows are each the end of a segment)
+        let first = usize::from(!(si == 0 && ri == 0));
+        for k in first..=n {
             let t = k as f64 / n as f64;
             for i in 0..a.len() {
                 p[i] = a[i] + (b[i] - a[i]) * t;
@@ -444,11 +506,25 @@ impl Replay<'_> {
             }
             let full = self.full(&p[..nr]);
             rep.collision_checks += 1;
-            match self.world.first_collision(scratch, &full, &[theta], &allow) {
-                Ok(None) => {}
-                Ok(Some((x, y))) => {
+            match self
+                .world
+                .clearance(scratch, &full, &[theta], &allow, None, self.cfg.motion_step)
+            {
+                Ok(c) if c.distance >= self.cfg.motion_step => {}
+                Ok(c) => {
+                    rep.min_clearance = rep.min_clearance.min(c.distance);
+                    let (x, y) = c.pair.unwrap_or((Part::Floor, Part::Floor));
+                    let what = if c.touching() {
+                        "collision".to_string()
+                    } else {
+                        format!(
+                            "clearance {:.1} mm below the motion step {:.1} mm",
+                            c.distance * 1e3,
+                            self.cfg.motion_step * 1e3
+                        )
+                    };
                     rep.error(format!(
-                        "step {si} before row {ri}: collision {} with {} at t={t:.2}",
+                        "step {si} before row {ri}: {what}: {} with {} at t={t:.3}",
                         self.world.part_name(x),
                         self.world.part_name(y)
                     ));

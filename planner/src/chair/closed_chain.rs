@@ -42,6 +42,7 @@ impl ChairDomain {
         &mut self,
         stance: &Stance,
         prev: &[f64],
+        prev_theta: f64,
         theta: f64,
         counters: &mut Counters,
     ) -> Result<Vec<f64>, String> {
@@ -91,7 +92,51 @@ impl ChairDomain {
             ));
         }
         row.push(theta);
+        // The motion from the previous point: both arms and the chair move together.
+        let mut from_row = prev[..ROBOT_DOF].to_vec();
+        from_row.push(prev_theta);
+        if !self.chain_segment_free(stance, &from_row, &row, counters) {
+            return Err(format!(
+                "collision: the motion from {prev_theta:.2} to {theta:.2} rad cannot be certified ({})",
+                self.closest_text()
+            ));
+        }
         Ok(row)
+    }
+
+    /// Whether the straight segment between two closed-chain rows (14 arm values and the chair
+    /// angle) is certified free by conservative advancement over every pair (the motion
+    /// guarantee of [`super::free_path`]).
+    fn chain_segment_free(
+        &mut self,
+        stance: &Stance,
+        a: &[f64],
+        b: &[f64],
+        counters: &mut Counters,
+    ) -> bool {
+        let check = self.opts.free_path.motion;
+        let weights = self.weights.clone();
+        let bound = |x: &[f64], y: &[f64]| {
+            weights
+                .iter()
+                .zip(x.iter().zip(y))
+                .map(|(w, (p, q))| w * (p - q).abs())
+                .sum::<f64>()
+        };
+        let mut buf = vec![0.0; ROBOT_DOF + 1];
+        let mut clearance = |q: &[f64]| {
+            // every pair whose distance the motion changes (the rest was checked at the ends)
+            self.clearance_moving(
+                &q[..ROBOT_DOF],
+                q[ROBOT_DOF],
+                stance,
+                None,
+                Some(ARMS),
+                counters,
+            )
+        };
+        super::free_path::segment_certified(a, b, &check, &bound, &mut buf, &mut clearance)
+            .is_some()
     }
 
     /// The closed-chain path from `from` to chair angle `target`: rows of 14 arm values and the
@@ -102,6 +147,9 @@ impl ChairDomain {
         target: f64,
         counters: &mut Counters,
     ) -> Option<Vec<Vec<f64>>> {
+        if self.past_deadline() {
+            return None;
+        }
         let theta0 = from.object[0];
         let dist = (target - theta0).abs();
         if dist < super::ANGLE_EPS {
@@ -132,12 +180,10 @@ impl ChairDomain {
         while sweep.rows.len() < k_before && sweep.failed.is_none() {
             let k = sweep.rows.len() + 1;
             let theta = theta0 + dir * step * k as f64;
-            let prev = sweep
-                .rows
-                .last()
-                .map_or(&from.robot[..], |r| &r[..ROBOT_DOF])
-                .to_vec();
-            match self.chain_point(&from.stance, &prev, theta, counters) {
+            let (prev, prev_theta) = sweep.rows.last().map_or((from.robot.clone(), theta0), |r| {
+                (r[..ROBOT_DOF].to_vec(), r[ROBOT_DOF])
+            });
+            match self.chain_point(&from.stance, &prev, prev_theta, theta, counters) {
                 Ok(row) => sweep.rows.push(row),
                 Err(e) => sweep.failed = Some((k, e)),
             }
@@ -148,12 +194,13 @@ impl ChairDomain {
             self.note_failure(why);
             None
         } else {
-            let prev = if k_before == 0 {
-                from.robot.clone()
+            let (prev, prev_theta) = if k_before == 0 {
+                (from.robot.clone(), theta0)
             } else {
-                sweep.rows[k_before - 1][..ROBOT_DOF].to_vec()
+                let r = &sweep.rows[k_before - 1];
+                (r[..ROBOT_DOF].to_vec(), r[ROBOT_DOF])
             };
-            match self.chain_point(&from.stance, &prev, target, counters) {
+            match self.chain_point(&from.stance, &prev, prev_theta, target, counters) {
                 Ok(last) => {
                     let mut first = from.robot.clone();
                     first.push(theta0);

@@ -1,13 +1,93 @@
-//! Free-arm paths: straight joint-space interpolation checked at a fixed resolution, and
-//! RRT-Connect when the straight line collides.
+//! Free-arm paths: straight joint-space segments certified by conservative advancement, and
+//! RRT-Connect when the straight line is blocked.
+//!
+//! The motion guarantee: along a straight joint-space segment no point of any link moves
+//! further than the segment's motion bound (`model::motion::MotionBound`: each joint's change
+//! times its lever arm). [`segment_certified`] steps from a checked state with clearance `c`
+//! by at most `(c - margin) / 2` of motion bound (and never more than
+//! [`MotionCheck::max_step`]), so that two parts, each moving at most that far, cannot close a
+//! gap of `c` to less than `margin` on the way; every state on the segment, not only the
+//! checked ones, keeps a clearance of at least `margin`.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+/// How motions are certified collision-free between checked states (every motion: free-arm
+/// paths, approach and retreat, closed-chain steps).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionCheck {
+    /// Largest motion bound of one step between two checked states (m): `d` of the guarantee.
+    pub max_step: f64,
+    /// Clearance every state along a certified motion keeps (m).
+    pub margin: f64,
+    /// Smallest step worth taking (m): a state closer than `margin + 2 min_step` to a checked
+    /// part cannot be certified and counts as blocked.
+    pub min_step: f64,
+}
+
+impl Default for MotionCheck {
+    fn default() -> Self {
+        MotionCheck {
+            max_step: 0.02,
+            margin: 0.003,
+            min_step: 0.0005,
+        }
+    }
+}
+
+impl MotionCheck {
+    /// The clearance cap that queries need (beyond it, the step is `max_step` anyway).
+    pub fn cap(&self) -> f64 {
+        self.margin + 2.0 * self.max_step
+    }
+
+    /// The motion bound allowed from a state with clearance `c`, or `None` if too close.
+    pub fn step_from(&self, c: f64) -> Option<f64> {
+        let s = ((c - self.margin) / 2.0).min(self.max_step);
+        (s >= self.min_step).then_some(s)
+    }
+}
+
+/// Conservative advancement along the straight segment from `a` to `b`: `clearance(q)` gives
+/// the clearance of state `q` (capped at [`MotionCheck::cap`], `None` when it collides) and
+/// `bound(a, b)` the motion bound of a segment. Both ends are checked. Returns the number of
+/// states checked, or `None` when the segment cannot be certified.
+pub fn segment_certified(
+    a: &[f64],
+    b: &[f64],
+    check: &MotionCheck,
+    bound: &impl Fn(&[f64], &[f64]) -> f64,
+    buf: &mut [f64],
+    clearance: &mut impl FnMut(&[f64]) -> Option<f64>,
+) -> Option<usize> {
+    let total = bound(a, b);
+    let mut c = clearance(a)?;
+    let mut t = 0.0;
+    let mut checked = 1;
+    while t < 1.0 {
+        let step = check.step_from(c)?;
+        t = if total <= step {
+            1.0
+        } else {
+            (t + step / total).min(1.0)
+        };
+        if t >= 1.0 {
+            c = clearance(b)?;
+        } else {
+            lerp_into(a, b, t, buf);
+            c = clearance(buf)?;
+        }
+        checked += 1;
+    }
+    // the end must keep the margin too (a motion may start from it)
+    check.step_from(c).map(|_| checked)
+}
+
 /// Settings of the free-arm path planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FreePathConfig {
-    /// Largest change of any joint between two checked points (rad).
+    /// Largest change of any joint between two rows of a path (rad); collisions are certified
+    /// by [`MotionCheck`], not at rows.
     pub resolution: f64,
     /// RRT-Connect extension step (joint-space distance, rad).
     pub rrt_step: f64,
@@ -15,6 +95,8 @@ pub struct FreePathConfig {
     pub rrt_max_iterations: usize,
     /// Shortcutting passes over an RRT path.
     pub shortcut_passes: usize,
+    /// How every motion is certified between checked states.
+    pub motion: MotionCheck,
 }
 
 impl Default for FreePathConfig {
@@ -24,6 +106,7 @@ impl Default for FreePathConfig {
             rrt_step: 0.3,
             rrt_max_iterations: 1500,
             shortcut_passes: 40,
+            motion: MotionCheck::default(),
         }
     }
 }
@@ -125,8 +208,7 @@ fn extend(
     tree: &mut Tree,
     target: &[f64],
     cfg: &FreePathConfig,
-    buf: &mut Vec<f64>,
-    free: &mut impl FnMut(&[f64]) -> bool,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
 ) -> Extend {
     let near = tree.nearest(target);
     let from = tree.nodes[near].clone();
@@ -143,8 +225,7 @@ fn extend(
         lerp_into(&from, target, cfg.rrt_step / d, &mut p);
         (p, false)
     };
-    buf.resize(from.len(), 0.0);
-    if !segment_free(&from, &new, cfg.resolution, buf, free) {
+    if !free(&from, &new) {
         return Extend::Trapped;
     }
     tree.nodes.push(new);
@@ -157,9 +238,11 @@ fn extend(
     }
 }
 
-/// RRT-Connect from `start` to `goal` (both assumed free) within the box `lower..upper`.
-/// Returns the waypoints (start and goal included), shortcut, or `None` after
-/// `cfg.rrt_max_iterations`.
+/// RRT-Connect from `start` to `goal` (both assumed free) within the box `lower..upper`;
+/// `free(a, b)` says whether the straight segment from `a` to `b` is free (the motion checker),
+/// and `stop()` whether to give up now (a deadline). Returns the waypoints (start and goal
+/// included), shortcut, or `None` after `cfg.rrt_max_iterations`.
+#[allow(clippy::too_many_arguments)]
 pub fn rrt_connect(
     start: &[f64],
     goal: &[f64],
@@ -167,7 +250,8 @@ pub fn rrt_connect(
     upper: &[f64],
     cfg: &FreePathConfig,
     rng: &mut ChaCha8Rng,
-    free: &mut impl FnMut(&[f64]) -> bool,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
+    stop: &impl Fn() -> bool,
 ) -> Option<Vec<Vec<f64>>> {
     let mut a = Tree {
         nodes: vec![start.to_vec()],
@@ -178,9 +262,11 @@ pub fn rrt_connect(
         parent: vec![0],
     };
     let mut a_is_start = true;
-    let mut buf = vec![0.0; start.len()];
     let mut sample = vec![0.0; start.len()];
     for _ in 0..cfg.rrt_max_iterations {
+        if stop() {
+            return None;
+        }
         for (i, s) in sample.iter_mut().enumerate() {
             *s = if upper[i] > lower[i] {
                 rng.random_range(lower[i]..=upper[i])
@@ -188,13 +274,11 @@ pub fn rrt_connect(
                 lower[i]
             };
         }
-        if let Extend::Advanced(na) | Extend::Reached(na) =
-            extend(&mut a, &sample, cfg, &mut buf, free)
-        {
+        if let Extend::Advanced(na) | Extend::Reached(na) = extend(&mut a, &sample, cfg, free) {
             let target = a.nodes[na].clone();
             // connect: extend b towards the new node until reached or trapped
             loop {
-                match extend(&mut b, &target, cfg, &mut buf, free) {
+                match extend(&mut b, &target, cfg, free) {
                     Extend::Advanced(_) => continue,
                     Extend::Trapped => break,
                     Extend::Reached(nb) => {
@@ -205,7 +289,7 @@ pub fn rrt_connect(
                         if !a_is_start {
                             pa.reverse();
                         }
-                        shortcut(&mut pa, cfg, rng, &mut buf, free);
+                        shortcut(&mut pa, cfg, rng, free);
                         return Some(pa);
                     }
                 }
@@ -221,8 +305,7 @@ fn shortcut(
     path: &mut Vec<Vec<f64>>,
     cfg: &FreePathConfig,
     rng: &mut ChaCha8Rng,
-    buf: &mut [f64],
-    free: &mut impl FnMut(&[f64]) -> bool,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
 ) {
     for _ in 0..cfg.shortcut_passes {
         if path.len() < 3 {
@@ -230,13 +313,8 @@ fn shortcut(
         }
         let i = rng.random_range(0..path.len() - 2);
         let j = rng.random_range(i + 2..path.len());
-        if segment_free(
-            &path[i].clone(),
-            &path[j].clone(),
-            cfg.resolution,
-            buf,
-            free,
-        ) {
+        // a shortcut is checked by the same motion checker as every other segment
+        if free(&path[i].clone(), &path[j].clone()) {
             path.drain(i + 1..j);
         }
     }
@@ -273,11 +351,76 @@ mod tests {
             ..FreePathConfig::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let p = rrt_connect(&s, &g, &[0.0, 0.0], &[1.0, 1.0], &cfg, &mut rng, &mut free).unwrap();
+        let mut seg = |a: &[f64], b: &[f64]| {
+            let mut buf = [0.0; 2];
+            segment_free(a, b, 0.02, &mut buf, &mut free)
+        };
+        let p = rrt_connect(
+            &s,
+            &g,
+            &[0.0, 0.0],
+            &[1.0, 1.0],
+            &cfg,
+            &mut rng,
+            &mut seg,
+            &|| false,
+        )
+        .unwrap();
         assert_eq!(p.first().unwrap(), &s.to_vec());
         assert_eq!(p.last().unwrap(), &g.to_vec());
         for w in p.windows(2) {
             assert!(segment_free(&w[0], &w[1], 0.02, &mut buf, &mut free));
         }
+    }
+
+    /// Conservative advancement near a wall: a unit-speed point at distance `|x - 0.5| - 0.1`
+    /// from a slab; the segment through the slab is refused, one beside it is certified, and
+    /// no step moves further than half the clearance it starts from.
+    #[test]
+    fn conservative_advancement_refuses_a_wall_between_checks() {
+        let check = MotionCheck::default();
+        let bound = |a: &[f64], b: &[f64]| (a[0] - b[0]).abs() + (a[1] - b[1]).abs();
+        let wall = |q: &[f64]| {
+            let d = if q[1] < 0.8 {
+                (q[0] - 0.5).abs() - 0.1
+            } else {
+                1.0
+            };
+            (d > 0.0).then_some(d.min(check.cap()))
+        };
+        let mut buf = [0.0; 2];
+        let mut last: Option<([f64; 2], f64)> = None;
+        let mut clearance = |q: &[f64]| {
+            let c = wall(q);
+            if let (Some((p, cp)), Some(_)) = (last, c) {
+                let moved = bound(&p, q);
+                assert!(
+                    moved <= (cp - check.margin) / 2.0 + 1e-12,
+                    "step {moved} from {cp}"
+                );
+            }
+            last = c.map(|c| ([q[0], q[1]], c));
+            c
+        };
+        // a jump straight over the wall: both ends free, the middle is not
+        assert!(segment_certified(
+            &[0.0, 0.0],
+            &[1.0, 0.0],
+            &check,
+            &bound,
+            &mut buf,
+            &mut clearance
+        )
+        .is_none());
+        last = None;
+        let n = segment_certified(
+            &[0.0, 0.9],
+            &[1.0, 0.9],
+            &check,
+            &bound,
+            &mut buf,
+            &mut clearance,
+        );
+        assert!(n.is_some_and(|n| n >= 50), "{n:?}");
     }
 }

@@ -288,8 +288,9 @@ pub struct ChairDomain {
     pub(crate) arms: [Arm; ARMS],
     pub(crate) world: CollisionWorld,
     pub(crate) scratch: CollisionScratch,
-    /// Per arm: the pairs that arm's links take part in, for paths where only it moves.
-    pub(crate) arm_pairs: [MovingParts; ARMS],
+    /// Per arm: the pairs whose distance changes when only that arm moves (paths of one arm);
+    /// at index [`ARMS`], those that change when both arms and the chair move (closed chain).
+    pub(crate) arm_pairs: [MovingParts; ARMS + 1],
     pub(crate) q_full: Vec<f64>,
     pub(crate) torso_from_chair: Isometry3<f64>,
     pub(crate) grasp_link: Vec<LinkId>,
@@ -308,6 +309,13 @@ pub struct ChairDomain {
     /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
     /// angle key, arm, grasp).
     pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
+    /// Per row column (14 arm values, the chair angle): metres any point of any link (robot or
+    /// chair) may move per unit change ([`model::motion::MotionBound`]).
+    pub(crate) weights: Vec<f64>,
+    /// When the search gives up; sampling loops stop here too.
+    pub(crate) deadline: Option<std::time::Instant>,
+    /// The closest pair of the last clearance query and its distance (for failure reports).
+    pub(crate) closest: Option<(Part, Part, f64)>,
 }
 
 impl std::fmt::Debug for ChairDomain {
@@ -439,24 +447,26 @@ impl ChairDomain {
         let moving_pairs = setup.chair.moving_link_pairs();
         let world = setup.collision_world(opts.acm_samples)?;
         let scratch = world.scratch();
-        // An arm's parts: everything below its first link (the shoulder pan link).
-        let mut arm_parts: [Vec<Part>; ARMS] = [Vec::new(), Vec::new()];
-        for (i, parts) in arm_parts.iter_mut().enumerate() {
-            let first = setup
-                .robot
-                .link_id(&format!("{}_shoulder_pan_link", ARM_PREFIX[i]))?;
-            *parts = setup
-                .robot
-                .subtree(first)
-                .into_iter()
-                .map(Part::Robot)
-                .collect();
-        }
+        // The pairs each kind of motion can change: one arm's variables, or both arms' and the
+        // chair's.
+        let arm_vars = |i: usize| arms[i].chain.variable_indices().to_vec();
+        let both: Vec<usize> = arm_vars(0).into_iter().chain(arm_vars(1)).collect();
+        let chair_vars = [0usize];
         let arm_pairs = [
-            world.moving_parts(&arm_parts[0]),
-            world.moving_parts(&arm_parts[1]),
+            world.motion_pairs(&arm_vars(0), &[]),
+            world.motion_pairs(&arm_vars(1), &[]),
+            world.motion_pairs(&both, &chair_vars),
         ];
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
+        let robot_bound = model::motion::MotionBound::new(&setup.robot);
+        let chair_bound = model::motion::MotionBound::new(&setup.chair);
+        let mut weights = Vec::with_capacity(ROBOT_DOF + 1);
+        for arm in &arms {
+            for &v in arm.chain.variable_indices() {
+                weights.push(robot_bound.per_variable()[v]);
+            }
+        }
+        weights.push(chair_bound.per_variable()[0]);
         let mut d = ChairDomain {
             setup,
             opts,
@@ -480,6 +490,9 @@ impl ChairDomain {
             log: FailureLog::default(),
             goal_ok: [Vec::new(), Vec::new()],
             presampled: HashMap::new(),
+            weights,
+            deadline: None,
+            closest: None,
         };
         d.rebuild_angles();
         Ok(d)
@@ -519,6 +532,30 @@ impl ChairDomain {
         self.pregrasp_cache.clear();
         self.sweeps.clear();
         self.presampled.clear();
+    }
+
+    /// Whether the search's deadline has passed (sampling loops check it).
+    pub(crate) fn closest_text(&self) -> String {
+        match self.closest {
+            Some((a, b, d)) => format!(
+                "{} is {:.1} mm from {}",
+                self.world.part_name(a),
+                d * 1e3,
+                self.world.part_name(b)
+            ),
+            None => "no close pair".into(),
+        }
+    }
+
+    pub(crate) fn past_deadline(&self) -> bool {
+        self.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+    }
+
+    /// The motion guarantee of every path this domain makes: no point of any robot or chair
+    /// link moves more than this between two checked states (m).
+    pub fn motion_bound(&self) -> f64 {
+        self.opts.free_path.motion.max_step
     }
 
     /// The goal angle.
@@ -685,9 +722,13 @@ impl ChairDomain {
         let theta = self.goal;
         let n = self.setup.grasps.len();
         for arm in 0..ARMS {
-            let ok: Vec<bool> = (0..n as GraspId)
-                .map(|g| !self.grasp_ik(arm, g, theta, c).is_empty())
-                .collect();
+            let mut ok = Vec::with_capacity(n);
+            for g in 0..n as GraspId {
+                if self.past_deadline() {
+                    return Err(RequestError::TimeLimit);
+                }
+                ok.push(!self.grasp_ik(arm, g, theta, c).is_empty());
+            }
             self.goal_ok[arm] = ok;
         }
         let start_angle_ok = self.goal_cost(&Stance::free::<ARMS>()).is_some();
@@ -924,6 +965,10 @@ impl Domain for ChairDomain {
             path,
         );
         Some((state, step))
+    }
+
+    fn set_deadline(&mut self, deadline: Option<std::time::Instant>) {
+        self.deadline = deadline;
     }
 
     fn prepare(&mut self, state: &WorldState, checks: &[Candidate], counters: &mut Counters) {

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::free_path::{densify_into, rrt_connect, segment_free};
+use super::free_path::{densify_into, rrt_connect, segment_certified};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::stance::{GraspId, Stance};
@@ -160,6 +160,49 @@ impl ChairDomain {
         }
     }
 
+    /// The counted clearance query of a world state (capped at the motion check's cap),
+    /// `None` when it collides; with `moving_arm`, only the pairs that arm takes part in (as in
+    /// [`collides_moving`](Self::collides_moving)).
+    pub(crate) fn clearance_moving(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        moving_arm: Option<usize>,
+        counters: &mut Counters,
+    ) -> Option<f64> {
+        counters.collision_queries += 1;
+        for (i, arm) in self.arms.iter().enumerate() {
+            arm.chain
+                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
+        }
+        self.allowances(stance, extra);
+        let key = [
+            stance.get(0).grasp().map(|g| (0, g)),
+            stance.get(1).grasp().map(|g| (1, g)),
+            extra,
+        ];
+        let allow = &self.allowance_cache[&key];
+        let moving = moving_arm.map(|a| &self.arm_pairs[a]);
+        let cap = self.opts.free_path.motion.cap();
+        match self.world.clearance(
+            &mut self.scratch,
+            &self.q_full,
+            &[theta],
+            allow,
+            moving,
+            cap,
+        ) {
+            Ok(c) => {
+                self.closest = c.pair.map(|(a, b)| (a, b, c.distance));
+                (!c.touching()).then_some(c.distance)
+            }
+            // a malformed query can only make the planner more careful
+            Err(_) => None,
+        }
+    }
+
     /// IK solutions of one arm for one grasp at one chair angle, cached. The first attempt is
     /// seeded from the rest posture, further ones from random restarts; solutions closer than
     /// 0.3 rad to one already kept are dropped. Collisions are not checked here.
@@ -174,6 +217,10 @@ impl ChairDomain {
         if let Some(s) = self.ik_cache.get(&key) {
             counters.ik_cache_hits += 1;
             return s.clone();
+        }
+        if self.past_deadline() {
+            // not cached: the search stops at its next check of the limit
+            return Vec::new();
         }
         let sols = match self.grasp_target(g, theta, 0.0) {
             Some(target) => solve_grasp_ik(
@@ -383,15 +430,11 @@ impl ChairDomain {
             let lower = self.arms[arm].lower.clone();
             let upper = self.arms[arm].upper.clone();
             let cfg = self.opts.free_path;
-            let base = from.robot.clone();
-            let mut full = base.clone();
-            let mut count = 0u64;
-            let mut free = |q: &[f64]| {
-                full[a0..a1].copy_from_slice(q);
-                count += 1;
-                let mut c = Counters::default();
-                self.collides(&full, theta, &stance, None, &mut c).is_none()
-            };
+            let base = from.clone();
+            let mut c = Counters::default();
+            let deadline = self.deadline;
+            let mut free =
+                |a: &[f64], b: &[f64]| self.arm_segment_free(&base, arm, a, b, None, &mut c);
             let path = rrt_connect(
                 &transfer_from,
                 &q_pre,
@@ -400,7 +443,9 @@ impl ChairDomain {
                 &cfg,
                 &mut rng,
                 &mut free,
+                &|| deadline.is_some_and(|d| std::time::Instant::now() >= d),
             );
+            let count = c.collision_queries;
             counters.collision_queries += count;
             let Some(path) = path else {
                 self.note_failure(format!(
@@ -432,7 +477,8 @@ impl ChairDomain {
     }
 
     /// Whether arm `arm` can move in a straight joint line from `a` to `b` (the rest of the
-    /// state as in `base`), checked at the path resolution.
+    /// state as in `base`), certified by conservative advancement (the motion guarantee of
+    /// [`super::free_path`]).
     pub(crate) fn arm_segment_free(
         &mut self,
         base: &WorldState,
@@ -442,19 +488,30 @@ impl ChairDomain {
         extra: Option<(usize, GraspId)>,
         counters: &mut Counters,
     ) -> bool {
+        if self.past_deadline() {
+            return false;
+        }
         let theta = base.object[0];
         let stance = base.stance;
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let mut full = base.robot.clone();
         let mut buf = vec![0.0; ARM_DOF];
-        let res = self.opts.free_path.resolution;
-        // The ends of a segment are checked in full; between them only this arm moves.
-        let mut free = |q: &[f64]| {
-            full[a0..a1].copy_from_slice(q);
-            self.collides_moving(&full, theta, &stance, extra, Some(arm), counters)
-                .is_none()
+        let check = self.opts.free_path.motion;
+        let weights: Vec<f64> = self.weights[a0..a1].to_vec();
+        let bound = |x: &[f64], y: &[f64]| {
+            weights
+                .iter()
+                .zip(x.iter().zip(y))
+                .map(|(w, (p, q))| w * (p - q).abs())
+                .sum::<f64>()
         };
-        segment_free(a, b, res, &mut buf, &mut free)
+        // The ends of a segment are checked in full where they are reached; between them only
+        // this arm moves, so only its pairs can change.
+        let mut clearance = |q: &[f64]| {
+            full[a0..a1].copy_from_slice(q);
+            self.clearance_moving(&full, theta, &stance, extra, Some(arm), counters)
+        };
+        segment_certified(a, b, &check, &bound, &mut buf, &mut clearance).is_some()
     }
 }
 
