@@ -297,6 +297,24 @@ pub struct CollisionWorld {
 pub struct MovingParts {
     pairs: Vec<(u16, u16)>,
     generation: u64,
+    /// Per pair: the (model, variable, gain) terms of the bound on how fast the pair's two
+    /// shapes approach each other (empty when unknown: [`CollisionWorld::moving_parts`]).
+    gains: Vec<Vec<(bool, usize, f64)>>,
+}
+
+/// Per pair of a [`MovingParts`], the bound on how far the two shapes approach each other over
+/// one straight joint-space segment (m). Made by [`CollisionWorld::pair_speeds`].
+#[derive(Clone, Debug, Default)]
+pub struct PairSpeeds(Vec<f64>);
+
+/// What one step of conservative advancement may do.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Advance {
+    /// Fraction of the segment the state may advance with every pair keeping the margin
+    /// (at most the query's `max_t`); `None` when a pair is within the margin now.
+    pub t: Option<f64>,
+    /// The pair that limits the step (or is within the margin), with its distance (m).
+    pub limit: Option<(Part, Part, f64)>,
 }
 
 impl std::fmt::Debug for CollisionWorld {
@@ -684,6 +702,7 @@ impl CollisionWorld {
         MovingParts {
             pairs,
             generation: self.generation,
+            gains: Vec::new(),
         }
     }
 
@@ -733,11 +752,187 @@ impl CollisionWorld {
                 let (gi, gj) = (self.bodies[i as usize].group, self.bodies[j as usize].group);
                 find(&mut cluster, gi) != find(&mut cluster, gj)
             })
+            .collect::<Vec<_>>();
+        let rb = crate::motion::MotionBound::new(&self.robot);
+        let ob = self
+            .object
+            .as_ref()
+            .map(|(m, _)| crate::motion::MotionBound::new(m));
+        let gains = pairs
+            .iter()
+            .map(|&(i, j)| self.pair_gains(i, j, &rb, ob.as_ref()))
             .collect();
         MovingParts {
             pairs,
             generation: self.generation,
+            gains,
         }
+    }
+
+    /// The terms of a pair's approach bound: in the frame of the two links' common ancestor
+    /// (the world for parts of different models or the floor), each point moves at most
+    /// `sum |dq_j| reach_j` over the joints between that frame and its link, so the two
+    /// approach at most the sum of both sides' terms.
+    fn pair_gains(
+        &self,
+        i: u16,
+        j: u16,
+        rb: &crate::motion::MotionBound,
+        ob: Option<&crate::motion::MotionBound>,
+    ) -> Vec<(bool, usize, f64)> {
+        let (pa, pb) = (
+            self.part(self.bodies[i as usize].group),
+            self.part(self.bodies[j as usize].group),
+        );
+        let mut out = Vec::new();
+        let mut side = |model: &RobotModel,
+                        bound: &crate::motion::MotionBound,
+                        object: bool,
+                        link: LinkId,
+                        top: LinkId| {
+            let mut l = link;
+            while l != top {
+                let Some(jid) = model.links()[l.0].parent_joint else {
+                    break;
+                };
+                let jt = &model.joints()[jid.0];
+                let gain = if jt.kind == crate::tree::JointKind::Prismatic {
+                    1.0
+                } else {
+                    bound.reach(jid.0)
+                };
+                let var = match (jt.variable, jt.mimic) {
+                    (Some(v), _) => Some((v, gain)),
+                    (None, Some(m)) => model.joints()[m.leader.0]
+                        .variable
+                        .map(|v| (v, gain * m.multiplier.abs())),
+                    _ => None,
+                };
+                if let Some((v, g)) = var {
+                    out.push((object, v, g));
+                }
+                l = jt.parent;
+            }
+        };
+        match (pa, pb) {
+            (Part::Robot(a), Part::Robot(b)) => {
+                let c = crate::motion::common_ancestor(&self.robot, a, b);
+                side(&self.robot, rb, false, a, c);
+                side(&self.robot, rb, false, b, c);
+            }
+            (Part::Object(a), Part::Object(b)) => {
+                if let (Some((m, _)), Some(ob)) = (&self.object, ob) {
+                    let c = crate::motion::common_ancestor(m, a, b);
+                    side(m, ob, true, a, c);
+                    side(m, ob, true, b, c);
+                }
+            }
+            _ => {
+                for p in [pa, pb] {
+                    match p {
+                        Part::Robot(a) => side(&self.robot, rb, false, a, self.robot.root_link()),
+                        Part::Object(a) => {
+                            if let (Some((m, _)), Some(ob)) = (&self.object, ob) {
+                                side(m, ob, true, a, m.root_link());
+                            }
+                        }
+                        Part::Floor => {}
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The approach bound of every pair of `moving` over a straight segment whose variables
+    /// change by `dq_robot` and `dq_object` (whole-model vectors of differences).
+    pub fn pair_speeds(
+        &self,
+        moving: &MovingParts,
+        dq_robot: &[f64],
+        dq_object: &[f64],
+    ) -> PairSpeeds {
+        PairSpeeds(
+            moving
+                .gains
+                .iter()
+                .map(|terms| {
+                    terms
+                        .iter()
+                        .map(|&(object, v, g)| {
+                            let d = if object {
+                                dq_object.get(v)
+                            } else {
+                                dq_robot.get(v)
+                            };
+                            g * d.copied().unwrap_or(f64::INFINITY).abs()
+                        })
+                        .sum()
+                })
+                .collect(),
+        )
+    }
+
+    /// One step of conservative advancement at the world state (`robot_q`, `object_q`) along
+    /// a segment whose pairs approach at most `speeds` (from [`pair_speeds`](Self::pair_speeds)
+    /// for `moving`): the largest fraction `t <= max_t` of the segment over which every pair
+    /// of `moving` that `allow` does not excuse keeps a distance of at least `margin`. Pairs
+    /// that do not approach are skipped. A `moving` without approach terms, or made before
+    /// the allowed pairs last changed, is an error of the caller and gives `t: None`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn advance(
+        &self,
+        scratch: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+        moving: &MovingParts,
+        speeds: &PairSpeeds,
+        margin: f64,
+        max_t: f64,
+    ) -> Result<Advance, ModelError> {
+        self.check_lengths(robot_q, object_q)?;
+        if moving.generation != self.generation || speeds.0.len() != moving.pairs.len() {
+            return Ok(Advance {
+                t: None,
+                limit: None,
+            });
+        }
+        self.place(scratch, robot_q, object_q);
+        let mut t = max_t;
+        let mut limit = None;
+        for (k, &(i, j)) in moving.pairs.iter().enumerate() {
+            let speed = speeds.0[k];
+            if speed <= 0.0 {
+                continue;
+            }
+            let need = margin + speed * t;
+            let Some(d) = self.pair_distance(
+                scratch,
+                i as usize,
+                j as usize,
+                (need + DISTANCE_SLACK) as f32,
+            ) else {
+                continue;
+            };
+            let d = d as f64 - DISTANCE_SLACK;
+            if d >= need {
+                continue;
+            }
+            let (a, b) = (
+                self.part(self.bodies[i as usize].group),
+                self.part(self.bodies[j as usize].group),
+            );
+            if !allow.is_empty() && allow.allows(a, b) {
+                continue;
+            }
+            limit = Some((a, b, d.max(0.0)));
+            if d <= margin {
+                return Ok(Advance { t: None, limit });
+            }
+            t = (d - margin) / speed;
+        }
+        Ok(Advance { t: Some(t), limit })
     }
 
     /// Like [`first_collision`](Self::first_collision), but checks only the pairs that

@@ -86,6 +86,9 @@ pub enum ModelError {
         /// Its upper limit.
         upper: f64,
     },
+    /// A revolute or prismatic joint without a `<limit>` element.
+    #[error("joint `{0}` is {1} but has no <limit> (lower and upper are required; a revolute joint without limits should be type=\"continuous\")")]
+    MissingLimits(String, String),
     /// A mimic joint whose leader does not exist, is fixed, or leads back to itself.
     #[error("mimic joint `{joint}`: {reason}")]
     BadMimic {

@@ -344,6 +344,18 @@ impl RobotModel {
                 }),
                 JointKind::Revolute | JointKind::Prismatic => {
                     let (lower, upper) = (j.limit.lower, j.limit.upper);
+                    // urdf-rs fills a missing <limit> with zeros; no real joint has a zero
+                    // range, zero speed and zero effort at once.
+                    if lower == 0.0
+                        && upper == 0.0
+                        && j.limit.velocity == 0.0
+                        && j.limit.effort == 0.0
+                    {
+                        return Err(ModelError::MissingLimits(
+                            j.name.clone(),
+                            kind.as_str().to_string(),
+                        ));
+                    }
                     if !lower.is_finite() || !upper.is_finite() {
                         return Err(ModelError::NonFinite {
                             joint: j.name.clone(),
@@ -467,6 +479,40 @@ impl RobotModel {
                     }),
                     continuous: j.kind == JointKind::Continuous,
                 });
+            }
+        }
+
+        // A mimic follower's own limits bound its leader: the leader may only take values whose
+        // image stays within the follower's range.
+        for j in joints.iter() {
+            let (Some(m), Some(fl)) = (j.mimic, j.limits) else {
+                continue;
+            };
+            if j.kind == JointKind::Continuous || m.multiplier == 0.0 {
+                continue;
+            }
+            let Some(v) = joints[m.leader.0].variable else {
+                continue;
+            };
+            let (a, b) = (
+                (fl.lower - m.offset) / m.multiplier,
+                (fl.upper - m.offset) / m.multiplier,
+            );
+            let lim = &mut variables[v].limits;
+            lim.lower = lim.lower.max(a.min(b));
+            lim.upper = lim.upper.min(a.max(b));
+            if lim.lower > lim.upper {
+                return Err(ModelError::BadMimic {
+                    joint: j.name.clone(),
+                    reason: format!(
+                        "its limits [{}, {}] leave no value of its leader `{}` within the leader's own limits",
+                        fl.lower, fl.upper, variables[v].name
+                    ),
+                });
+            }
+            if lim.lower.is_finite() && lim.upper.is_finite() {
+                // a continuous leader bounded by its follower is a revolute joint in effect
+                variables[v].continuous = false;
             }
         }
 

@@ -163,10 +163,18 @@ fn the_allowed_collision_matrix_is_computed_not_listed() {
             .allowed(id("r_gripper_l_finger_link"), id("r_gripper_palm_link")),
         Some(AllowReason::Adjacent)
     );
-    // The torso can never reach the floor: disabled as never colliding.
+    // The head can never reach the floor: provably apart (swept about its joints and the
+    // torso's lift, its shapes stay above z = 0).
     assert_eq!(
-        f.world.allowed(id("torso_lift_link"), Part::Floor),
-        Some(AllowReason::Never)
+        f.world.allowed(id("head_tilt_link"), Part::Floor),
+        Some(AllowReason::Apart)
+    );
+    // The left palm and the right elbow can meet (they did, in the fold the unsound matrix
+    // planned): that pair is checked, whatever random samples say.
+    assert_eq!(
+        f.world
+            .allowed(id("l_gripper_palm_link"), id("r_elbow_flex_link")),
+        None
     );
     // The base always stands on the floor... unless its box ends above it; either way the pair is
     // not what planning checks.
@@ -266,4 +274,85 @@ fn a_query_of_the_moving_arm_agrees_with_the_full_query() {
         .first_collision_moving(&mut s, &q, &[0.0], &none, &moving)
         .unwrap();
     assert!(stale.is_some());
+}
+
+/// The state of the fold planned before the allowed-collision matrix was made sound: both
+/// arms' joints at the deepest row of its first step (row 17 of `msp plan --scenario fold
+/// --json --paths` on the earlier code, left arm reaching across for `back_top_front_center`
+/// while the right arm rests), where the left palm was 31 mm inside the right elbow.
+#[test]
+fn the_left_palm_inside_the_right_elbow_from_the_old_fold_is_a_collision() {
+    let f = fixture(None);
+    let mut q = f.rest.clone();
+    let joints = [
+        ("l_shoulder_pan_joint", 0.23053944957485178),
+        ("l_shoulder_lift_joint", 1.1349304468700925),
+        ("l_upper_arm_roll_joint", 1.8701309359203198),
+        ("l_elbow_flex_joint", -1.542972605672685),
+        ("l_forearm_roll_joint", -1.837173334136297),
+        ("l_wrist_flex_joint", -0.25008671098452817),
+        ("l_wrist_roll_joint", 0.19798233785772404),
+        ("r_shoulder_pan_joint", -0.023593),
+        ("r_shoulder_lift_joint", 1.10728),
+        ("r_upper_arm_roll_joint", -1.5566882),
+        ("r_elbow_flex_joint", -2.124408),
+        ("r_forearm_roll_joint", -1.4175),
+        ("r_wrist_flex_joint", -1.8417),
+        ("r_wrist_roll_joint", 0.21436),
+    ];
+    for (n, v) in joints {
+        set(&f, &mut q, n, v);
+    }
+    let palm = Part::Robot(f.robot.link_id("l_gripper_palm_link").unwrap());
+    let elbow = Part::Robot(f.robot.link_id("r_elbow_flex_link").unwrap());
+    let c = f.world.contacts(&q, &[0.0], &Allowances::none()).unwrap();
+    assert!(
+        c.contains(&(palm, elbow)) || c.contains(&(elbow, palm)),
+        "expected the left palm in the right elbow, got {:?}",
+        names(&f, &c)
+    );
+    let mut s = f.world.scratch();
+    let clearance = f
+        .world
+        .clearance(&mut s, &q, &[0.0], &Allowances::none(), None, 0.05)
+        .unwrap();
+    assert!(clearance.touching());
+}
+
+/// Sampling cannot prove that a pair never touches, but it can refute a wrong proof: no pair
+/// the matrix calls apart (or rigid) touches in any of many random states.
+#[test]
+fn no_pair_the_matrix_skips_as_apart_touches_in_random_states() {
+    use rand::SeedableRng;
+    let f = fixture(None);
+    let skipped: Vec<(Part, Part)> = f
+        .world
+        .allowed_pairs()
+        .into_iter()
+        .filter(|(_, _, r)| *r == AllowReason::Apart)
+        .map(|(a, b, _)| (a, b))
+        .collect();
+    assert!(!skipped.is_empty());
+    // A world that checks every non-adjacent pair, to look at the skipped ones.
+    let scene = Scene::from_file(asset("scene.toml")).unwrap();
+    let all = CollisionWorld::new(
+        f.robot.clone(),
+        scene.robot.base_pose,
+        Some((f.chair.clone(), scene.chair.pose)),
+        true,
+    )
+    .unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..300 {
+        let q = f.robot.random_configuration(&mut rng);
+        let o = f.chair.random_configuration(&mut rng);
+        for (a, b) in all.contacts(&q, &o, &Allowances::none()).unwrap() {
+            assert!(
+                !skipped.contains(&(a, b)) && !skipped.contains(&(b, a)),
+                "{} and {} were proven apart but touch",
+                all.part_name(a),
+                all.part_name(b)
+            );
+        }
+    }
 }

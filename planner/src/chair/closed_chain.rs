@@ -92,16 +92,71 @@ impl ChairDomain {
             ));
         }
         row.push(theta);
-        // The motion from the previous point: both arms and the chair move together.
-        let mut from_row = prev[..ROBOT_DOF].to_vec();
-        from_row.push(prev_theta);
-        if !self.chain_segment_free(stance, &from_row, &row, counters) {
-            return Err(format!(
-                "collision: the motion from {prev_theta:.2} to {theta:.2} rad cannot be certified ({})",
-                self.closest_text()
-            ));
+        // The motion from the previous point (both arms and the chair move together) is
+        // certified here only without lazy checks; otherwise once the step lies on a plan
+        // ([`Self::certify_chain_path`]).
+        if !self.opts.lazy_paths {
+            let mut from_row = prev[..ROBOT_DOF].to_vec();
+            from_row.push(prev_theta);
+            if let Err(why) = self.chain_motion(stance, &from_row, &row, counters) {
+                return Err(why);
+            }
         }
         Ok(row)
+    }
+
+    /// Certifies the motion between two consecutive closed-chain rows, or says why not.
+    fn chain_motion(
+        &mut self,
+        stance: &Stance,
+        a: &[f64],
+        b: &[f64],
+        counters: &mut Counters,
+    ) -> Result<(), String> {
+        if self.chain_segment_free(stance, a, b, counters) {
+            Ok(())
+        } else {
+            Err(format!(
+                "collision: the motion from {:.2} to {:.2} rad cannot be certified ({})",
+                a[ROBOT_DOF],
+                b[ROBOT_DOF],
+                self.closest_text()
+            ))
+        }
+    }
+
+    /// The lazy check of a closed-chain step that lies on a plan: certifies the motion between
+    /// every two consecutive rows of `path` (which starts at `from`). When a segment fails, the
+    /// sweep it came from is cut there, so that no other move through that point is proposed
+    /// again, and `false` is returned.
+    pub(crate) fn certify_chain_path(
+        &mut self,
+        from: &WorldState,
+        path: &[Vec<f64>],
+        counters: &mut Counters,
+    ) -> bool {
+        for i in 1..path.len() {
+            if let Err(why) = self.chain_motion(&from.stance, &path[i - 1], &path[i], counters) {
+                let theta0 = from.object[0];
+                let key = SweepKey {
+                    stance: from.stance,
+                    start: angle_key(theta0),
+                    up: path[i][ROBOT_DOF] > theta0,
+                    robot: q_hash(&from.robot),
+                };
+                // rows 1..=k of the path are the sweep's grid points 1..=k (the last row is the
+                // target, which is not a grid point unless it falls on one)
+                if let Some(sweep) = self.sweeps.get_mut(&key) {
+                    if i <= sweep.rows.len() && sweep.rows[i - 1] == path[i] {
+                        sweep.rows.truncate(i - 1);
+                        sweep.failed = Some((i, why.clone()));
+                    }
+                }
+                self.note_failure(why);
+                return false;
+            }
+        }
+        true
     }
 
     /// Whether the straight segment between two closed-chain rows (14 arm values and the chair
@@ -115,28 +170,28 @@ impl ChairDomain {
         counters: &mut Counters,
     ) -> bool {
         let check = self.opts.free_path.motion;
-        let weights = self.weights.clone();
-        let bound = |x: &[f64], y: &[f64]| {
-            weights
-                .iter()
-                .zip(x.iter().zip(y))
-                .map(|(w, (p, q))| w * (p - q).abs())
-                .sum::<f64>()
-        };
+        let total: f64 = self
+            .weights
+            .iter()
+            .zip(a.iter().zip(b))
+            .map(|(w, (p, q))| w * (p - q).abs())
+            .sum();
+        let speeds = self.row_speeds(ARMS, a, b);
         let mut buf = vec![0.0; ROBOT_DOF + 1];
-        let mut clearance = |q: &[f64]| {
-            // every pair whose distance the motion changes (the rest was checked at the ends)
-            self.clearance_moving(
+        // every pair whose distance the motion changes (the rest was checked at the ends)
+        let mut advance = |q: &[f64], max_t: f64| {
+            self.advance_moving(
                 &q[..ROBOT_DOF],
                 q[ROBOT_DOF],
                 stance,
                 None,
-                Some(ARMS),
+                ARMS,
+                &speeds,
+                max_t,
                 counters,
             )
         };
-        super::free_path::segment_certified(a, b, &check, &bound, &mut buf, &mut clearance)
-            .is_some()
+        super::free_path::segment_certified(a, b, &check, total, &mut buf, &mut advance).is_some()
     }
 
     /// The closed-chain path from `from` to chair angle `target`: rows of 14 arm values and the

@@ -3,11 +3,12 @@
 //!
 //! The motion guarantee: along a straight joint-space segment no point of any link moves
 //! further than the segment's motion bound (`model::motion::MotionBound`: each joint's change
-//! times its lever arm). [`segment_certified`] steps from a checked state with clearance `c`
-//! by at most `(c - margin) / 2` of motion bound (and never more than
-//! [`MotionCheck::max_step`]), so that two parts, each moving at most that far, cannot close a
-//! gap of `c` to less than `margin` on the way; every state on the segment, not only the
-//! checked ones, keeps a clearance of at least `margin`.
+//! times its lever arm), and two links approach each other at most by the sum of their motion
+//! bounds relative to their common ancestor (`CollisionWorld::pair_speeds`). From a checked
+//! state where a pair is `d` apart, [`segment_certified`] advances at most as far as that pair
+//! needs to close `d - margin`, for every pair, and never more than [`MotionCheck::max_step`]
+//! of motion bound; so every state on the segment, not only the checked ones, keeps every
+//! pair at least `margin` apart.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -20,67 +21,61 @@ pub struct MotionCheck {
     pub max_step: f64,
     /// Clearance every state along a certified motion keeps (m).
     pub margin: f64,
-    /// Smallest step worth taking (m): a state closer than `margin + 2 min_step` to a checked
-    /// part cannot be certified and counts as blocked.
+    /// Smallest step worth taking (m of motion bound): a shorter one counts as blocked.
     pub min_step: f64,
 }
 
 impl Default for MotionCheck {
     fn default() -> Self {
         MotionCheck {
-            max_step: 0.02,
+            max_step: 0.05,
             margin: 0.003,
             min_step: 0.0005,
         }
     }
 }
 
-impl MotionCheck {
-    /// The clearance cap that queries need (beyond it, the step is `max_step` anyway).
-    pub fn cap(&self) -> f64 {
-        self.margin + 2.0 * self.max_step
-    }
-
-    /// The motion bound allowed from a state with clearance `c`, or `None` if too close.
-    pub fn step_from(&self, c: f64) -> Option<f64> {
-        let s = ((c - self.margin) / 2.0).min(self.max_step);
-        (s >= self.min_step).then_some(s)
-    }
-}
-
-/// Conservative advancement along the straight segment from `a` to `b`: `clearance(q)` gives
-/// the clearance of state `q` (capped at [`MotionCheck::cap`], `None` when it collides) and
-/// `bound(a, b)` the motion bound of a segment. Both ends are checked. Returns the number of
+/// Conservative advancement along the straight segment from `a` to `b`, whose motion bound is
+/// `total` (m): `advance(q, max_t)` says how far (as a fraction of the segment, at most
+/// `max_t`) the motion may go on from state `q` with every pair keeping the margin (`None` when
+/// a pair is within it; see `model::collision::CollisionWorld::advance`). No step moves any
+/// point further than [`MotionCheck::max_step`]; a step shorter than
+/// [`MotionCheck::min_step`] counts as blocked. Both ends are checked. Returns the number of
 /// states checked, or `None` when the segment cannot be certified.
 pub fn segment_certified(
     a: &[f64],
     b: &[f64],
     check: &MotionCheck,
-    bound: &impl Fn(&[f64], &[f64]) -> f64,
+    total: f64,
     buf: &mut [f64],
-    clearance: &mut impl FnMut(&[f64]) -> Option<f64>,
+    advance: &mut impl FnMut(&[f64], f64) -> Option<f64>,
 ) -> Option<usize> {
-    let total = bound(a, b);
-    let mut c = clearance(a)?;
+    let (max_t, min_t) = if total > 0.0 {
+        ((check.max_step / total).min(1.0), check.min_step / total)
+    } else {
+        (1.0, 0.0)
+    };
     let mut t = 0.0;
-    let mut checked = 1;
-    while t < 1.0 {
-        let step = check.step_from(c)?;
-        t = if total <= step {
-            1.0
-        } else {
-            (t + step / total).min(1.0)
-        };
-        if t >= 1.0 {
-            c = clearance(b)?;
+    let mut checked = 0;
+    loop {
+        let q: &[f64] = if t == 0.0 {
+            a
+        } else if t >= 1.0 {
+            b
         } else {
             lerp_into(a, b, t, buf);
-            c = clearance(buf)?;
-        }
+            buf
+        };
+        let dt = advance(q, max_t)?;
         checked += 1;
+        if t >= 1.0 {
+            return Some(checked);
+        }
+        if dt < min_t.min(max_t) {
+            return None;
+        }
+        t = (t + dt).min(1.0);
     }
-    // the end must keep the margin too (a motion may start from it)
-    check.step_from(c).map(|_| checked)
 }
 
 /// Settings of the free-arm path planner.
@@ -374,53 +369,37 @@ mod tests {
     }
 
     /// Conservative advancement near a wall: a unit-speed point at distance `|x - 0.5| - 0.1`
-    /// from a slab; the segment through the slab is refused, one beside it is certified, and
-    /// no step moves further than half the clearance it starts from.
+    /// from a slab; the segment through the slab is refused, one beside it is certified in
+    /// steps of at most `max_step`, and no step closes more than the gap beyond the margin.
     #[test]
     fn conservative_advancement_refuses_a_wall_between_checks() {
         let check = MotionCheck::default();
         let bound = |a: &[f64], b: &[f64]| (a[0] - b[0]).abs() + (a[1] - b[1]).abs();
-        let wall = |q: &[f64]| {
-            let d = if q[1] < 0.8 {
+        let gap = |q: &[f64]| {
+            if q[1] < 0.8 {
                 (q[0] - 0.5).abs() - 0.1
             } else {
                 1.0
-            };
-            (d > 0.0).then_some(d.min(check.cap()))
+            }
         };
         let mut buf = [0.0; 2];
-        let mut last: Option<([f64; 2], f64)> = None;
-        let mut clearance = |q: &[f64]| {
-            let c = wall(q);
-            if let (Some((p, cp)), Some(_)) = (last, c) {
-                let moved = bound(&p, q);
-                assert!(
-                    moved <= (cp - check.margin) / 2.0 + 1e-12,
-                    "step {moved} from {cp}"
-                );
-            }
-            last = c.map(|c| ([q[0], q[1]], c));
-            c
+        let run = |a: [f64; 2], b: [f64; 2], buf: &mut [f64]| {
+            let total = bound(&a, &b);
+            let mut prev: Option<(Vec<f64>, f64)> = None;
+            let mut advance = |q: &[f64], max_t: f64| {
+                let d = gap(q);
+                if let Some((p, dp)) = &prev {
+                    // the point moved no further than the gap beyond the margin allowed
+                    assert!(bound(p, q) <= dp - check.margin + 1e-12);
+                }
+                prev = Some((q.to_vec(), d));
+                (d > check.margin).then(|| ((d - check.margin) / total).min(max_t))
+            };
+            segment_certified(&a, &b, &check, total, buf, &mut advance)
         };
-        // a jump straight over the wall: both ends free, the middle is not
-        assert!(segment_certified(
-            &[0.0, 0.0],
-            &[1.0, 0.0],
-            &check,
-            &bound,
-            &mut buf,
-            &mut clearance
-        )
-        .is_none());
-        last = None;
-        let n = segment_certified(
-            &[0.0, 0.9],
-            &[1.0, 0.9],
-            &check,
-            &bound,
-            &mut buf,
-            &mut clearance,
-        );
-        assert!(n.is_some_and(|n| n >= 50), "{n:?}");
+        // straight over the wall: both ends are free, the middle is not
+        assert!(run([0.0, 0.0], [1.0, 0.0], &mut buf).is_none());
+        let n = run([0.0, 0.9], [1.0, 0.9], &mut buf);
+        assert_eq!(n, Some((1.0 / check.max_step).ceil() as usize + 1));
     }
 }

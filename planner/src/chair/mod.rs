@@ -284,6 +284,8 @@ pub struct ChairDomain {
     pub(crate) opts: ChairConfig,
     pub(crate) goal: f64,
     pub(crate) chair_limits: (f64, f64),
+    /// Whether the chair joint is continuous (its range is then the request's start to goal).
+    pub(crate) chair_continuous: bool,
     pub(crate) chair_var: String,
     pub(crate) arms: [Arm; ARMS],
     pub(crate) world: CollisionWorld,
@@ -325,6 +327,17 @@ impl std::fmt::Debug for ChairDomain {
             .field("grasps", &self.setup.grasps.len())
             .field("angles", &self.angles.len())
             .finish()
+    }
+}
+
+/// `theta`, or the limit it lies within [`ANGLE_EPS`] of.
+fn snap_to_limits(theta: f64, lower: f64, upper: f64) -> f64 {
+    if (theta - lower).abs() <= ANGLE_EPS {
+        lower
+    } else if (theta - upper).abs() <= ANGLE_EPS {
+        upper
+    } else {
+        theta
     }
 }
 
@@ -370,7 +383,19 @@ impl ChairDomain {
             }
         }
         let var = &setup.chair.variables()[0];
-        let chair_limits = (var.limits.lower, var.limits.upper);
+        // A continuous seat joint has no range of its own: it plans like a revolute joint over
+        // the requested angles (set from the start and the goal when a request arrives).
+        let chair_continuous = !(var.limits.lower.is_finite() && var.limits.upper.is_finite());
+        let goal = if chair_continuous {
+            goal
+        } else {
+            snap_to_limits(goal, var.limits.lower, var.limits.upper)
+        };
+        let chair_limits = if chair_continuous {
+            (goal, goal)
+        } else {
+            (var.limits.lower, var.limits.upper)
+        };
         let chair_var = var.name.clone();
         let robot = &setup.robot;
         let mut q_full = setup.base_configuration();
@@ -472,6 +497,7 @@ impl ChairDomain {
             opts,
             goal,
             chair_limits,
+            chair_continuous,
             chair_var,
             arms,
             world,
@@ -512,8 +538,20 @@ impl ChairDomain {
         self.angles = a;
     }
 
+    /// The chair angle as the planner takes it: within [`ANGLE_EPS`] of a joint limit is the
+    /// limit.
+    pub fn snap_angle(&self, theta: f64) -> f64 {
+        if self.chair_continuous {
+            theta
+        } else {
+            let l = self.setup.chair.variables()[0].limits;
+            snap_to_limits(theta, l.lower, l.upper)
+        }
+    }
+
     /// Set a new goal angle (the caches stay valid).
     pub fn set_goal(&mut self, goal: f64) {
+        let goal = self.snap_angle(goal);
         self.goal = goal;
         self.log = FailureLog::default();
         self.rebuild_angles();
@@ -605,8 +643,10 @@ impl ChairDomain {
         self.grasp_link.get(g as usize).copied()
     }
 
-    /// Start state: the chair at `theta`, both arms at rest, both grippers free.
+    /// Start state: the chair at `theta` (snapped to a limit within [`ANGLE_EPS`]), both arms
+    /// at rest, both grippers free.
     pub fn start_at_rest(&self, theta: f64) -> WorldState {
+        let theta = self.snap_angle(theta);
         let mut robot = Vec::with_capacity(ROBOT_DOF);
         for r in &self.setup.rest {
             robot.extend_from_slice(r);
@@ -668,6 +708,13 @@ impl ChairDomain {
 impl ChairDomain {
     fn check_start(&mut self, start: &WorldState) -> Result<(), String> {
         self.log = FailureLog::default();
+        if self.chair_continuous {
+            let theta = start.object.first().copied().unwrap_or(self.goal);
+            if !theta.is_finite() || !self.goal.is_finite() {
+                return Err("start and goal chair angles must be finite".into());
+            }
+            self.chair_limits = (theta.min(self.goal), theta.max(self.goal));
+        }
         self.rebuild_angles();
         let (lo, hi) = self.chair_limits;
         if !self.goal.is_finite() || self.goal < lo - ANGLE_EPS || self.goal > hi + ANGLE_EPS {
@@ -984,7 +1031,13 @@ impl Domain for ChairDomain {
         step: &mut PlanStep,
         counters: &mut Counters,
     ) -> bool {
-        if step.kind != StepKind::Grasp || !self.opts.lazy_paths {
+        if !self.opts.lazy_paths {
+            return true;
+        }
+        if step.kind == StepKind::MoveObject {
+            return self.certify_chain_path(from, &step.path, counters);
+        }
+        if step.kind != StepKind::Grasp {
             return true;
         }
         let (Some(arm), Some(g)) = (step.gripper, step.grasp_id) else {

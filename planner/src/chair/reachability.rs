@@ -160,16 +160,19 @@ impl ChairDomain {
         }
     }
 
-    /// The counted clearance query of a world state (capped at the motion check's cap),
-    /// `None` when it collides; with `moving_arm`, only the pairs that arm takes part in (as in
-    /// [`collides_moving`](Self::collides_moving)).
-    pub(crate) fn clearance_moving(
+    /// One counted step of conservative advancement (see
+    /// `model::collision::CollisionWorld::advance`) for the motion kind `pairs` (an arm, or
+    /// [`ARMS`] for both arms and the chair); `None` when a pair is within the margin.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn advance_moving(
         &mut self,
         robot: &[f64],
         theta: f64,
         stance: &Stance,
         extra: Option<(usize, GraspId)>,
-        moving_arm: Option<usize>,
+        pairs: usize,
+        speeds: &model::collision::PairSpeeds,
+        max_t: f64,
         counters: &mut Counters,
     ) -> Option<f64> {
         counters.collision_queries += 1;
@@ -184,23 +187,47 @@ impl ChairDomain {
             extra,
         ];
         let allow = &self.allowance_cache[&key];
-        let moving = moving_arm.map(|a| &self.arm_pairs[a]);
-        let cap = self.opts.free_path.motion.cap();
-        match self.world.clearance(
+        let margin = self.opts.free_path.motion.margin;
+        match self.world.advance(
             &mut self.scratch,
             &self.q_full,
             &[theta],
             allow,
-            moving,
-            cap,
+            &self.arm_pairs[pairs],
+            speeds,
+            margin,
+            max_t,
         ) {
-            Ok(c) => {
-                self.closest = c.pair.map(|(a, b)| (a, b, c.distance));
-                (!c.touching()).then_some(c.distance)
+            Ok(a) => {
+                self.closest = a.limit;
+                a.t
             }
             // a malformed query can only make the planner more careful
             Err(_) => None,
         }
+    }
+
+    /// The approach bounds of the pairs of motion kind `pairs` over the segment between two
+    /// rows (14 arm values and the chair angle).
+    pub(crate) fn row_speeds(
+        &self,
+        pairs: usize,
+        a: &[f64],
+        b: &[f64],
+    ) -> model::collision::PairSpeeds {
+        let mut dq = vec![0.0; self.q_full.len()];
+        for (i, arm) in self.arms.iter().enumerate() {
+            let diff: Vec<f64> = (0..ARM_DOF)
+                .map(|k| b[i * ARM_DOF + k] - a[i * ARM_DOF + k])
+                .collect();
+            arm.chain.insert(&diff, &mut dq);
+        }
+        let dtheta = match (a.get(ROBOT_DOF), b.get(ROBOT_DOF)) {
+            (Some(x), Some(y)) => y - x,
+            _ => 0.0,
+        };
+        self.world
+            .pair_speeds(&self.arm_pairs[pairs], &dq, &[dtheta])
     }
 
     /// IK solutions of one arm for one grasp at one chair angle, cached. The first attempt is
@@ -496,22 +523,36 @@ impl ChairDomain {
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let mut full = base.robot.clone();
         let mut buf = vec![0.0; ARM_DOF];
-        let check = self.opts.free_path.motion;
-        let weights: Vec<f64> = self.weights[a0..a1].to_vec();
-        let bound = |x: &[f64], y: &[f64]| {
-            weights
-                .iter()
-                .zip(x.iter().zip(y))
-                .map(|(w, (p, q))| w * (p - q).abs())
-                .sum::<f64>()
+        // Fail fast: a blocked segment usually shows at one of a few coarse points (checked in
+        // bisection order); only a segment that passes them is certified step by step.
+        let coarse = self.opts.free_path.resolution * 5.0;
+        let mut blocked = |q: &[f64]| {
+            full[a0..a1].copy_from_slice(q);
+            self.collides_moving(&full, theta, &stance, extra, Some(arm), counters)
+                .is_none()
         };
+        if !super::free_path::segment_free(a, b, coarse, &mut buf, &mut blocked) {
+            return false;
+        }
+        let check = self.opts.free_path.motion;
+        let total: f64 = self.weights[a0..a1]
+            .iter()
+            .zip(a.iter().zip(b))
+            .map(|(w, (p, q))| w * (p - q).abs())
+            .sum();
+        // the approach bounds of this arm's pairs over the segment (the other arm stands still)
+        let mut ra = base.robot.clone();
+        let mut rb = base.robot.clone();
+        ra[a0..a1].copy_from_slice(a);
+        rb[a0..a1].copy_from_slice(b);
+        let speeds = self.row_speeds(arm, &ra, &rb);
         // The ends of a segment are checked in full where they are reached; between them only
         // this arm moves, so only its pairs can change.
-        let mut clearance = |q: &[f64]| {
+        let mut advance = |q: &[f64], max_t: f64| {
             full[a0..a1].copy_from_slice(q);
-            self.clearance_moving(&full, theta, &stance, extra, Some(arm), counters)
+            self.advance_moving(&full, theta, &stance, extra, arm, &speeds, max_t, counters)
         };
-        segment_certified(a, b, &check, &bound, &mut buf, &mut clearance).is_some()
+        segment_certified(a, b, &check, total, &mut buf, &mut advance).is_some()
     }
 }
 
