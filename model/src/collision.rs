@@ -1044,13 +1044,22 @@ impl CollisionWorld {
                         .as_ref()
                         .and_then(|(m, _)| self.provable(m, a, b)),
                     (Part::Robot(a), Part::Floor) | (Part::Floor, Part::Robot(a)) => {
-                        crate::motion::provably_above_floor(&self.robot, a, &self.robot_base)
-                            .then_some(AllowReason::Apart)
+                        if self.robot.rigid_root(a) == self.robot.root_link() {
+                            // fixed to the floor: apart now is apart for ever
+                            (!self.fixed_pair_touches(ga, gb)).then_some(AllowReason::Rigid)
+                        } else {
+                            crate::motion::provably_above_floor(&self.robot, a, &self.robot_base)
+                                .then_some(AllowReason::Apart)
+                        }
                     }
                     (Part::Object(a), Part::Floor) | (Part::Floor, Part::Object(a)) => {
                         self.object.as_ref().and_then(|(m, pose)| {
-                            crate::motion::provably_above_floor(m, a, pose)
-                                .then_some(AllowReason::Apart)
+                            if m.rigid_root(a) == m.root_link() {
+                                (!self.fixed_pair_touches(ga, gb)).then_some(AllowReason::Rigid)
+                            } else {
+                                crate::motion::provably_above_floor(m, a, pose)
+                                    .then_some(AllowReason::Apart)
+                            }
                         })
                     }
                     _ => None,
@@ -1122,6 +1131,25 @@ impl CollisionWorld {
             }
         }
         summary
+    }
+
+    /// Whether two groups whose relative pose never changes (a root-fixed link and the floor)
+    /// touch, placed at any configuration (the zero one).
+    fn fixed_pair_touches(&self, ga: usize, gb: usize) -> bool {
+        let mut s = self.scratch();
+        let rq = self.robot.zero_configuration();
+        let oq = self
+            .object
+            .as_ref()
+            .map_or_else(Vec::new, |(m, _)| m.zero_configuration());
+        self.place(&mut s, &rq, &oq);
+        (0..self.bodies.len()).any(|i| {
+            (0..self.bodies.len()).any(|j| {
+                self.bodies[i].group == ga
+                    && self.bodies[j].group == gb
+                    && self.pair_collides(&s, i, j)
+            })
+        })
     }
 
     /// Why two links of one model need no checking, if they provably cannot touch.

@@ -18,6 +18,10 @@ pub struct BenchPlanArgs {
     /// Runs per search.
     #[arg(long, default_value_t = 10)]
     pub runs: usize,
+    /// Runs of BFS with eager path checks (the published method's way: with every motion
+    /// certified when generated it runs into its 60 s limit, so one run is the default).
+    #[arg(long, default_value_t = 1)]
+    pub eager_runs: usize,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -107,6 +111,14 @@ pub struct BenchPlanJson {
     pub grasps: usize,
     /// Threads of the main figures (the `_2_threads_` ones use 2).
     pub threads: usize,
+    /// Collision shape pairs the planner checks in a whole-state query (its allowed-collision
+    /// matrix skips only pairs that provably cannot touch, and pairs always in contact).
+    pub pairs_checked: usize,
+    /// The motion guarantee: no point of any robot or chair link moves further than this
+    /// between two checked states of a motion (mm).
+    pub motion_bound_mm: f64,
+    /// The clearance every state along a certified motion keeps (mm).
+    pub motion_margin_mm: f64,
     /// The scaling table (with `--scaling`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub scaling: Vec<ScalingRow>,
@@ -171,6 +183,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
     let opts = ChairConfig::default();
     let limit = Duration::from_secs(60);
     let runs = args.runs.max(1);
+    let probe = ChairDomain::new(setup.clone(), opts.clone(), 0.0)?;
     let mut a_ms = Vec::new();
     let mut b_ms = Vec::new();
     let mut setup_ms = Vec::new();
@@ -191,7 +204,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         ..opts.clone()
     };
     let mut e_ms = Vec::new();
-    for _ in 0..runs {
+    for _ in 0..args.eager_runs.max(1) {
         let (e, _) = fold(&setup, &eager, SearchKind::Bfs, limit)?;
         e_ms.push(e.stats.elapsed_ms);
     }
@@ -274,6 +287,9 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         setup_median_ms: median(&mut setup_ms),
         grasps: setup.grasps.len(),
         threads: 1,
+        pairs_checked: probe.collision_world().checked_pair_count(),
+        motion_bound_mm: probe.motion_bound() * 1e3,
+        motion_margin_mm: opts.free_path.motion.margin * 1e3,
         scaling,
     };
     if args.json {

@@ -155,6 +155,12 @@ struct CheckJson {
     dof: usize,
     variables: Vec<String>,
     problems: Vec<ProblemJson>,
+    /// Link pairs (and link-floor pairs, the root standing at the origin of a floor `z = 0`)
+    /// that the allowed-collision matrix skips because they touched in every random sample:
+    /// sampling cannot prove that, so they are listed for a user to judge.
+    always_in_contact: Vec<String>,
+    /// Link pairs per allowed-collision category.
+    collision_pairs: serde_json::Value,
 }
 
 fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
@@ -205,8 +211,27 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
             message: p.message,
         })
         .collect();
+    let mut world = model::collision::CollisionWorld::new(
+        m.clone(),
+        nalgebra::Isometry3::identity(),
+        None,
+        true,
+    )?;
+    let acm = world.compute_allowed_collisions(2000, 7);
+    let always_in_contact: Vec<String> = world
+        .allowed_pairs()
+        .into_iter()
+        .filter(|(_, _, r)| *r == model::collision::AllowReason::Always)
+        .map(|(x, y, _)| format!("{} ~ {}", world.part_name(x), world.part_name(y)))
+        .collect();
+    let collision_pairs = serde_json::json!({
+        "adjacent": acm.adjacent, "rigid": acm.rigid, "apart": acm.apart,
+        "always": acm.always, "checked": acm.checked_parts,
+    });
     let out = CheckJson {
         ok: true,
+        always_in_contact,
+        collision_pairs,
         name: m.name().to_string(),
         root: m.link_name(m.root_link()).to_string(),
         links: m.links().len(),
@@ -231,6 +256,13 @@ fn check(a: &CheckArgs) -> anyhow::Result<ExitCode> {
         }
         for p in &out.problems {
             println!("{}: {}: {}", p.severity, p.subject, p.message);
+        }
+        println!(
+            "collision pairs: {} adjacent, {} rigid, {} provably apart, {} always in contact (skipped); {} checked",
+            acm.adjacent, acm.rigid, acm.apart, acm.always, acm.checked_parts
+        );
+        for pair in &out.always_in_contact {
+            println!("always in contact (allowed, not proven): {pair}");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -144,21 +144,20 @@ fn a_plan_corrupted_between_two_collision_free_rows_is_rejected() {
         }
     }
     let (a, b) = pair.expect("free states either side of the detour");
-    // Go out to the first, across to the second, and back: every row is free.
+    // Go out to the first, across to the second, and back: the rows around the detour (the
+    // plan's start and the detour's two ends) are free.
     let path = &mut p.steps[0].path;
     path.splice(1..1, [a.clone(), b.clone(), first.clone()]);
-    for row in path.iter() {
-        assert!(
-            free(row, &mut scratch) || row == &first,
-            "a row of the corrupted plan collides"
-        );
+    for row in &path[..4] {
+        assert!(free(row, &mut scratch), "a row of the detour collides");
     }
     let rep = validate_chair_plan(&p, &s, [None, None], l.upper, &vcfg).unwrap();
     assert!(!rep.valid);
+    // the segment between the detour's two free rows (rows 1 and 2) is what fails
     assert!(
-        rep.errors
-            .iter()
-            .any(|e| e.contains("step 0") && e.contains("collision")),
+        rep.errors.iter().any(|e| e.contains("step 0 before row 2")
+            && e.contains("r_elbow_flex_link")
+            && e.contains("l_gripper_palm_link")),
         "{:#?}",
         rep.errors
     );
@@ -205,14 +204,21 @@ fn mimic_follower_limits_bound_the_leader() {
     );
 }
 
-/// A continuous seat joint plans like a revolute one over the requested angles.
+/// A continuous seat joint plans like a revolute one over the requested angles (the leg frame,
+/// its mimic, made continuous too so that its limits do not bound the seat).
 #[test]
 fn a_continuous_seat_joint_plans_over_the_requested_angles() {
-    let text = chair_text().replace(
-        "<joint name=\"seat_joint\" type=\"revolute\">",
-        "<joint name=\"seat_joint\" type=\"continuous\">",
-    );
+    let text = chair_text()
+        .replace(
+            "<joint name=\"seat_joint\" type=\"revolute\">",
+            "<joint name=\"seat_joint\" type=\"continuous\">",
+        )
+        .replace(
+            "<joint name=\"legs_joint\" type=\"revolute\">",
+            "<joint name=\"legs_joint\" type=\"continuous\">",
+        );
     let s = setup_with_chair(&text).unwrap();
+    assert!(s.chair.variables()[0].continuous);
     let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), 0.5).unwrap();
     let out = run(&mut d, 0.0, &SearchConfig::default());
     let p = out.plan.unwrap_or_else(|| panic!("{:?}", out.failure));
