@@ -98,9 +98,7 @@ impl ChairDomain {
         if !self.opts.lazy_paths {
             let mut from_row = prev[..ROBOT_DOF].to_vec();
             from_row.push(prev_theta);
-            if let Err(why) = self.chain_motion(stance, &from_row, &row, counters) {
-                return Err(why);
-            }
+            self.chain_motion(stance, &from_row, &row, counters)?;
         }
         Ok(row)
     }
