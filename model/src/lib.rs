@@ -4,8 +4,10 @@
 //! URDF loaded with urdf-rs into a kinematic tree ([`RobotModel`]: fixed, revolute, continuous,
 //! prismatic and mimic joints with their limits), forward kinematics of any link, serial
 //! [`Chain`]s with geometric Jacobians, inverse kinematics ([`ik::IkSolver`]), collision
-//! geometry and whole-world-state queries with an automatically computed allowed-collision
-//! matrix ([`collision::CollisionWorld`]), grasp sets ([`grasps`]) and scene files ([`scene`]).
+//! geometry and whole-world-state queries with an allowed-collision matrix that skips only pairs
+//! that provably cannot touch, clearance and conservative-advancement queries
+//! ([`collision::CollisionWorld`]), conservative bounds on link motion from the kinematic tree
+//! ([`motion`]), grasp sets ([`grasps`]) and scene files ([`scene`]).
 //!
 //! Kinematics use nalgebra `f64` types throughout; parry3d's `f32` glam types appear only
 //! inside [`collision`], converted at one boundary ([`convert`]).

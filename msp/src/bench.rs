@@ -531,7 +531,13 @@ fn bench_collision(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
         .filter(|(_, _, r)| *r == AllowReason::Always)
         .map(|&(x, y, _)| format!("{} ~ {}", world.part_name(x), world.part_name(y)))
         .collect();
+    // the headline figures are those of the planner's matrix (the last category)
+    let planner_row = categories.last().cloned().unwrap_or_default();
     let out = serde_json::json!({
+        "median_us_random_states": planner_row["median_us_random_states"],
+        "median_us_collision_free_states": planner_row["median_us_collision_free_states"],
+        "median_us_clearance_free_states": planner_row["median_us_clearance_free_states"],
+        "collision_free_fraction": planner_row["collision_free_fraction"],
         "shapes": world.body_count(),
         "checked_pairs": world.checked_pair_count(),
         "acm": {"adjacent": acm.adjacent, "rigid": acm.rigid, "apart": acm.apart, "always": acm.always, "checked_link_pairs": acm.checked_parts, "samples": acm.samples, "ms": acm_ms},
