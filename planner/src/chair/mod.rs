@@ -142,9 +142,10 @@ impl ChairSetup {
         q
     }
 
-    /// The collision world of this setup: the robot at its base pose, the chair at its pose,
-    /// the floor, and the allowed-collision matrix from `acm_samples` random states (a fixed
-    /// seed, so the planner and the validator check the same pairs). The chair has no
+    /// The planner's collision world of this setup: the robot at its base pose, the chair at
+    /// its pose, the floor, and the allowed-collision matrix (pairs that provably cannot touch,
+    /// and pairs in contact in every one of `acm_samples` random states, a fixed seed). The
+    /// validator builds its own world and does not use this one. The chair has no
     /// floor-contact model (its back legs stand on the floor, its leg frame swings through it
     /// when folding): chair-floor pairs are not checked.
     pub fn collision_world(&self, acm_samples: usize) -> Result<CollisionWorld, model::ModelError> {
@@ -227,13 +228,15 @@ pub struct ChairConfig {
     pub ik_restarts: usize,
     /// Require every gripper to have released at the goal.
     pub release_at_goal: bool,
-    /// Samples for the automatic allowed-collision matrix.
+    /// Samples for the always-in-contact part of the allowed-collision matrix (the other pairs
+    /// are skipped only when provably unable to touch).
     pub acm_samples: usize,
     /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
     /// threads). The samples are the same as with one thread, so plans do not change.
     pub threads: usize,
-    /// Lazy edge evaluation: check a grasp step's transfer path (the long free-arm motion, and
-    /// RRT-Connect if it is blocked) only once the step lies on a plan that reaches the goal.
+    /// Lazy edge evaluation: certify a grasp step's transfer path (the long free-arm motion, and
+    /// RRT-Connect if it is blocked) and the motion between a closed-chain step's points only
+    /// once the step lies on a plan that reaches the goal.
     pub lazy_paths: bool,
 }
 
