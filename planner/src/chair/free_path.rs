@@ -1,13 +1,88 @@
-//! Free-arm paths: straight joint-space interpolation checked at a fixed resolution, and
-//! RRT-Connect when the straight line collides.
+//! Free-arm paths: straight joint-space segments certified by conservative advancement, and
+//! RRT-Connect when the straight line is blocked.
+//!
+//! The motion guarantee: along a straight joint-space segment no point of any link moves
+//! further than the segment's motion bound (`model::motion::MotionBound`: each joint's change
+//! times its lever arm), and two links approach each other at most by the sum of their motion
+//! bounds relative to their common ancestor (`CollisionWorld::pair_speeds`). From a checked
+//! state where a pair is `d` apart, [`segment_certified`] advances at most as far as that pair
+//! needs to close `d - margin`, for every pair, and never more than [`MotionCheck::max_step`]
+//! of motion bound; so every state on the segment, not only the checked ones, keeps every
+//! pair at least `margin` apart.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+/// How motions are certified collision-free between checked states (every motion: free-arm
+/// paths, approach and retreat, closed-chain steps).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionCheck {
+    /// Largest motion bound of one step between two checked states (m): `d` of the guarantee.
+    pub max_step: f64,
+    /// Clearance every state along a certified motion keeps (m).
+    pub margin: f64,
+    /// Smallest step worth taking (m of motion bound): a shorter one counts as blocked.
+    pub min_step: f64,
+}
+
+impl Default for MotionCheck {
+    fn default() -> Self {
+        MotionCheck {
+            max_step: 0.05,
+            margin: 0.003,
+            min_step: 0.0005,
+        }
+    }
+}
+
+/// Conservative advancement along the straight segment from `a` to `b`, whose motion bound is
+/// `total` (m): `advance(q, max_t)` says how far (as a fraction of the segment, at most
+/// `max_t`) the motion may go on from state `q` with every pair keeping the margin (`None` when
+/// a pair is within it; see `model::collision::CollisionWorld::advance`). No step moves any
+/// point further than [`MotionCheck::max_step`]; a step shorter than
+/// [`MotionCheck::min_step`] counts as blocked. Both ends are checked. Returns the number of
+/// states checked, or `None` when the segment cannot be certified.
+pub fn segment_certified(
+    a: &[f64],
+    b: &[f64],
+    check: &MotionCheck,
+    total: f64,
+    buf: &mut [f64],
+    advance: &mut impl FnMut(&[f64], f64) -> Option<f64>,
+) -> Option<usize> {
+    let (max_t, min_t) = if total > 0.0 {
+        ((check.max_step / total).min(1.0), check.min_step / total)
+    } else {
+        (1.0, 0.0)
+    };
+    let mut t = 0.0;
+    let mut checked = 0;
+    loop {
+        let q: &[f64] = if t == 0.0 {
+            a
+        } else if t >= 1.0 {
+            b
+        } else {
+            lerp_into(a, b, t, buf);
+            buf
+        };
+        let dt = advance(q, max_t)?;
+        checked += 1;
+        if t >= 1.0 {
+            return Some(checked);
+        }
+        if dt < min_t.min(max_t) {
+            return None;
+        }
+        t = (t + dt).min(1.0);
+    }
+}
+
 /// Settings of the free-arm path planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FreePathConfig {
-    /// Largest change of any joint between two checked points (rad).
+    /// Largest change of any joint between two rows of a path (rad); collisions are certified
+    /// by [`MotionCheck`], not at rows.
     pub resolution: f64,
     /// RRT-Connect extension step (joint-space distance, rad).
     pub rrt_step: f64,
@@ -15,6 +90,8 @@ pub struct FreePathConfig {
     pub rrt_max_iterations: usize,
     /// Shortcutting passes over an RRT path.
     pub shortcut_passes: usize,
+    /// How every motion is certified between checked states.
+    pub motion: MotionCheck,
 }
 
 impl Default for FreePathConfig {
@@ -24,6 +101,7 @@ impl Default for FreePathConfig {
             rrt_step: 0.3,
             rrt_max_iterations: 1500,
             shortcut_passes: 40,
+            motion: MotionCheck::default(),
         }
     }
 }
@@ -125,8 +203,7 @@ fn extend(
     tree: &mut Tree,
     target: &[f64],
     cfg: &FreePathConfig,
-    buf: &mut Vec<f64>,
-    free: &mut impl FnMut(&[f64]) -> bool,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
 ) -> Extend {
     let near = tree.nearest(target);
     let from = tree.nodes[near].clone();
@@ -143,8 +220,7 @@ fn extend(
         lerp_into(&from, target, cfg.rrt_step / d, &mut p);
         (p, false)
     };
-    buf.resize(from.len(), 0.0);
-    if !segment_free(&from, &new, cfg.resolution, buf, free) {
+    if !free(&from, &new) {
         return Extend::Trapped;
     }
     tree.nodes.push(new);
@@ -157,9 +233,11 @@ fn extend(
     }
 }
 
-/// RRT-Connect from `start` to `goal` (both assumed free) within the box `lower..upper`.
-/// Returns the waypoints (start and goal included), shortcut, or `None` after
-/// `cfg.rrt_max_iterations`.
+/// RRT-Connect from `start` to `goal` (both assumed free) within the box `lower..upper`;
+/// `free(a, b)` says whether the straight segment from `a` to `b` is free (the motion checker),
+/// and `stop()` whether to give up now (a deadline). Returns the waypoints (start and goal
+/// included), shortcut, or `None` after `cfg.rrt_max_iterations`.
+#[allow(clippy::too_many_arguments)]
 pub fn rrt_connect(
     start: &[f64],
     goal: &[f64],
@@ -167,7 +245,8 @@ pub fn rrt_connect(
     upper: &[f64],
     cfg: &FreePathConfig,
     rng: &mut ChaCha8Rng,
-    free: &mut impl FnMut(&[f64]) -> bool,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
+    stop: &impl Fn() -> bool,
 ) -> Option<Vec<Vec<f64>>> {
     let mut a = Tree {
         nodes: vec![start.to_vec()],
@@ -178,9 +257,11 @@ pub fn rrt_connect(
         parent: vec![0],
     };
     let mut a_is_start = true;
-    let mut buf = vec![0.0; start.len()];
     let mut sample = vec![0.0; start.len()];
     for _ in 0..cfg.rrt_max_iterations {
+        if stop() {
+            return None;
+        }
         for (i, s) in sample.iter_mut().enumerate() {
             *s = if upper[i] > lower[i] {
                 rng.random_range(lower[i]..=upper[i])
@@ -188,13 +269,11 @@ pub fn rrt_connect(
                 lower[i]
             };
         }
-        if let Extend::Advanced(na) | Extend::Reached(na) =
-            extend(&mut a, &sample, cfg, &mut buf, free)
-        {
+        if let Extend::Advanced(na) | Extend::Reached(na) = extend(&mut a, &sample, cfg, free) {
             let target = a.nodes[na].clone();
             // connect: extend b towards the new node until reached or trapped
             loop {
-                match extend(&mut b, &target, cfg, &mut buf, free) {
+                match extend(&mut b, &target, cfg, free) {
                     Extend::Advanced(_) => continue,
                     Extend::Trapped => break,
                     Extend::Reached(nb) => {
@@ -205,7 +284,7 @@ pub fn rrt_connect(
                         if !a_is_start {
                             pa.reverse();
                         }
-                        shortcut(&mut pa, cfg, rng, &mut buf, free);
+                        shortcut(&mut pa, cfg, rng, free);
                         return Some(pa);
                     }
                 }
@@ -221,8 +300,7 @@ fn shortcut(
     path: &mut Vec<Vec<f64>>,
     cfg: &FreePathConfig,
     rng: &mut ChaCha8Rng,
-    buf: &mut [f64],
-    free: &mut impl FnMut(&[f64]) -> bool,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
 ) {
     for _ in 0..cfg.shortcut_passes {
         if path.len() < 3 {
@@ -230,13 +308,8 @@ fn shortcut(
         }
         let i = rng.random_range(0..path.len() - 2);
         let j = rng.random_range(i + 2..path.len());
-        if segment_free(
-            &path[i].clone(),
-            &path[j].clone(),
-            cfg.resolution,
-            buf,
-            free,
-        ) {
+        // a shortcut is checked by the same motion checker as every other segment
+        if free(&path[i].clone(), &path[j].clone()) {
             path.drain(i + 1..j);
         }
     }
@@ -273,11 +346,60 @@ mod tests {
             ..FreePathConfig::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let p = rrt_connect(&s, &g, &[0.0, 0.0], &[1.0, 1.0], &cfg, &mut rng, &mut free).unwrap();
+        let mut seg = |a: &[f64], b: &[f64]| {
+            let mut buf = [0.0; 2];
+            segment_free(a, b, 0.02, &mut buf, &mut free)
+        };
+        let p = rrt_connect(
+            &s,
+            &g,
+            &[0.0, 0.0],
+            &[1.0, 1.0],
+            &cfg,
+            &mut rng,
+            &mut seg,
+            &|| false,
+        )
+        .unwrap();
         assert_eq!(p.first().unwrap(), &s.to_vec());
         assert_eq!(p.last().unwrap(), &g.to_vec());
         for w in p.windows(2) {
             assert!(segment_free(&w[0], &w[1], 0.02, &mut buf, &mut free));
         }
+    }
+
+    /// Conservative advancement near a wall: a unit-speed point at distance `|x - 0.5| - 0.1`
+    /// from a slab; the segment through the slab is refused, one beside it is certified in
+    /// steps of at most `max_step`, and no step closes more than the gap beyond the margin.
+    #[test]
+    fn conservative_advancement_refuses_a_wall_between_checks() {
+        let check = MotionCheck::default();
+        let bound = |a: &[f64], b: &[f64]| (a[0] - b[0]).abs() + (a[1] - b[1]).abs();
+        let gap = |q: &[f64]| {
+            if q[1] < 0.8 {
+                (q[0] - 0.5).abs() - 0.1
+            } else {
+                1.0
+            }
+        };
+        let mut buf = [0.0; 2];
+        let run = |a: [f64; 2], b: [f64; 2], buf: &mut [f64]| {
+            let total = bound(&a, &b);
+            let mut prev: Option<(Vec<f64>, f64)> = None;
+            let mut advance = |q: &[f64], max_t: f64| {
+                let d = gap(q);
+                if let Some((p, dp)) = &prev {
+                    // the point moved no further than the gap beyond the margin allowed
+                    assert!(bound(p, q) <= dp - check.margin + 1e-12);
+                }
+                prev = Some((q.to_vec(), d));
+                (d > check.margin).then(|| ((d - check.margin) / total).min(max_t))
+            };
+            segment_certified(&a, &b, &check, total, buf, &mut advance)
+        };
+        // straight over the wall: both ends are free, the middle is not
+        assert!(run([0.0, 0.0], [1.0, 0.0], &mut buf).is_none());
+        let n = run([0.0, 0.9], [1.0, 0.9], &mut buf);
+        assert_eq!(n, Some((1.0 / check.max_step).ceil() as usize + 1));
     }
 }

@@ -142,9 +142,10 @@ impl ChairSetup {
         q
     }
 
-    /// The collision world of this setup: the robot at its base pose, the chair at its pose,
-    /// the floor, and the allowed-collision matrix from `acm_samples` random states (a fixed
-    /// seed, so the planner and the validator check the same pairs). The chair has no
+    /// The planner's collision world of this setup: the robot at its base pose, the chair at
+    /// its pose, the floor, and the allowed-collision matrix (pairs that provably cannot touch,
+    /// and pairs in contact in every one of `acm_samples` random states, a fixed seed). The
+    /// validator builds its own world and does not use this one. The chair has no
     /// floor-contact model (its back legs stand on the floor, its leg frame swings through it
     /// when folding): chair-floor pairs are not checked.
     pub fn collision_world(&self, acm_samples: usize) -> Result<CollisionWorld, model::ModelError> {
@@ -227,13 +228,15 @@ pub struct ChairConfig {
     pub ik_restarts: usize,
     /// Require every gripper to have released at the goal.
     pub release_at_goal: bool,
-    /// Samples for the automatic allowed-collision matrix.
+    /// Samples for the always-in-contact part of the allowed-collision matrix (the other pairs
+    /// are skipped only when provably unable to touch).
     pub acm_samples: usize,
     /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
     /// threads). The samples are the same as with one thread, so plans do not change.
     pub threads: usize,
-    /// Lazy edge evaluation: check a grasp step's transfer path (the long free-arm motion, and
-    /// RRT-Connect if it is blocked) only once the step lies on a plan that reaches the goal.
+    /// Lazy edge evaluation: certify a grasp step's transfer path (the long free-arm motion, and
+    /// RRT-Connect if it is blocked) and the motion between a closed-chain step's points only
+    /// once the step lies on a plan that reaches the goal.
     pub lazy_paths: bool,
 }
 
@@ -284,12 +287,15 @@ pub struct ChairDomain {
     pub(crate) opts: ChairConfig,
     pub(crate) goal: f64,
     pub(crate) chair_limits: (f64, f64),
+    /// Whether the chair joint is continuous (its range is then the request's start to goal).
+    pub(crate) chair_continuous: bool,
     pub(crate) chair_var: String,
     pub(crate) arms: [Arm; ARMS],
     pub(crate) world: CollisionWorld,
     pub(crate) scratch: CollisionScratch,
-    /// Per arm: the pairs that arm's links take part in, for paths where only it moves.
-    pub(crate) arm_pairs: [MovingParts; ARMS],
+    /// Per arm: the pairs whose distance changes when only that arm moves (paths of one arm);
+    /// at index [`ARMS`], those that change when both arms and the chair move (closed chain).
+    pub(crate) arm_pairs: [MovingParts; ARMS + 1],
     pub(crate) q_full: Vec<f64>,
     pub(crate) torso_from_chair: Isometry3<f64>,
     pub(crate) grasp_link: Vec<LinkId>,
@@ -308,6 +314,13 @@ pub struct ChairDomain {
     /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
     /// angle key, arm, grasp).
     pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
+    /// Per row column (14 arm values, the chair angle): metres any point of any link (robot or
+    /// chair) may move per unit change ([`model::motion::MotionBound`]).
+    pub(crate) weights: Vec<f64>,
+    /// When the search gives up; sampling loops stop here too.
+    pub(crate) deadline: Option<std::time::Instant>,
+    /// The closest pair of the last clearance query and its distance (for failure reports).
+    pub(crate) closest: Option<(Part, Part, f64)>,
 }
 
 impl std::fmt::Debug for ChairDomain {
@@ -317,6 +330,17 @@ impl std::fmt::Debug for ChairDomain {
             .field("grasps", &self.setup.grasps.len())
             .field("angles", &self.angles.len())
             .finish()
+    }
+}
+
+/// `theta`, or the limit it lies within [`ANGLE_EPS`] of.
+fn snap_to_limits(theta: f64, lower: f64, upper: f64) -> f64 {
+    if (theta - lower).abs() <= ANGLE_EPS {
+        lower
+    } else if (theta - upper).abs() <= ANGLE_EPS {
+        upper
+    } else {
+        theta
     }
 }
 
@@ -362,7 +386,19 @@ impl ChairDomain {
             }
         }
         let var = &setup.chair.variables()[0];
-        let chair_limits = (var.limits.lower, var.limits.upper);
+        // A continuous seat joint has no range of its own: it plans like a revolute joint over
+        // the requested angles (set from the start and the goal when a request arrives).
+        let chair_continuous = !(var.limits.lower.is_finite() && var.limits.upper.is_finite());
+        let goal = if chair_continuous {
+            goal
+        } else {
+            snap_to_limits(goal, var.limits.lower, var.limits.upper)
+        };
+        let chair_limits = if chair_continuous {
+            (goal, goal)
+        } else {
+            (var.limits.lower, var.limits.upper)
+        };
         let chair_var = var.name.clone();
         let robot = &setup.robot;
         let mut q_full = setup.base_configuration();
@@ -439,29 +475,32 @@ impl ChairDomain {
         let moving_pairs = setup.chair.moving_link_pairs();
         let world = setup.collision_world(opts.acm_samples)?;
         let scratch = world.scratch();
-        // An arm's parts: everything below its first link (the shoulder pan link).
-        let mut arm_parts: [Vec<Part>; ARMS] = [Vec::new(), Vec::new()];
-        for (i, parts) in arm_parts.iter_mut().enumerate() {
-            let first = setup
-                .robot
-                .link_id(&format!("{}_shoulder_pan_link", ARM_PREFIX[i]))?;
-            *parts = setup
-                .robot
-                .subtree(first)
-                .into_iter()
-                .map(Part::Robot)
-                .collect();
-        }
+        // The pairs each kind of motion can change: one arm's variables, or both arms' and the
+        // chair's.
+        let arm_vars = |i: usize| arms[i].chain.variable_indices().to_vec();
+        let both: Vec<usize> = arm_vars(0).into_iter().chain(arm_vars(1)).collect();
+        let chair_vars = [0usize];
         let arm_pairs = [
-            world.moving_parts(&arm_parts[0]),
-            world.moving_parts(&arm_parts[1]),
+            world.motion_pairs(&arm_vars(0), &[]),
+            world.motion_pairs(&arm_vars(1), &[]),
+            world.motion_pairs(&both, &chair_vars),
         ];
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
+        let robot_bound = model::motion::MotionBound::new(&setup.robot);
+        let chair_bound = model::motion::MotionBound::new(&setup.chair);
+        let mut weights = Vec::with_capacity(ROBOT_DOF + 1);
+        for arm in &arms {
+            for &v in arm.chain.variable_indices() {
+                weights.push(robot_bound.per_variable()[v]);
+            }
+        }
+        weights.push(chair_bound.per_variable()[0]);
         let mut d = ChairDomain {
             setup,
             opts,
             goal,
             chair_limits,
+            chair_continuous,
             chair_var,
             arms,
             world,
@@ -480,6 +519,9 @@ impl ChairDomain {
             log: FailureLog::default(),
             goal_ok: [Vec::new(), Vec::new()],
             presampled: HashMap::new(),
+            weights,
+            deadline: None,
+            closest: None,
         };
         d.rebuild_angles();
         Ok(d)
@@ -499,8 +541,20 @@ impl ChairDomain {
         self.angles = a;
     }
 
+    /// The chair angle as the planner takes it: within [`ANGLE_EPS`] of a joint limit is the
+    /// limit.
+    pub fn snap_angle(&self, theta: f64) -> f64 {
+        if self.chair_continuous {
+            theta
+        } else {
+            let l = self.setup.chair.variables()[0].limits;
+            snap_to_limits(theta, l.lower, l.upper)
+        }
+    }
+
     /// Set a new goal angle (the caches stay valid).
     pub fn set_goal(&mut self, goal: f64) {
+        let goal = self.snap_angle(goal);
         self.goal = goal;
         self.log = FailureLog::default();
         self.rebuild_angles();
@@ -519,6 +573,30 @@ impl ChairDomain {
         self.pregrasp_cache.clear();
         self.sweeps.clear();
         self.presampled.clear();
+    }
+
+    /// Whether the search's deadline has passed (sampling loops check it).
+    pub(crate) fn closest_text(&self) -> String {
+        match self.closest {
+            Some((a, b, d)) => format!(
+                "{} is {:.1} mm from {}",
+                self.world.part_name(a),
+                d * 1e3,
+                self.world.part_name(b)
+            ),
+            None => "no close pair".into(),
+        }
+    }
+
+    pub(crate) fn past_deadline(&self) -> bool {
+        self.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+    }
+
+    /// The motion guarantee of every path this domain makes: no point of any robot or chair
+    /// link moves more than this between two checked states (m).
+    pub fn motion_bound(&self) -> f64 {
+        self.opts.free_path.motion.max_step
     }
 
     /// The goal angle.
@@ -568,8 +646,10 @@ impl ChairDomain {
         self.grasp_link.get(g as usize).copied()
     }
 
-    /// Start state: the chair at `theta`, both arms at rest, both grippers free.
+    /// Start state: the chair at `theta` (snapped to a limit within [`ANGLE_EPS`]), both arms
+    /// at rest, both grippers free.
     pub fn start_at_rest(&self, theta: f64) -> WorldState {
+        let theta = self.snap_angle(theta);
         let mut robot = Vec::with_capacity(ROBOT_DOF);
         for r in &self.setup.rest {
             robot.extend_from_slice(r);
@@ -631,6 +711,13 @@ impl ChairDomain {
 impl ChairDomain {
     fn check_start(&mut self, start: &WorldState) -> Result<(), String> {
         self.log = FailureLog::default();
+        if self.chair_continuous {
+            let theta = start.object.first().copied().unwrap_or(self.goal);
+            if !theta.is_finite() || !self.goal.is_finite() {
+                return Err("start and goal chair angles must be finite".into());
+            }
+            self.chair_limits = (theta.min(self.goal), theta.max(self.goal));
+        }
         self.rebuild_angles();
         let (lo, hi) = self.chair_limits;
         if !self.goal.is_finite() || self.goal < lo - ANGLE_EPS || self.goal > hi + ANGLE_EPS {
@@ -685,9 +772,13 @@ impl ChairDomain {
         let theta = self.goal;
         let n = self.setup.grasps.len();
         for arm in 0..ARMS {
-            let ok: Vec<bool> = (0..n as GraspId)
-                .map(|g| !self.grasp_ik(arm, g, theta, c).is_empty())
-                .collect();
+            let mut ok = Vec::with_capacity(n);
+            for g in 0..n as GraspId {
+                if self.past_deadline() {
+                    return Err(RequestError::TimeLimit);
+                }
+                ok.push(!self.grasp_ik(arm, g, theta, c).is_empty());
+            }
             self.goal_ok[arm] = ok;
         }
         let start_angle_ok = self.goal_cost(&Stance::free::<ARMS>()).is_some();
@@ -926,6 +1017,10 @@ impl Domain for ChairDomain {
         Some((state, step))
     }
 
+    fn set_deadline(&mut self, deadline: Option<std::time::Instant>) {
+        self.deadline = deadline;
+    }
+
     fn prepare(&mut self, state: &WorldState, checks: &[Candidate], counters: &mut Counters) {
         if self.opts.threads > 1 {
             self.presample(state, checks, counters);
@@ -939,7 +1034,13 @@ impl Domain for ChairDomain {
         step: &mut PlanStep,
         counters: &mut Counters,
     ) -> bool {
-        if step.kind != StepKind::Grasp || !self.opts.lazy_paths {
+        if !self.opts.lazy_paths {
+            return true;
+        }
+        if step.kind == StepKind::MoveObject {
+            return self.certify_chain_path(from, &step.path, counters);
+        }
+        if step.kind != StepKind::Grasp {
             return true;
         }
         let (Some(arm), Some(g)) = (step.gripper, step.grasp_id) else {

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::free_path::{densify_into, rrt_connect, segment_free};
+use super::free_path::{densify_into, rrt_connect, segment_certified};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::stance::{GraspId, Stance};
@@ -160,6 +160,76 @@ impl ChairDomain {
         }
     }
 
+    /// One counted step of conservative advancement (see
+    /// `model::collision::CollisionWorld::advance`) for the motion kind `pairs` (an arm, or
+    /// [`ARMS`] for both arms and the chair); `None` when a pair is within the margin.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn advance_moving(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        pairs: usize,
+        speeds: &model::collision::PairSpeeds,
+        max_t: f64,
+        counters: &mut Counters,
+    ) -> Option<f64> {
+        counters.collision_queries += 1;
+        for (i, arm) in self.arms.iter().enumerate() {
+            arm.chain
+                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
+        }
+        self.allowances(stance, extra);
+        let key = [
+            stance.get(0).grasp().map(|g| (0, g)),
+            stance.get(1).grasp().map(|g| (1, g)),
+            extra,
+        ];
+        let allow = &self.allowance_cache[&key];
+        let margin = self.opts.free_path.motion.margin;
+        match self.world.advance(
+            &mut self.scratch,
+            &self.q_full,
+            &[theta],
+            allow,
+            &self.arm_pairs[pairs],
+            speeds,
+            margin,
+            max_t,
+        ) {
+            Ok(a) => {
+                self.closest = a.limit;
+                a.t
+            }
+            // a malformed query can only make the planner more careful
+            Err(_) => None,
+        }
+    }
+
+    /// The approach bounds of the pairs of motion kind `pairs` over the segment between two
+    /// rows (14 arm values and the chair angle).
+    pub(crate) fn row_speeds(
+        &self,
+        pairs: usize,
+        a: &[f64],
+        b: &[f64],
+    ) -> model::collision::PairSpeeds {
+        let mut dq = vec![0.0; self.q_full.len()];
+        for (i, arm) in self.arms.iter().enumerate() {
+            let diff: Vec<f64> = (0..ARM_DOF)
+                .map(|k| b[i * ARM_DOF + k] - a[i * ARM_DOF + k])
+                .collect();
+            arm.chain.insert(&diff, &mut dq);
+        }
+        let dtheta = match (a.get(ROBOT_DOF), b.get(ROBOT_DOF)) {
+            (Some(x), Some(y)) => y - x,
+            _ => 0.0,
+        };
+        self.world
+            .pair_speeds(&self.arm_pairs[pairs], &dq, &[dtheta])
+    }
+
     /// IK solutions of one arm for one grasp at one chair angle, cached. The first attempt is
     /// seeded from the rest posture, further ones from random restarts; solutions closer than
     /// 0.3 rad to one already kept are dropped. Collisions are not checked here.
@@ -174,6 +244,10 @@ impl ChairDomain {
         if let Some(s) = self.ik_cache.get(&key) {
             counters.ik_cache_hits += 1;
             return s.clone();
+        }
+        if self.past_deadline() {
+            // not cached: the search stops at its next check of the limit
+            return Vec::new();
         }
         let sols = match self.grasp_target(g, theta, 0.0) {
             Some(target) => solve_grasp_ik(
@@ -383,15 +457,11 @@ impl ChairDomain {
             let lower = self.arms[arm].lower.clone();
             let upper = self.arms[arm].upper.clone();
             let cfg = self.opts.free_path;
-            let base = from.robot.clone();
-            let mut full = base.clone();
-            let mut count = 0u64;
-            let mut free = |q: &[f64]| {
-                full[a0..a1].copy_from_slice(q);
-                count += 1;
-                let mut c = Counters::default();
-                self.collides(&full, theta, &stance, None, &mut c).is_none()
-            };
+            let base = from.clone();
+            let mut c = Counters::default();
+            let deadline = self.deadline;
+            let mut free =
+                |a: &[f64], b: &[f64]| self.arm_segment_free(&base, arm, a, b, None, &mut c);
             let path = rrt_connect(
                 &transfer_from,
                 &q_pre,
@@ -400,7 +470,9 @@ impl ChairDomain {
                 &cfg,
                 &mut rng,
                 &mut free,
+                &|| deadline.is_some_and(|d| std::time::Instant::now() >= d),
             );
+            let count = c.collision_queries;
             counters.collision_queries += count;
             let Some(path) = path else {
                 self.note_failure(format!(
@@ -432,7 +504,8 @@ impl ChairDomain {
     }
 
     /// Whether arm `arm` can move in a straight joint line from `a` to `b` (the rest of the
-    /// state as in `base`), checked at the path resolution.
+    /// state as in `base`), certified by conservative advancement (the motion guarantee of
+    /// [`super::free_path`]).
     pub(crate) fn arm_segment_free(
         &mut self,
         base: &WorldState,
@@ -442,19 +515,44 @@ impl ChairDomain {
         extra: Option<(usize, GraspId)>,
         counters: &mut Counters,
     ) -> bool {
+        if self.past_deadline() {
+            return false;
+        }
         let theta = base.object[0];
         let stance = base.stance;
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let mut full = base.robot.clone();
         let mut buf = vec![0.0; ARM_DOF];
-        let res = self.opts.free_path.resolution;
-        // The ends of a segment are checked in full; between them only this arm moves.
-        let mut free = |q: &[f64]| {
+        // Fail fast: a blocked segment usually shows at one of a few coarse points (checked in
+        // bisection order); only a segment that passes them is certified step by step.
+        let coarse = self.opts.free_path.resolution * 5.0;
+        let mut blocked = |q: &[f64]| {
             full[a0..a1].copy_from_slice(q);
             self.collides_moving(&full, theta, &stance, extra, Some(arm), counters)
                 .is_none()
         };
-        segment_free(a, b, res, &mut buf, &mut free)
+        if !super::free_path::segment_free(a, b, coarse, &mut buf, &mut blocked) {
+            return false;
+        }
+        let check = self.opts.free_path.motion;
+        let total: f64 = self.weights[a0..a1]
+            .iter()
+            .zip(a.iter().zip(b))
+            .map(|(w, (p, q))| w * (p - q).abs())
+            .sum();
+        // the approach bounds of this arm's pairs over the segment (the other arm stands still)
+        let mut ra = base.robot.clone();
+        let mut rb = base.robot.clone();
+        ra[a0..a1].copy_from_slice(a);
+        rb[a0..a1].copy_from_slice(b);
+        let speeds = self.row_speeds(arm, &ra, &rb);
+        // The ends of a segment are checked in full where they are reached; between them only
+        // this arm moves, so only its pairs can change.
+        let mut advance = |q: &[f64], max_t: f64| {
+            full[a0..a1].copy_from_slice(q);
+            self.advance_moving(&full, theta, &stance, extra, arm, &speeds, max_t, counters)
+        };
+        segment_certified(a, b, &check, total, &mut buf, &mut advance).is_some()
     }
 }
 
