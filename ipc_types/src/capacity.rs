@@ -22,7 +22,7 @@ pub const MAX_PLAN_STEPS: usize = 64;
 
 /// Largest number of path points (rows), summed over all steps of one [`crate::Plan`].
 ///
-/// The planner densifies free paths at about 0.05 rad, so a fold of a dozen steps uses a
+/// The planner densifies free paths at about 0.02 rad, so a fold of a dozen steps uses a
 /// few hundred to a couple of thousand points; a planner with more must decimate or fail.
 pub const MAX_PLAN_POINTS: usize = 4096;
 
@@ -32,10 +32,10 @@ pub const MAX_PLANNED_JOINTS: usize = MAX_JOINTS;
 /// Values per [`crate::Plan`] row: the planned joints then the chair angle.
 pub const PLAN_ROW_LEN: usize = MAX_PLANNED_JOINTS + 1;
 
-/// Longest instance prefix accepted by [`crate::ServiceNames::new`]: iceoryx2's service name
-/// limit minus the longest service suffix (`"/msp/executor_status"`).
-pub const MAX_INSTANCE_PREFIX_LEN: usize =
-    iceoryx2::constants::MAX_SERVICE_NAME_LENGTH - crate::names::LONGEST_SUFFIX_LEN;
+/// Longest instance prefix accepted by [`crate::ServiceNames::new`]. Not a message capacity:
+/// it is defined with the service names it depends on ([`crate::names`]) and re-exported here
+/// so existing users keep finding it.
+pub use crate::names::MAX_INSTANCE_PREFIX_LEN;
 
 /// Tolerance on the norm of a quaternion received in a message: `| |q| - 1 | <= 1e-3`.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;

@@ -31,15 +31,7 @@ pub(crate) fn finite_all(field: Field, values: &[f64]) -> Res {
 /// Finite and within `[min, max]`.
 pub(crate) fn range(field: Field, v: f64, min: f64, max: f64) -> Res {
     finite(field, v)?;
-    if v < min || v > max {
-        return Err(MessageError::OutOfRange {
-            field,
-            value: v,
-            min,
-            max,
-        });
-    }
-    Ok(())
+    range_inf(field, v, min, max)
 }
 
 /// Not NaN and within `[min, max]` (infinities allowed if the bounds allow them).
@@ -80,6 +72,18 @@ pub(crate) fn flag(field: Field, v: u8) -> Res {
         });
     }
     Ok(())
+}
+
+/// An enum code that decodes (`decode` is the enum's `from_code`); returns the decoded value.
+pub(crate) fn code<T>(
+    field: Field,
+    code: u8,
+    decode: fn(u8) -> Option<T>,
+) -> Result<T, MessageError> {
+    decode(code).ok_or(MessageError::InvalidCode {
+        field,
+        code: u64::from(code),
+    })
 }
 
 /// A finite unit quaternion (any order of components).

@@ -55,7 +55,17 @@
 //! # Ok::<(), MessageError>(())
 //! ```
 //!
-//! See `examples/echo.rs` for a publisher and a subscriber over iceoryx2.
+//! ## Services
+//!
+//! Each message type travels on one publish-subscribe service ([`ServiceNames`], settings
+//! [`Topic::qos`]) with an event service beside it ([`ServiceNames::event`],
+//! [`Topic::event_qos`]): a publisher made with [`MessagePublisher::with_notifier`] signals it
+//! after each send, so that the planner and the estimator can sleep on an iceoryx2 `WaitSet`
+//! ([`topic_listener`], see [`transport`]). [`layout`] describes every type's bytes and every
+//! service's settings for clients in other languages (`docs/IPC.md` carries its tables).
+//!
+//! See `examples/echo.rs` for a publisher and a subscriber over iceoryx2, and
+//! `examples/python/joint_state.py` at the repository root for a Python client.
 
 #![warn(missing_docs)]
 // The one `unsafe` left is in `transport::loan_empty` (allowed there, with its SAFETY note).
@@ -63,7 +73,9 @@
 
 pub mod capacity;
 mod check;
+mod codes;
 pub mod error;
+pub mod layout;
 mod message;
 pub mod names;
 mod plan;
@@ -75,7 +87,7 @@ pub mod transport;
 pub use error::{Field, MessageError};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use message::{Header, Message, SCHEMA_VERSION};
-pub use names::{NameError, Qos, ServiceNames, Topic};
+pub use names::{EventQos, NameError, Qos, ServiceNames, Topic, SAMPLE_SENT_EVENT_ID};
 pub use plan::{Plan, PlanRequest, PlanStatus, PlanStep, StepKind, NO_ARM, NO_GRASP};
 pub use robot::{
     GripperCommand, GripperReading, GripperSetpoint, GripperState, JointCommand, JointState,
@@ -83,6 +95,6 @@ pub use robot::{
 pub use sensing::{ChairEstimate, TagDetection, TagDetections};
 pub use status::{CycleStats, DivergenceKind, ExecutorState, ExecutorStatus};
 pub use transport::{
-    cleanup_dead_nodes, loan_empty, open_service, CleanupReport, MessagePublisher,
-    MessageSubscriber, TransportError,
+    cleanup_dead_nodes, drain_notifications, loan_empty, open_event_service, open_service,
+    topic_listener, CleanupReport, MessagePublisher, MessageSubscriber, TransportError,
 };

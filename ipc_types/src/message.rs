@@ -168,3 +168,44 @@ macro_rules! impl_default {
     };
 }
 pub(crate) use impl_default;
+
+/// Implements the accessors of a message's counted array fields: each `$field()` returns the
+/// used part of the array field of the same name, its first `$count` entries, clamped to the
+/// capacity `$cap` so that it stays in bounds on an unvalidated message. With
+/// `len = "<noun>"` it also implements `len()` (the clamped count) and `is_empty()`.
+macro_rules! used_slices {
+    (
+        $ty:ident, $count:ident <= $cap:ident $(, len = $what:literal)?;
+        $( $(#[doc = $doc:literal])+ $field:ident: $elem:ty; )+
+    ) => {
+        impl $ty {
+            $(
+                #[doc = concat!(
+                    "Number of used ", $what, " (`", stringify!($count), "`), clamped to [`",
+                    stringify!($cap), "`]."
+                )]
+                pub fn len(&self) -> usize {
+                    (self.$count as usize).min($cap)
+                }
+
+                #[doc = concat!("Whether no ", $what, " is used.")]
+                pub fn is_empty(&self) -> bool {
+                    (self.$count as usize).min($cap) == 0
+                }
+            )?
+            $(
+                $(#[doc = $doc])+
+                #[doc = ""]
+                #[doc = concat!(
+                    "The first `", stringify!($count), "` entries of `", stringify!($field),
+                    "`, at most [`", stringify!($cap), "`] (in bounds even on an unvalidated \
+                     message)."
+                )]
+                pub fn $field(&self) -> &[$elem] {
+                    &self.$field[..(self.$count as usize).min($cap)]
+                }
+            )+
+        }
+    };
+}
+pub(crate) use used_slices;

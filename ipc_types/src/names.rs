@@ -4,33 +4,74 @@
 use iceoryx2::constants::MAX_SERVICE_NAME_LENGTH;
 use iceoryx2::prelude::ServiceName;
 
-use crate::capacity::MAX_INSTANCE_PREFIX_LEN;
+/// Defines [`Topic`] from one table (variant, docs, name stem), with [`Topic::ALL`], the
+/// service suffixes ([`Topic::suffix`], [`Topic::event_suffix`]) and the per-topic accessors of
+/// [`ServiceNames`], so that a topic's names are written once.
+macro_rules! topics {
+    ( $( $(#[doc = $doc:literal])+ $variant:ident => $stem:ident; )+ ) => {
+        /// The services of the system, one per message type.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum Topic {
+            $( $(#[doc = $doc])+ $variant, )+
+        }
 
-/// The services of the system, one per message type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Topic {
-    /// [`crate::TagDetections`]: sim/camera → estimator.
-    TagDetections,
-    /// [`crate::ChairEstimate`]: estimator → executor, planner.
-    ChairEstimate,
-    /// [`crate::JointCommand`]: executor → sim/drivers.
-    JointCommand,
-    /// [`crate::JointState`]: sim/drivers → executor.
-    JointState,
-    /// [`crate::GripperCommand`]: executor → sim/drivers.
-    GripperCommand,
-    /// [`crate::GripperState`]: sim/drivers → executor.
-    GripperState,
-    /// [`crate::PlanRequest`]: executor → planner.
-    PlanRequest,
-    /// [`crate::Plan`]: planner → executor.
-    Plan,
-    /// [`crate::ExecutorStatus`]: executor → launcher/UI.
-    ExecutorStatus,
+        impl Topic {
+            /// All topics.
+            pub const ALL: [Topic; [$(stringify!($stem)),+].len()] = [$(Topic::$variant),+];
+
+            /// The part of the publish-subscribe service name after the instance prefix
+            /// (`"/msp/tag_detections"`, ...).
+            pub const fn suffix(self) -> &'static str {
+                match self {
+                    $( Topic::$variant => concat!("/msp/", stringify!($stem)), )+
+                }
+            }
+
+            /// The part of the event service name after the instance prefix: the
+            /// publish-subscribe suffix followed by `"/event"` (`"/msp/tag_detections/event"`,
+            /// ...). Publishers that notify signal it after each message, so that a receiver
+            /// can wait on a `WaitSet` instead of polling (see [`crate::transport`]).
+            pub const fn event_suffix(self) -> &'static str {
+                match self {
+                    $( Topic::$variant => concat!("/msp/", stringify!($stem), "/event"), )+
+                }
+            }
+        }
+
+        impl ServiceNames {
+            $(
+                #[doc = concat!("`\"{prefix}/msp/", stringify!($stem), "\"`.")]
+                pub fn $stem(&self) -> &str {
+                    self.get(Topic::$variant)
+                }
+            )+
+        }
+    };
 }
 
-/// Queue settings of a service. Every process opens a service with the same settings (from
-/// [`Topic::qos`]), so whichever process comes first creates it compatibly.
+topics! {
+    /// [`crate::TagDetections`]: sim/camera → estimator.
+    TagDetections => tag_detections;
+    /// [`crate::ChairEstimate`]: estimator → executor, planner.
+    ChairEstimate => chair_estimate;
+    /// [`crate::JointCommand`]: executor → sim/drivers.
+    JointCommand => joint_command;
+    /// [`crate::JointState`]: sim/drivers → executor.
+    JointState => joint_state;
+    /// [`crate::GripperCommand`]: executor → sim/drivers.
+    GripperCommand => gripper_command;
+    /// [`crate::GripperState`]: sim/drivers → executor.
+    GripperState => gripper_state;
+    /// [`crate::PlanRequest`]: executor → planner.
+    PlanRequest => plan_request;
+    /// [`crate::Plan`]: planner → executor.
+    Plan => plan;
+    /// [`crate::ExecutorStatus`]: executor → launcher/UI.
+    ExecutorStatus => executor_status;
+}
+
+/// Queue settings of a publish-subscribe service. Every process opens a service with the same
+/// settings (from [`Topic::qos`]), so whichever process comes first creates it compatibly.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {
     /// Most publishers at once.
@@ -45,35 +86,22 @@ pub struct Qos {
     pub history_size: usize,
 }
 
+/// Settings of the event service beside a publish-subscribe service (from
+/// [`Topic::event_qos`]): one notifier per publisher, one listener per subscriber.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventQos {
+    /// Most notifiers at once (= the topic's [`Qos::max_publishers`]).
+    pub max_notifiers: usize,
+    /// Most listeners at once (= the topic's [`Qos::max_subscribers`]).
+    pub max_listeners: usize,
+    /// Largest event id; publishers notify with event id [`SAMPLE_SENT_EVENT_ID`].
+    pub event_id_max_value: usize,
+}
+
+/// The event id a notifying publisher signals after each message it sends (the only one used).
+pub const SAMPLE_SENT_EVENT_ID: usize = 0;
+
 impl Topic {
-    /// All topics.
-    pub const ALL: [Topic; 9] = [
-        Topic::TagDetections,
-        Topic::ChairEstimate,
-        Topic::JointCommand,
-        Topic::JointState,
-        Topic::GripperCommand,
-        Topic::GripperState,
-        Topic::PlanRequest,
-        Topic::Plan,
-        Topic::ExecutorStatus,
-    ];
-
-    /// The part of the service name after the instance prefix.
-    pub const fn suffix(self) -> &'static str {
-        match self {
-            Topic::TagDetections => "/msp/tag_detections",
-            Topic::ChairEstimate => "/msp/chair_estimate",
-            Topic::JointCommand => "/msp/joint_command",
-            Topic::JointState => "/msp/joint_state",
-            Topic::GripperCommand => "/msp/gripper_command",
-            Topic::GripperState => "/msp/gripper_state",
-            Topic::PlanRequest => "/msp/plan_request",
-            Topic::Plan => "/msp/plan",
-            Topic::ExecutorStatus => "/msp/executor_status",
-        }
-    }
-
     /// Queue settings. State-like topics keep a history of 1 so a late subscriber gets the
     /// latest value at once; the ~1 MiB [`crate::Plan`] has small queues to bound shared memory.
     pub const fn qos(self) -> Qos {
@@ -97,6 +125,18 @@ impl Topic {
         }
     }
 
+    /// Settings of the topic's event service: as many notifiers as publishers and listeners
+    /// as subscribers, so that every port of the publish-subscribe service can have its
+    /// event-side partner.
+    pub const fn event_qos(self) -> EventQos {
+        let q = self.qos();
+        EventQos {
+            max_notifiers: q.max_publishers,
+            max_listeners: q.max_subscribers,
+            event_id_max_value: SAMPLE_SENT_EVENT_ID,
+        }
+    }
+
     fn index(self) -> usize {
         self as usize
     }
@@ -106,7 +146,8 @@ const fn longest_suffix_len() -> usize {
     let mut max = 0;
     let mut i = 0;
     while i < Topic::ALL.len() {
-        let n = Topic::ALL[i].suffix().len();
+        // the event suffix is the longer of a topic's two
+        let n = Topic::ALL[i].event_suffix().len();
         if n > max {
             max = n;
         }
@@ -115,8 +156,11 @@ const fn longest_suffix_len() -> usize {
     max
 }
 
-/// Length of the longest [`Topic::suffix`].
-pub(crate) const LONGEST_SUFFIX_LEN: usize = longest_suffix_len();
+/// Longest instance prefix accepted by [`ServiceNames::new`]: iceoryx2's service name limit
+/// ([`MAX_SERVICE_NAME_LENGTH`]) minus the longest service suffix
+/// (`"/msp/executor_status/event"`). Also re-exported as
+/// [`crate::capacity::MAX_INSTANCE_PREFIX_LEN`].
+pub const MAX_INSTANCE_PREFIX_LEN: usize = MAX_SERVICE_NAME_LENGTH - longest_suffix_len();
 
 /// Why an instance prefix is refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -156,11 +200,13 @@ pub enum NameError {
     },
 }
 
-/// The service names of one system instance: `"{prefix}/msp/tag_detections"`, ...
+/// The service names of one system instance: `"{prefix}/msp/tag_detections"`, ... and the
+/// event services beside them, `"{prefix}/msp/tag_detections/event"`, ...
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceNames {
     prefix: String,
     names: [ServiceName; Topic::ALL.len()],
+    event_names: [ServiceName; Topic::ALL.len()],
 }
 
 impl ServiceNames {
@@ -190,21 +236,25 @@ impl ServiceNames {
         if p.starts_with("iox2") {
             return Err(NameError::Reserved(p.to_owned()));
         }
-        let mut names = [ServiceName::new("x").map_err(|e| NameError::Rejected {
-            name: "x".into(),
-            reason: e.to_string(),
-        })?; Topic::ALL.len()];
-        for t in Topic::ALL {
-            let name = format!("{p}{}", t.suffix());
+        let name = |suffix: &str| {
+            let name = format!("{p}{suffix}");
             debug_assert!(name.len() <= MAX_SERVICE_NAME_LENGTH);
-            names[t.index()] = ServiceName::new(&name).map_err(|e| NameError::Rejected {
+            ServiceName::new(&name).map_err(|e| NameError::Rejected {
                 name: name.clone(),
                 reason: e.to_string(),
-            })?;
+            })
+        };
+        let mut names = Vec::with_capacity(Topic::ALL.len());
+        let mut event_names = Vec::with_capacity(Topic::ALL.len());
+        for t in Topic::ALL {
+            names.push(name(t.suffix())?);
+            event_names.push(name(t.event_suffix())?);
         }
         Ok(Self {
             prefix: p.to_owned(),
-            names,
+            // one name per topic was pushed, in `Topic::ALL` order (= `Topic::index`)
+            names: names.try_into().expect("one name per topic"),
+            event_names: event_names.try_into().expect("one name per topic"),
         })
     }
 
@@ -223,41 +273,14 @@ impl ServiceNames {
         self.names[topic.index()].as_str()
     }
 
-    /// `"{prefix}/msp/tag_detections"`.
-    pub fn tag_detections(&self) -> &str {
-        self.get(Topic::TagDetections)
+    /// The iceoryx2 name of the event service beside `topic`'s publish-subscribe service.
+    pub fn event_service_name(&self, topic: Topic) -> &ServiceName {
+        &self.event_names[topic.index()]
     }
-    /// `"{prefix}/msp/chair_estimate"`.
-    pub fn chair_estimate(&self) -> &str {
-        self.get(Topic::ChairEstimate)
-    }
-    /// `"{prefix}/msp/joint_command"`.
-    pub fn joint_command(&self) -> &str {
-        self.get(Topic::JointCommand)
-    }
-    /// `"{prefix}/msp/joint_state"`.
-    pub fn joint_state(&self) -> &str {
-        self.get(Topic::JointState)
-    }
-    /// `"{prefix}/msp/gripper_command"`.
-    pub fn gripper_command(&self) -> &str {
-        self.get(Topic::GripperCommand)
-    }
-    /// `"{prefix}/msp/gripper_state"`.
-    pub fn gripper_state(&self) -> &str {
-        self.get(Topic::GripperState)
-    }
-    /// `"{prefix}/msp/plan_request"`.
-    pub fn plan_request(&self) -> &str {
-        self.get(Topic::PlanRequest)
-    }
-    /// `"{prefix}/msp/plan"`.
-    pub fn plan(&self) -> &str {
-        self.get(Topic::Plan)
-    }
-    /// `"{prefix}/msp/executor_status"`.
-    pub fn executor_status(&self) -> &str {
-        self.get(Topic::ExecutorStatus)
+
+    /// The name of `topic`'s event service as a string (`"{prefix}/msp/plan_request/event"`).
+    pub fn event(&self, topic: Topic) -> &str {
+        self.event_names[topic.index()].as_str()
     }
 }
 
@@ -272,8 +295,19 @@ mod tests {
         assert_eq!(n.plan(), "lab2/sys_1/msp/plan");
         assert_eq!(n.executor_status(), "lab2/sys_1/msp/executor_status");
         assert_eq!(n.service_name(Topic::JointState).as_str(), n.joint_state());
-        let all: std::collections::HashSet<_> = Topic::ALL.iter().map(|&t| n.get(t)).collect();
-        assert_eq!(all.len(), Topic::ALL.len());
+        assert_eq!(
+            n.event(Topic::PlanRequest),
+            "lab2/sys_1/msp/plan_request/event"
+        );
+        assert_eq!(
+            n.event_service_name(Topic::Plan).as_str(),
+            "lab2/sys_1/msp/plan/event"
+        );
+        let all: std::collections::HashSet<_> = Topic::ALL
+            .iter()
+            .flat_map(|&t| [n.get(t), n.event(t)])
+            .collect();
+        assert_eq!(all.len(), 2 * Topic::ALL.len());
     }
 
     #[test]
@@ -303,6 +337,18 @@ mod tests {
         let longest = "p".repeat(MAX_INSTANCE_PREFIX_LEN);
         let n = ServiceNames::new(&longest).unwrap();
         assert!(n.executor_status().len() <= MAX_SERVICE_NAME_LENGTH);
+        for t in Topic::ALL {
+            assert!(
+                n.event(t).len() <= MAX_SERVICE_NAME_LENGTH,
+                "{}",
+                n.event(t)
+            );
+        }
+        assert_eq!(
+            n.event(Topic::ExecutorStatus).len(),
+            MAX_SERVICE_NAME_LENGTH,
+            "the longest prefix fills the longest name exactly"
+        );
         assert!(matches!(
             ServiceNames::new(&format!("{longest}p")),
             Err(NameError::TooLong { .. })

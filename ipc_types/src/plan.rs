@@ -9,8 +9,9 @@ use crate::capacity::{
     MAX_GRIPPERS, MAX_JOINTS, MAX_PLANNED_JOINTS, MAX_PLAN_POINTS, MAX_PLAN_STEPS, PLAN_ROW_LEN,
 };
 use crate::check;
+use crate::codes::code_enum;
 use crate::error::{Field, MessageError};
-use crate::message::{impl_message, Header};
+use crate::message::{impl_message, used_slices, Header};
 use crate::names::Topic;
 use crate::robot::{GripperState, JointState};
 use crate::sensing::ChairEstimate;
@@ -101,34 +102,21 @@ impl PlanRequest {
     }
 }
 
-/// What a plan step does (the `kind` code of a [`PlanStep`]).
-#[repr(u8)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum StepKind {
-    /// A free arm moves along the step's path to a grasp pose, then its gripper closes.
-    Grasp = 0,
-    /// A gripper opens and lets its grasp go (the path has one point).
-    Release = 1,
-    /// A free arm moves along the path; nothing is grasped.
-    MoveArm = 2,
-    /// Closed-chain step: both grippers hold the chair and its joint moves along the path.
-    MoveObject = 3,
+code_enum! {
+    /// What a plan step does (the `kind` code of a [`PlanStep`]).
+    pub enum StepKind ("kinds") {
+        /// A free arm moves along the step's path to a grasp pose, then its gripper closes.
+        Grasp = 0,
+        /// A gripper opens and lets its grasp go (the path has one point).
+        Release = 1,
+        /// A free arm moves along the path; nothing is grasped.
+        MoveArm = 2,
+        /// Closed-chain step: both grippers hold the chair and its joint moves along the path.
+        MoveObject = 3,
+    }
 }
 
 impl StepKind {
-    /// All kinds, by code.
-    pub const ALL: [StepKind; 4] = [
-        StepKind::Grasp,
-        StepKind::Release,
-        StepKind::MoveArm,
-        StepKind::MoveObject,
-    ];
-
-    /// The kind with this code, if any.
-    pub fn from_code(code: u8) -> Option<Self> {
-        Self::ALL.get(code as usize).copied()
-    }
-
     /// Whether the step is done by one named gripper (`arm` must be set).
     pub fn uses_one_arm(self) -> bool {
         !matches!(self, StepKind::MoveObject)
@@ -140,35 +128,19 @@ impl StepKind {
     }
 }
 
-/// Outcome of planning (the `status` code of a [`Plan`]).
-#[repr(u8)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum PlanStatus {
-    /// The plan reaches the goal.
-    Ok = 0,
-    /// No plan exists within the planner's limits (the plan has no steps).
-    Infeasible = 1,
-    /// The request was rejected (invalid or inconsistent input).
-    InvalidRequest = 2,
-    /// The planner ran out of time.
-    TimedOut = 3,
-    /// A plan was found but does not fit the message capacities.
-    TooLarge = 4,
-}
-
-impl PlanStatus {
-    /// All statuses, by code.
-    pub const ALL: [PlanStatus; 5] = [
-        PlanStatus::Ok,
-        PlanStatus::Infeasible,
-        PlanStatus::InvalidRequest,
-        PlanStatus::TimedOut,
-        PlanStatus::TooLarge,
-    ];
-
-    /// The status with this code, if any.
-    pub fn from_code(code: u8) -> Option<Self> {
-        Self::ALL.get(code as usize).copied()
+code_enum! {
+    /// Outcome of planning (the `status` code of a [`Plan`]).
+    pub enum PlanStatus ("statuses") {
+        /// The plan reaches the goal.
+        Ok = 0,
+        /// No plan exists within the planner's limits (the plan has no steps).
+        Infeasible = 1,
+        /// The request was rejected (invalid or inconsistent input).
+        InvalidRequest = 2,
+        /// The planner ran out of time.
+        TimedOut = 3,
+        /// A plan was found but does not fit the message capacities.
+        TooLarge = 4,
     }
 }
 
@@ -249,6 +221,16 @@ pub struct Plan {
 }
 
 impl_message!(Plan, Topic::Plan);
+used_slices! {
+    Plan, joint_count <= MAX_PLANNED_JOINTS;
+    /// Used planned-joint ids.
+    joint_ids: u16;
+}
+used_slices! {
+    Plan, step_count <= MAX_PLAN_STEPS;
+    /// Used steps.
+    steps: PlanStep;
+}
 
 impl fmt::Debug for Plan {
     /// Prints the used part only (the full arrays are ~135 000 numbers).
@@ -284,7 +266,7 @@ impl Plan {
         }
         check_joint_ids("Plan", joint_ids)?;
         self.request_id = request_id;
-        self.status = status as u8;
+        self.status = status.code();
         self.reserved = [0; 3];
         self.step_count = 0;
         self.point_count = 0;
@@ -314,7 +296,7 @@ impl Plan {
             });
         }
         let width = self.joint_ids().len() + 1;
-        let first = (self.point_count as usize).min(MAX_PLAN_POINTS);
+        let first = self.used_points();
         let mut next = first;
         for row in rows {
             let row = row.as_ref();
@@ -337,7 +319,7 @@ impl Plan {
             next += 1;
         }
         let step = PlanStep {
-            kind: kind as u8,
+            kind: kind.code(),
             arm: arm.unwrap_or(NO_ARM),
             reserved: [0; 2],
             grasp: grasp.unwrap_or(NO_GRASP),
@@ -367,20 +349,10 @@ impl Plan {
         PlanStatus::from_code(self.status)
     }
 
-    /// Used planned-joint ids.
-    pub fn joint_ids(&self) -> &[u16] {
-        &self.joint_ids[..(self.joint_count as usize).min(MAX_PLANNED_JOINTS)]
-    }
-
-    /// Used steps.
-    pub fn steps(&self) -> &[PlanStep] {
-        &self.steps[..(self.step_count as usize).min(MAX_PLAN_STEPS)]
-    }
-
     /// Row `r` (joints then chair angle), if `r` is below `point_count`.
     pub fn row(&self, r: usize) -> Option<&[f64]> {
         let width = self.joint_ids().len() + 1;
-        if r < (self.point_count as usize).min(MAX_PLAN_POINTS) {
+        if r < self.used_points() {
             Some(&self.points[r][..width])
         } else {
             None
@@ -392,19 +364,25 @@ impl Plan {
         let step = self.steps().get(s)?;
         let first = step.first_point as usize;
         let end = first.checked_add(step.point_count as usize)?;
-        if end > (self.point_count as usize).min(MAX_PLAN_POINTS) {
+        if end > self.used_points() {
             return None;
         }
         let width = self.joint_ids().len() + 1;
         Some(self.points[first..end].iter().map(move |r| &r[..width]))
     }
 
+    /// `point_count`, clamped to [`MAX_PLAN_POINTS`].
+    fn used_points(&self) -> usize {
+        (self.point_count as usize).min(MAX_PLAN_POINTS)
+    }
+
     fn check_step(&self, ctx: &'static str, s: usize) -> Result<(), MessageError> {
         let step = &self.steps[s];
-        let kind = StepKind::from_code(step.kind).ok_or(MessageError::InvalidCode {
-            field: Field::new(ctx, "steps[].kind").at(s),
-            code: u64::from(step.kind),
-        })?;
+        let kind = check::code(
+            Field::new(ctx, "steps[].kind").at(s),
+            step.kind,
+            StepKind::from_code,
+        )?;
         let arm_field = Field::new(ctx, "steps[].arm").at(s);
         if kind.uses_one_arm() {
             if step.arm as usize >= MAX_GRIPPERS {
@@ -461,12 +439,11 @@ impl Plan {
 
     fn check(&self, ctx: &'static str) -> Result<(), MessageError> {
         self.header.check(ctx)?;
-        if PlanStatus::from_code(self.status).is_none() {
-            return Err(MessageError::InvalidCode {
-                field: Field::new(ctx, "status"),
-                code: u64::from(self.status),
-            });
-        }
+        check::code(
+            Field::new(ctx, "status"),
+            self.status,
+            PlanStatus::from_code,
+        )?;
         let steps = check::count(
             Field::new(ctx, "step_count"),
             self.step_count,

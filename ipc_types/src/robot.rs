@@ -10,17 +10,25 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::capacity::{MAX_GRIPPERS, MAX_JOINTS};
 use crate::check;
 use crate::error::{Field, MessageError};
-use crate::message::{impl_default, impl_message, Header};
+use crate::message::{impl_default, impl_message, used_slices, Header};
 use crate::names::Topic;
 
-fn too_many(ctx: &'static str, path: &'static str, n: usize, cap: usize) -> MessageError {
-    MessageError::CountAboveCapacity {
-        field: Field::new(ctx, path),
-        count: n as u64,
-        capacity: cap as u64,
+/// Copies `items` into the front of `dst` (a message's counted array) and returns the count
+/// to store in the message; refuses more items than the array holds (`{ctx}.count`).
+fn fill<T: Copy>(ctx: &'static str, dst: &mut [T], items: &[T]) -> Result<u32, MessageError> {
+    let n = items.len();
+    if n > dst.len() {
+        return Err(MessageError::CountAboveCapacity {
+            field: Field::new(ctx, "count"),
+            count: n as u64,
+            capacity: dst.len() as u64,
+        });
     }
+    dst[..n].copy_from_slice(items);
+    Ok(n as u32)
 }
 
+/// A builder's slice `path` must be as long as the first one (`expected`).
 fn same_len(
     ctx: &'static str,
     path: &'static str,
@@ -58,6 +66,13 @@ pub struct JointState {
 
 impl_message!(JointState, Topic::JointState);
 impl_default!(JointState);
+used_slices! {
+    JointState, count <= MAX_JOINTS, len = "joints";
+    /// Used positions.
+    positions: f64;
+    /// Used velocities.
+    velocities: f64;
+}
 
 impl JointState {
     /// A state from slices of equal length, at most [`MAX_JOINTS`] long.
@@ -66,37 +81,17 @@ impl JointState {
         positions: &[f64],
         velocities: &[f64],
     ) -> Result<Self, MessageError> {
-        let n = positions.len();
-        if n > MAX_JOINTS {
-            return Err(too_many("JointState", "count", n, MAX_JOINTS));
-        }
-        same_len("JointState", "velocities", velocities.len(), n)?;
         let mut m = Self::default();
         m.header.stamp = stamp;
-        m.count = n as u32;
-        m.positions[..n].copy_from_slice(positions);
-        m.velocities[..n].copy_from_slice(velocities);
+        m.count = fill("JointState", &mut m.positions, positions)?;
+        same_len(
+            "JointState",
+            "velocities",
+            velocities.len(),
+            positions.len(),
+        )?;
+        fill("JointState", &mut m.velocities, velocities)?;
         Ok(m)
-    }
-
-    /// Number of used joints, clamped to the capacity.
-    pub fn len(&self) -> usize {
-        (self.count as usize).min(MAX_JOINTS)
-    }
-
-    /// Whether no joint is used.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Used positions.
-    pub fn positions(&self) -> &[f64] {
-        &self.positions[..self.len()]
-    }
-
-    /// Used velocities.
-    pub fn velocities(&self) -> &[f64] {
-        &self.velocities[..self.len()]
     }
 
     pub(crate) fn check(&self, ctx: &'static str) -> Result<(), MessageError> {
@@ -130,6 +125,15 @@ pub struct JointCommand {
 
 impl_message!(JointCommand, Topic::JointCommand);
 impl_default!(JointCommand);
+used_slices! {
+    JointCommand, count <= MAX_JOINTS, len = "joints";
+    /// Used position setpoints.
+    positions: f64;
+    /// Used velocity feed-forward.
+    velocities: f64;
+    /// Used acceleration feed-forward.
+    accelerations: f64;
+}
 
 impl JointCommand {
     /// A command from slices of equal length, at most [`MAX_JOINTS`] long.
@@ -139,44 +143,15 @@ impl JointCommand {
         velocities: &[f64],
         accelerations: &[f64],
     ) -> Result<Self, MessageError> {
-        let n = positions.len();
-        if n > MAX_JOINTS {
-            return Err(too_many("JointCommand", "count", n, MAX_JOINTS));
-        }
-        same_len("JointCommand", "velocities", velocities.len(), n)?;
-        same_len("JointCommand", "accelerations", accelerations.len(), n)?;
         let mut m = Self::default();
         m.header.stamp = stamp;
-        m.count = n as u32;
-        m.positions[..n].copy_from_slice(positions);
-        m.velocities[..n].copy_from_slice(velocities);
-        m.accelerations[..n].copy_from_slice(accelerations);
+        m.count = fill("JointCommand", &mut m.positions, positions)?;
+        let n = positions.len();
+        same_len("JointCommand", "velocities", velocities.len(), n)?;
+        same_len("JointCommand", "accelerations", accelerations.len(), n)?;
+        fill("JointCommand", &mut m.velocities, velocities)?;
+        fill("JointCommand", &mut m.accelerations, accelerations)?;
         Ok(m)
-    }
-
-    /// Number of used joints, clamped to the capacity.
-    pub fn len(&self) -> usize {
-        (self.count as usize).min(MAX_JOINTS)
-    }
-
-    /// Whether no joint is used.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Used position setpoints.
-    pub fn positions(&self) -> &[f64] {
-        &self.positions[..self.len()]
-    }
-
-    /// Used velocity feed-forward.
-    pub fn velocities(&self) -> &[f64] {
-        &self.velocities[..self.len()]
-    }
-
-    /// Used acceleration feed-forward.
-    pub fn accelerations(&self) -> &[f64] {
-        &self.accelerations[..self.len()]
     }
 
     fn check(&self, ctx: &'static str) -> Result<(), MessageError> {
@@ -218,24 +193,19 @@ pub struct GripperCommand {
 
 impl_message!(GripperCommand, Topic::GripperCommand);
 impl_default!(GripperCommand);
+used_slices! {
+    GripperCommand, count <= MAX_GRIPPERS;
+    /// Used setpoints.
+    grippers: GripperSetpoint;
+}
 
 impl GripperCommand {
     /// A command for `setpoints.len()` grippers (at most [`MAX_GRIPPERS`]).
     pub fn from_slice(stamp: f64, setpoints: &[GripperSetpoint]) -> Result<Self, MessageError> {
-        let n = setpoints.len();
-        if n > MAX_GRIPPERS {
-            return Err(too_many("GripperCommand", "count", n, MAX_GRIPPERS));
-        }
         let mut m = Self::default();
         m.header.stamp = stamp;
-        m.count = n as u32;
-        m.grippers[..n].copy_from_slice(setpoints);
+        m.count = fill("GripperCommand", &mut m.grippers, setpoints)?;
         Ok(m)
-    }
-
-    /// Used setpoints.
-    pub fn grippers(&self) -> &[GripperSetpoint] {
-        &self.grippers[..(self.count as usize).min(MAX_GRIPPERS)]
     }
 
     fn check(&self, ctx: &'static str) -> Result<(), MessageError> {
@@ -299,24 +269,19 @@ pub struct GripperState {
 
 impl_message!(GripperState, Topic::GripperState);
 impl_default!(GripperState);
+used_slices! {
+    GripperState, count <= MAX_GRIPPERS;
+    /// Used readings.
+    grippers: GripperReading;
+}
 
 impl GripperState {
     /// A state for `readings.len()` grippers (at most [`MAX_GRIPPERS`]).
     pub fn from_slice(stamp: f64, readings: &[GripperReading]) -> Result<Self, MessageError> {
-        let n = readings.len();
-        if n > MAX_GRIPPERS {
-            return Err(too_many("GripperState", "count", n, MAX_GRIPPERS));
-        }
         let mut m = Self::default();
         m.header.stamp = stamp;
-        m.count = n as u32;
-        m.grippers[..n].copy_from_slice(readings);
+        m.count = fill("GripperState", &mut m.grippers, readings)?;
         Ok(m)
-    }
-
-    /// Used readings.
-    pub fn grippers(&self) -> &[GripperReading] {
-        &self.grippers[..(self.count as usize).min(MAX_GRIPPERS)]
     }
 
     pub(crate) fn check(&self, ctx: &'static str) -> Result<(), MessageError> {

@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::capacity::MAX_TAGS_PER_FRAME;
 use crate::check;
 use crate::error::{Field, MessageError};
-use crate::message::{impl_default, impl_message, Header};
+use crate::message::{impl_default, impl_message, used_slices, Header};
 use crate::names::Topic;
 
 /// One detected tag: its pose in the camera (optical) frame.
@@ -97,6 +97,11 @@ pub struct TagDetections {
 
 impl_message!(TagDetections, Topic::TagDetections);
 impl_default!(TagDetections);
+used_slices! {
+    TagDetections, count <= MAX_TAGS_PER_FRAME;
+    /// The used detections.
+    detections: TagDetection;
+}
 
 impl TagDetections {
     /// An empty frame captured at `stamp` by camera `camera_id`.
@@ -133,11 +138,6 @@ impl TagDetections {
         self.detections[n] = detection;
         self.count = n as u32 + 1;
         Ok(())
-    }
-
-    /// The used detections (clamped to the capacity, so safe on unvalidated messages).
-    pub fn detections(&self) -> &[TagDetection] {
-        &self.detections[..(self.count as usize).min(MAX_TAGS_PER_FRAME)]
     }
 
     fn check(&self, ctx: &'static str) -> Result<(), MessageError> {

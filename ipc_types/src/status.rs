@@ -5,77 +5,44 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::capacity::MAX_PLAN_STEPS;
 use crate::check;
+use crate::codes::code_enum;
 use crate::error::{Field, MessageError};
 use crate::message::{impl_default, impl_message, Header};
 use crate::names::Topic;
 
-/// What the executor is doing (the `state` code of an [`ExecutorStatus`]).
-#[repr(u8)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ExecutorState {
-    /// No goal yet.
-    Idle = 0,
-    /// A plan request is out; holding position.
-    WaitingForPlan = 1,
-    /// Streaming a plan step.
-    Executing = 2,
-    /// Bringing the arms to a jerk-limited stop after a divergence.
-    Stopping = 3,
-    /// The goal is reached.
-    Done = 4,
-    /// Gave up (planner failures, repeated divergences, invalid input).
-    Failed = 5,
-}
-
-impl ExecutorState {
-    /// All states, by code.
-    pub const ALL: [ExecutorState; 6] = [
-        ExecutorState::Idle,
-        ExecutorState::WaitingForPlan,
-        ExecutorState::Executing,
-        ExecutorState::Stopping,
-        ExecutorState::Done,
-        ExecutorState::Failed,
-    ];
-
-    /// The state with this code, if any.
-    pub fn from_code(code: u8) -> Option<Self> {
-        Self::ALL.get(code as usize).copied()
+code_enum! {
+    /// What the executor is doing (the `state` code of an [`ExecutorStatus`]).
+    pub enum ExecutorState ("states") {
+        /// No goal yet.
+        Idle = 0,
+        /// A plan request is out; holding position.
+        WaitingForPlan = 1,
+        /// Streaming a plan step.
+        Executing = 2,
+        /// Bringing the arms to a jerk-limited stop after a divergence.
+        Stopping = 3,
+        /// The goal is reached.
+        Done = 4,
+        /// Gave up (planner failures, repeated divergences, invalid input).
+        Failed = 5,
     }
 }
 
-/// Why execution diverged from the plan (the `divergence` code of an [`ExecutorStatus`]).
-#[repr(u8)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DivergenceKind {
-    /// No divergence.
-    None = 0,
-    /// Joint tracking error above its threshold (e.g. a blocked arm).
-    TrackingError = 1,
-    /// The chair estimate differs from the chair state the plan expects (bumped chair, slip).
-    ChairMismatch = 2,
-    /// A grasp did not close on the chair, or a held grasp was lost.
-    GraspFailed = 3,
-    /// The chair estimate is stale where the step needs it.
-    StaleEstimate = 4,
-    /// An input message failed validation or stopped arriving.
-    InvalidInput = 5,
-}
-
-impl DivergenceKind {
-    /// All kinds, by code.
-    pub const ALL: [DivergenceKind; 6] = [
-        DivergenceKind::None,
-        DivergenceKind::TrackingError,
-        DivergenceKind::ChairMismatch,
-        DivergenceKind::GraspFailed,
-        DivergenceKind::StaleEstimate,
-        DivergenceKind::InvalidInput,
-    ];
-
-    /// The kind with this code, if any.
-    pub fn from_code(code: u8) -> Option<Self> {
-        Self::ALL.get(code as usize).copied()
+code_enum! {
+    /// Why execution diverged from the plan (the `divergence` code of an [`ExecutorStatus`]).
+    pub enum DivergenceKind ("kinds") {
+        /// No divergence.
+        None = 0,
+        /// Joint tracking error above its threshold (e.g. a blocked arm).
+        TrackingError = 1,
+        /// The chair estimate differs from the chair state the plan expects (bumped chair, slip).
+        ChairMismatch = 2,
+        /// A grasp did not close on the chair, or a held grasp was lost.
+        GraspFailed = 3,
+        /// The chair estimate is stale where the step needs it.
+        StaleEstimate = 4,
+        /// An input message failed validation or stopped arriving.
+        InvalidInput = 5,
     }
 }
 
@@ -146,18 +113,16 @@ impl ExecutorStatus {
 
     fn check(&self, ctx: &'static str) -> Result<(), MessageError> {
         self.header.check(ctx)?;
-        if ExecutorState::from_code(self.state).is_none() {
-            return Err(MessageError::InvalidCode {
-                field: Field::new(ctx, "state"),
-                code: u64::from(self.state),
-            });
-        }
-        if DivergenceKind::from_code(self.divergence).is_none() {
-            return Err(MessageError::InvalidCode {
-                field: Field::new(ctx, "divergence"),
-                code: u64::from(self.divergence),
-            });
-        }
+        check::code(
+            Field::new(ctx, "state"),
+            self.state,
+            ExecutorState::from_code,
+        )?;
+        check::code(
+            Field::new(ctx, "divergence"),
+            self.divergence,
+            DivergenceKind::from_code,
+        )?;
         let steps = check::count(
             Field::new(ctx, "step_count"),
             self.step_count,

@@ -2,26 +2,48 @@
 //! with the shared settings, publish with automatic sequence numbers and sender-side
 //! validation, receive with validation and gap counting, clean up after dead nodes.
 //!
+//! ## Waiting instead of polling
+//!
+//! Beside each publish-subscribe service there is an event service
+//! ([`crate::ServiceNames::event`], settings [`crate::Topic::event_qos`]). A publisher made with
+//! [`MessagePublisher::with_notifier`] signals it after every message it sends; a receiver gets
+//! a [`Listener`] for the topic with [`topic_listener`], attaches it to an iceoryx2 `WaitSet`
+//! (`attach_notification`, next to `attach_interval` for its timers) and sleeps in
+//! `wait_and_process` until a message (or a tick) arrives. On a wake-up it consumes the
+//! notifications ([`drain_notifications`], else the `WaitSet` wakes again at once) and then
+//! receives every waiting sample with [`MessageSubscriber::receive`] (a notification may stand
+//! for several samples, and a sample may arrive before its notification).
+//!
+//! Notifying is opt-in because it costs a system call per message: the fixed-rate
+//! executor ↔ sim topics poll and do not need it; the planner and the estimator wait on
+//! `PlanRequest` and `TagDetections`.
+//!
 //! Plain iceoryx2 works too (the types are ordinary `ZeroCopySend` payloads); these helpers
 //! only make every process do the same thing.
 
 use core::time::Duration;
 
 use iceoryx2::config::Config;
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::node::{NodeListFailure, NodeState};
+use iceoryx2::port::event_id::EventId;
+use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::{CallbackProgression, Node};
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::service::port_factory::event::PortFactory as EventPortFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::Service;
 
 use crate::error::MessageError;
 use crate::message::{Message, SCHEMA_VERSION};
-use crate::names::ServiceNames;
+use crate::names::{ServiceNames, Topic, SAMPLE_SENT_EVENT_ID};
 
 /// Failures of the transport helpers.
 #[derive(Debug, thiserror::Error)]
@@ -35,6 +57,31 @@ pub enum TransportError {
         /// iceoryx2's error.
         source: PublishSubscribeOpenOrCreateError,
     },
+    /// Opening or creating a topic's event service failed.
+    #[error("open or create event service {service:?}: {source:?}")]
+    EventService {
+        /// The event service name.
+        service: String,
+        /// iceoryx2's error.
+        source: EventOpenOrCreateError,
+    },
+    /// Creating a notifier failed.
+    #[error("create notifier: {0:?}")]
+    Notifier(#[from] NotifierCreateError),
+    /// Creating a listener failed.
+    #[error("create listener: {0:?}")]
+    Listener(#[from] ListenerCreateError),
+    /// The message was sent (and counted) but notifying the listeners failed.
+    #[error("sample {sequence} sent, but notifying listeners failed: {source:?}")]
+    Notify {
+        /// Sequence number of the message that was sent.
+        sequence: u64,
+        /// iceoryx2's error.
+        source: NotifierNotifyError,
+    },
+    /// Consuming a listener's notifications failed.
+    #[error("consume notifications: {0:?}")]
+    ListenerWait(#[from] ListenerWaitError),
     /// Creating a publisher failed.
     #[error("create publisher: {0:?}")]
     Publisher(#[from] PublisherCreateError),
@@ -85,6 +132,48 @@ pub fn open_service<S: Service, T: Message>(
         })
 }
 
+/// Opens (or creates) the event service beside `topic`'s publish-subscribe service
+/// (`"{prefix}/msp/<topic>/event"`), with the settings of [`Topic::event_qos`].
+pub fn open_event_service<S: Service>(
+    node: &Node<S>,
+    names: &ServiceNames,
+    topic: Topic,
+) -> Result<EventPortFactory<S>, TransportError> {
+    let name = names.event_service_name(topic);
+    let q = topic.event_qos();
+    node.service_builder(name)
+        .event()
+        .max_notifiers(q.max_notifiers)
+        .max_listeners(q.max_listeners)
+        .event_id_max_value(q.event_id_max_value)
+        .open_or_create()
+        .map_err(|source| TransportError::EventService {
+            service: name.as_str().to_owned(),
+            source,
+        })
+}
+
+/// A listener on `topic`'s event service, to attach to a `WaitSet`
+/// (`waitset.attach_notification(&listener)`): it wakes the waiter whenever a publisher made
+/// with [`MessagePublisher::with_notifier`] sends on the topic. The listener keeps the event
+/// service open on its own.
+pub fn topic_listener<S: Service>(
+    node: &Node<S>,
+    names: &ServiceNames,
+    topic: Topic,
+) -> Result<Listener<S>, TransportError> {
+    Ok(open_event_service(node, names, topic)?
+        .listener_builder()
+        .create()?)
+}
+
+/// Consumes the notifications pending on `listener` without blocking and returns how many
+/// there were. Call it when a `WaitSet` reports the listener, before receiving the samples:
+/// the `WaitSet` keeps waking while notifications are pending.
+pub fn drain_notifications<S: Service>(listener: &Listener<S>) -> Result<u64, TransportError> {
+    Ok(listener.try_wait(|_| {})?)
+}
+
 /// Loans a sample and initialises it in shared memory to the empty message (zeros, current
 /// schema version) without building it on the stack.
 #[allow(unsafe_code)]
@@ -107,6 +196,7 @@ pub fn loan_empty<S: Service, T: Message>(
 #[derive(Debug)]
 pub struct MessagePublisher<S: Service, T: Message> {
     publisher: Publisher<S, T, ()>,
+    notifier: Option<Notifier<S>>,
     next_sequence: u64,
 }
 
@@ -115,8 +205,31 @@ impl<S: Service, T: Message> MessagePublisher<S, T> {
     pub fn new(service: &PortFactory<S, T, ()>) -> Result<Self, TransportError> {
         Ok(Self {
             publisher: service.publisher_builder().create()?,
+            notifier: None,
             next_sequence: 0,
         })
+    }
+
+    /// Creates a publisher on the service that also notifies the topic's event service
+    /// (`events`, from [`open_event_service`] for `T`'s topic) after each message it sends,
+    /// waking receivers that wait on a `WaitSet` (see the [module docs](self)).
+    pub fn with_notifier(
+        service: &PortFactory<S, T, ()>,
+        events: &EventPortFactory<S>,
+    ) -> Result<Self, TransportError> {
+        let notifier = events
+            .notifier_builder()
+            .default_event_id(EventId::new(SAMPLE_SENT_EVENT_ID))
+            .create()?;
+        Ok(Self {
+            notifier: Some(notifier),
+            ..Self::new(service)?
+        })
+    }
+
+    /// Whether this publisher notifies after each send.
+    pub fn notifies(&self) -> bool {
+        self.notifier.is_some()
     }
 
     /// Fills a message in place in shared memory (it starts empty), stamps its schema version
@@ -133,8 +246,15 @@ impl<S: Service, T: Message> MessagePublisher<S, T> {
         header.sequence = self.next_sequence;
         msg.validate().map_err(TransportError::InvalidOutgoing)?;
         sample.send()?;
+        let sequence = self.next_sequence;
         self.next_sequence += 1;
-        Ok(self.next_sequence - 1)
+        if let Some(notifier) = &self.notifier {
+            // after the send, so that a woken receiver finds the sample
+            notifier
+                .notify()
+                .map_err(|source| TransportError::Notify { sequence, source })?;
+        }
+        Ok(sequence)
     }
 
     /// Sends a copy of `msg` (byte copy into shared memory, no stack temporary), with this
@@ -158,12 +278,19 @@ impl<S: Service, T: Message> MessagePublisher<S, T> {
     }
 }
 
+/// Publishers whose last sequence number a [`MessageSubscriber`] remembers at once. A topic
+/// has at most [`crate::Qos::max_publishers`] (2) at a time; the rest of the room is for
+/// publishers that were replaced (a restarted process) and whose samples may still be queued.
+const TRACKED_PUBLISHERS: usize = 8;
+
 /// A subscriber of `T` that validates each received message and counts rejected and lost
-/// ones (from gaps in the sequence numbers of a single publisher).
+/// ones (from gaps in the sequence numbers, per publisher).
 #[derive(Debug)]
 pub struct MessageSubscriber<S: Service, T: Message> {
     subscriber: Subscriber<S, T, ()>,
-    last_sequence: Option<u64>,
+    /// Last sequence number seen from each recent publisher (iceoryx2's id of the sending
+    /// port, from the sample header), most recently seen last.
+    last_sequence: Vec<(UniquePublisherId, u64)>,
     rejected: u64,
     lost: u64,
 }
@@ -173,7 +300,7 @@ impl<S: Service, T: Message> MessageSubscriber<S, T> {
     pub fn new(service: &PortFactory<S, T, ()>) -> Result<Self, TransportError> {
         Ok(Self {
             subscriber: service.subscriber_builder().create()?,
-            last_sequence: None,
+            last_sequence: Vec::with_capacity(TRACKED_PUBLISHERS),
             rejected: 0,
             lost: 0,
         })
@@ -191,13 +318,23 @@ impl<S: Service, T: Message> MessageSubscriber<S, T> {
             self.rejected += 1;
             return Err(TransportError::InvalidIncoming { sequence, error });
         }
-        if let Some(last) = self.last_sequence {
+        self.count_gap(sample.header().publisher_id(), sequence);
+        Ok(Some(sample))
+    }
+
+    /// Adds the gap between `sequence` and the last one from the same publisher to `lost`.
+    /// A publisher seen for the first time starts its stream (what it sent before is unknown).
+    fn count_gap(&mut self, publisher: UniquePublisherId, sequence: u64) {
+        let streams = &mut self.last_sequence;
+        if let Some(i) = streams.iter().position(|&(p, _)| p == publisher) {
+            let (_, last) = streams.remove(i);
             if sequence > last {
                 self.lost += sequence - last - 1;
             }
+        } else if streams.len() == TRACKED_PUBLISHERS {
+            streams.remove(0); // the publisher seen least recently
         }
-        self.last_sequence = Some(sequence);
-        Ok(Some(sample))
+        streams.push((publisher, sequence));
     }
 
     /// Messages dropped because they failed validation.
@@ -205,8 +342,14 @@ impl<S: Service, T: Message> MessageSubscriber<S, T> {
         self.rejected
     }
 
-    /// Messages missing from the sequence (overwritten in a full queue, or never sent). Only
-    /// meaningful with one publisher per service.
+    /// Messages missing from the sequences (overwritten in a full queue, or never sent).
+    ///
+    /// Sequence numbers are per publisher, so gaps are counted per publisher: each sample is
+    /// compared with the last one from the same sending port (iceoryx2's publisher id in the
+    /// sample header). Counting across publishers instead would be meaningless: with two,
+    /// their interleaved numbers make gaps (and go backwards) that are no loss. A publisher's
+    /// first sample starts its stream (earlier losses from it are not seen), and a message
+    /// whose sequence does not increase is not counted as lost.
     pub fn lost(&self) -> u64 {
         self.lost
     }
