@@ -15,6 +15,8 @@
 //! closest checked parts (capped), which the planner's conservative advancement uses to
 //! certify the motion between two checked states.
 
+use std::collections::HashMap;
+
 use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Rot3, Vector};
@@ -1081,7 +1083,19 @@ impl CollisionWorld {
             .map(|&(i, j)| (i as usize, j as usize))
             .filter(|&(i, j)| !robot_object(self.bodies[i].group, self.bodies[j].group))
             .collect();
-        let mut hits = vec![0usize; self.n_groups * self.n_groups];
+        // One counter per distinct group pair among the candidates (not a dense n x n table:
+        // a URDF of thousands of links would need gigabytes for it).
+        let mut pair_slot: HashMap<(usize, usize), usize> = HashMap::new();
+        let slots: Vec<usize> = candidates
+            .iter()
+            .map(|&(i, j)| {
+                let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
+                let next = pair_slot.len();
+                *pair_slot.entry((gi.min(gj), gi.max(gj))).or_insert(next)
+            })
+            .collect();
+        let mut hits = vec![0usize; pair_slot.len()];
+        let mut seen = vec![false; pair_slot.len()];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut s = self.scratch();
         for _ in 0..samples {
@@ -1091,23 +1105,17 @@ impl CollisionWorld {
                 .as_ref()
                 .map_or_else(Vec::new, |(m, _)| m.random_configuration(&mut rng));
             self.place(&mut s, &rq, &oq);
-            let mut seen = vec![false; self.n_groups * self.n_groups];
-            for &(i, j) in &candidates {
-                if self.pair_collides(&s, i, j) {
-                    let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
-                    let key = gi.min(gj) * self.n_groups + gi.max(gj);
-                    if !seen[key] {
-                        seen[key] = true;
-                        hits[key] += 1;
-                    }
+            seen.iter_mut().for_each(|v| *v = false);
+            for (&(i, j), &slot) in candidates.iter().zip(&slots) {
+                if !seen[slot] && self.pair_collides(&s, i, j) {
+                    seen[slot] = true;
+                    hits[slot] += 1;
                 }
             }
         }
         if samples > 0 {
-            for &(i, j) in &candidates {
-                let (gi, gj) = (self.bodies[i].group, self.bodies[j].group);
-                let (a, b) = (gi.min(gj), gi.max(gj));
-                if hits[a * self.n_groups + b] == samples {
+            for (&(a, b), &slot) in &pair_slot {
+                if hits[slot] == samples {
                     self.set_allowed(a, b, Some(AllowReason::Always));
                 }
             }
