@@ -27,6 +27,9 @@
 //!
 //! The method and formats are documented in `docs/ESTIMATOR.md`.
 
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
 pub mod detection;
 pub mod error;
 pub mod filter;

@@ -12,6 +12,9 @@
 //! Kinematics use nalgebra `f64` types throughout; parry3d's `f32` glam types appear only
 //! inside [`collision`], converted at one boundary ([`convert`]).
 
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
 pub mod arms;
 pub mod collision;
 pub mod convert;

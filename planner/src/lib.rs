@@ -20,6 +20,7 @@
 //!
 //! Method, heuristic and measured figures: `docs/PLANNER.md`.
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod chair;
