@@ -7,9 +7,11 @@
 //!   limit (no acceleration phase, which nothing can beat) plus the gripper settle times.
 //! * The same executor and plant on the monotonic clock at the configured period (1 kHz) for
 //!   `--seconds`, with the optional real-time set-up (SCHED_FIFO at `--priority`, mlockall,
-//!   pre-faulted stack; skipped with a warning where not permitted): compute time, allocations,
-//!   wake-up lateness; then `cyclictest` (rt-tests) with the same priority, period and number of
-//!   loops, the machine's own floor. Both again with both cores loaded by `stress-ng`.
+//!   pre-faulted stack, timer slack 1 ns, CPU wake-up latency 0 through `/dev/cpu_dma_latency`,
+//!   which is cyclictest's own set-up; skipped with a warning where not permitted): compute
+//!   time, allocations, wake-up lateness; and `cyclictest` (rt-tests) with the same priority,
+//!   period and number of loops, the machine's own floor, the two alternating in rounds so that
+//!   both see the same machine. Both again with both cores loaded by `stress-ng`.
 //!   `rt-tests` and `stress-ng` are installed from Debian's packages when missing.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -376,12 +378,27 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     })
 }
 
-/// The executor and plant on the monotonic clock, in a thread of its own with the real-time
-/// set-up.
-fn run_realtime(w: Arc<World>, seconds: f64, priority: i32) -> anyhow::Result<Case> {
+/// Raw samples of one real-time run (ns) and its counters.
+#[derive(Default)]
+struct RunSamples {
+    late: Vec<f64>,
+    compute: Vec<f64>,
+    allocs: u64,
+    overruns: u64,
+    missed: u64,
+    records: u64,
+    dropped: u64,
+    rt_applied: Vec<&'static str>,
+    rt_warnings: Vec<String>,
+}
+
+/// The executor and plant on the monotonic clock for `cycles` cycles, in a thread of its own
+/// with the real-time set-up: the same as cyclictest's (SCHED_FIFO at its priority, mlockall,
+/// timer slack 1 ns, CPU wake-up latency 0 held while the loop runs).
+fn run_realtime(w: Arc<World>, cycles: usize, priority: i32) -> anyhow::Result<RunSamples> {
     let handle = std::thread::Builder::new()
         .name("executor-bench".into())
-        .spawn(move || -> anyhow::Result<Case> {
+        .spawn(move || -> anyhow::Result<RunSamples> {
             let (mut exec, mut plant, queue) = w.executor_and_plant()?;
             let records = Arc::new(AtomicU64::new(0));
             let counter = records.clone();
@@ -393,8 +410,10 @@ fn run_realtime(w: Arc<World>, seconds: f64, priority: i32) -> anyhow::Result<Ca
                 lock_memory: true,
                 cpu: None,
                 prefault_stack_bytes: 256 * 1024,
+                timer_slack_ns: Some(1),
+                cpu_latency_us: Some(0),
             });
-            let n = (seconds / w.config.dt()).round().max(1.0) as usize;
+            let n = cycles.max(1);
             let mut late = Vec::with_capacity(n);
             let mut compute = Vec::with_capacity(n);
             let mut out = Outputs::default();
@@ -414,25 +433,18 @@ fn run_realtime(w: Arc<World>, seconds: f64, priority: i32) -> anyhow::Result<Ca
             }
             let allocs = ALLOCS.load(Ordering::SeqCst) - a0;
             let stats = lp.stats();
+            drop(rt.cpu_latency);
             drain.stop();
-            let (c, l) = (quantiles(&mut compute), quantiles(&mut late));
-            Ok(Case {
-                cycles: n as u64,
-                compute_p50_us: c.p50_us,
-                compute_p99_us: c.p99_us,
-                compute_max_us: c.max_us,
-                allocations_per_cycle: allocs as f64 / n as f64,
-                lateness_p50_us: l.p50_us,
-                lateness_p99_us: l.p99_us,
-                lateness_p999_us: l.p999_us,
-                lateness_max_us: l.max_us,
+            Ok(RunSamples {
+                late,
+                compute,
+                allocs,
                 overruns: stats.overruns,
                 missed: stats.missed,
-                telemetry_records: records.load(Ordering::Relaxed),
-                telemetry_dropped: exec.dropped_records(),
+                records: records.load(Ordering::Relaxed),
+                dropped: exec.dropped_records(),
                 rt_applied: rt.applied,
                 rt_warnings: rt.warnings,
-                ..Case::default()
             })
         })?;
     handle
@@ -515,18 +527,59 @@ fn cyclictest(
     }
 }
 
+/// Rounds each case is split into: the loop and cyclictest alternate round by round, so a
+/// change of the machine's state during the case (another process, a frequency change) falls
+/// on both alike instead of on whichever ran second.
+const ROUNDS: usize = 5;
+
 fn measure_case(w: &Arc<World>, a: &BenchExecutorArgs) -> anyhow::Result<Case> {
-    let mut case = run_realtime(w.clone(), a.seconds, a.priority)?;
+    let total = (a.seconds / w.config.dt()).round().max(1.0) as usize;
+    let per_round = total.div_ceil(ROUNDS);
     let period_us = w.config.period.as_micros() as u64;
-    let (mut ct, prio) = cyclictest(case.cycles as usize, period_us, a.priority)?;
+    let mut all = RunSamples::default();
+    let mut ct = Vec::with_capacity(total);
+    let mut prio = Some(a.priority);
+    for _ in 0..ROUNDS {
+        let r = run_realtime(w.clone(), per_round, a.priority)?;
+        all.late.extend(r.late);
+        all.compute.extend(r.compute);
+        all.allocs += r.allocs;
+        all.overruns += r.overruns;
+        all.missed += r.missed;
+        all.records += r.records;
+        all.dropped += r.dropped;
+        all.rt_applied = r.rt_applied;
+        all.rt_warnings = r.rt_warnings;
+        let (v, p) = cyclictest(per_round, period_us, a.priority)?;
+        ct.extend(v);
+        prio = prio.and(p);
+    }
+    let n = all.late.len();
+    let (c, l) = (quantiles(&mut all.compute), quantiles(&mut all.late));
     let q = quantiles(&mut ct);
-    case.cyclictest_priority = prio;
-    case.cyclictest_p50_us = q.p50_us;
-    case.cyclictest_p99_us = q.p99_us;
-    case.cyclictest_p999_us = q.p999_us;
-    case.cyclictest_max_us = q.max_us;
-    case.lateness_over_cyclictest_p99 = case.lateness_p99_us / q.p99_us.max(1e-3);
-    Ok(case)
+    Ok(Case {
+        cycles: n as u64,
+        compute_p50_us: c.p50_us,
+        compute_p99_us: c.p99_us,
+        compute_max_us: c.max_us,
+        allocations_per_cycle: all.allocs as f64 / n as f64,
+        lateness_p50_us: l.p50_us,
+        lateness_p99_us: l.p99_us,
+        lateness_p999_us: l.p999_us,
+        lateness_max_us: l.max_us,
+        overruns: all.overruns,
+        missed: all.missed,
+        telemetry_records: all.records,
+        telemetry_dropped: all.dropped,
+        rt_applied: all.rt_applied,
+        rt_warnings: all.rt_warnings,
+        cyclictest_priority: prio,
+        cyclictest_p50_us: q.p50_us,
+        cyclictest_p99_us: q.p99_us,
+        cyclictest_p999_us: q.p999_us,
+        cyclictest_max_us: q.max_us,
+        lateness_over_cyclictest_p99: l.p99_us / q.p99_us.max(1e-3),
+    })
 }
 
 /// Runs `msp bench executor`.
