@@ -357,6 +357,28 @@ impl FreePath {
     }
 }
 
+/// One piece of a chair step: a natural cubic spline through knots `k0..=k1`, timed rest to
+/// rest on its own stretch of the chair angle.
+#[derive(Clone, Copy, Debug, Default)]
+struct Piece {
+    k0: usize,
+    k1: usize,
+    /// Index in `ChairPath::m` of knot `k0`'s second derivatives.
+    m0: usize,
+    lim: (f64, f64, f64),
+    /// Start time of the piece in the step (s).
+    t0: f64,
+}
+
+/// Per-joint bounds of one fitted piece: `|q_u|`, `|q_uu|`, `|q_uuu|`, and the bound on its
+/// distance from the rows' polyline.
+struct Fit {
+    m1: Row,
+    m2: Row,
+    m3: Row,
+    deviation: f64,
+}
+
 /// The timed closed-chain path of one chair step.
 pub struct ChairPath {
     n: usize,
@@ -364,13 +386,14 @@ pub struct ChairPath {
     y: Vec<Row>,
     m: Vec<Row>,
     cp: Vec<f64>,
+    pieces: Vec<Piece>,
+    profiles: Vec<Profile>,
     dir: f64,
     theta0: f64,
-    length: f64,
-    lim: (f64, f64, f64),
-    profile: Profile,
+    total: f64,
     stop_profile: Profile,
-    stop: Option<f64>,
+    stop: Option<(usize, f64)>,
+    piece: usize,
     interval: usize,
     /// Largest distance of the spline from the rows' polyline, bounded at preparation.
     deviation: f64,
@@ -380,7 +403,8 @@ impl std::fmt::Debug for ChairPath {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ChairPath")
             .field("knots", &self.u.len())
-            .field("duration", &self.profile.duration())
+            .field("pieces", &self.pieces.len())
+            .field("duration", &self.total)
             .finish_non_exhaustive()
     }
 }
@@ -407,15 +431,17 @@ impl ChairPath {
             n: 0,
             u: Vec::with_capacity(cap),
             y: Vec::with_capacity(cap),
-            m: Vec::with_capacity(cap),
+            // each piece stores its own second derivatives: at most one extra knot per piece
+            m: Vec::with_capacity(2 * cap),
             cp: Vec::with_capacity(cap),
+            pieces: Vec::with_capacity(cap),
+            profiles: vec![Profile::default(); cap],
             dir: 1.0,
             theta0: 0.0,
-            length: 0.0,
-            lim: (1.0, 1.0, 1.0),
-            profile: Profile::default(),
+            total: 0.0,
             stop_profile: Profile::default(),
             stop: None,
+            piece: 0,
             interval: 0,
             deviation: 0.0,
         }
@@ -424,6 +450,11 @@ impl ChairPath {
     /// Parameterises the chair step whose rows are `rows` (planned joints, then the chair angle
     /// at column `bounds.n`), starting the arms at `start`; the spline may deviate from the rows'
     /// polyline by at most `tube`. Returns the duration. Allocation-free.
+    ///
+    /// The rows are covered greedily by as few natural splines as possible, each the longest
+    /// run of knots from the previous one's end whose spline stays inside the joint limits and
+    /// the tube (a run of two knots is a straight line, inside both whenever its ends are), and
+    /// each piece is timed rest to rest: the arms stop only where one spline ends.
     pub fn prepare(
         &mut self,
         start: &Row,
@@ -466,20 +497,135 @@ impl ChairPath {
         if k < 2 {
             return Err(PathError::NoChairMotion);
         }
-        self.length = self.u[k - 1];
-        self.solve_natural_spline();
-        // bounds on |q_u|, |q_uu|, |q_uuu| per joint, the tube deviation and the limits
-        let (mut m1, mut m2, mut m3) = (
-            [0.0f64; MAX_PLANNED_JOINTS],
-            [0.0f64; MAX_PLANNED_JOINTS],
-            [0.0f64; MAX_PLANNED_JOINTS],
-        );
-        let mut deviation = 0.0f64;
-        for i in 0..k - 1 {
+        self.m.clear();
+        self.pieces.clear();
+        self.deviation = 0.0;
+        let mut a = 0;
+        let mut t = 0.0;
+        while a < k - 1 {
+            let off = self.m.len();
+            // gallop then bisect for the farthest end whose spline is valid (each accepted
+            // end is checked, so the result is valid even where validity is not monotonic)
+            let mut good = a + 1;
+            // even the straight line between two rows not valid: no piece can be
+            self.fit(a, good, off, bounds, tube)?;
+            let mut step = 1;
+            let mut bad = None;
+            while good < k - 1 {
+                let e = (good + step).min(k - 1);
+                match self.fit(a, e, off, bounds, tube) {
+                    Ok(_) => {
+                        good = e;
+                        step *= 2;
+                    }
+                    Err(_) => {
+                        bad = Some(e);
+                        break;
+                    }
+                }
+            }
+            if let Some(mut hi) = bad {
+                while hi - good > 1 {
+                    let mid = (good + hi) / 2;
+                    if self.fit(a, mid, off, bounds, tube).is_ok() {
+                        good = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+            }
+            // refit the accepted run (a failed try overwrote its storage)
+            let fit = self.fit(a, good, off, bounds, tube)?;
+            self.m.truncate(off + good - a + 1);
+            self.deviation = self.deviation.max(fit.deviation);
+            let lim = Self::limits(&fit, bounds, n);
+            let idx = self.pieces.len();
+            let d = gen.rest_to_rest(
+                self.u[good] - self.u[a],
+                lim.0,
+                lim.1,
+                lim.2,
+                &mut self.profiles[idx],
+            )?;
+            self.pieces.push(Piece {
+                k0: a,
+                k1: good,
+                m0: off,
+                lim,
+                t0: t,
+            });
+            t += d;
+            a = good;
+        }
+        self.total = t;
+        self.stop = None;
+        self.piece = 0;
+        self.interval = 0;
+        Ok(t)
+    }
+
+    /// Chair-angle limits that keep every joint within its limits (see the module docs); each
+    /// of the three terms of the jerk bound gets a third of the joint's jerk.
+    fn limits(f: &Fit, bounds: &Bounds, n: usize) -> (f64, f64, f64) {
+        let (m1, m2, m3) = (&f.m1, &f.m2, &f.m3);
+        let mut v = 1e3f64;
+        for j in 0..n {
+            let (vm, am, jm) = (bounds.velocity[j], bounds.acceleration[j], bounds.jerk[j]);
+            if m1[j] > 0.0 {
+                v = v.min(vm / m1[j]);
+            }
+            if m2[j] > 0.0 {
+                v = v.min((0.5 * am / m2[j]).sqrt());
+            }
+            if m3[j] > 0.0 {
+                v = v.min((jm / (3.0 * m3[j])).cbrt());
+            }
+        }
+        let mut acc = 1e3f64;
+        for j in 0..n {
+            let (am, jm) = (bounds.acceleration[j], bounds.jerk[j]);
+            if m1[j] > 0.0 {
+                acc = acc.min((am - m2[j] * v * v) / m1[j]);
+            }
+            if m2[j] > 0.0 {
+                acc = acc.min(jm / 3.0 / (3.0 * m2[j] * v));
+            }
+        }
+        let mut jerk = 1e4f64;
+        for j in 0..n {
+            if m1[j] > 0.0 {
+                let jm = bounds.jerk[j];
+                jerk = jerk.min((jm - m3[j] * v * v * v - 3.0 * m2[j] * v * acc) / m1[j]);
+            }
+        }
+        (v, acc, jerk)
+    }
+
+    /// Fits the natural spline through knots `a..=b` into `m[off..]` and bounds it; an error if
+    /// it leaves a joint's limits or the tube.
+    fn fit(
+        &mut self,
+        a: usize,
+        b: usize,
+        off: usize,
+        bounds: &Bounds,
+        tube: f64,
+    ) -> Result<Fit, PathError> {
+        let n = self.n;
+        self.solve_natural_spline(a, b, off);
+        let mut fit = Fit {
+            m1: [0.0; MAX_PLANNED_JOINTS],
+            m2: [0.0; MAX_PLANNED_JOINTS],
+            m3: [0.0; MAX_PLANNED_JOINTS],
+            deviation: 0.0,
+        };
+        let (m1, m2, m3) = (&mut fit.m1, &mut fit.m2, &mut fit.m3);
+        for i in a..b {
             let h = self.u[i + 1] - self.u[i];
             let mut dev2 = 0.0;
+            let (mrow_i, mrow_j) = (&self.m[off + i - a], &self.m[off + i + 1 - a]);
             for j in 0..n {
-                let (mi, mj) = (self.m[i][j], self.m[i + 1][j]);
+                let (mi, mj) = (mrow_i[j], mrow_j[j]);
                 let (yi, yj) = (self.y[i][j], self.y[i + 1][j]);
                 m2[j] = m2[j].max(mi.abs()).max(mj.abs());
                 m3[j] = m3[j].max((mj - mi).abs() / h);
@@ -533,96 +679,67 @@ impl ChairPath {
                 check(0.0)?;
                 check(1.0)?;
             }
-            deviation = deviation.max(dev2.sqrt());
+            fit.deviation = fit.deviation.max(dev2.sqrt());
         }
-        if deviation > tube {
-            return Err(PathError::LeavesTube { deviation });
+        if fit.deviation > tube {
+            return Err(PathError::LeavesTube {
+                deviation: fit.deviation,
+            });
         }
-        self.deviation = deviation;
-        // chair-angle limits that keep every joint within its limits (see the module docs);
-        // each of the three terms of the jerk bound gets a third of the joint's jerk
-        let mut v = 1e3f64;
-        for j in 0..n {
-            let (vm, am, jm) = (bounds.velocity[j], bounds.acceleration[j], bounds.jerk[j]);
-            if m1[j] > 0.0 {
-                v = v.min(vm / m1[j]);
-            }
-            if m2[j] > 0.0 {
-                v = v.min((0.5 * am / m2[j]).sqrt());
-            }
-            if m3[j] > 0.0 {
-                v = v.min((jm / (3.0 * m3[j])).cbrt());
-            }
-        }
-        let mut acc = 1e3f64;
-        for j in 0..n {
-            let (am, jm) = (bounds.acceleration[j], bounds.jerk[j]);
-            if m1[j] > 0.0 {
-                acc = acc.min((am - m2[j] * v * v) / m1[j]);
-            }
-            if m2[j] > 0.0 {
-                acc = acc.min(jm / 3.0 / (3.0 * m2[j] * v));
-            }
-        }
-        let mut jerk = 1e4f64;
-        for j in 0..n {
-            if m1[j] > 0.0 {
-                let jm = bounds.jerk[j];
-                jerk = jerk.min((jm - m3[j] * v * v * v - 3.0 * m2[j] * v * acc) / m1[j]);
-            }
-        }
-        self.lim = (v, acc, jerk);
-        let d = gen.rest_to_rest(self.length, v, acc, jerk, &mut self.profile)?;
-        self.stop = None;
-        self.interval = 0;
-        Ok(d)
+        Ok(fit)
     }
 
-    /// Natural cubic spline second derivatives `m` at the knots (Thomas algorithm; the matrix
-    /// is the same for every joint, so its forward sweep is done once).
-    fn solve_natural_spline(&mut self) {
-        let k = self.u.len();
+    /// Natural cubic spline second derivatives at knots `a..=b`, into `m[off..=off + b - a]`
+    /// (Thomas algorithm; the matrix is the same for every joint, so its forward sweep is done
+    /// once).
+    fn solve_natural_spline(&mut self, a: usize, b: usize, off: usize) {
+        let k = b - a + 1;
         let n = self.n;
-        self.m.clear();
-        self.m.resize(k, [0.0; MAX_PLANNED_JOINTS]);
+        self.m.truncate(off);
+        self.m.resize(off + k, [0.0; MAX_PLANNED_JOINTS]);
         self.cp.clear();
         self.cp.resize(k, 0.0);
         if k < 3 {
             return;
         }
+        let (u, y) = (&self.u[a..=b], &self.y[a..=b]);
+        let m = &mut self.m[off..off + k];
         // interior equations i = 1..k-2:
         // h[i-1] m[i-1] + 2 (h[i-1] + h[i]) m[i] + h[i] m[i+1] = 6 (s[i] - s[i-1])
-        // forward sweep: cp[i] = h[i] / denom[i], the rhs is reduced in self.m
+        // forward sweep: cp[i] = h[i] / denom[i], the rhs is reduced in m
         for i in 1..k - 1 {
-            let h0 = self.u[i] - self.u[i - 1];
-            let h1 = self.u[i + 1] - self.u[i];
+            let h0 = u[i] - u[i - 1];
+            let h1 = u[i + 1] - u[i];
             let lower = if i > 1 { h0 } else { 0.0 };
             let denom = 2.0 * (h0 + h1) - lower * self.cp[i - 1];
             self.cp[i] = h1 / denom;
             for j in 0..n {
-                let rhs = 6.0
-                    * ((self.y[i + 1][j] - self.y[i][j]) / h1
-                        - (self.y[i][j] - self.y[i - 1][j]) / h0);
-                let prev = if i > 1 { self.m[i - 1][j] } else { 0.0 };
-                self.m[i][j] = (rhs - lower * prev) / denom;
+                let rhs = 6.0 * ((y[i + 1][j] - y[i][j]) / h1 - (y[i][j] - y[i - 1][j]) / h0);
+                let prev = if i > 1 { m[i - 1][j] } else { 0.0 };
+                m[i][j] = (rhs - lower * prev) / denom;
             }
         }
         // back substitution (m[k-1] = 0 by the natural end condition)
         for i in (1..k - 1).rev() {
-            let c = if i < k - 2 { self.cp[i] } else { 0.0 };
-            for j in 0..n {
-                let next = if i < k - 2 { self.m[i + 1][j] } else { 0.0 };
-                self.m[i][j] -= c * next;
+            if i < k - 2 {
+                let c = self.cp[i];
+                let next = m[i + 1];
+                for (mij, nj) in m[i][..n].iter_mut().zip(&next[..n]) {
+                    *mij -= c * nj;
+                }
             }
         }
     }
 
-    fn spline(&mut self, u: f64) -> SplineAt {
-        let k = self.u.len();
-        while self.interval + 2 < k && u > self.u[self.interval + 1] {
+    fn spline(&mut self, piece: usize, u: f64) -> SplineAt {
+        let pc = self.pieces[piece];
+        if self.interval < pc.k0 || self.interval >= pc.k1 {
+            self.interval = pc.k0;
+        }
+        while self.interval + 1 < pc.k1 && u > self.u[self.interval + 1] {
             self.interval += 1;
         }
-        while self.interval > 0 && u < self.u[self.interval] {
+        while self.interval > pc.k0 && u < self.u[self.interval] {
             self.interval -= 1;
         }
         let i = self.interval;
@@ -634,13 +751,9 @@ impl ChairPath {
             d1: [0.0; MAX_PLANNED_JOINTS],
             d2: [0.0; MAX_PLANNED_JOINTS],
         };
+        let (mrow_i, mrow_j) = (&self.m[pc.m0 + i - pc.k0], &self.m[pc.m0 + i + 1 - pc.k0]);
         for j in 0..self.n {
-            let (yi, yj, mi, mj) = (
-                self.y[i][j],
-                self.y[i + 1][j],
-                self.m[i][j],
-                self.m[i + 1][j],
-            );
+            let (yi, yj, mi, mj) = (self.y[i][j], self.y[i + 1][j], mrow_i[j], mrow_j[j]);
             out.q[j] =
                 a * yi + b * yj + ((a * a * a - a) * mi + (b * b * b - b) * mj) * h * h / 6.0;
             out.d1[j] = (yj - yi) / h - (3.0 * a * a - 1.0) / 6.0 * h * mi
@@ -650,9 +763,10 @@ impl ChairPath {
         out
     }
 
-    fn write(&mut self, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) -> f64 {
-        let u = s.p.clamp(0.0, self.length);
-        let sp = self.spline(u);
+    fn write(&mut self, piece: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) -> f64 {
+        let pc = self.pieces[piece];
+        let u = (self.u[pc.k0] + s.p).clamp(self.u[pc.k0], self.u[pc.k1]);
+        let sp = self.spline(piece, u);
         for j in 0..self.n {
             q[j] = sp.q[j];
             v[j] = sp.d1[j] * s.v;
@@ -663,12 +777,32 @@ impl ChairPath {
 
     /// Duration of the prepared profile (s).
     pub fn duration(&self) -> f64 {
-        self.profile.duration()
+        self.total
+    }
+
+    /// Number of splines the step was covered with (the arms rest between two).
+    pub fn pieces(&self) -> usize {
+        self.pieces.len()
     }
 
     /// Bound on the distance of the executed joints from the rows' polyline (rad).
     pub fn deviation(&self) -> f64 {
         self.deviation
+    }
+
+    fn sample_at(&mut self, tau: f64) -> (usize, Sample) {
+        let count = self.pieces.len();
+        if self.piece >= count {
+            self.piece = 0;
+        }
+        while self.piece + 1 < count && tau >= self.pieces[self.piece + 1].t0 {
+            self.piece += 1;
+        }
+        while self.piece > 0 && tau < self.pieces[self.piece].t0 {
+            self.piece -= 1;
+        }
+        let i = self.piece;
+        (i, self.profiles[i].at(tau - self.pieces[i].t0))
     }
 
     /// The setpoint at time `tau` since the step started (or since the stop began), and the
@@ -681,25 +815,139 @@ impl ChairPath {
         a: &mut Row,
         theta: &mut f64,
     ) -> bool {
-        if let Some(t_start) = self.stop {
+        if let Some((piece, t_start)) = self.stop {
             let t = tau - t_start;
             let s = self.stop_profile.at(t);
-            *theta = self.write(s, q, v, a);
+            *theta = self.write(piece, s, q, v, a);
             return t >= self.stop_profile.duration();
         }
-        let s = self.profile.at(tau);
-        *theta = self.write(s, q, v, a);
-        tau >= self.profile.duration()
+        let (piece, s) = self.sample_at(tau);
+        *theta = self.write(piece, s, q, v, a);
+        tau >= self.total
     }
 
     /// Starts a jerk-limited stop on the chair angle from the state at `tau`.
     pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
-        if self.stop.is_some() || tau >= self.profile.duration() {
+        if self.stop.is_some() || tau >= self.total {
             return Ok(());
         }
-        let s = self.profile.at(tau);
-        gen.stop(s.p, s.v, s.a, self.lim, &mut self.stop_profile)?;
-        self.stop = Some(tau);
+        let (piece, s) = self.sample_at(tau);
+        gen.stop(
+            s.p,
+            s.v,
+            s.a,
+            self.pieces[piece].lim,
+            &mut self.stop_profile,
+        )?;
+        self.stop = Some((piece, tau));
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bounds(n: usize) -> Bounds {
+        let mut b = Bounds {
+            n,
+            lower: [-1.0; MAX_PLANNED_JOINTS],
+            upper: [1.0; MAX_PLANNED_JOINTS],
+            velocity: [1.0; MAX_PLANNED_JOINTS],
+            acceleration: [6.0; MAX_PLANNED_JOINTS],
+            jerk: [60.0; MAX_PLANNED_JOINTS],
+        };
+        b.upper[0] = 0.5;
+        b
+    }
+
+    /// Rows of a chair step: joint 0 rises to its upper limit 0.5 and stays there (as rows the
+    /// IK clamped at a limit do), joint 1 moves steadily; the chair angle is column 2.
+    fn clamped_rows() -> Vec<[f64; PLAN_ROW_LEN]> {
+        (0..12)
+            .map(|i| {
+                let mut r = [0.0; PLAN_ROW_LEN];
+                r[0] = (0.1 * i as f64).min(0.5);
+                r[1] = 0.02 * i as f64;
+                r[2] = 0.05 * i as f64;
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_spline_that_would_overshoot_a_limit_is_split_into_pieces_inside_it() {
+        let b = bounds(2);
+        let rows = clamped_rows();
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        let start = row_of(&rows[0], 2);
+        // the single natural spline through all rows overshoots joint 0's upper limit
+        path.prepare(&start, &rows, &b, 0.01, &mut gen).unwrap();
+        assert!(path.pieces() > 1, "one spline cannot stay at the limit");
+        assert!(path.pieces() < rows.len() - 1, "{} pieces", path.pieces());
+        let (mut q, mut v, mut a, mut theta) = (
+            [0.0; MAX_PLANNED_JOINTS],
+            [0.0; MAX_PLANNED_JOINTS],
+            [0.0; MAX_PLANNED_JOINTS],
+            0.0,
+        );
+        let dt = 1e-3;
+        let (mut prev_v, mut prev_a) = (0.0f64, 0.0f64);
+        let mut k = 0;
+        loop {
+            let done = path.eval(k as f64 * dt, &mut q, &mut v, &mut a, &mut theta);
+            for j in 0..2 {
+                assert!(
+                    q[j] >= b.lower[j] && q[j] <= b.upper[j],
+                    "joint {j} at {}",
+                    q[j]
+                );
+                assert!(v[j].abs() <= b.velocity[j] * (1.0 + 1e-9));
+                assert!(a[j].abs() <= b.acceleration[j] * (1.0 + 1e-9));
+            }
+            // the joints' acceleration changes no faster than the jerk limit allows
+            assert!((a[0] - prev_a).abs() <= b.jerk[0] * dt * (1.0 + 1e-6) + 1e-12);
+            assert!((v[0] - prev_v).abs() <= b.acceleration[0] * dt * (1.0 + 1e-6) + 1e-12);
+            prev_v = v[0];
+            prev_a = a[0];
+            assert!(path.deviation() <= 0.01);
+            if done {
+                break;
+            }
+            k += 1;
+        }
+        let end = rows.last().unwrap();
+        assert!((q[0] - end[0]).abs() < 1e-9 && (q[1] - end[1]).abs() < 1e-9);
+        assert!((theta - end[2]).abs() < 1e-9);
+        assert!(v[0].abs() < 1e-9 && v[1].abs() < 1e-9);
+        assert!((k as f64 * dt - path.duration()).abs() <= dt);
+        // and one natural spline through every row would indeed leave joint 0's limit
+        let last = path.u.len() - 1;
+        let off = path.m.len();
+        assert!(matches!(
+            path.fit(0, last, off, &b, 0.01),
+            Err(PathError::LeavesLimits { joint: 0 })
+        ));
+    }
+
+    #[test]
+    fn a_smooth_step_is_one_spline() {
+        let b = bounds(2);
+        let rows: Vec<[f64; PLAN_ROW_LEN]> = (0..12)
+            .map(|i| {
+                let x = 0.05 * i as f64;
+                let mut r = [0.0; PLAN_ROW_LEN];
+                r[0] = 0.3 * x.sin();
+                r[1] = 0.2 * x;
+                r[2] = x;
+                r
+            })
+            .collect();
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        path.prepare(&row_of(&rows[0], 2), &rows, &b, 0.01, &mut gen)
+            .unwrap();
+        assert_eq!(path.pieces(), 1);
     }
 }
