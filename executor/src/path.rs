@@ -7,12 +7,12 @@
 //!   jerk-limited profile on its arc length, with limits `limit_j / |u_j|` for its unit
 //!   direction `u`. The joints move on the straight segment, so they never leave the tube;
 //!   corners are passed at rest, so velocity and acceleration are continuous.
-//! * [`ChairPath`] (chair steps): the arm joints as a natural cubic spline (C²) of the chair
-//!   angle through the closed-chain rows; one rest-to-rest profile on the chair angle with
-//!   limits that bound every joint's velocity, acceleration and jerk through the spline's
-//!   derivatives (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`,
-//!   `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`). The spline is checked against the joint
-//!   limits and the tube at preparation.
+//! * [`ChairPath`] (chair steps): the arm joints as natural cubic splines (C²) of the chair
+//!   angle through the closed-chain rows, as few as cover the rows with each inside the joint
+//!   limits and the tube (checked at preparation); one rest-to-rest profile on the chair angle
+//!   per spline, with limits that bound every joint's velocity, acceleration and jerk through
+//!   the spline's derivatives (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`,
+//!   `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`).
 //!
 //! Both stop on the same parameter (a jerk-limited stop computed online from the current
 //! state), so a stop keeps the arms on the path (and on the closed chain while the chair is
