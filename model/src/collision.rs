@@ -24,7 +24,7 @@ use rand::SeedableRng;
 
 use crate::convert::to_parry_pose;
 use crate::error::ModelError;
-use crate::tree::{Geometry, LinkId, RobotModel};
+use crate::tree::{Geometry, JointId, LinkId, RobotModel};
 
 /// Something that can collide: a robot link, an object link, or the floor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -252,6 +252,9 @@ pub struct CollisionScratch {
     aabbs: Vec<Aabb>,
     /// World end points of each body's bounding capsule.
     segments: Vec<(Vector, Vector)>,
+    /// What the buffers hold: the world (its [`CollisionWorld::placement_id`]) and the joint
+    /// vectors last placed, so that a motion of a few joints re-places only what they move.
+    placed: Option<(u64, Vec<f64>, Vec<f64>)>,
 }
 
 /// Summary of an allowed-collision computation: pairs of parts (links, the floor) per reason.
@@ -287,7 +290,16 @@ pub struct CollisionWorld {
     pairs: Vec<(u16, u16)>,
     /// Bumped whenever `pairs` is rebuilt, so a [`MovingParts`] made earlier is not trusted.
     generation: u64,
+    /// Unique to this world and its object pose (a fresh one from [`next_placement_id`] when
+    /// the object moves), so that a scratch placed in another world is placed again in full.
+    placement_id: u64,
     skipped_meshes: Vec<String>,
+}
+
+/// A fresh placement id (see `CollisionWorld::placement_id`).
+fn next_placement_id() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 /// The pairs that can change when only some parts move (e.g. one arm along a path whose ends
@@ -300,12 +312,46 @@ pub struct MovingParts {
     /// Per pair: the (model, variable, gain) terms of the bound on how fast the pair's two
     /// shapes approach each other (empty when unknown: [`CollisionWorld::moving_parts`]).
     gains: Vec<Vec<(bool, usize, f64)>>,
+    /// What the motion moves (`None` when unknown: [`CollisionWorld::moving_parts`]).
+    placement: Option<MovedPlacement>,
+}
+
+/// What a motion of some variables moves: the rest of a placed world stays where it is.
+#[derive(Clone, Debug)]
+struct MovedPlacement {
+    /// Per robot and object variable: whether the motion moves it.
+    robot_vars: Vec<bool>,
+    object_vars: Vec<bool>,
+    /// Joints of the robot and of the object, in tree order, whose child link moves.
+    robot_joints: Vec<JointId>,
+    object_joints: Vec<JointId>,
+    /// Bodies on links that move.
+    bodies: Vec<u16>,
 }
 
 /// Per pair of a [`MovingParts`], the bound on how far the two shapes approach each other over
-/// one straight joint-space segment (m). Made by [`CollisionWorld::pair_speeds`].
+/// one straight joint-space segment (m), and what [`CollisionWorld::advance`] has learnt of the
+/// pair's distance along that segment. Made by [`CollisionWorld::pair_speeds`] for one segment;
+/// use it for states on that segment only.
 #[derive(Clone, Debug, Default)]
-pub struct PairSpeeds(Vec<f64>);
+pub struct PairSpeeds {
+    speeds: Vec<f64>,
+    /// Per pair: a lower bound on its distance (m) at the segment parameter beside it. Along
+    /// the segment the pair closes at most `speed` per unit of the parameter, so at parameter
+    /// `t` its distance is at least `bound - speed |t - at|` (conservative advancement per
+    /// pair: a pair far away is not measured again until the motion could have closed its gap).
+    known: Vec<(f64, f64)>,
+}
+
+/// What the broad phase learns of a pair's distance.
+#[derive(Clone, Copy, Debug)]
+enum PairDistance {
+    /// The distance (from parry's narrow phase).
+    Exact(f32),
+    /// At least this far apart (the bounding volumes' separation), and at least the query's
+    /// limit.
+    AtLeast(f32),
+}
 
 /// What one step of conservative advancement may do.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -435,6 +481,7 @@ impl CollisionWorld {
             acm: vec![None; n_groups * n_groups],
             pairs: Vec::new(),
             generation: 0,
+            placement_id: next_placement_id(),
             skipped_meshes: skipped,
         };
         world.mark_adjacent();
@@ -457,6 +504,7 @@ impl CollisionWorld {
         if let Some((_, p)) = &mut self.object {
             *p = pose;
         }
+        self.placement_id = next_placement_id();
     }
 
     /// Collision elements that were meshes and have no shape here.
@@ -594,6 +642,7 @@ impl CollisionWorld {
             body_poses: vec![Pose::IDENTITY; self.bodies.len()],
             aabbs: vec![Aabb::new_invalid(); self.bodies.len()],
             segments: vec![(Vector::ZERO, Vector::ZERO); self.bodies.len()],
+            placed: None,
         }
     }
 
@@ -608,28 +657,95 @@ impl CollisionWorld {
                 *p = pose * *p;
             }
         }
-        let nr = s.robot_poses.len();
-        for (k, b) in self.bodies.iter().enumerate() {
-            let link_pose = if b.group < nr {
-                to_parry_pose(&s.robot_poses[b.group])
-            } else if b.group - nr < s.object_poses.len() {
-                to_parry_pose(&s.object_poses[b.group - nr])
-            } else {
-                Pose::IDENTITY
-            };
-            let world = link_pose * b.local;
-            s.body_poses[k] = world;
-            s.aabbs[k] = if b.group == self.n_groups - 1 {
-                const FAR: f32 = 1.0e6;
-                Aabb::new(Vector::new(-FAR, -FAR, -FAR), Vector::new(FAR, FAR, 0.0))
-            } else {
-                match b.cylinder {
-                    Some((half_height, radius)) => cylinder_aabb(&world, half_height, radius),
-                    None => b.shape.compute_aabb(&world),
-                }
-            };
-            s.segments[k] = (world * b.bound.a, world * b.bound.b);
+        for k in 0..self.bodies.len() {
+            self.place_body(s, k);
         }
+        match &mut s.placed {
+            Some((id, rq, oq)) if rq.len() == robot_q.len() && oq.len() == object_q.len() => {
+                *id = self.placement_id;
+                rq.copy_from_slice(robot_q);
+                oq.copy_from_slice(object_q);
+            }
+            _ => s.placed = Some((self.placement_id, robot_q.to_vec(), object_q.to_vec())),
+        }
+    }
+
+    /// Places the world state (`robot_q`, `object_q`) when only the variables of `moved` may
+    /// differ from what `s` holds: only the links and bodies they move are placed again (the
+    /// others keep poses computed from the same values). Otherwise places everything.
+    fn place_moved(
+        &self,
+        s: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        moved: Option<&MovedPlacement>,
+    ) {
+        let same_rest = |placed: &[f64], q: &[f64], vars: &[bool]| {
+            placed.len() == q.len()
+                && vars.len() == q.len()
+                && placed
+                    .iter()
+                    .zip(q)
+                    .zip(vars)
+                    .all(|((p, v), &moves)| moves || p.to_bits() == v.to_bits())
+        };
+        let Some(m) = moved.filter(|m| {
+            s.placed.as_ref().is_some_and(|(id, rq, oq)| {
+                *id == self.placement_id
+                    && same_rest(rq, robot_q, &m.robot_vars)
+                    && same_rest(oq, object_q, &m.object_vars)
+            })
+        }) else {
+            self.place(s, robot_q, object_q);
+            return;
+        };
+        // a child's world pose is its parent's times the joint: the parents not moved are
+        // where the last placement put them
+        for &jid in &m.robot_joints {
+            let j = &self.robot.joints()[jid.0];
+            let t = j.transform(self.robot.joint_value(j, robot_q));
+            s.robot_poses[j.child.0] = s.robot_poses[j.parent.0] * t;
+        }
+        if let Some((model, _)) = &self.object {
+            for &jid in &m.object_joints {
+                let j = &model.joints()[jid.0];
+                let t = j.transform(model.joint_value(j, object_q));
+                s.object_poses[j.child.0] = s.object_poses[j.parent.0] * t;
+            }
+        }
+        for &k in &m.bodies {
+            self.place_body(s, k as usize);
+        }
+        if let Some((_, rq, oq)) = &mut s.placed {
+            rq.copy_from_slice(robot_q);
+            oq.copy_from_slice(object_q);
+        }
+    }
+
+    /// Places body `k` on its link's pose in `s`: its pose, AABB and bounding capsule.
+    #[inline]
+    fn place_body(&self, s: &mut CollisionScratch, k: usize) {
+        let b = &self.bodies[k];
+        let nr = s.robot_poses.len();
+        let link_pose = if b.group < nr {
+            to_parry_pose(&s.robot_poses[b.group])
+        } else if b.group - nr < s.object_poses.len() {
+            to_parry_pose(&s.object_poses[b.group - nr])
+        } else {
+            Pose::IDENTITY
+        };
+        let world = link_pose * b.local;
+        s.body_poses[k] = world;
+        s.aabbs[k] = if b.group == self.n_groups - 1 {
+            const FAR: f32 = 1.0e6;
+            Aabb::new(Vector::new(-FAR, -FAR, -FAR), Vector::new(FAR, FAR, 0.0))
+        } else {
+            match b.cylinder {
+                Some((half_height, radius)) => cylinder_aabb(&world, half_height, radius),
+                None => b.shape.compute_aabb(&world),
+            }
+        };
+        s.segments[k] = (world * b.bound.a, world * b.bound.b);
     }
 
     #[inline]
@@ -703,6 +819,7 @@ impl CollisionWorld {
             pairs,
             generation: self.generation,
             gains: Vec::new(),
+            placement: None,
         }
     }
 
@@ -762,10 +879,52 @@ impl CollisionWorld {
             .iter()
             .map(|&(i, j)| self.pair_gains(i, j, &rb, ob.as_ref()))
             .collect();
+        // What moves: links below a joint driven by a moving variable (a mimic by its leader's).
+        let moved = |model: &RobotModel, vars: &[usize]| {
+            let mut link_moves = vec![false; model.links().len()];
+            let mut joints = Vec::new();
+            for &jid in model.joint_order() {
+                let j = &model.joints()[jid.0];
+                let var = match (j.variable, j.mimic) {
+                    (Some(v), _) => Some(v),
+                    (None, Some(m)) => model.joints()[m.leader.0].variable,
+                    _ => None,
+                };
+                if link_moves[j.parent.0] || var.is_some_and(|v| vars.contains(&v)) {
+                    link_moves[j.child.0] = true;
+                    joints.push(jid);
+                }
+            }
+            let var_moves = (0..model.dof()).map(|v| vars.contains(&v)).collect();
+            (link_moves, joints, var_moves)
+        };
+        let (robot_links, robot_joints, robot_vars) = moved(&self.robot, robot_vars);
+        let (object_links, object_joints, object_vars) = match &self.object {
+            Some((m, _)) => moved(m, object_vars),
+            None => (Vec::new(), Vec::new(), Vec::new()),
+        };
+        let bodies = (0..self.bodies.len())
+            .filter(|&k| {
+                let g = self.bodies[k].group;
+                if g < nr {
+                    robot_links[g]
+                } else {
+                    object_links.get(g - nr).copied().unwrap_or(false)
+                }
+            })
+            .map(|k| k as u16)
+            .collect();
         MovingParts {
             pairs,
             generation: self.generation,
             gains,
+            placement: Some(MovedPlacement {
+                robot_vars,
+                object_vars,
+                robot_joints,
+                object_joints,
+                bodies,
+            }),
         }
     }
 
@@ -852,33 +1011,39 @@ impl CollisionWorld {
         dq_robot: &[f64],
         dq_object: &[f64],
     ) -> PairSpeeds {
-        PairSpeeds(
-            moving
-                .gains
-                .iter()
-                .map(|terms| {
-                    terms
-                        .iter()
-                        .map(|&(object, v, g)| {
-                            let d = if object {
-                                dq_object.get(v)
-                            } else {
-                                dq_robot.get(v)
-                            };
-                            g * d.copied().unwrap_or(f64::INFINITY).abs()
-                        })
-                        .sum()
-                })
-                .collect(),
-        )
+        let speeds: Vec<f64> = moving
+            .gains
+            .iter()
+            .map(|terms| {
+                terms
+                    .iter()
+                    .map(|&(object, v, g)| {
+                        let d = if object {
+                            dq_object.get(v)
+                        } else {
+                            dq_robot.get(v)
+                        };
+                        g * d.copied().unwrap_or(f64::INFINITY).abs()
+                    })
+                    .sum()
+            })
+            .collect();
+        PairSpeeds {
+            known: vec![(f64::NEG_INFINITY, 0.0); speeds.len()],
+            speeds,
+        }
     }
 
-    /// One step of conservative advancement at the world state (`robot_q`, `object_q`) along
-    /// a segment whose pairs approach at most `speeds` (from [`pair_speeds`](Self::pair_speeds)
-    /// for `moving`): the largest fraction `t <= max_t` of the segment over which every pair
-    /// of `moving` that `allow` does not excuse keeps a distance of at least `margin`. Pairs
-    /// that do not approach are skipped. A `moving` without approach terms, or made before
-    /// the allowed pairs last changed, is an error of the caller and gives `t: None`.
+    /// One step of conservative advancement at the world state (`robot_q`, `object_q`), which
+    /// lies at parameter `at` of a segment whose pairs approach at most `speeds` (from
+    /// [`pair_speeds`](Self::pair_speeds) for `moving`, for this segment): the largest fraction
+    /// `t <= max_t` of the segment over which every pair of `moving` that `allow` does not
+    /// excuse keeps a distance of at least `margin`. Pairs that do not approach are skipped, and
+    /// so is a pair whose distance, measured (or bounded by its bounding volumes) at an earlier
+    /// state of the segment, is still provably enough: what `speeds` records of it minus how
+    /// far the motion since could have closed it. The world is placed only when some pair
+    /// needs a query. A `moving` without approach terms, or made before the allowed pairs last
+    /// changed, is an error of the caller and gives `t: None`.
     #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &self,
@@ -887,35 +1052,49 @@ impl CollisionWorld {
         object_q: &[f64],
         allow: &Allowances,
         moving: &MovingParts,
-        speeds: &PairSpeeds,
+        speeds: &mut PairSpeeds,
+        at: f64,
         margin: f64,
         max_t: f64,
     ) -> Result<Advance, ModelError> {
         self.check_lengths(robot_q, object_q)?;
-        if moving.generation != self.generation || speeds.0.len() != moving.pairs.len() {
+        if moving.generation != self.generation
+            || speeds.speeds.len() != moving.pairs.len()
+            || speeds.known.len() != moving.pairs.len()
+        {
             return Ok(Advance {
                 t: None,
                 limit: None,
             });
         }
-        self.place(scratch, robot_q, object_q);
+        let mut placed = false;
         let mut t = max_t;
         let mut limit = None;
         for (k, &(i, j)) in moving.pairs.iter().enumerate() {
-            let speed = speeds.0[k];
+            let speed = speeds.speeds[k];
             if speed <= 0.0 {
                 continue;
             }
             let need = margin + speed * t;
-            let Some(d) = self.pair_distance(
-                scratch,
-                i as usize,
-                j as usize,
-                (need + DISTANCE_SLACK) as f32,
-            ) else {
+            let (bound, bound_at) = speeds.known[k];
+            if bound - speed * (at - bound_at).abs() >= need {
                 continue;
+            }
+            if !placed {
+                self.place_moved(scratch, robot_q, object_q, moving.placement.as_ref());
+                placed = true;
+            }
+            let limit_f32 = (need + DISTANCE_SLACK) as f32;
+            let d = match self.pair_distance(scratch, i as usize, j as usize, limit_f32) {
+                PairDistance::AtLeast(lb) => {
+                    // never below `need`, which the query proved (f32 rounding of the limit
+                    // is far inside the slack)
+                    speeds.known[k] = ((lb as f64 - DISTANCE_SLACK).max(need), at);
+                    continue;
+                }
+                PairDistance::Exact(d) => d as f64 - DISTANCE_SLACK,
             };
-            let d = d as f64 - DISTANCE_SLACK;
+            speeds.known[k] = (d, at);
             if d >= need {
                 continue;
             }
@@ -952,7 +1131,7 @@ impl CollisionWorld {
             return self.first_collision(scratch, robot_q, object_q, allow);
         }
         self.check_lengths(robot_q, object_q)?;
-        self.place(scratch, robot_q, object_q);
+        self.place_moved(scratch, robot_q, object_q, moving.placement.as_ref());
         Ok(self.first_hit(scratch, &moving.pairs, allow))
     }
 
@@ -1190,7 +1369,7 @@ impl CollisionWorld {
         for &(i, j) in pairs {
             let (i, j) = (i as usize, j as usize);
             let limit = (best.distance + DISTANCE_SLACK) as f32;
-            let Some(d) = self.pair_distance(scratch, i, j, limit) else {
+            let PairDistance::Exact(d) = self.pair_distance(scratch, i, j, limit) else {
                 continue;
             };
             let d = (d as f64 - DISTANCE_SLACK).max(0.0);
@@ -1214,25 +1393,30 @@ impl CollisionWorld {
         Ok(best)
     }
 
-    /// The distance between two placed bodies, or `None` when it is provably at least `limit`.
+    /// The distance between two placed bodies, or a lower bound on it when the bounding
+    /// volumes prove it at least `limit`.
     #[inline]
-    fn pair_distance(&self, s: &CollisionScratch, i: usize, j: usize, limit: f32) -> Option<f32> {
-        if !s.aabbs[i].loosened(limit).intersects(&s.aabbs[j]) {
-            return None;
+    fn pair_distance(&self, s: &CollisionScratch, i: usize, j: usize, limit: f32) -> PairDistance {
+        let (ai, aj) = (&s.aabbs[i], &s.aabbs[j]);
+        if !ai.loosened(limit).intersects(aj) {
+            // the gap between the boxes bounds the gap between the shapes
+            let gap = (ai.mins - aj.maxs).max(aj.mins - ai.maxs).max(Vector::ZERO);
+            return PairDistance::AtLeast(gap.length().max(limit));
         }
         let (bi, bj) = (&self.bodies[i].bound, &self.bodies[j].bound);
         let reach = bi.radius + bj.radius + limit;
         if reach.is_finite() {
             let (p1, q1) = s.segments[i];
             let (p2, q2) = s.segments[j];
-            if segment_distance_squared(p1, q1, p2, q2) >= reach * reach {
-                return None;
+            let d2 = segment_distance_squared(p1, q1, p2, q2);
+            if d2 >= reach * reach {
+                return PairDistance::AtLeast((d2.sqrt() - bi.radius - bj.radius).max(limit));
             }
         }
         let pos12 = s.body_poses[i].inv_mul(&s.body_poses[j]);
         // An unsupported pair counts as touching, so that a gap in the checker can only make
         // the planner more careful.
-        Some(
+        PairDistance::Exact(
             DefaultQueryDispatcher
                 .distance(&pos12, &*self.bodies[i].shape.0, &*self.bodies[j].shape.0)
                 .map_or(0.0, |d| d.distance),
@@ -1354,6 +1538,152 @@ mod tests {
             disagreements * 100 <= pairs_touching,
             "{disagreements} grazing disagreements in {pairs_touching} contacts"
         );
+    }
+
+    fn pr2_with_chair() -> (RobotModel, RobotModel, CollisionWorld) {
+        let robot = RobotModel::from_urdf_file(asset("pr2.urdf")).unwrap();
+        let chair = RobotModel::from_urdf_file(asset("folding_chair.urdf")).unwrap();
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.8, 0.0, 0.0),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI),
+        );
+        let mut world = CollisionWorld::new(
+            robot.clone(),
+            Isometry3::identity(),
+            Some((chair.clone(), pose)),
+            true,
+        )
+        .unwrap();
+        world.compute_allowed_collisions(0, 1);
+        (robot, chair, world)
+    }
+
+    /// Re-placing only what a motion moves gives the poses a full placement gives, and a
+    /// change of any other variable (or of the object's pose) places everything again.
+    #[test]
+    fn partial_placement_matches_full_placement() {
+        let (robot, chair, mut world) = pr2_with_chair();
+        let arm = robot
+            .chain("torso_lift_link", "l_gripper_tool_frame")
+            .unwrap()
+            .variable_indices()
+            .to_vec();
+        let moving = world.motion_pairs(&arm, &[]);
+        let moved = moving.placement.clone().unwrap();
+        assert!(!moved.bodies.is_empty() && moved.bodies.len() < world.body_count());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut partial, mut full) = (world.scratch(), world.scratch());
+        let compare = |world: &CollisionWorld, a: &CollisionScratch, b: &CollisionScratch| {
+            for k in 0..world.body_count() {
+                let (pa, pb) = (a.body_poses[k], b.body_poses[k]);
+                assert!(
+                    (pa.translation - pb.translation).length() < 1e-5,
+                    "body {k}"
+                );
+                for axis in [Vector::X, Vector::Y, Vector::Z] {
+                    let turn = (pa.rotation * axis - pb.rotation * axis).length();
+                    assert!(turn < 1e-5, "body {k}: axes {turn} apart");
+                }
+                assert!((a.aabbs[k].mins - b.aabbs[k].mins).abs().max_element() < 1e-5);
+                assert!((a.aabbs[k].maxs - b.aabbs[k].maxs).abs().max_element() < 1e-5);
+            }
+        };
+        for round in 0..60 {
+            let mut rq = robot.random_configuration(&mut rng);
+            let oq = chair.random_configuration(&mut rng);
+            world.place(&mut partial, &rq, &oq);
+            for &v in &arm {
+                rq[v] = robot.random_configuration(&mut rng)[v];
+            }
+            if round % 3 == 1 {
+                // a variable the motion does not move: everything must be placed again
+                let torso = robot.variable_index("torso_lift_joint").unwrap();
+                rq[torso] += 0.05;
+            }
+            if round % 5 == 2 {
+                let p = world.object().unwrap().1
+                    * Isometry3::translation(0.0, 0.1 * round as f64 / 60.0, 0.0);
+                world.set_object_pose(p);
+            }
+            // a static body marked here shows which way the placement went
+            let still = (0..world.body_count() as u16)
+                .find(|k| !moved.bodies.contains(k))
+                .unwrap() as usize;
+            let mark = Aabb::new(Vector::splat(7.0), Vector::splat(8.0));
+            partial.aabbs[still] = mark;
+            world.place_moved(&mut partial, &rq, &oq, Some(&moved));
+            let expect_partial = round % 3 != 1 && round % 5 != 2;
+            assert_eq!(
+                partial.aabbs[still] == mark,
+                expect_partial,
+                "round {round}"
+            );
+            world.place(&mut full, &rq, &oq);
+            partial.aabbs[still] = full.aabbs[still];
+            compare(&world, &partial, &full);
+        }
+    }
+
+    /// Reusing a pair's earlier distance along a segment (minus what the motion since could
+    /// close) changes no step of conservative advancement.
+    #[test]
+    fn advance_with_reuse_takes_the_same_steps() {
+        let (robot, chair, world) = pr2_with_chair();
+        let arm = robot
+            .chain("torso_lift_link", "r_gripper_tool_frame")
+            .unwrap()
+            .variable_indices()
+            .to_vec();
+        let moving = world.motion_pairs(&arm, &[]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut s = world.scratch();
+        let allow = Allowances::none();
+        let (mut steps, mut reused_steps) = (0usize, 0usize);
+        for _ in 0..40 {
+            let a = robot.random_configuration(&mut rng);
+            let mut b = a.clone();
+            let target = robot.random_configuration(&mut rng);
+            for &v in &arm {
+                b[v] = a[v] + 0.3 * (target[v] - a[v]);
+            }
+            let oq = chair.random_configuration(&mut rng);
+            let dq: Vec<f64> = a.iter().zip(&b).map(|(x, y)| y - x).collect();
+            let mut reused = world.pair_speeds(&moving, &dq, &[0.0]);
+            let (mut t, max_t) = (0.0, 0.05);
+            let mut q = a.clone();
+            while t < 1.0 {
+                for (k, v) in q.iter_mut().enumerate() {
+                    *v = a[k] + t * dq[k];
+                }
+                let mut fresh = world.pair_speeds(&moving, &dq, &[0.0]);
+                let want = world
+                    .advance(
+                        &mut s, &q, &oq, &allow, &moving, &mut fresh, t, 0.003, max_t,
+                    )
+                    .unwrap();
+                let got = world
+                    .advance(
+                        &mut s,
+                        &q,
+                        &oq,
+                        &allow,
+                        &moving,
+                        &mut reused,
+                        t,
+                        0.003,
+                        max_t,
+                    )
+                    .unwrap();
+                assert_eq!(want.t, got.t, "at t = {t}");
+                steps += 1;
+                match got.t {
+                    Some(dt) if dt > 1e-4 => t += dt,
+                    _ => break,
+                }
+                reused_steps += 1;
+            }
+        }
+        assert!(steps > 40 && reused_steps > 0);
     }
 
     #[test]

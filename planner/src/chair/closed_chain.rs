@@ -174,22 +174,24 @@ impl ChairDomain {
             .zip(a.iter().zip(b))
             .map(|(w, (p, q))| w * (p - q).abs())
             .sum();
-        let speeds = self.row_speeds(ARMS, a, b);
+        let mut speeds = self.row_speeds(ARMS, a, b);
         let mut buf = vec![0.0; ROBOT_DOF + 1];
         // every pair whose distance the motion changes (the rest was checked at the ends)
-        let mut advance = |q: &[f64], max_t: f64| {
+        let mut advance = |q: &[f64], at: f64, max_t: f64| {
             self.advance_moving(
                 &q[..ROBOT_DOF],
                 q[ROBOT_DOF],
                 stance,
                 None,
                 ARMS,
-                &speeds,
+                &mut speeds,
+                at,
                 max_t,
                 counters,
             )
         };
-        super::free_path::segment_certified(a, b, &check, total, &mut buf, &mut advance).is_some()
+        super::free_path::segment_certified_at(a, b, &check, total, &mut buf, &mut advance)
+            .is_some()
     }
 
     /// The closed-chain path from `from` to chair angle `target`: rows of 14 arm values and the

@@ -50,6 +50,22 @@ pub fn segment_certified(
     buf: &mut [f64],
     advance: &mut impl FnMut(&[f64], f64) -> Option<f64>,
 ) -> Option<usize> {
+    segment_certified_at(a, b, check, total, buf, &mut |q, _, max_t| {
+        advance(q, max_t)
+    })
+}
+
+/// [`segment_certified`], with `advance(q, t, max_t)` also told the segment parameter `t` of
+/// the state `q` (0 at `a`, 1 at `b`), so that it can reuse what it learnt at earlier states
+/// of the same segment (`model::collision::CollisionWorld::advance`).
+pub fn segment_certified_at(
+    a: &[f64],
+    b: &[f64],
+    check: &MotionCheck,
+    total: f64,
+    buf: &mut [f64],
+    advance: &mut impl FnMut(&[f64], f64, f64) -> Option<f64>,
+) -> Option<usize> {
     let (max_t, min_t) = if total > 0.0 {
         ((check.max_step / total).min(1.0), check.min_step / total)
     } else {
@@ -66,7 +82,7 @@ pub fn segment_certified(
             lerp_into(a, b, t, buf);
             buf
         };
-        let dt = advance(q, max_t)?;
+        let dt = advance(q, t.min(1.0), max_t)?;
         checked += 1;
         if t >= 1.0 {
             return Some(checked);

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::free_path::{densify_into, rrt_connect, segment_certified};
+use super::free_path::{densify_into, rrt_connect, segment_certified_at};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::stance::{GraspId, Stance};
@@ -171,7 +171,8 @@ impl ChairDomain {
         stance: &Stance,
         extra: Option<(usize, GraspId)>,
         pairs: usize,
-        speeds: &model::collision::PairSpeeds,
+        speeds: &mut model::collision::PairSpeeds,
+        at: f64,
         max_t: f64,
         counters: &mut Counters,
     ) -> Option<f64> {
@@ -195,6 +196,7 @@ impl ChairDomain {
             allow,
             &self.arm_pairs[pairs],
             speeds,
+            at,
             margin,
             max_t,
         ) {
@@ -545,14 +547,24 @@ impl ChairDomain {
         let mut rb = base.robot.clone();
         ra[a0..a1].copy_from_slice(a);
         rb[a0..a1].copy_from_slice(b);
-        let speeds = self.row_speeds(arm, &ra, &rb);
+        let mut speeds = self.row_speeds(arm, &ra, &rb);
         // The ends of a segment are checked in full where they are reached; between them only
         // this arm moves, so only its pairs can change.
-        let mut advance = |q: &[f64], max_t: f64| {
+        let mut advance = |q: &[f64], at: f64, max_t: f64| {
             full[a0..a1].copy_from_slice(q);
-            self.advance_moving(&full, theta, &stance, extra, arm, &speeds, max_t, counters)
+            self.advance_moving(
+                &full,
+                theta,
+                &stance,
+                extra,
+                arm,
+                &mut speeds,
+                at,
+                max_t,
+                counters,
+            )
         };
-        segment_certified(a, b, &check, total, &mut buf, &mut advance).is_some()
+        segment_certified_at(a, b, &check, total, &mut buf, &mut advance).is_some()
     }
 }
 
