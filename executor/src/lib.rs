@@ -22,6 +22,7 @@
 
 #![warn(missing_docs)]
 
+pub mod alloc_count;
 pub mod clock;
 pub mod closure;
 pub mod config;

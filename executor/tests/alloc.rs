@@ -4,49 +4,20 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
 use common::*;
 use executor::{Reason, State};
 
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: executor::alloc_count::Counting = executor::alloc_count::Counting;
 
 #[test]
 fn no_cycle_allocates_through_steps_a_stop_and_a_new_plan() {
     // the instrument counts: one boxed value while counting is one allocation
-    let before = ALLOCS.load(Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    let before = executor::alloc_count::allocations();
+    executor::alloc_count::set_counting(true);
     let b = std::hint::black_box(Box::new(7u64));
-    COUNTING.store(false, Ordering::SeqCst);
-    assert_eq!(ALLOCS.load(Ordering::SeqCst) - before, 1);
+    executor::alloc_count::set_counting(false);
+    assert_eq!(executor::alloc_count::allocations() - before, 1);
     drop(b);
     let mut run = harness(fold_plan(), config());
     run.h.plant.faults.chair_bump = Some((3000, 0.15));
@@ -55,11 +26,11 @@ fn no_cycle_allocates_through_steps_a_stop_and_a_new_plan() {
     let mut answered = false;
     // the counter is per process; tests in this binary run one at a time (one test)
     for _ in 0..200_000 {
-        let before = ALLOCS.load(Ordering::SeqCst);
-        COUNTING.store(true, Ordering::SeqCst);
+        let before = executor::alloc_count::allocations();
+        executor::alloc_count::set_counting(true);
         run.h.step();
-        COUNTING.store(false, Ordering::SeqCst);
-        during += ALLOCS.load(Ordering::SeqCst) - before;
+        executor::alloc_count::set_counting(false);
+        during += executor::alloc_count::allocations() - before;
         cycles += 1;
         if run.h.out.request_ready {
             let r = run.h.out.request;

@@ -14,9 +14,8 @@
 //!   both see the same machine. Both again with both cores loaded by `stress-ng`.
 //!   `rt-tests` and `stress-ng` are installed from Debian's packages when missing.
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::process::{Command, ExitCode, Stdio};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -36,37 +35,10 @@ use serde::Serialize;
 
 use crate::output::print_json;
 
-/// Counts allocations while [`COUNTING`] is set (only around `Executor::cycle` in this bench;
-/// otherwise one relaxed load per allocation).
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: every call is forwarded unchanged to the system allocator.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded to the system allocator with the caller's layout.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded to the system allocator with the caller's pointer and layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded to the system allocator with the caller's arguments.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+/// Counts allocations only around `Executor::cycle` in this bench (otherwise one relaxed load
+/// per allocation).
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: executor::alloc_count::Counting = executor::alloc_count::Counting;
 
 /// Arguments of `msp bench executor`.
 #[derive(Args, Debug)]
@@ -280,11 +252,11 @@ fn load_world(a: &BenchExecutorArgs) -> anyhow::Result<World> {
 
 /// Runs `Executor::cycle` with allocation counting and timing; returns its duration (ns).
 fn timed_cycle(exec: &mut Executor, inputs: Inputs<'_>, out: &mut Outputs) -> f64 {
-    COUNTING.store(true, Ordering::SeqCst);
+    executor::alloc_count::set_counting(true);
     let t = Instant::now();
     exec.cycle(inputs, out);
     let ns = t.elapsed().as_nanos() as f64;
-    COUNTING.store(false, Ordering::SeqCst);
+    executor::alloc_count::set_counting(false);
     ns
 }
 
@@ -295,7 +267,7 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     let mut slot = w.plan.boxed_copy();
     let mut first = true;
     let mut times = Vec::with_capacity(64_000);
-    let a0 = ALLOCS.load(Ordering::SeqCst);
+    let a0 = executor::alloc_count::allocations();
     let dt = w.config.dt();
     let mut cycles = 0u64;
     let mut executed = Vec::new();
@@ -321,7 +293,7 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     if exec.state() != State::Done {
         bail!("the fold did not execute to the end: {:?}", exec.state());
     }
-    let allocs = ALLOCS.load(Ordering::SeqCst) - a0;
+    let allocs = executor::alloc_count::allocations() - a0;
     // the bound: each segment of each step at its velocity limit, plus the settle times
     let limits = exec.limits();
     let ids = w.plan.joint_ids();
@@ -420,7 +392,7 @@ fn run_realtime(w: Arc<World>, cycles: usize, priority: i32) -> anyhow::Result<R
             let mut slot = w.plan.boxed_copy();
             let mut lp = FixedRateLoop::new(MonotonicClock, w.config.period);
             let dt = w.config.dt();
-            let a0 = ALLOCS.load(Ordering::SeqCst);
+            let a0 = executor::alloc_count::allocations();
             for k in 0..n {
                 let wake = lp.wait();
                 late.push(wake.lateness_ns() as f64);
@@ -431,7 +403,7 @@ fn run_realtime(w: Arc<World>, cycles: usize, priority: i32) -> anyhow::Result<R
                 compute.push(timed_cycle(&mut exec, inputs, &mut out));
                 plant.apply(&out.joints, &out.grippers, dt);
             }
-            let allocs = ALLOCS.load(Ordering::SeqCst) - a0;
+            let allocs = executor::alloc_count::allocations() - a0;
             let stats = lp.stats();
             drop(rt.cpu_latency);
             drain.stop();
