@@ -113,14 +113,13 @@ pub enum Reason {
 
 impl Reason {
     /// The divergence kind of the status message (None for reasons that are not divergences).
-    /// A stale joint state has no code of its own there and is reported as invalid input.
     pub fn divergence(self) -> DivergenceKind {
         match self {
             Reason::TrackingError => DivergenceKind::TrackingError,
             Reason::ChairMoved => DivergenceKind::ChairMismatch,
             Reason::ChairNotFollowing | Reason::GraspEmpty => DivergenceKind::GraspFailed,
             Reason::StaleChairEstimate => DivergenceKind::StaleEstimate,
-            Reason::StaleJointState => DivergenceKind::InvalidInput,
+            Reason::StaleJointState => DivergenceKind::StaleJointState,
             _ => DivergenceKind::None,
         }
     }

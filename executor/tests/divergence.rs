@@ -222,6 +222,11 @@ fn a_silent_joint_state_stops_at_once_and_faults() {
         (last.to, last.reason),
         (State::Fault, Reason::StaleJointState)
     );
+    // the status names the divergence with its own wire code
+    assert_eq!(
+        run.h.out.status.divergence(),
+        Some(ipc_types::DivergenceKind::StaleJointState)
+    );
     let c = cmds.last().unwrap();
     assert!(c.v.iter().all(|&v| v == 0.0));
     // it was moving when the stream stopped, so the stop took more than one cycle

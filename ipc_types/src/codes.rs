@@ -85,8 +85,12 @@ mod tests {
         assert_eq!(StepKind::ALL.len(), 4);
         assert_eq!(PlanStatus::ALL.len(), 5);
         assert_eq!(ExecutorState::ALL.len(), 6);
-        assert_eq!(DivergenceKind::ALL.len(), 6);
+        assert_eq!(DivergenceKind::ALL.len(), 7);
         assert_eq!(PlanStatus::from_code(4), Some(PlanStatus::TooLarge));
-        assert_eq!(DivergenceKind::from_code(6), None);
+        assert_eq!(
+            DivergenceKind::from_code(6),
+            Some(DivergenceKind::StaleJointState)
+        );
+        assert_eq!(DivergenceKind::from_code(7), None);
     }
 }

@@ -41,8 +41,12 @@ code_enum! {
         GraspFailed = 3,
         /// The chair estimate is stale where the step needs it.
         StaleEstimate = 4,
-        /// An input message failed validation or stopped arriving.
+        /// An input message failed validation or stopped arriving (a joint state that stops
+        /// arriving has its own code, [`DivergenceKind::StaleJointState`]).
         InvalidInput = 5,
+        /// No joint state arrived for the configured number of cycles: the arms were stopped
+        /// at once.
+        StaleJointState = 6,
     }
 }
 

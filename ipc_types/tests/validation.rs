@@ -287,7 +287,8 @@ fn codes_out_of_range_are_rejected() {
         Err(MessageError::InvalidCode { .. })
     ));
     let mut s = executor_status();
-    s.divergence = 6;
+    // the first code past `StaleJointState`
+    s.divergence = 7;
     assert!(matches!(
         s.validate(),
         Err(MessageError::InvalidCode { .. })
