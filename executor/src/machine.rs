@@ -533,11 +533,13 @@ impl Executor {
             start[self.bounds.n] = self.chair_cmd;
         }
         let rows = &self.plan.points[first..first + count];
+        // the path measures its start's own offset from the first row and keeps the rest of
+        // the tube for its chords and corner blends
         self.free.prepare(
             &start,
             rows,
             &self.bounds,
-            self.cfg.path_tolerance - self.cfg.start_tolerance,
+            self.cfg.path_tolerance,
             &mut self.gen,
             carry,
         )

@@ -20,7 +20,9 @@
 
 use ipc_types::capacity::{MAX_PLANNED_JOINTS, MAX_PLAN_POINTS, PLAN_ROW_LEN};
 
-use crate::profile::{Generator, Profile, ProfileError, Sample};
+use crate::profile::{
+    stop_speed, velocity_change_distance, Generator, Profile, ProfileError, Sample,
+};
 
 /// Joint values of the planned joints (the first `n` entries are used).
 pub type Row = [f64; MAX_PLANNED_JOINTS];
@@ -115,6 +117,91 @@ fn row_with_chair(src: &[f64; PLAN_ROW_LEN], n: usize) -> Row {
     r
 }
 
+/// One timed piece of a free-arm path, in time order: `Line(k)` runs along segment `k` (between
+/// its corner blends), `Blend(k)` rounds the corner at vertex `k` (between segments `k - 1` and
+/// `k`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum FreePiece {
+    Line(usize),
+    Blend(usize),
+}
+
+/// A stop of a free-arm path in progress.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum FreeStop {
+    /// Not stopping.
+    None,
+    /// The stop profile on the parameter of piece `piece`, from step time `t_start` (before
+    /// that, the plan is followed).
+    Along { piece: usize, t_start: f64 },
+    /// The plan is followed to step time `t_end`, where it is at rest.
+    Until { t_end: f64 },
+}
+
+/// Cubic smoothstep of a blend, `w(x) = 3x² - 2x³` (the share of the outgoing direction at
+/// `x = σ / 2d`), its derivative and its integral `W(x) = x³ - x⁴ / 2`.
+fn smoothstep(x: f64) -> (f64, f64, f64) {
+    let x2 = x * x;
+    (
+        3.0 * x2 - 2.0 * x2 * x,
+        6.0 * x - 6.0 * x2,
+        x2 * x - 0.5 * x2 * x2,
+    )
+}
+
+/// Largest of `|w'|` (at `x = 1/2`) and of `|w''| = |6 - 12x|` (at the ends) over `[0, 1]`.
+const SMOOTHSTEP_D1: f64 = 1.5;
+const SMOOTHSTEP_D2: f64 = 6.0;
+/// Largest distance of a blend from its corner's two segments per unit of `d |u2 - u1|`:
+/// `2 W(1/2) = 3/16`.
+const BLEND_DEVIATION: f64 = 3.0 / 16.0;
+
+/// Parameter limits `(V, A, J)` of a path piece whose joint derivatives in its parameter `u`
+/// are bounded per joint by `m1 >= |q_u|`, `m2 >= |q_uu|`, `m3 >= |q_uuu|`: any profile on `u`
+/// within them keeps every joint within its velocity, acceleration and jerk limits
+/// (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`, `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`):
+/// `V = min(vmax/m1, sqrt(amax/(2 m2)), cbrt(jmax/(3 m3)))`, so the terms in `u'` alone take at
+/// most half of the acceleration and a third of the jerk, `A = min((amax - m2 V²)/m1,
+/// (jmax/3)/(3 m2 V))`, `J = (jmax - m3 V³ - 3 m2 V A)/m1`, minimum over joints.
+fn parameter_limits(m1: &Row, m2: &Row, m3: &Row, bounds: &Bounds) -> (f64, f64, f64) {
+    let n = bounds.n;
+    let mut v = 1e3f64;
+    for j in 0..n {
+        let (vm, am, jm) = (bounds.velocity[j], bounds.acceleration[j], bounds.jerk[j]);
+        if m1[j] > 0.0 {
+            v = v.min(vm / m1[j]);
+        }
+        if m2[j] > 0.0 {
+            v = v.min((0.5 * am / m2[j]).sqrt());
+        }
+        if m3[j] > 0.0 {
+            v = v.min((jm / (3.0 * m3[j])).cbrt());
+        }
+    }
+    let mut acc = 1e3f64;
+    for j in 0..n {
+        let (am, jm) = (bounds.acceleration[j], bounds.jerk[j]);
+        if m1[j] > 0.0 {
+            acc = acc.min((am - m2[j] * v * v) / m1[j]);
+        }
+        if m2[j] > 0.0 {
+            acc = acc.min(jm / 3.0 / (3.0 * m2[j] * v));
+        }
+    }
+    let mut jerk = 1e4f64;
+    for j in 0..n {
+        if m1[j] > 0.0 {
+            let jm = bounds.jerk[j];
+            jerk = jerk.min((jm - m3[j] * v * v * v - 3.0 * m2[j] * v * acc) / m1[j]);
+        }
+    }
+    (v, acc, jerk)
+}
+
+/// Relative margin kept by the corner speeds against the closed-form distances (ruckig's
+/// profiles are checked exactly afterwards; the margin only avoids needless fallbacks).
+const SPEED_MARGIN: f64 = 1e-6;
+
 /// The timed free-arm path of one step.
 pub struct FreePath {
     n: usize,
@@ -122,21 +209,34 @@ pub struct FreePath {
     verts: Vec<Row>,
     dirs: Vec<Row>,
     lens: Vec<f64>,
+    /// Arc-length limits of each segment.
     lims: Vec<(f64, f64, f64)>,
+    /// Half-length of the blend at each vertex (0 at the ends and where the arm rests).
+    half: Vec<f64>,
+    /// Parameter speed through the blend at each vertex (0: rest at the vertex).
+    speed: Vec<f64>,
+    /// Parameter limits of the blend at each vertex.
+    blend_lims: Vec<(f64, f64, f64)>,
+    /// The line profile of each segment.
     profiles: Vec<Profile>,
+    pieces: Vec<FreePiece>,
+    /// Start time of each piece, then the end of the last.
     t0: Vec<f64>,
-    seg: usize,
+    piece: usize,
     total: f64,
-    stop: Option<(usize, f64)>,
+    stop: FreeStop,
     stop_profile: Profile,
     carry: bool,
     carried: f64,
+    /// Largest distance from the rows' polyline the construction allows (rad).
+    deviation: f64,
 }
 
 impl std::fmt::Debug for FreePath {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("FreePath")
             .field("segments", &self.lens.len())
+            .field("blends", &self.blends())
             .field("duration", &self.total)
             .finish_non_exhaustive()
     }
@@ -159,21 +259,28 @@ impl FreePath {
             dirs: Vec::with_capacity(cap),
             lens: Vec::with_capacity(cap),
             lims: Vec::with_capacity(cap),
+            half: Vec::with_capacity(cap + 1),
+            speed: Vec::with_capacity(cap + 1),
+            blend_lims: Vec::with_capacity(cap + 1),
             profiles: vec![Profile::default(); cap],
-            t0: Vec::with_capacity(cap + 1),
-            seg: 0,
+            pieces: Vec::with_capacity(2 * cap),
+            t0: Vec::with_capacity(2 * cap + 1),
+            piece: 0,
             total: 0.0,
-            stop: None,
+            stop: FreeStop::None,
             stop_profile: Profile::default(),
             carry: false,
             carried: 0.0,
+            deviation: 0.0,
         }
     }
 
     /// Parameterises the path `start`, then `rows` (planned joints first in each row), keeping
-    /// it within `tolerance / 2` of that polyline. With `carry`, column `n` of `start` and of
-    /// the rows (the chair angle) is interpolated along ([`Self::carried`]). Returns the
-    /// duration. Allocation-free.
+    /// it within `tolerance` of the rows' polyline: the start's own distance from the first row,
+    /// then half of what is left for the simplification into chords and half for the corner
+    /// blends (module docs, `docs/EXECUTOR.md`). With `carry`, column `n` of `start` and of the
+    /// rows (the chair angle) is interpolated along ([`Self::carried`]) and every corner is
+    /// passed at rest. Returns the duration. Allocation-free.
     pub fn prepare(
         &mut self,
         start: &Row,
@@ -195,9 +302,66 @@ impl FreePath {
             self.pts.extend(rows.iter().map(|r| row_of(r, n)));
         }
         self.carried = start[n.min(MAX_PLANNED_JOINTS - 1)];
+        // the polyline (start, rows[1..]) is within |start - rows[0]| of the rows' polyline
+        // (pointwise, between points at the same fraction of each first segment); what is left
+        // of the tube, less a rounding margin, is split between the chords and the blends
+        let offset = rows.first().map_or(0.0, |r| dist(start, &row_of(r, n), n));
+        let budget = (tolerance * (1.0 - 1e-6) - offset).max(0.0);
+        let eps = 0.5 * budget;
+        let blend_dev = if self.carry { 0.0 } else { budget - eps };
+        self.simplify(eps);
+        self.segments_from_vertices(bounds);
+        let m = self.lens.len();
+        self.blend_corners(bounds, blend_dev);
+        self.feasible_speeds();
+        self.keep_blends_that_pay(gen);
+        // corner speeds that every line can join, then the line profiles; a line ruckig
+        // cannot time without leaving its chord brings its corners to rest, and the speeds are
+        // chosen again (each round rests at least one more corner, and all at rest always works)
+        loop {
+            self.feasible_speeds();
+            match self.line_profiles(gen)? {
+                None => break,
+                Some(k) => {
+                    let rested = self.rest_corner(k) | self.rest_corner(k + 1);
+                    if !rested {
+                        return Err(PathError::Profile(ProfileError(
+                            "a rest-to-rest line left its chord",
+                        )));
+                    }
+                }
+            }
+        }
+        self.pieces.clear();
+        self.t0.clear();
+        let mut t = 0.0;
+        for k in 0..m {
+            if k > 0 && self.speed[k] > 0.0 {
+                self.pieces.push(FreePiece::Blend(k));
+                self.t0.push(t);
+                t += 2.0 * self.half[k] / self.speed[k];
+            }
+            self.pieces.push(FreePiece::Line(k));
+            self.t0.push(t);
+            t += self.profiles[k].duration();
+        }
+        self.t0.push(t);
+        let blended = (1..m)
+            .map(|k| self.half[k] * self.corner_turn(k))
+            .fold(0.0, f64::max);
+        self.deviation = offset + eps.min(budget) + BLEND_DEVIATION * blended;
+        self.piece = 0;
+        self.total = t;
+        self.stop = FreeStop::None;
+        Ok(self.total)
+    }
+
+    /// Greedy simplification of `pts` into `verts`: from an anchor, the farthest end whose chord
+    /// keeps every row between within `eps`.
+    fn simplify(&mut self, eps: f64) {
+        let n = self.n;
         self.verts.clear();
-        self.verts.push(*start);
-        let eps = 0.5 * tolerance;
+        self.verts.push(self.pts[0]);
         let last = self.pts.len() - 1;
         let mut a = 0;
         while a < last {
@@ -234,11 +398,15 @@ impl FreePath {
             self.verts.push(self.pts[good]);
             a = good;
         }
+    }
+
+    /// Directions, lengths and arc-length limits of the chords between the vertices (a
+    /// zero-length chord is dropped); `verts` keeps one vertex per segment start and the end.
+    fn segments_from_vertices(&mut self, bounds: &Bounds) {
+        let n = self.n;
         self.dirs.clear();
         self.lens.clear();
         self.lims.clear();
-        self.t0.clear();
-        self.t0.push(0.0);
         let mut k = 0;
         for w in 1..self.verts.len() {
             let (p, q) = (self.verts[w - 1], self.verts[w]);
@@ -257,24 +425,191 @@ impl FreePath {
                     jerk = jerk.min(bounds.jerk[j] / c);
                 }
             }
-            let d = gen.rest_to_rest(len, v, acc, jerk, &mut self.profiles[k])?;
             // a segment keeps its own start vertex (a dropped zero-length one is skipped)
             self.verts[k] = p;
             self.dirs.push(u);
             self.lens.push(len);
             self.lims.push((v, acc, jerk));
-            let t = self.t0[k] + d;
-            self.t0.push(t);
             k += 1;
         }
-        // the end vertex of the last segment
-        let end = *self.verts.last().unwrap_or(start);
+        let end = *self.verts.last().unwrap_or(&self.pts[0]);
         self.verts.truncate(k);
         self.verts.push(end);
-        self.seg = 0;
-        self.total = self.t0[k];
-        self.stop = None;
-        Ok(self.total)
+    }
+
+    /// `|u_k - u_{k-1}|` at interior vertex `k`.
+    fn corner_turn(&self, k: usize) -> f64 {
+        dist(&self.dirs[k - 1], &self.dirs[k], self.n)
+    }
+
+    /// The blend at each interior vertex: half-length `d` so that it stays within `blend_dev`
+    /// of its two segments and takes at most half of each, its parameter limits, and its
+    /// speed, the largest the limits allow from which a stop on the blend's parameter ends
+    /// within `d` past the blend (so on the next chord, before its far vertex).
+    fn blend_corners(&mut self, bounds: &Bounds, blend_dev: f64) {
+        let n = self.n;
+        let m = self.lens.len();
+        self.half.clear();
+        self.speed.clear();
+        self.blend_lims.clear();
+        for k in 0..=m {
+            self.half.push(0.0);
+            self.speed.push(0.0);
+            self.blend_lims.push((0.0, 0.0, 0.0));
+            if k == 0 || k == m || blend_dev <= 0.0 {
+                continue;
+            }
+            let turn = self.corner_turn(k);
+            let d = if turn > 0.0 {
+                (blend_dev / (BLEND_DEVIATION * turn))
+                    .min(0.5 * self.lens[k - 1])
+                    .min(0.5 * self.lens[k])
+            } else {
+                0.5 * self.lens[k - 1].min(self.lens[k])
+            };
+            if d <= 1e-9 {
+                continue;
+            }
+            let (u1, u2) = (&self.dirs[k - 1], &self.dirs[k]);
+            let (mut m1, mut m2, mut m3) = ([0.0; MAX_PLANNED_JOINTS], row0(), row0());
+            for j in 0..n {
+                let turn_j = (u2[j] - u1[j]).abs();
+                m1[j] = u1[j].abs().max(u2[j].abs());
+                m2[j] = turn_j * SMOOTHSTEP_D1 / (2.0 * d);
+                m3[j] = turn_j * SMOOTHSTEP_D2 / (4.0 * d * d);
+            }
+            let lim = parameter_limits(&m1, &m2, &m3, bounds);
+            let (v, a, jerk) = lim;
+            if !(v > 0.0 && a > 0.0 && jerk > 0.0) {
+                continue;
+            }
+            let c = v.min(stop_speed(d, a, jerk)) * (1.0 - SPEED_MARGIN);
+            self.half[k] = d;
+            self.speed[k] = c;
+            self.blend_lims[k] = lim;
+        }
+    }
+
+    /// Time of line `k` from speed `v0` to `v1` over `len` (infinite when no monotone profile
+    /// fits), on the scratch profile.
+    fn line_time(&mut self, gen: &mut Generator, k: usize, len: f64, v0: f64, v1: f64) -> f64 {
+        let (_, a, j) = self.lims[k];
+        if velocity_change_distance(v0, v1, a, j) > len * (1.0 - SPEED_MARGIN) {
+            return f64::INFINITY;
+        }
+        gen.state_to_state(len, (v0, v1), self.lims[k], &mut self.stop_profile)
+            .map_or(f64::INFINITY, |t| t)
+    }
+
+    /// A blend turns the arm at its (low) speed over its whole length, while a rest turns it
+    /// in no time: from the first corner on, each blend is kept only if passing it (the two
+    /// lines into and out of it plus the blend) is faster than resting there with the two lines
+    /// extended to the vertex, the neighbours' speeds as they stand. Sharp corners in a narrow
+    /// tube are passed at rest this way, gentle ones in a blend.
+    fn keep_blends_that_pay(&mut self, gen: &mut Generator) {
+        for k in 1..self.lens.len() {
+            let c = self.speed[k];
+            if c <= 0.0 {
+                continue;
+            }
+            let (before, after) = (self.line_len(k - 1), self.line_len(k));
+            let (c0, c1) = (self.speed[k - 1], self.speed[k + 1]);
+            let d = self.half[k];
+            let blend = self.line_time(gen, k - 1, before, c0, c)
+                + 2.0 * d / c
+                + self.line_time(gen, k, after, c, c1);
+            let rest = self.line_time(gen, k - 1, before + d, c0, 0.0)
+                + self.line_time(gen, k, after + d, 0.0, c1);
+            if rest <= blend {
+                self.rest_corner(k);
+            }
+        }
+    }
+
+    /// Length of line `k` between its blends.
+    fn line_len(&self, k: usize) -> f64 {
+        (self.lens[k] - self.half[k] - self.half[k + 1]).max(0.0)
+    }
+
+    /// Lowers corner speeds until every line can change from its start speed to its end speed
+    /// within its length ([`velocity_change_distance`]), lowering the higher of the two (the
+    /// distance grows with it); corners still in conflict after a bounded number of sweeps
+    /// rest (speed 0, no blend), which can only lengthen their neighbours' lines.
+    fn feasible_speeds(&mut self) {
+        let m = self.lens.len();
+        let fits = |s: &Self, k: usize| {
+            let (_, a, j) = s.lims[k];
+            velocity_change_distance(s.speed[k], s.speed[k + 1], a, j)
+                <= s.line_len(k) * (1.0 - SPEED_MARGIN)
+        };
+        for _ in 0..16 {
+            let mut changed = false;
+            for k in 0..m {
+                if fits(self, k) {
+                    continue;
+                }
+                changed = true;
+                let (lo, hi) = if self.speed[k] <= self.speed[k + 1] {
+                    (k, k + 1)
+                } else {
+                    (k + 1, k)
+                };
+                let (vmax, a, j) = self.lims[k];
+                let (v0, len) = (
+                    self.speed[lo],
+                    self.line_len(k) * (1.0 - 2.0 * SPEED_MARGIN),
+                );
+                // bisect the highest speed reachable from v0 within the line
+                let (mut ok, mut bad) = (v0, self.speed[hi].min(vmax));
+                for _ in 0..60 {
+                    let mid = 0.5 * (ok + bad);
+                    if velocity_change_distance(v0, mid, a, j) <= len {
+                        ok = mid;
+                    } else {
+                        bad = mid;
+                    }
+                }
+                self.speed[hi] = ok;
+            }
+            if !changed {
+                return;
+            }
+        }
+        while let Some(k) = (0..m).find(|&k| !fits(self, k)) {
+            self.rest_corner(k);
+            self.rest_corner(k + 1);
+        }
+    }
+
+    /// Brings vertex `k` to rest (no blend); whether it was moving.
+    fn rest_corner(&mut self, k: usize) -> bool {
+        let moving = self.speed[k] > 0.0;
+        self.speed[k] = 0.0;
+        self.half[k] = 0.0;
+        moving
+    }
+
+    /// Times every line from its start speed to its end speed; the first line whose profile
+    /// would leave its chord (position outside `[-d_k, len + d_k+1]`, the part of the chord
+    /// it may use), if any.
+    fn line_profiles(&mut self, gen: &mut Generator) -> Result<Option<usize>, PathError> {
+        for k in 0..self.lens.len() {
+            let len = self.line_len(k);
+            let ends = (self.speed[k], self.speed[k + 1]);
+            let profile = &mut self.profiles[k];
+            match gen.state_to_state(len, ends, self.lims[k], profile) {
+                Ok(_) => {
+                    let (lo, hi) = profile.extrema();
+                    let slack = 1e-12 * len.max(1.0);
+                    if lo < -self.half[k] - slack || hi > len + self.half[k + 1] + slack {
+                        return Ok(Some(k));
+                    }
+                }
+                Err(e) if ends == (0.0, 0.0) => return Err(e.into()),
+                Err(_) => return Ok(Some(k)),
+            }
+        }
+        Ok(None)
     }
 
     /// Duration of the prepared path (s).
@@ -287,27 +622,86 @@ impl FreePath {
         self.lens.len()
     }
 
-    fn sample_at(&mut self, tau: f64) -> (usize, Sample) {
-        let segs = self.lens.len();
-        while self.seg + 1 < segs && tau >= self.t0[self.seg + 1] {
-            self.seg += 1;
-        }
-        (
-            self.seg,
-            self.profiles[self.seg].at(tau - self.t0[self.seg]),
-        )
+    /// Number of corners passed in a blend (the others are passed at rest).
+    pub fn blends(&self) -> usize {
+        self.speed.iter().filter(|&&c| c > 0.0).count()
     }
 
-    fn write(&mut self, seg: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) {
-        if self.carry {
-            let (c0, c1) = (self.verts[seg][self.n], self.verts[seg + 1][self.n]);
-            self.carried = c0 + (c1 - c0) * (s.p / self.lens[seg]).clamp(0.0, 1.0);
+    /// Bound on the distance of the executed joints from the rows' polyline (rad), from the
+    /// construction: the start's offset, the simplification's tolerance and the largest blend's
+    /// deviation.
+    pub fn deviation(&self) -> f64 {
+        self.deviation
+    }
+
+    /// The piece at step time `tau` and its parameter state.
+    fn sample_at(&mut self, tau: f64) -> (usize, Sample) {
+        let count = self.pieces.len();
+        if self.piece >= count {
+            self.piece = 0;
         }
-        let (p, u) = (&self.verts[seg], &self.dirs[seg]);
-        for j in 0..self.n {
-            q[j] = p[j] + u[j] * s.p;
-            v[j] = u[j] * s.v;
-            a[j] = u[j] * s.a;
+        while self.piece + 1 < count && tau >= self.t0[self.piece + 1] {
+            self.piece += 1;
+        }
+        while self.piece > 0 && tau < self.t0[self.piece] {
+            self.piece -= 1;
+        }
+        let i = self.piece;
+        let t = tau - self.t0[i];
+        let s = match self.pieces[i] {
+            FreePiece::Line(k) => self.profiles[k].at(t),
+            FreePiece::Blend(k) => {
+                let c = self.speed[k];
+                Sample {
+                    p: (c * t).clamp(0.0, 2.0 * self.half[k]),
+                    v: c,
+                    a: 0.0,
+                    j: 0.0,
+                }
+            }
+        };
+        (i, s)
+    }
+
+    /// Writes the joints at parameter state `s` of piece `piece`. A parameter past a piece's
+    /// end (a stop running on) continues along the chord it ends on.
+    fn write(&mut self, piece: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) {
+        let n = self.n;
+        match self.pieces[piece] {
+            FreePiece::Line(k) => {
+                let along = self.half[k] + s.p;
+                if self.carry {
+                    let (c0, c1) = (self.verts[k][n], self.verts[k + 1][n]);
+                    self.carried = c0 + (c1 - c0) * (along / self.lens[k]).clamp(0.0, 1.0);
+                }
+                let (p, u) = (&self.verts[k], &self.dirs[k]);
+                for j in 0..n {
+                    q[j] = p[j] + u[j] * along;
+                    v[j] = u[j] * s.v;
+                    a[j] = u[j] * s.a;
+                }
+            }
+            FreePiece::Blend(k) => {
+                let d = self.half[k];
+                let (p, u1, u2) = (&self.verts[k], &self.dirs[k - 1], &self.dirs[k]);
+                if s.p <= 2.0 * d {
+                    let (w, dw, iw) = smoothstep(s.p / (2.0 * d));
+                    for j in 0..n {
+                        let turn = u2[j] - u1[j];
+                        q[j] = p[j] + (s.p - d) * u1[j] + turn * 2.0 * d * iw;
+                        let q_u = u1[j] + turn * w;
+                        let q_uu = turn * dw / (2.0 * d);
+                        v[j] = q_u * s.v;
+                        a[j] = q_uu * s.v * s.v + q_u * s.a;
+                    }
+                } else {
+                    for j in 0..n {
+                        q[j] = p[j] + (s.p - d) * u2[j];
+                        v[j] = u2[j] * s.v;
+                        a[j] = u2[j] * s.a;
+                    }
+                }
+            }
         }
     }
 
@@ -325,36 +719,86 @@ impl FreePath {
             a[..self.n].fill(0.0);
             return true;
         }
-        if let Some((seg, t_start)) = self.stop {
-            let t = tau - t_start;
-            let s = self.stop_profile.at(t);
-            self.write(seg, s, q, v, a);
-            return t >= self.stop_profile.duration();
+        match self.stop {
+            FreeStop::Along { piece, t_start } if tau >= t_start => {
+                let t = tau - t_start;
+                let s = self.stop_profile.at(t);
+                self.write(piece, s, q, v, a);
+                return t >= self.stop_profile.duration();
+            }
+            FreeStop::Until { t_end } if tau >= t_end => {
+                let (piece, s) = self.sample_at(t_end);
+                self.write(piece, s, q, v, a);
+                return true;
+            }
+            _ => {}
         }
         if tau >= self.total {
-            let last = self.lens.len() - 1;
+            let last = self.pieces.len() - 1;
+            let FreePiece::Line(k) = self.pieces[last] else {
+                unreachable!("a free path ends on a line")
+            };
             let end = Sample {
-                p: self.lens[last],
+                p: self.line_len(k),
                 ..Sample::default()
             };
             self.write(last, end, q, v, a);
             return true;
         }
-        let (seg, s) = self.sample_at(tau);
-        self.write(seg, s, q, v, a);
+        let (piece, s) = self.sample_at(tau);
+        self.write(piece, s, q, v, a);
         false
     }
 
-    /// Starts a jerk-limited stop on the current segment from the state at `tau`.
+    /// Starts a jerk-limited stop from the state at `tau`, on the parameter of the current
+    /// piece. On a line, the time-optimal stop is taken if it ends on the line's chord (before
+    /// the vertex it heads for); otherwise the plan is followed to the line's end and the stop
+    /// runs on the blend there (at rest: nothing more to do). On a blend, the stop on its
+    /// parameter ends within the blend's half-length past it, on the next chord (the blend's
+    /// speed was chosen so).
     pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
-        if self.lens.is_empty() || self.stop.is_some() || tau >= self.total {
+        if self.lens.is_empty() || self.stop != FreeStop::None || tau >= self.total {
             return Ok(());
         }
-        let (seg, s) = self.sample_at(tau);
-        gen.stop(s.p, s.v, s.a, self.lims[seg], &mut self.stop_profile)?;
-        self.stop = Some((seg, tau));
+        let (piece, s) = self.sample_at(tau);
+        match self.pieces[piece] {
+            FreePiece::Blend(k) => {
+                gen.stop(s.p, s.v, s.a, self.blend_lims[k], &mut self.stop_profile)?;
+                self.stop = FreeStop::Along {
+                    piece,
+                    t_start: tau,
+                };
+            }
+            FreePiece::Line(k) => {
+                gen.stop(s.p, s.v, s.a, self.lims[k], &mut self.stop_profile)?;
+                let (lo, hi) = self.stop_profile.extrema();
+                let slack = 1e-12 * self.lens[k].max(1.0);
+                if lo >= -self.half[k] - slack && hi <= self.line_len(k) + self.half[k + 1] + slack
+                {
+                    self.stop = FreeStop::Along {
+                        piece,
+                        t_start: tau,
+                    };
+                } else if self.speed[k + 1] > 0.0 {
+                    let c = self.speed[k + 1];
+                    gen.stop(0.0, c, 0.0, self.blend_lims[k + 1], &mut self.stop_profile)?;
+                    self.stop = FreeStop::Along {
+                        piece: piece + 1,
+                        t_start: self.t0[piece + 1],
+                    };
+                } else {
+                    self.stop = FreeStop::Until {
+                        t_end: self.t0[piece + 1],
+                    };
+                }
+            }
+        }
         Ok(())
     }
+}
+
+fn row0() -> Row {
+    [0.0; MAX_PLANNED_JOINTS]
 }
 
 /// One piece of a chair step: a natural cubic spline through knots `k0..=k1`, timed rest to
@@ -538,7 +982,7 @@ impl ChairPath {
             let fit = self.fit(a, good, off, bounds, tube)?;
             self.m.truncate(off + good - a + 1);
             self.deviation = self.deviation.max(fit.deviation);
-            let lim = Self::limits(&fit, bounds, n);
+            let lim = parameter_limits(&fit.m1, &fit.m2, &fit.m3, bounds);
             let idx = self.pieces.len();
             let d = gen.rest_to_rest(
                 self.u[good] - self.u[a],
@@ -562,43 +1006,6 @@ impl ChairPath {
         self.piece = 0;
         self.interval = 0;
         Ok(t)
-    }
-
-    /// Chair-angle limits that keep every joint within its limits (see the module docs); each
-    /// of the three terms of the jerk bound gets a third of the joint's jerk.
-    fn limits(f: &Fit, bounds: &Bounds, n: usize) -> (f64, f64, f64) {
-        let (m1, m2, m3) = (&f.m1, &f.m2, &f.m3);
-        let mut v = 1e3f64;
-        for j in 0..n {
-            let (vm, am, jm) = (bounds.velocity[j], bounds.acceleration[j], bounds.jerk[j]);
-            if m1[j] > 0.0 {
-                v = v.min(vm / m1[j]);
-            }
-            if m2[j] > 0.0 {
-                v = v.min((0.5 * am / m2[j]).sqrt());
-            }
-            if m3[j] > 0.0 {
-                v = v.min((jm / (3.0 * m3[j])).cbrt());
-            }
-        }
-        let mut acc = 1e3f64;
-        for j in 0..n {
-            let (am, jm) = (bounds.acceleration[j], bounds.jerk[j]);
-            if m1[j] > 0.0 {
-                acc = acc.min((am - m2[j] * v * v) / m1[j]);
-            }
-            if m2[j] > 0.0 {
-                acc = acc.min(jm / 3.0 / (3.0 * m2[j] * v));
-            }
-        }
-        let mut jerk = 1e4f64;
-        for j in 0..n {
-            if m1[j] > 0.0 {
-                let jm = bounds.jerk[j];
-                jerk = jerk.min((jm - m3[j] * v * v * v - 3.0 * m2[j] * v * acc) / m1[j]);
-            }
-        }
-        (v, acc, jerk)
     }
 
     /// Fits the natural spline through knots `a..=b` into `m[off..]` and bounds it; an error if
@@ -949,5 +1356,180 @@ mod tests {
         path.prepare(&row_of(&rows[0], 2), &rows, &b, 0.01, &mut gen)
             .unwrap();
         assert_eq!(path.pieces(), 1);
+    }
+
+    /// Two joints, limits well away from the paths below.
+    fn free_bounds() -> Bounds {
+        Bounds {
+            upper: [2.0; MAX_PLANNED_JOINTS],
+            lower: [-2.0; MAX_PLANNED_JOINTS],
+            ..bounds(2)
+        }
+    }
+
+    /// Rows along a quarter circle of radius 0.8 (a gently turning densified path).
+    fn arc_rows() -> Vec<[f64; PLAN_ROW_LEN]> {
+        (0..=60)
+            .map(|i| {
+                let t = std::f64::consts::FRAC_PI_2 * i as f64 / 60.0;
+                let mut r = [0.0; PLAN_ROW_LEN];
+                r[0] = 0.8 * t.cos();
+                r[1] = 0.8 * t.sin();
+                r
+            })
+            .collect()
+    }
+
+    /// Distance of `q` (2 joints) from the rows' polyline, computed here on its own.
+    fn polyline_distance(rows: &[[f64; PLAN_ROW_LEN]], q: &Row) -> f64 {
+        rows.windows(2)
+            .map(|w| {
+                let (a, b) = (&w[0], &w[1]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let l2 = dx * dx + dy * dy;
+                let t = (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0);
+                ((q[0] - a[0] - t * dx).powi(2) + (q[1] - a[1] - t * dy).powi(2)).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Samples `path` every `dt` from `t0` (optionally starting a stop at `stop_at`) until it
+    /// reports done; checks limits (values and finite differences, 1e-9 relative) and the tube
+    /// at every sample; returns the last sample time and state.
+    fn run_checked(
+        path: &mut FreePath,
+        gen: &mut Generator,
+        rows: &[[f64; PLAN_ROW_LEN]],
+        b: &Bounds,
+        tol: f64,
+        stop_at: Option<f64>,
+    ) -> (f64, Row, Row) {
+        let dt = 1e-3;
+        let (mut q, mut v, mut a) = (row0(), row0(), row0());
+        let (mut pq, mut pv, mut pa) = (row0(), row0(), row0());
+        let over = |x: f64, lim: f64| x.abs() > lim * (1.0 + 1e-9) + 1e-12;
+        let mut k = 0u64;
+        loop {
+            let t = k as f64 * dt;
+            if stop_at.is_some_and(|s| (t - s).abs() < 0.5 * dt) {
+                path.begin_stop(t, gen).unwrap();
+            }
+            let done = path.eval(t, &mut q, &mut v, &mut a);
+            for j in 0..2 {
+                assert!(
+                    !over(v[j], b.velocity[j]),
+                    "t {t}: joint {j} velocity {}",
+                    v[j]
+                );
+                assert!(
+                    !over(a[j], b.acceleration[j]),
+                    "t {t}: joint {j} acc {}",
+                    a[j]
+                );
+                if k > 0 {
+                    assert!(
+                        !over((q[j] - pq[j]) / dt, b.velocity[j]),
+                        "t {t}: joint {j} step"
+                    );
+                    assert!(
+                        !over((v[j] - pv[j]) / dt, b.acceleration[j]),
+                        "t {t}: dv {j}"
+                    );
+                    let jerk = (a[j] - pa[j]) / dt;
+                    assert!(!over(jerk, b.jerk[j]), "t {t}: joint {j} jerk {jerk}");
+                }
+            }
+            let d = polyline_distance(rows, &q);
+            assert!(d <= tol * (1.0 + 1e-9), "t {t}: {d} rad from the polyline");
+            assert!(
+                d <= path.deviation() * (1.0 + 1e-9) + 1e-12,
+                "t {t}: {d} above the bound"
+            );
+            if done {
+                return (t, q, v);
+            }
+            (pq, pv, pa) = (q, v, a);
+            k += 1;
+            assert!(k < 100_000, "the path never ended");
+        }
+    }
+
+    #[test]
+    fn a_gently_turning_path_is_blended_inside_the_tube_and_limits_and_beats_resting() {
+        let (b, rows, tol) = (free_bounds(), arc_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = FreePath::new();
+        let start = row_of(&rows[0], 2);
+        // the same chords passed at rest at every corner (`carry` rests every corner)
+        let rest = path
+            .prepare(&start, &rows, &b, tol, &mut gen, true)
+            .unwrap();
+        assert_eq!(path.blends(), 0);
+        let segments = path.segments();
+        let d = path
+            .prepare(&start, &rows, &b, tol, &mut gen, false)
+            .unwrap();
+        assert_eq!(path.segments(), segments, "the same chords");
+        assert!(segments > 3, "{segments} chords: the arc needs several");
+        assert!(path.blends() > 0, "no corner blended");
+        // (8 % here: the blends turn at constant speed with half the acceleration and a third
+        // of the jerk kept for a stop on them)
+        assert!(d < 0.95 * rest, "blended {d} s against {rest} s at rest");
+        let (t, q, v) = run_checked(&mut path, &mut gen, &rows, &b, tol, None);
+        assert!(
+            (t - d).abs() <= 1e-3 + 1e-9,
+            "ended at {t} s, parameterised {d} s"
+        );
+        let end = rows.last().unwrap();
+        assert!((q[0] - end[0]).abs() < 1e-9 && (q[1] - end[1]).abs() < 1e-9);
+        assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_stop_anywhere_on_a_blended_path_stays_in_the_tube_and_limits_and_ends_at_rest() {
+        let (b, rows, tol) = (free_bounds(), arc_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = FreePath::new();
+        let start = row_of(&rows[0], 2);
+        let d = path
+            .prepare(&start, &rows, &b, tol, &mut gen, false)
+            .unwrap();
+        // every 7 ms: on lines and on blends, accelerating, cruising and braking
+        let mut at = 0.0;
+        while at < d {
+            path.prepare(&start, &rows, &b, tol, &mut gen, false)
+                .unwrap();
+            let (t, _, v) = run_checked(&mut path, &mut gen, &rows, &b, tol, Some(at));
+            assert!(
+                v[0].abs() < 1e-9 && v[1].abs() < 1e-9,
+                "stop at {at}: still moving"
+            );
+            assert!(
+                t <= d + 1e-3,
+                "stop at {at} ended at {t}, after the motion's {d}"
+            );
+            at += 7e-3;
+        }
+    }
+
+    #[test]
+    fn a_sharp_corner_in_a_narrow_tube_is_passed_at_rest() {
+        let b = free_bounds();
+        let rows: Vec<[f64; PLAN_ROW_LEN]> = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]
+            .iter()
+            .map(|p| {
+                let mut r = [0.0; PLAN_ROW_LEN];
+                r[..2].copy_from_slice(p);
+                r
+            })
+            .collect();
+        let mut gen = Generator::new();
+        let mut path = FreePath::new();
+        path.prepare(&row_of(&rows[0], 2), &rows, &b, 0.01, &mut gen, false)
+            .unwrap();
+        // a 90 degree turn within 5 mrad allows well under 0.3 rad/s through the blend, which
+        // costs more time than it saves
+        assert_eq!((path.segments(), path.blends()), (2, 0));
+        run_checked(&mut path, &mut gen, &rows, &b, 0.01, None);
     }
 }

@@ -1,7 +1,9 @@
 //! Jerk-limited one-dimensional profiles with `rsruckig` (pure Rust, `Ruckig<1>` on the stack,
 //! allocation-free once built): the executor times every motion as a profile on one path
-//! parameter (the position along a straight segment, or the chair angle), so that all joints stay
-//! on their path, and stops with a profile on the same parameter.
+//! parameter (the position along a straight segment, the parameter of a corner blend, or the
+//! chair angle), so that all joints stay on their path, and stops with a profile on the same
+//! parameter. [`velocity_change_distance`] and [`stop_speed`] are the closed forms the free-arm
+//! path uses to choose its corner speeds before it asks ruckig for the profiles.
 
 use rsruckig::prelude::*;
 
@@ -42,6 +44,13 @@ impl Profile {
     /// Duration (s).
     pub fn duration(&self) -> f64 {
         self.traj.get_duration()
+    }
+
+    /// Lowest and highest position the profile passes through (exact: from its constant-jerk
+    /// phases, not sampled).
+    pub fn extrema(&mut self) -> (f64, f64) {
+        let b = self.traj.get_position_extrema()[0];
+        (b.min, b.max)
     }
 
     /// The state at time `t` (clamped to `[0, duration]`; past the end the profile rests).
@@ -129,6 +138,34 @@ impl Generator {
         self.calculate(out)
     }
 
+    /// Time-optimal profile from position 0 at velocity `v0` to position `length` at velocity
+    /// `v1` (both within `[0, v]`), at zero acceleration at both ends, within the limits.
+    pub fn state_to_state(
+        &mut self,
+        length: f64,
+        (v0, v1): (f64, f64),
+        (v, a, j): (f64, f64, f64),
+        out: &mut Profile,
+    ) -> Result<f64, ProfileError> {
+        if !(length.is_finite() && length >= 0.0) {
+            return Err(ProfileError("length must be finite and not negative"));
+        }
+        self.limits(v, a, j)?;
+        if !((0.0..=v).contains(&v0) && (0.0..=v).contains(&v1)) {
+            return Err(ProfileError(
+                "boundary velocities must lie in [0, max velocity]",
+            ));
+        }
+        self.input.control_interface = ControlInterface::Position;
+        self.input.current_position[0] = 0.0;
+        self.input.current_velocity[0] = v0;
+        self.input.current_acceleration[0] = 0.0;
+        self.input.target_position[0] = length;
+        self.input.target_velocity[0] = v1;
+        self.input.target_acceleration[0] = 0.0;
+        self.calculate(out)
+    }
+
     /// The time-optimal stop to zero velocity and acceleration from state `(p, v, a)`, within
     /// the limits (velocity control interface: the position ends wherever the stop takes it).
     pub fn stop(
@@ -159,6 +196,46 @@ impl Generator {
     }
 }
 
+/// Time of the fastest change of velocity by `dv` (>= 0) from zero acceleration to zero
+/// acceleration within acceleration `a` and jerk `j`.
+fn velocity_change_time(dv: f64, a: f64, j: f64) -> f64 {
+    if dv >= a * a / j {
+        dv / a + a / j
+    } else {
+        2.0 * (dv / j).sqrt()
+    }
+}
+
+/// Shortest distance over which a monotone motion changes its velocity from `v0 >= 0` to
+/// `v1 >= 0` (zero acceleration at both ends) within acceleration `a` and jerk `j`. The fastest
+/// change (jerk at its limit, then acceleration, then jerk back) has a velocity curve
+/// point-symmetric about its middle, so it covers `(v0 + v1) / 2` times its duration. No
+/// forward motion covers less: a detour through a lower speed `m` adds
+/// `(v0^2 - m^2) / a + m a / j > 0` (concave in `m`, positive at both ends), a detour through a
+/// higher speed adds distance too, and more distance can always be covered by speeding up in
+/// between. A state-to-state profile over a length at least this long therefore exists
+/// without reversing (the path checks ruckig's answer with [`Profile::extrema`] anyway).
+pub fn velocity_change_distance(v0: f64, v1: f64, a: f64, j: f64) -> f64 {
+    0.5 * (v0 + v1) * velocity_change_time((v1 - v0).abs(), a, j)
+}
+
+/// Highest speed from which the time-optimal stop (at zero acceleration, within acceleration
+/// `a` and jerk `j`) comes to rest within `distance` (the inverse of
+/// `velocity_change_distance(c, 0, a, j)`).
+pub fn stop_speed(distance: f64, a: f64, j: f64) -> f64 {
+    if distance.is_nan() || distance <= 0.0 {
+        return 0.0;
+    }
+    // below a^2/j the stop never reaches full deceleration: d = c^(3/2) / sqrt(j)
+    let c = (distance * distance * j).cbrt();
+    if c < a * a / j {
+        return c;
+    }
+    // else d = c^2 / (2a) + c a / (2j)
+    let b = a * a / j;
+    0.5 * (-b + (b * b + 8.0 * a * distance).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,5 +263,45 @@ mod tests {
         let end = p.at(d);
         assert!(end.v.abs() < 1e-12 && end.a.abs() < 1e-12);
         assert!(end.p > 0.3);
+    }
+
+    #[test]
+    fn the_closed_forms_match_ruckig() {
+        let mut g = Generator::new();
+        let mut p = Profile::default();
+        let (v, a, j) = (3.0, 6.0, 60.0);
+        for &(v0, v1) in &[(0.0, 2.0), (0.5, 2.9), (2.5, 0.2), (1.0, 1.05), (0.0, 0.3)] {
+            let d = velocity_change_distance(v0, v1, a, j);
+            // over that length the profile is the velocity change alone, monotone (a hair
+            // longer: at the exact boundary ruckig can miss the profile and return a slower one,
+            // which is why the path keeps a margin)
+            let d = d * (1.0 + 1e-9);
+            let t = g.state_to_state(d, (v0, v1), (v, a, j), &mut p).unwrap();
+            let expect = velocity_change_time((v1 - v0).abs(), a, j);
+            assert!(
+                (t - expect).abs() < 1e-6,
+                "{v0} -> {v1}: {t} s, closed form {expect} s"
+            );
+            let (lo, hi) = p.extrema();
+            assert!(lo >= -1e-9 && hi <= d + 1e-9, "{lo} {hi} outside [0, {d}]");
+            // longer than that, the time-optimal profile still stays between the ends
+            g.state_to_state(1.5 * d, (v0, v1), (v, a, j), &mut p)
+                .unwrap();
+            let (lo, hi) = p.extrema();
+            assert!(
+                lo >= -1e-9 && hi <= 1.5 * d + 1e-9,
+                "{v0} -> {v1}: [{lo}, {hi}]"
+            );
+        }
+        for &c in &[0.05, 0.3, 1.0, 2.5] {
+            let d = velocity_change_distance(c, 0.0, a, j);
+            assert!((stop_speed(d, a, j) - c).abs() < 1e-9 * c.max(1.0));
+            g.stop(0.0, c, 0.0, (v, a, j), &mut p).unwrap();
+            let end = p.at(p.duration()).p;
+            assert!(
+                (end - d).abs() < 1e-9,
+                "stop from {c} covers {end}, closed form {d}"
+            );
+        }
     }
 }
