@@ -4,7 +4,10 @@
 //!   in-process plant with the virtual clock: cycle compute time of `Executor::cycle` over the
 //!   whole fold, allocations per cycle (a counting global allocator), and the execution time
 //!   `duration_s` against `lower_bound_s`, every path segment at its joints' URDF velocity
-//!   limit (no acceleration phase, which nothing can beat) plus the gripper settle times.
+//!   limit (no acceleration phase, which nothing can beat) plus the gripper settle times, and
+//!   `rest_bound_s`, tighter and still unbeatable: the arms rest at the plan's ends, after each
+//!   grasp and before each release, and between two rests each joint needs at least its
+//!   time-optimal rest-to-rest profile over its net displacement.
 //! * The same executor and plant on the monotonic clock at the configured period (1 kHz) for
 //!   `--seconds`, with the optional real-time set-up (SCHED_FIFO at `--priority`, mlockall,
 //!   pre-faulted stack, timer slack 1 ns, CPU wake-up latency 0 through `/dev/cpu_dma_latency`,
@@ -142,6 +145,14 @@ struct Fold {
     settle_s: f64,
     /// Motion only: (duration - settle) / (bound - settle).
     motion_ratio: f64,
+    /// A tighter bound nothing can beat either: the arms are at rest at the plan's start and
+    /// end, after each grasp (the gripper closes) and before each release (it opens), and
+    /// between two such rests each joint needs at least its time-optimal rest-to-rest time
+    /// for its net displacement; per stretch between rests the larger of that and the
+    /// velocity bound, plus the settle times (s).
+    rest_bound_s: f64,
+    /// duration_s / rest_bound_s.
+    rest_ratio: f64,
     chair_fallbacks: u32,
     compute_p50_us: f64,
     compute_p99_us: f64,
@@ -300,8 +311,17 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     let mut motion = 0.0;
     let mut settle = 0.0;
     let mut per_step = Vec::new();
+    let mut rest_bound = 0.0;
+    // the first row of the current stretch between two rests, and its velocity bound
+    let mut stretch_start: Option<&[f64]> = None;
+    let mut stretch_motion = 0.0;
+    let mut gen = executor::profile::Generator::new();
+    let mut scratch = executor::profile::Profile::default();
     for (s, st) in w.plan.steps().iter().enumerate() {
         let rows: Vec<&[f64]> = w.plan.step_rows(s).into_iter().flatten().collect();
+        if rows.is_empty() {
+            bail!("step {s} of the fold has no rows");
+        }
         let mut step_bound = 0.0;
         for r in rows.windows(2) {
             step_bound += ids
@@ -310,11 +330,38 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
                 .map(|(k, &i)| (r[1][k] - r[0][k]).abs() / limits.velocity[i as usize])
                 .fold(0.0, f64::max);
         }
+        stretch_motion += step_bound;
         if matches!(st.kind(), Some(StepKind::Grasp | StepKind::Release)) {
             settle += w.config.gripper.settle_s;
             step_bound += w.config.gripper.settle_s;
+            rest_bound += w.config.gripper.settle_s;
         }
         motion += step_bound;
+        // the arms rest after a grasp, before a release and at the end of the plan
+        let next = w.plan.steps().get(s + 1).and_then(|n| n.kind());
+        if st.kind() == Some(StepKind::Grasp) || next == Some(StepKind::Release) || next.is_none() {
+            let first = stretch_start.take().unwrap_or(rows[0]);
+            let last = rows[rows.len() - 1];
+            let mut joint_bound: f64 = 0.0;
+            for (k, &i) in ids.iter().enumerate() {
+                let i = i as usize;
+                let travel = (last[k] - first[k]).abs();
+                if travel > 0.0 {
+                    let t = gen.rest_to_rest(
+                        travel,
+                        limits.velocity[i],
+                        limits.acceleration[i],
+                        limits.jerk[i],
+                        &mut scratch,
+                    )?;
+                    joint_bound = joint_bound.max(t);
+                }
+            }
+            rest_bound += joint_bound.max(stretch_motion);
+            stretch_motion = 0.0;
+        } else if stretch_start.is_none() {
+            stretch_start = Some(rows[0]);
+        }
         per_step.push(StepFigures {
             kind: match st.kind() {
                 Some(StepKind::Grasp) => "grasp",
@@ -341,6 +388,8 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
         ratio: duration / bound,
         settle_s: settle,
         motion_ratio: (duration - settle) / motion,
+        rest_bound_s: rest_bound,
+        rest_ratio: duration / rest_bound,
         chair_fallbacks: exec.chair_fallbacks(),
         compute_p50_us: q.p50_us,
         compute_p99_us: q.p99_us,
@@ -599,8 +648,8 @@ pub fn run_bench_executor(a: &BenchExecutorArgs) -> anyhow::Result<ExitCode> {
     } else {
         let f = &report.fold;
         println!(
-            "fold: {:.2} s executed vs {:.2} s bound (ratio {:.2}, motion only {:.2}); compute p50 {:.1} us p99 {:.1} us max {:.1} us; {} allocations per cycle",
-            f.duration_s, f.lower_bound_s, f.ratio, f.motion_ratio, f.compute_p50_us, f.compute_p99_us, f.compute_max_us, f.allocations_per_cycle
+            "fold: {:.2} s executed vs {:.2} s bound (ratio {:.2}, motion only {:.2}; against the rest-to-rest bound {:.2} s: {:.2}); compute p50 {:.1} us p99 {:.1} us max {:.1} us; {} allocations per cycle",
+            f.duration_s, f.lower_bound_s, f.ratio, f.motion_ratio, f.rest_bound_s, f.rest_ratio, f.compute_p50_us, f.compute_p99_us, f.compute_max_us, f.allocations_per_cycle
         );
         for (name, c) in [
             ("unloaded", Some(&report.unloaded)),
