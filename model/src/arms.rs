@@ -11,6 +11,7 @@
 use serde::Deserialize;
 use thiserror::Error;
 
+use crate::collision::{Allowances, Part};
 use crate::kinematics::Chain;
 use crate::tree::{JointKind, LinkId, RobotModel};
 use crate::ModelError;
@@ -87,7 +88,9 @@ pub struct Arm {
     spec: ArmSpec,
     chain: Chain,
     hand_links: Vec<LinkId>,
+    base: LinkId,
     tip: LinkId,
+    shoulder: LinkId,
     gripper_variable: usize,
 }
 
@@ -146,11 +149,28 @@ impl ArmSpec {
         if chain.variable_indices().contains(&gripper_variable) {
             return Err(gripper("is one of the arm's chain joints".into()));
         }
+        // The shoulder: the link the chain's first moving joint carries (a point that joint's
+        // motion does not move, for a cheap reach test from the base).
+        let path = robot.path(base, tip).map_err(model)?;
+        let shoulder = path
+            .iter()
+            .map(|j| &robot.joints()[j.0])
+            .find(|j| j.kind != JointKind::Fixed)
+            .map(|j| j.child)
+            .ok_or_else(|| ArmError::Layout {
+                arm: self.name.clone(),
+                what: format!(
+                    "no moving joint between base `{}` and tip `{}`",
+                    self.base, self.tip
+                ),
+            })?;
         Ok(Arm {
             spec: self.clone(),
             chain,
             hand_links,
+            base,
             tip,
+            shoulder,
             gripper_variable,
         })
     }
@@ -214,6 +234,17 @@ impl Arm {
         self.tip
     }
 
+    /// The chain's base link (IK targets are poses in its frame).
+    pub fn base(&self) -> LinkId {
+        self.base
+    }
+
+    /// The link the chain's first moving joint carries (for the PR2, the shoulder pan link):
+    /// its origin stays put whatever that joint does, so reach is measured from it.
+    pub fn shoulder(&self) -> LinkId {
+        self.shoulder
+    }
+
     /// The hand's links: its root and every link below it.
     pub fn hand_links(&self) -> &[LinkId] {
         &self.hand_links
@@ -222,6 +253,14 @@ impl Arm {
     /// Whether `link` is part of the hand.
     pub fn is_hand_link(&self, link: LinkId) -> bool {
         self.hand_links.contains(&link)
+    }
+
+    /// Lets the hand touch `object_link` (an object link it holds, or is approaching or
+    /// leaving): every hand link against it.
+    pub fn allow_hand_contact(&self, object_link: LinkId, allow: &mut Allowances) {
+        for &l in &self.hand_links {
+            allow.allow(Part::Robot(l), Part::Object(object_link));
+        }
     }
 
     /// The robot variables of the arm's chain, base to tip.
@@ -246,6 +285,16 @@ impl Arm {
             / (self.spec.gripper_open - self.spec.gripper_closed);
         s.clamp(0.0, 1.0) * self.spec.max_opening
     }
+}
+
+/// The allowances of a set of grasps: each arm's hand may touch the object link it holds (the
+/// one place that says which robot links may touch a held link).
+pub fn grasp_allowances<'a>(holds: impl IntoIterator<Item = (&'a Arm, LinkId)>) -> Allowances {
+    let mut allow = Allowances::none();
+    for (arm, link) in holds {
+        arm.allow_hand_contact(link, &mut allow);
+    }
+    allow
 }
 
 #[cfg(test)]
@@ -290,8 +339,15 @@ mod tests {
             robot.variables()[arm.gripper_variable()].name,
             "l_gripper_l_finger_joint"
         );
+        assert_eq!(robot.link_name(arm.shoulder()), "l_shoulder_pan_link");
+        assert_eq!(robot.link_name(arm.base()), "torso_lift_link");
         assert!((arm.opening(arm.gripper_value(0.03)) - 0.03).abs() < 1e-12);
         assert_eq!(arm.gripper_value(1.0), 0.548);
+        let allow = grasp_allowances([(&arm, LinkId(0))]);
+        for &l in arm.hand_links() {
+            assert!(allow.allows(Part::Object(LinkId(0)), Part::Robot(l)));
+        }
+        assert!(!allow.allows(Part::Object(LinkId(0)), Part::Robot(arm.base())));
     }
 
     #[test]

@@ -16,7 +16,7 @@
 //! description = "top bar from above"                     # optional
 //! ```
 //!
-//! Each grasp is the pose of the PR2 gripper tool frame (`X_gripper_tool_frame`) in the frame of
+//! Each grasp is the pose of the gripper's tool frame (the arm's `tip` in the scene) in the frame of
 //! its link at the moment the object is held: the tool frame's +x axis points out of the palm
 //! (the approach direction), the fingers close along its y axis, and for a grasp around a tube
 //! the tube runs along its z axis. Orientations use the URDF convention

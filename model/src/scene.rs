@@ -10,11 +10,22 @@
 //! ```toml
 //! [robot]
 //! urdf = "pr2.urdf"
-//! torso_lift = 0.2                      # fixed torso_lift_joint value used for planning (m)
+//! torso_joint = "torso_lift_joint"      # the joint held fixed while planning
+//! torso_lift = 0.2                      # its value (m)
 //! base_pose = { xyz = [0, 0, 0], rpy = [0, 0, 0] }   # base_footprint in the world; optional
 //!
 //! [robot.rest]                          # rest joint state: joint name = value (rad or m)
-//! r_shoulder_pan_joint = -0.5
+//! r_elbow_flex_joint = -0.5
+//!
+//! [[robot.arms]]                        # one per arm, in gripper order (crate::arms::ArmSpec)
+//! name = "left"
+//! base = "torso"                       # the chain's base link (IK targets are in its frame)
+//! tip = "l_tool"                        # the tool frame (grasp poses are its poses)
+//! hand = "l_palm"                       # the hand: this link and every link below it
+//! gripper_joint = "l_finger_joint"
+//! gripper_open = 0.548
+//! gripper_closed = 0.0
+//! max_opening = 0.09
 //!
 //! [chair]
 //! urdf = "folding_chair.urdf"
@@ -157,7 +168,9 @@ pub struct RobotSection {
     pub urdf: PathBuf,
     /// Pose of the robot's root (`base_footprint`) in the world frame.
     pub base_pose: Isometry3<f64>,
-    /// The fixed `torso_lift_joint` value used for planning (m).
+    /// The joint held fixed while planning (the PR2's torso lift).
+    pub torso_joint: String,
+    /// The value [`RobotSection::torso_joint`] is held at while planning (m or rad).
     pub torso_lift: f64,
     /// Rest joint state, joint name to value (rad or m); joints not listed rest at 0.
     pub rest: BTreeMap<String, f64>,
@@ -242,6 +255,7 @@ struct RawRobot {
     urdf: PathBuf,
     #[serde(default)]
     base_pose: Option<RawPose>,
+    torso_joint: String,
     torso_lift: f64,
     #[serde(default)]
     rest: BTreeMap<String, f64>,
@@ -386,8 +400,9 @@ impl Ctx<'_> {
 }
 
 impl Scene {
-    /// The robot's rest joint vector: the scene's rest posture, with the torso (when the robot
-    /// has `torso_lift_joint`) at its planning value, and every other variable at 0. A rest
+    /// The robot's rest joint vector: the scene's rest posture, with the torso joint
+    /// ([`RobotSection::torso_joint`], which the robot must have) at its planning value, and
+    /// every other variable at 0. A rest
     /// entry that names no variable of `robot` is an error naming it, a value off its joint's
     /// limits (a continuous joint's limits being [`ranges::ANGLE`]) an error naming both.
     pub fn rest_configuration(
@@ -407,9 +422,7 @@ impl Scene {
         }
         let mut q = robot
             .configuration_from_named(self.robot.rest.iter().map(|(k, v)| (k.as_str(), *v)))?;
-        if let Ok(i) = robot.variable_index("torso_lift_joint") {
-            q[i] = self.robot.torso_lift;
-        }
+        q[robot.variable_index(&self.robot.torso_joint)?] = self.robot.torso_lift;
         robot.check_configuration(&q)?;
         Ok(q)
     }
@@ -459,6 +472,10 @@ impl Scene {
             base_pose: match &raw.robot.base_pose {
                 Some(p) => cx.pose("robot.base_pose", p)?,
                 None => Isometry3::identity(),
+            },
+            torso_joint: {
+                cx.non_empty("robot.torso_joint", &raw.robot.torso_joint)?;
+                raw.robot.torso_joint
             },
             torso_lift: cx.finite("robot.torso_lift", raw.robot.torso_lift)?,
             rest: raw.robot.rest,
@@ -565,6 +582,7 @@ mod tests {
     const SCENE: &str = r#"
         [robot]
         urdf = "pr2.urdf"
+        torso_joint = "torso_lift_joint"
         torso_lift = 0.2
         [robot.rest]
         r_elbow_flex_joint = -1.5
@@ -639,6 +657,7 @@ mod tests {
         let text = r#"
             [robot]
             urdf = "pr2.urdf"
+            torso_joint = "torso_lift_joint"
             torso_lift = 0.0
             base_pose = { xyz = [1.0, 2.0, 0.0], rpy = [0.0, 0.0, 0.5] }
             [chair]

@@ -40,6 +40,9 @@ pub struct IkBenchArgs {
     /// Robot URDF.
     #[arg(long, default_value = "assets/pr2.urdf")]
     robot: PathBuf,
+    /// Scene file whose arms (`[[robot.arms]]`) are the chains measured.
+    #[arg(long, default_value = "assets/scene.toml")]
+    scene: PathBuf,
     /// Targets per arm.
     #[arg(long, default_value_t = 1000, value_parser = crate::output::positive_count)]
     targets: usize,
@@ -148,16 +151,23 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
                 .map_err(|e| anyhow::anyhow!("k crate cannot load {}: {e}", a.robot.display()))?,
         )
     };
+    let scene = model::scene::Scene::from_file(&a.scene)
+        .with_context(|| format!("loading scene {}", a.scene.display()))?;
+    let scene_arms = model::arms::resolve_arms(&scene.robot.arms, &robot)
+        .with_context(|| format!("the arms of {}", a.scene.display()))?;
     let mut arms = Vec::new();
     let mut all_times = Vec::new();
     let mut all_ok = 0usize;
     let mut k_times_all = Vec::new();
     let mut k_ok_all = 0usize;
-    for arm in ["r", "l"] {
-        let tip = format!("{arm}_gripper_tool_frame");
-        let chain = robot.chain("torso_lift_link", &tip)?;
+    for scene_arm in &scene_arms {
+        let arm = scene_arm.name();
+        let chain = scene_arm.chain().clone();
+        let tip = chain.tip().to_string();
         let solver = IkSolver::new(chain.clone(), config);
-        let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ arm.as_bytes()[0] as u64);
+        // seeded by the name's first byte (for the PR2's arms the same seeds as `r` and `l`)
+        let first_byte = arm.as_bytes().first().copied().unwrap_or(0);
+        let mut rng = ChaCha8Rng::seed_from_u64(a.seed ^ first_byte as u64);
         let cases: Vec<_> = (0..a.targets)
             .map(|_| {
                 let q = chain.random_configuration(&mut rng);
@@ -202,8 +212,7 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
                 let figs = bench_k(
                     kr,
                     &robot,
-                    arm,
-                    &tip,
+                    &chain,
                     &cases,
                     &same_tolerance,
                     &mut kt,
@@ -213,7 +222,7 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
                 k_ok_all += kok;
                 let defaults = k::JacobianIkSolver::default();
                 let (mut dt, mut dok) = (Vec::new(), 0usize);
-                let dfigs = bench_k(kr, &robot, arm, &tip, &cases, &defaults, &mut dt, &mut dok)?;
+                let dfigs = bench_k(kr, &robot, &chain, &cases, &defaults, &mut dt, &mut dok)?;
                 (Some(figs), Some(dfigs))
             }
             None => (None, None),
@@ -221,7 +230,7 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
         let ratio = k_fig.as_ref().map(|k| k.median_us / msp.median_us);
         arms.push(ArmFigures {
             arm: arm.into(),
-            chain: format!("torso_lift_link -> {tip}"),
+            chain: format!("{} -> {tip}", chain.base()),
             dof: chain.dof(),
             msp,
             k: k_fig,
@@ -275,29 +284,30 @@ fn bench_ik(a: &IkBenchArgs) -> anyhow::Result<ExitCode> {
 fn bench_k(
     kr: &k::Chain<f64>,
     robot: &RobotModel,
-    arm: &str,
-    tip: &str,
+    chain: &model::Chain,
     cases: &[(nalgebra::Isometry3<f64>, Vec<f64>)],
     solver: &k::JacobianIkSolver<f64>,
     times: &mut Vec<f64>,
     ok: &mut usize,
 ) -> anyhow::Result<SolverFigures> {
     use k::InverseKinematicsSolver;
+    let tip = chain.tip();
     let end = kr
         .find_link(tip)
         .ok_or_else(|| anyhow::anyhow!("k: no link {tip}"))?;
+    let first_joint = chain
+        .variable_names()
+        .first()
+        .context("the arm's chain has no joint")?;
     let first = kr
-        .find(&format!("{arm}_shoulder_pan_joint"))
-        .ok_or_else(|| anyhow::anyhow!("k: no joint {arm}_shoulder_pan_joint"))?;
+        .find(first_joint)
+        .ok_or_else(|| anyhow::anyhow!("k: no joint {first_joint}"))?;
     // The arm's first joint hangs from the torso, outside the serial chain: k needs the whole
     // tree's transforms cached once before it can update the arm alone.
     kr.update_transforms();
     let serial = k::SerialChain::from_end_to_root(end, first);
-    // k works in its root frame; our targets are in torso_lift_link at the zero torso.
-    let torso = robot.link_pose(
-        &robot.zero_configuration(),
-        robot.link_id("torso_lift_link")?,
-    )?;
+    // k works in its root frame; our targets are in the chain's base at the zero torso.
+    let torso = robot.link_pose(&robot.zero_configuration(), robot.link_id(chain.base())?)?;
     let mut ok_times = Vec::new();
     for (target, seed) in cases {
         let world = torso * target;
@@ -337,7 +347,9 @@ struct SceneModels {
     chair: RobotModel,
     robot_base: nalgebra::Isometry3<f64>,
     chair_pose: nalgebra::Isometry3<f64>,
+    torso_joint: String,
     torso_lift: f64,
+    arms: Vec<model::arms::Arm>,
 }
 
 fn load_scene(path: &PathBuf) -> anyhow::Result<SceneModels> {
@@ -347,12 +359,16 @@ fn load_scene(path: &PathBuf) -> anyhow::Result<SceneModels> {
         .with_context(|| format!("loading {}", scene.robot.urdf.display()))?;
     let chair = RobotModel::from_urdf_file(&scene.chair.urdf)
         .with_context(|| format!("loading {}", scene.chair.urdf.display()))?;
+    let arms = model::arms::resolve_arms(&scene.robot.arms, &robot)
+        .with_context(|| format!("the arms of {}", path.display()))?;
     Ok(SceneModels {
         robot,
         chair,
         robot_base: scene.robot.base_pose,
         chair_pose: scene.chair.pose,
+        torso_joint: scene.robot.torso_joint,
         torso_lift: scene.robot.torso_lift,
+        arms,
     })
 }
 
@@ -371,8 +387,13 @@ fn time_batches(batches: usize, batch: usize, mut f: impl FnMut(usize)) -> f64 {
 
 fn bench_fk(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
     let s = load_scene(&a.scene)?;
-    let r = s.robot.chain("torso_lift_link", "r_gripper_tool_frame")?;
-    let l = s.robot.chain("torso_lift_link", "l_gripper_tool_frame")?;
+    let [l, r] = match &s.arms[..] {
+        [l, r] => [l.chain(), r.chain()],
+        other => anyhow::bail!(
+            "the FK benchmark needs two arms, the scene has {}",
+            other.len()
+        ),
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let n = a.states.max(1);
     let qs: Vec<(Vec<f64>, Vec<f64>)> = (0..n)
@@ -420,7 +441,7 @@ fn bench_fk(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
 
 fn bench_collision(a: &ModelBenchArgs) -> anyhow::Result<ExitCode> {
     let s = load_scene(&a.scene)?;
-    let torso = s.robot.variable_index("torso_lift_joint")?;
+    let torso = s.robot.variable_index(&s.torso_joint)?;
     let make = || {
         CollisionWorld::new(
             s.robot.clone(),

@@ -231,7 +231,7 @@ pub fn report(
             p.steps
                 .iter()
                 .map(|s| StepJson {
-                    kind: s.kind.chair_name(),
+                    kind: planner::chair::step_name(s.kind),
                     arm: s.arm.clone(),
                     grasp: s.grasp.clone(),
                     chair_from: s.object_from.first().copied().unwrap_or(f64::NAN),

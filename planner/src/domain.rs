@@ -8,7 +8,7 @@
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::plan::PlanStep;
+use crate::plan::{PlanStep, StepKind};
 use crate::stance::{GraspId, Stance, Switch};
 use crate::state::{StateKey, WorldState};
 use crate::store::Sample;
@@ -104,6 +104,12 @@ pub trait Domain {
 
     /// Name of a grasp.
     fn grasp_name(&self, grasp: GraspId) -> String;
+
+    /// The domain's name for a kind of step (in plans shown to people and in JSON output).
+    /// The default is the kind's generic name ([`StepKind::generic_name`]).
+    fn step_name(&self, kind: StepKind) -> &'static str {
+        kind.generic_name()
+    }
 
     /// Check that a start state is valid and that the goal is not plainly impossible (for
     /// example outside the joint range); the error names the problem.

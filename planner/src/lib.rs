@@ -8,31 +8,39 @@
 //!
 //! The crate has two layers:
 //!
-//! * a generic core that knows nothing of chairs: [`stance`] (per-gripper attachments and
-//!   adjacency), [`state`] (world states and their keys), [`store`] (sampled world states
-//!   indexed by stance intersection, capped), [`domain`] (the trait a domain implements:
-//!   successors, intersection samplers, `reachable`, heuristic), [`search`] (BFS and A*) and
-//!   [`mod@plan`] (the output);
-//! * domains: [`chair`], the PR2 and the folding chair (IK, collisions through `model`,
-//!   free-arm paths with RRT-Connect, closed-chain steps), and [`toy`], the paper's 1-D
-//!   robot-and-cart world, which proves the core generic;
-//! * [`validate`], an independent replay of a chair plan through `model`.
+//! * a generic core that knows nothing of chairs (the modules directly under `src/`):
+//!   [`stance`] (per-gripper attachments and adjacency), [`state`] (world states and their
+//!   keys), [`store`] (sampled world states indexed by stance intersection, capped),
+//!   [`domain`] (the trait a domain implements: successors, intersection samplers,
+//!   `reachable`, heuristic), [`search`] (BFS and A*), [`motion`] (joint-space interpolation,
+//!   path certification at a stated motion bound, RRT-Connect: the motion planning every
+//!   domain uses), [`mod@plan`] (the output) and [`wire`] (the plan as an `ipc_types` message);
+//! * domains, under [`domains`] (`src/domains/`): [`domains::chair`], the PR2 and the folding
+//!   chair (IK, collisions through `model`, free-arm paths, closed-chain steps), and
+//!   [`domains::cart`], the paper's 1-D robot-and-cart world, which proves the core generic;
+//!   each names its own steps;
+//! * [`validate`], an independent replay of a chair plan through `model` (it shares no
+//!   planner code: its own collision pairs, its own motion resolution, its own interpolation).
 //!
 //! Method, heuristic and measured figures: `docs/PLANNER.md`.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod chair;
 pub mod domain;
+pub mod domains;
+pub mod motion;
 pub mod plan;
 pub mod search;
 pub mod stance;
 pub mod state;
 pub mod store;
-pub mod toy;
 pub mod validate;
 pub mod wire;
+
+/// The chair domain at its old path (`planner::chair`), which the executor, the simulator and
+/// the CLI import.
+pub use domains::chair;
 
 pub use domain::{Action, Candidate, Counters, Domain, RequestError};
 pub use plan::{Plan, PlanStep, StepKind};

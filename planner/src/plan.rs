@@ -17,18 +17,20 @@ pub enum StepKind {
     /// A free arm moves along `path` (for example to a goal posture); nothing is grasped.
     MoveArm,
     /// The object's joint moves (a closed-chain step: two grippers hold the two links the
-    /// joint connects, and both arms follow `path`). For the chair this is `move_chair`.
+    /// joint connects, and both arms follow `path`). A domain names it in its own words
+    /// ([`crate::Domain::step_name`]).
     MoveObject,
 }
 
 impl StepKind {
-    /// The name used in JSON output, with the chair's word for an object move.
-    pub fn chair_name(self) -> &'static str {
+    /// The kind's generic name (`grasp`, `release`, `move_arm`, `move_object`); a domain may
+    /// name its steps otherwise ([`crate::Domain::step_name`]).
+    pub fn generic_name(self) -> &'static str {
         match self {
             StepKind::Grasp => "grasp",
             StepKind::Release => "release",
             StepKind::MoveArm => "move_arm",
-            StepKind::MoveObject => "move_chair",
+            StepKind::MoveObject => "move_object",
         }
     }
 }
@@ -57,6 +59,31 @@ pub struct PlanStep {
 }
 
 impl PlanStep {
+    /// A step of `kind` by `gripper` (its index and name; none for an object move), taking or
+    /// releasing `grasp` (its index and name), moving the object from `object_from` to
+    /// `object_to` along `path`.
+    pub fn new(
+        kind: StepKind,
+        gripper: Option<(usize, String)>,
+        grasp: Option<(u32, String)>,
+        object_from: Vec<f64>,
+        object_to: Vec<f64>,
+        path: Vec<Vec<f64>>,
+    ) -> PlanStep {
+        let (gripper, arm) = gripper.unzip();
+        let (grasp_id, grasp) = grasp.unzip();
+        PlanStep {
+            kind,
+            gripper,
+            arm,
+            grasp,
+            grasp_id,
+            object_from,
+            object_to,
+            path,
+        }
+    }
+
     /// Number of points in the path.
     pub fn path_len(&self) -> usize {
         self.path.len()

@@ -20,8 +20,9 @@
 //! chair against the floor, which it stands on). It does not read the planner's
 //! allowed-collision matrix, its motion checker or its allowances beyond the grasp contact.
 
+use model::arms::Arm;
 use model::collision::{Allowances, CollisionWorld, Part};
-use model::{Chain, LinkId};
+use model::LinkId;
 use nalgebra::Isometry3;
 use serde::Serialize;
 
@@ -98,20 +99,26 @@ pub enum ValidationError {
     /// The plan names a joint the robot or the chair does not have.
     #[error("plan names joint `{0}`, which the model does not have")]
     UnknownJoint(String),
-    /// The plan names a gripper other than `left` / `right`.
-    #[error("plan names gripper `{0}`; expected left or right")]
-    UnknownGripper(String),
+    /// The plan names a gripper that is not one of the setup's arms.
+    #[error("plan names gripper `{gripper}`; the arms are {known}")]
+    UnknownGripper {
+        /// The name in the plan.
+        gripper: String,
+        /// The setup's arm names.
+        known: String,
+    },
 }
-
-const PREFIX: [&str; ARMS] = ["l", "r"];
 
 struct Replay<'a> {
     setup: &'a ChairSetup,
     cfg: ValidationConfig,
     world: CollisionWorld,
-    chains: Vec<Chain>,
-    gripper_links: Vec<Vec<LinkId>>,
-    torso_pose: Isometry3<f64>,
+    /// The arms as the scene describes them (chains, hands), gripper order.
+    arms: &'a [Arm],
+    /// Per arm: its chain base's pose in the robot's root frame.
+    base_poses: Vec<Isometry3<f64>>,
+    /// Per arm and plan robot column: whether the column is one of that arm's joints.
+    arm_columns: Vec<Vec<bool>>,
     robot_map: Vec<usize>,
     q_full: Vec<f64>,
     moving_pairs: Vec<(LinkId, LinkId)>,
@@ -135,11 +142,12 @@ impl Replay<'_> {
     ) -> Option<(f64, f64)> {
         let (link, pose) = self.grasp(grasp)?;
         let link_pose = self.setup.chair.link_pose(&[theta], link).ok()?;
-        let target = self.torso_pose.inverse() * self.setup.chair_pose * link_pose * pose;
-        let mut q = vec![0.0; self.chains[arm].dof()];
+        let target = self.base_poses[arm].inverse() * self.setup.chair_pose * link_pose * pose;
+        let chain = self.arms[arm].chain();
+        let mut q = vec![0.0; chain.dof()];
         let full = self.full(robot_row);
-        self.chains[arm].extract(&full, &mut q);
-        let tool = self.chains[arm].fk(&q);
+        chain.extract(&full, &mut q);
+        let tool = chain.fk(&q);
         Some((
             (tool.translation.vector - target.translation.vector).norm(),
             tool.rotation.angle_to(&target.rotation),
@@ -166,7 +174,11 @@ pub fn validate_chair_plan(
 ) -> Result<ValidationReport, ValidationError> {
     let robot = &setup.robot;
     let q_full = setup.base_configuration();
-    let torso_pose = robot.link_pose(&q_full, robot.link_id("torso_lift_link")?)?;
+    let arms = &setup.arms[..];
+    let base_poses = arms
+        .iter()
+        .map(|a| robot.link_pose(&q_full, a.base()))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut robot_map = Vec::new();
     for n in &plan.robot_joints {
         robot_map.push(
@@ -179,25 +191,23 @@ pub fn validate_chair_plan(
     {
         return Err(ValidationError::UnknownJoint(plan.object_joints.join(",")));
     }
-    let mut chains = Vec::new();
-    let mut gripper_links = Vec::new();
-    for p in PREFIX {
-        chains.push(robot.chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))?);
-        gripper_links.push(
-            robot
-                .links()
-                .iter()
-                .enumerate()
-                .filter(|(_, l)| l.name.starts_with(&format!("{p}_gripper")))
-                .map(|(k, _)| LinkId(k))
-                .collect(),
-        );
-    }
     for g in &plan.grippers {
-        if g != "left" && g != "right" {
-            return Err(ValidationError::UnknownGripper(g.clone()));
+        if !arms.iter().any(|a| a.name() == g) {
+            return Err(ValidationError::UnknownGripper {
+                gripper: g.clone(),
+                known: arms.iter().map(|a| a.name()).collect::<Vec<_>>().join(", "),
+            });
         }
     }
+    let arm_columns = arms
+        .iter()
+        .map(|a| {
+            robot_map
+                .iter()
+                .map(|v| a.joint_variables().contains(v))
+                .collect()
+        })
+        .collect();
     let world = validator_world(setup)?;
     let chair = &setup.chair;
     let moving_pairs = chair.moving_link_pairs();
@@ -212,9 +222,9 @@ pub fn validate_chair_plan(
         setup,
         cfg: *cfg,
         world,
-        chains,
-        gripper_links,
-        torso_pose,
+        arms,
+        base_poses,
+        arm_columns,
         robot_map,
         q_full,
         moving_pairs,
@@ -372,9 +382,8 @@ impl Replay<'_> {
                             ));
                         }
                         if let Some(a) = arm {
-                            let moved = plan.robot_joints.iter().enumerate().any(|(k, n)| {
-                                !n.starts_with(&format!("{}_", PREFIX[a]))
-                                    && (prev[k] - row[k]).abs() > 1e-9
+                            let moved = (0..nr).any(|k| {
+                                !self.arm_columns[a][k] && (prev[k] - row[k]).abs() > 1e-9
                             });
                             if moved && ri > 0 {
                                 rep.error(format!(
@@ -481,9 +490,7 @@ impl Replay<'_> {
             let mut allow = Allowances::none();
             for (arm, held) in holding.iter().enumerate() {
                 if let Some((l, _)) = held.as_deref().and_then(|g| self.grasp(g)) {
-                    for &gl in &self.gripper_links[arm] {
-                        allow.allow(Part::Robot(gl), Part::Object(l));
-                    }
+                    self.arms[arm].allow_hand_contact(l, &mut allow);
                 }
             }
             for (arm, released) in last_released.iter().enumerate() {
@@ -497,9 +504,7 @@ impl Replay<'_> {
                         (self.grasp(g), self.residual(arm, g, theta, &p[..nr]))
                     {
                         if pos < self.cfg.approach_zone {
-                            for &gl in &self.gripper_links[arm] {
-                                allow.allow(Part::Robot(gl), Part::Object(l));
-                            }
+                            self.arms[arm].allow_hand_contact(l, &mut allow);
                         }
                     }
                 }

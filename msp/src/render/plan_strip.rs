@@ -28,7 +28,7 @@ fn step_labels(plan: &Plan, i: usize) -> [String; 2] {
         format!(
             "{}. {} {} {}",
             i + 1,
-            s.kind.chair_name(),
+            planner::chair::step_name(s.kind),
             s.arm.as_deref().unwrap_or("both"),
             s.grasp.as_deref().unwrap_or("-")
         ),

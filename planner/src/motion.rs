@@ -1,5 +1,9 @@
-//! Free-arm paths: straight joint-space segments certified by conservative advancement, and
-//! RRT-Connect when the straight line is blocked.
+//! The core's motion planning, used by every domain: joint-space interpolation at a stated
+//! resolution ([`intervals`], [`lerp_into`], [`densify_into`]), segment checks at a stated
+//! resolution ([`segment_free`]) and certified by conservative advancement
+//! ([`segment_certified`]), and RRT-Connect when a straight segment is blocked
+//! ([`rrt_connect`]). It knows nothing of robots: a domain supplies the checks as closures.
+//! (The validator does not use it: it interpolates and steps at its own resolution.)
 //!
 //! The motion guarantee: along a straight joint-space segment no point of any link moves
 //! further than the segment's motion bound (`model::motion::MotionBound`: each joint's change

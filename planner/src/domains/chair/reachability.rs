@@ -6,9 +6,9 @@ use nalgebra::{Isometry3, Translation3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::free_path::{densify_into, rrt_connect, segment_certified_at};
-use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
+use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
+use crate::motion::{densify_into, rrt_connect, segment_certified_at};
 use crate::stance::{GraspId, Stance};
 use crate::state::WorldState;
 use crate::store::Sample;
@@ -92,15 +92,12 @@ impl ChairDomain {
             extra,
         ];
         if !self.allowance_cache.contains_key(&key) {
-            let mut a = Allowances::none();
-            for (arm, g) in key.iter().flatten() {
-                if let Some(link) = self.grasp_link(*g) {
-                    for &l in &self.arms[*arm].gripper_links {
-                        a.allow(Part::Robot(l), Part::Object(link));
-                    }
-                }
-            }
-            self.allowance_cache.insert(key, a);
+            let holds = key
+                .iter()
+                .flatten()
+                .filter_map(|&(arm, g)| Some((&self.arms[arm].spec, self.grasp_link(g)?)));
+            let allow = model::arms::grasp_allowances(holds);
+            self.allowance_cache.insert(key, allow);
         }
         &self.allowance_cache[&key]
     }
@@ -265,7 +262,7 @@ impl ChairDomain {
         if sols.is_empty() {
             self.note_failure(format!(
                 "IK: the {} arm cannot reach grasp {} at {:.2} rad",
-                ARM_NAMES[arm],
+                self.setup.arm_name(arm),
                 self.grasp_name_of(g),
                 theta
             ));
@@ -348,7 +345,7 @@ impl ChairDomain {
                 let msg = format!(
                     "collision: grasp {} by the {} arm at {:.2} rad hits {} with {}",
                     self.grasp_name_of(g),
-                    ARM_NAMES[arm],
+                    self.setup.arm_name(arm),
                     theta,
                     self.world.part_name(a),
                     self.world.part_name(b)
@@ -507,7 +504,7 @@ impl ChairDomain {
 
     /// Whether arm `arm` can move in a straight joint line from `a` to `b` (the rest of the
     /// state as in `base`), certified by conservative advancement (the motion guarantee of
-    /// [`super::free_path`]).
+    /// [`crate::motion`]).
     pub(crate) fn arm_segment_free(
         &mut self,
         base: &WorldState,
@@ -533,7 +530,7 @@ impl ChairDomain {
             self.collides_moving(&full, theta, &stance, extra, Some(arm), counters)
                 .is_none()
         };
-        if !super::free_path::segment_free(a, b, coarse, &mut buf, &mut blocked) {
+        if !crate::motion::segment_free(a, b, coarse, &mut buf, &mut blocked) {
             return false;
         }
         let check = self.opts.free_path.motion;

@@ -1,6 +1,6 @@
-//! The paper's 1-D toy world, a second domain on the same core.
+//! The paper's 1-D robot-and-cart world, a second domain on the same core.
 //!
-//! A robot (a point) and a cart (an interval of width [`ToyWorld::cart_width`]) live on a
+//! A robot (a point) and a cart (an interval of width [`CartWorld::cart_width`]) live on a
 //! line. The robot can attach to the cart's left or right handle (one gripper, two grasps)
 //! when it stands next to that handle; attached, it pushes or pulls the cart to one of a set of
 //! candidate positions (a discretisation of the line plus the cart's goal); it must then detach
@@ -24,7 +24,7 @@ const HANDLES: [GraspId; 2] = [0, 1];
 
 /// The 1-D world and its goal.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ToyWorld {
+pub struct CartWorld {
     /// Lower end of the line.
     pub lo: f64,
     /// Upper end of the line.
@@ -44,10 +44,10 @@ pub struct ToyWorld {
     candidates: Vec<f64>,
 }
 
-impl ToyWorld {
+impl CartWorld {
     /// A world on `[lo, hi]` with a cart of width 1 and `cart_positions` candidate positions.
     pub fn new(lo: f64, hi: f64, cart_positions: usize, cart_goal: f64, robot_goal: f64) -> Self {
-        let mut w = ToyWorld {
+        let mut w = CartWorld {
             lo,
             hi,
             walls: Vec::new(),
@@ -117,15 +117,12 @@ impl ToyWorld {
             && !(lo < cart + half - EPS && hi > cart - half + EPS)
     }
 
+    /// The straight path of robot and cart, one row (robot, cart) per `resolution` of the
+    /// larger change.
     fn path(&self, r0: f64, r1: f64, c0: f64, c1: f64) -> Vec<Vec<f64>> {
-        let d = (r1 - r0).abs().max((c1 - c0).abs());
-        let n = ((d / self.resolution).ceil() as usize).max(1);
-        (0..=n)
-            .map(|i| {
-                let t = i as f64 / n as f64;
-                vec![r0 + (r1 - r0) * t, c0 + (c1 - c0) * t]
-            })
-            .collect()
+        let mut rows = vec![vec![r0, c0]];
+        crate::motion::densify_into(&[r0, c0], &[r1, c1], self.resolution, &mut rows);
+        rows
     }
 
     fn qkey(x: f64) -> u64 {
@@ -148,25 +145,23 @@ impl ToyWorld {
         c0: f64,
         c1: f64,
     ) -> PlanStep {
-        PlanStep {
+        PlanStep::new(
             kind,
-            gripper: (kind != StepKind::MoveObject).then_some(0),
-            arm: (kind != StepKind::MoveObject).then(|| "robot".to_string()),
-            grasp: grasp.map(|g| self.grasp_name(g)),
-            grasp_id: grasp,
-            object_from: vec![c0],
-            object_to: vec![c1],
+            (kind != StepKind::MoveObject).then(|| (0, "robot".to_string())),
+            grasp.map(|g| (g, self.grasp_name(g))),
+            vec![c0],
+            vec![c1],
             path,
-        }
+        )
     }
 }
 
-impl ToyWorld {
+impl CartWorld {
     fn check(&self, start: &WorldState) -> Result<(), String> {
         let half = self.cart_width / 2.0;
         if start.robot.len() != 1 || start.object.len() != 1 || start.stance.grippers() != 1 {
             return Err(
-                "the toy world has one robot variable, one cart variable, one gripper".into(),
+                "the cart world has one robot variable, one cart variable, one gripper".into(),
             );
         }
         let (r, c) = (start.robot[0], start.object[0]);
@@ -195,7 +190,7 @@ impl ToyWorld {
     }
 }
 
-impl Domain for ToyWorld {
+impl Domain for CartWorld {
     fn grippers(&self) -> usize {
         1
     }
@@ -210,6 +205,13 @@ impl Domain for ToyWorld {
 
     fn object_joint_names(&self) -> Vec<String> {
         vec!["cart_x".into()]
+    }
+
+    fn step_name(&self, kind: StepKind) -> &'static str {
+        match kind {
+            StepKind::MoveObject => "move_cart",
+            other => other.generic_name(),
+        }
     }
 
     fn grasp_name(&self, grasp: GraspId) -> String {
@@ -457,9 +459,9 @@ mod tests {
     #[test]
     fn bfs_and_astar_find_attach_push_detach_go() {
         for n in [5, 11, 41] {
-            let mut bfs_world = ToyWorld::new(0.0, 10.0, n, 7.3, 1.0);
+            let mut bfs_world = CartWorld::new(0.0, 10.0, n, 7.3, 1.0);
             let mut astar_world = bfs_world.clone();
-            let start = ToyWorld::start(0.0, 3.0);
+            let start = CartWorld::start(0.0, 3.0);
             let b = plan(&mut bfs_world, start.clone(), &cfg(SearchKind::Bfs));
             let a = plan(&mut astar_world, start, &cfg(SearchKind::AStar));
             let expected = vec![
@@ -492,16 +494,16 @@ mod tests {
     #[test]
     fn pulling_needs_the_far_handle_and_a_detour_is_impossible() {
         // robot right of the cart, cart goal to the left: the robot takes the right handle
-        let mut w = ToyWorld::new(0.0, 10.0, 11, 2.0, 9.0);
-        let o = plan(&mut w, ToyWorld::start(8.0, 5.0), &cfg(SearchKind::AStar));
+        let mut w = CartWorld::new(0.0, 10.0, 11, 2.0, 9.0);
+        let o = plan(&mut w, CartWorld::start(8.0, 5.0), &cfg(SearchKind::AStar));
         assert!(o.found(), "{:?}", o.failure);
         assert_eq!(
             o.plan.unwrap().steps[0].grasp.as_deref(),
             Some("right_handle")
         );
         // robot left of the cart, its goal right of the cart's goal: it can never pass the cart
-        let mut w = ToyWorld::new(0.0, 10.0, 11, 7.0, 9.0);
-        let o = plan(&mut w, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        let mut w = CartWorld::new(0.0, 10.0, 11, 7.0, 9.0);
+        let o = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
         assert!(!o.found());
         assert!(matches!(o.failure, Some(Failure::Exhausted(_))));
     }
@@ -509,8 +511,8 @@ mod tests {
     #[test]
     fn wall_makes_goal_unreachable_with_reason_and_stats() {
         for kind in [SearchKind::Bfs, SearchKind::AStar] {
-            let mut w = ToyWorld::new(0.0, 10.0, 11, 8.0, 1.0).with_wall(6.0, 6.2);
-            let o = plan(&mut w, ToyWorld::start(0.0, 3.0), &cfg(kind));
+            let mut w = CartWorld::new(0.0, 10.0, 11, 8.0, 1.0).with_wall(6.0, 6.2);
+            let o = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(kind));
             assert!(!o.found());
             assert!(
                 matches!(o.failure, Some(Failure::Exhausted(_))),
@@ -524,8 +526,8 @@ mod tests {
 
     #[test]
     fn goal_off_the_line_is_an_invalid_request() {
-        let mut w = ToyWorld::new(0.0, 10.0, 11, 12.0, 1.0);
-        let o = plan(&mut w, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::AStar));
+        let mut w = CartWorld::new(0.0, 10.0, 11, 12.0, 1.0);
+        let o = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::AStar));
         assert!(!o.found());
         match o.failure {
             Some(Failure::InvalidRequest(r)) => assert!(r.contains("cart goal"), "{r}"),
@@ -535,10 +537,10 @@ mod tests {
 
     #[test]
     fn search_is_deterministic() {
-        let mut w1 = ToyWorld::new(0.0, 10.0, 21, 7.3, 1.0);
+        let mut w1 = CartWorld::new(0.0, 10.0, 21, 7.3, 1.0);
         let mut w2 = w1.clone();
-        let a = plan(&mut w1, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
-        let b = plan(&mut w2, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        let a = plan(&mut w1, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        let b = plan(&mut w2, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
         assert_eq!(a.plan, b.plan);
         assert_eq!(a.stats.expanded, b.stats.expanded);
     }

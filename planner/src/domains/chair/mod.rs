@@ -1,19 +1,19 @@
 //! The chair domain: a two-armed PR2 folds or unfolds a folding chair.
 //!
-//! * Grippers: 0 = left arm, 1 = right arm (chains `torso_lift_link` to
-//!   `{l,r}_gripper_tool_frame`, 7 variables each, torso held at the scene's planning value).
-//!   The robot state is the 14 arm variables, left then right.
+//! * Grippers: the scene's two arms (`[[robot.arms]]`, read as `model::arms::Arm`), in the
+//!   scene's order (for the PR2: left, right), 7 chain variables each, both chains from the same
+//!   base link, the torso joint held at the scene's planning value. The robot state is the 14
+//!   arm variables, first arm then second.
 //! * Object: the chair's independent variable (`seat_joint`; the leg frame is its mimic).
 //!   Candidate chair angles are a discretisation of the joint range plus the goal.
 //! * Grasps: the grasp set's poses of the gripper tool frame in a chair link's frame.
 //! * A grasp is feasible when IK reaches it ([`reachability`]) and the world state is free of
 //!   collisions (parry3d through `model::collision`, the gripper being allowed to touch the link
 //!   it holds). Free-arm motion goes through a pre-grasp pose backed off along the gripper's
-//!   approach axis ([`free_path`]); the chair moves only in a closed-chain step
+//!   approach axis ([`reachability`], through [`crate::motion`]); the chair moves only in a closed-chain step
 //!   ([`closed_chain`]) while the two grippers hold two links joined by a moving joint.
 
 pub mod closed_chain;
-pub mod free_path;
 pub mod parallel;
 pub mod reachability;
 
@@ -31,7 +31,7 @@ use crate::stance::{Attachment, GraspId, Stance, Switch};
 use crate::state::{StateKey, WorldState};
 use crate::store::Sample;
 
-pub use free_path::FreePathConfig;
+pub use crate::motion::{FreePathConfig, MotionCheck};
 
 /// Number of arms (grippers) of the chair domain.
 pub const ARMS: usize = 2;
@@ -39,8 +39,6 @@ pub const ARMS: usize = 2;
 pub const ARM_DOF: usize = 7;
 /// Width of the robot state (both arms).
 pub const ROBOT_DOF: usize = ARMS * ARM_DOF;
-const ARM_NAMES: [&str; ARMS] = ["left", "right"];
-const ARM_PREFIX: [&str; ARMS] = ["l", "r"];
 const TAG_MOVE_CHAIR: u32 = 0;
 /// Heuristic value of a state from which the goal cannot be reached.
 pub const UNREACHABLE_H: u32 = 1_000_000;
@@ -68,10 +66,19 @@ pub enum ChairError {
     #[error("rest posture of the {arm} arm has {got} values, expected {ARM_DOF}")]
     RestLength {
         /// The arm.
-        arm: &'static str,
+        arm: String,
         /// Its length.
         got: usize,
     },
+    /// The scene's arms do not fit the robot.
+    #[error("arms: {0}")]
+    Arm(#[from] model::arms::ArmError),
+    /// The scene does not describe the two arms the domain plans for, of [`ARM_DOF`] joints
+    /// each, from one base link.
+    #[error(
+        "the chair domain needs {ARMS} arms of {ARM_DOF} chain joints from one base link: {0}"
+    )]
+    ArmLayout(String),
     /// No grasps.
     #[error("the grasp set is empty")]
     NoGrasps,
@@ -108,8 +115,12 @@ pub struct ChairSetup {
     pub robot_base: Isometry3<f64>,
     /// The chair's root (back) pose in the robot's root frame.
     pub chair_pose: Isometry3<f64>,
-    /// Torso lift value held during planning (m).
+    /// The robot joint held fixed during planning (the scene's `torso_joint`).
+    pub torso_joint: String,
+    /// Its value during planning (the scene's `torso_lift`).
     pub torso: f64,
+    /// The arms, in gripper order (the scene's `[[robot.arms]]`).
+    pub arms: Vec<model::arms::Arm>,
     /// Rest posture of each arm (left, right), chain variable order.
     pub rest: [Vec<f64>; ARMS],
     /// The grasp set.
@@ -136,10 +147,16 @@ impl ChairSetup {
     /// at 0 (arm joints are filled in by whoever plans or replays them).
     pub fn base_configuration(&self) -> Vec<f64> {
         let mut q = self.robot.zero_configuration();
-        if let Ok(i) = self.robot.variable_index("torso_lift_joint") {
+        // [`ChairSetup::load`] checked that the robot has the torso joint
+        if let Ok(i) = self.robot.variable_index(&self.torso_joint) {
             q[i] = self.torso;
         }
         q
+    }
+
+    /// The name of arm (gripper) `i`, or `?` for an index past the arms.
+    pub fn arm_name(&self, i: usize) -> &str {
+        self.arms.get(i).map_or("?", |a| a.name())
     }
 
     /// The planner's collision world of this setup: the robot at its base pose, the chair at
@@ -181,13 +198,30 @@ impl ChairSetup {
         let names: Vec<&str> = chair.links().iter().map(|l| l.name.as_str()).collect();
         set.validate_links(&names)?;
         let rest_q = scene.rest_configuration(&robot)?;
+        let arms = model::arms::resolve_arms(&scene.robot.arms, &robot)?;
+        if arms.len() != ARMS {
+            return Err(ChairError::ArmLayout(format!(
+                "the scene describes {}",
+                arms.len()
+            )));
+        }
         let mut rest: [Vec<f64>; ARMS] = [vec![0.0; ARM_DOF], vec![0.0; ARM_DOF]];
-        for (i, r) in rest.iter_mut().enumerate() {
-            let chain = robot.chain(
-                "torso_lift_link",
-                &format!("{}_gripper_tool_frame", ARM_PREFIX[i]),
-            )?;
-            chain.extract(&rest_q, r);
+        for (r, arm) in rest.iter_mut().zip(&arms) {
+            if arm.chain().dof() != ARM_DOF {
+                return Err(ChairError::ArmLayout(format!(
+                    "arm `{}` has {}",
+                    arm.name(),
+                    arm.chain().dof()
+                )));
+            }
+            arm.chain().extract(&rest_q, r);
+        }
+        if arms[0].base() != arms[1].base() {
+            return Err(ChairError::ArmLayout(format!(
+                "arms `{}` and `{}` start from different links",
+                arms[0].name(),
+                arms[1].name()
+            )));
         }
         let grasps = set
             .iter()
@@ -202,7 +236,9 @@ impl ChairSetup {
             chair,
             robot_base: scene.robot.base_pose,
             chair_pose: scene.chair.pose,
+            torso_joint: scene.robot.torso_joint,
             torso: scene.robot.torso_lift,
+            arms,
             rest,
             grasps,
         })
@@ -261,10 +297,11 @@ impl Default for ChairConfig {
 /// One arm's kinematics.
 #[derive(Clone, Debug)]
 pub(crate) struct Arm {
+    /// The arm as the scene describes it (name, chain, hand).
+    pub(crate) spec: model::arms::Arm,
     pub(crate) chain: Chain,
     pub(crate) sample_ik: IkSolver,
     pub(crate) track_ik: IkSolver,
-    pub(crate) gripper_links: Vec<LinkId>,
     /// Shoulder position in the torso frame (for a cheap reach test).
     pub(crate) shoulder: nalgebra::Vector3<f64>,
     pub(crate) lower: Vec<f64>,
@@ -333,6 +370,15 @@ impl std::fmt::Debug for ChairDomain {
     }
 }
 
+/// The chair domain's name for a kind of step: an object move is `move_chair`, the others
+/// keep their generic names.
+pub fn step_name(kind: StepKind) -> &'static str {
+    match kind {
+        StepKind::MoveObject => "move_chair",
+        other => other.generic_name(),
+    }
+}
+
 /// `theta`, or the limit it lies within [`ANGLE_EPS`] of.
 fn snap_to_limits(theta: f64, lower: f64, upper: f64) -> f64 {
     if (theta - lower).abs() <= ANGLE_EPS {
@@ -377,10 +423,19 @@ impl ChairDomain {
                 "need at least 2 angles, a positive chain step and a positive jump limit".into(),
             ));
         }
+        if setup.arms.len() != ARMS
+            || setup.arms.iter().any(|a| a.chain().dof() != ARM_DOF)
+            || setup.arms[0].base() != setup.arms[1].base()
+        {
+            return Err(ChairError::ArmLayout(format!(
+                "the setup has {} arms",
+                setup.arms.len()
+            )));
+        }
         for (i, r) in setup.rest.iter().enumerate() {
             if r.len() != ARM_DOF {
                 return Err(ChairError::RestLength {
-                    arm: ARM_NAMES[i],
+                    arm: setup.arm_name(i).to_string(),
                     got: r.len(),
                 });
             }
@@ -402,12 +457,11 @@ impl ChairDomain {
         let chair_var = var.name.clone();
         let robot = &setup.robot;
         let mut q_full = setup.base_configuration();
-        let torso_link = robot.link_id("torso_lift_link")?;
-        let torso_pose = robot.link_pose(&q_full, torso_link)?;
+        // both chains start from this link (checked above): grasp targets are poses in its frame
+        let torso_pose = robot.link_pose(&q_full, setup.arms[0].base())?;
         let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
-        let mk_arm = |i: usize| -> Result<Arm, ChairError> {
-            let p = ARM_PREFIX[i];
-            let chain = robot.chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))?;
+        let arm_kinematics = |spec: &model::arms::Arm| -> Result<Arm, ChairError> {
+            let chain = spec.chain().clone();
             let sample_ik = IkSolver::new(
                 chain.clone(),
                 IkConfig {
@@ -423,15 +477,7 @@ impl ChairDomain {
                     ..IkConfig::default()
                 },
             );
-            let gripper_links = robot
-                .links()
-                .iter()
-                .enumerate()
-                .filter(|(_, l)| l.name.starts_with(&format!("{p}_gripper")))
-                .map(|(k, _)| LinkId(k))
-                .collect();
-            let shoulder_link = robot.link_id(&format!("{p}_shoulder_pan_link"))?;
-            let shoulder = (torso_pose.inverse() * robot.link_pose(&q_full, shoulder_link)?)
+            let shoulder = (torso_pose.inverse() * robot.link_pose(&q_full, spec.shoulder())?)
                 .translation
                 .vector;
             let lower = chain
@@ -447,16 +493,19 @@ impl ChairDomain {
                 .map(|(l, &c)| if c { std::f64::consts::PI } else { l.upper })
                 .collect();
             Ok(Arm {
+                spec: spec.clone(),
                 chain,
                 sample_ik,
                 track_ik,
-                gripper_links,
                 shoulder,
                 lower,
                 upper,
             })
         };
-        let arms = [mk_arm(0)?, mk_arm(1)?];
+        let arms = [
+            arm_kinematics(&setup.arms[0])?,
+            arm_kinematics(&setup.arms[1])?,
+        ];
         for (i, arm) in arms.iter().enumerate() {
             arm.chain.check(&setup.rest[i])?;
             arm.chain.insert(&setup.rest[i], &mut q_full);
@@ -634,11 +683,9 @@ impl ChairDomain {
         self.arms.get(arm).map(|a| &a.chain)
     }
 
-    /// The gripper links of one arm (allowed to touch the chair link it holds).
+    /// The hand links of one arm (allowed to touch the chair link it holds).
     pub fn gripper_links(&self, arm: usize) -> &[LinkId] {
-        self.arms
-            .get(arm)
-            .map_or(&[][..], |a| a.gripper_links.as_slice())
+        self.arms.get(arm).map_or(&[][..], |a| a.spec.hand_links())
     }
 
     /// The chair link of a grasp.
@@ -695,16 +742,14 @@ impl ChairDomain {
         to: f64,
         path: Vec<Vec<f64>>,
     ) -> PlanStep {
-        PlanStep {
+        PlanStep::new(
             kind,
-            gripper,
-            arm: gripper.map(|g| ARM_NAMES[g].to_string()),
-            grasp: grasp.map(|g| self.grasp_name(g)),
-            grasp_id: grasp,
-            object_from: vec![from],
-            object_to: vec![to],
+            gripper.map(|g| (g, self.setup.arm_name(g).to_string())),
+            grasp.map(|g| (g, self.grasp_name(g))),
+            vec![from],
+            vec![to],
             path,
-        }
+        )
     }
 }
 
@@ -745,13 +790,13 @@ impl ChairDomain {
             let q = &start.robot[i * ARM_DOF..(i + 1) * ARM_DOF];
             arm.chain
                 .check(q)
-                .map_err(|e| format!("start posture of the {} arm: {e}", ARM_NAMES[i]))?;
+                .map_err(|e| format!("start posture of the {} arm: {e}", arm.spec.name()))?;
         }
         for (i, g) in start.stance.held() {
             if g as usize >= self.setup.grasps.len() {
                 return Err(format!(
                     "start stance: the {} arm holds unknown grasp {g}",
-                    ARM_NAMES[i]
+                    self.setup.arm_name(i)
                 ));
             }
         }
@@ -830,7 +875,10 @@ impl Domain for ChairDomain {
     }
 
     fn gripper_names(&self) -> Vec<String> {
-        ARM_NAMES.iter().map(|s| s.to_string()).collect()
+        self.arms
+            .iter()
+            .map(|a| a.spec.name().to_string())
+            .collect()
     }
 
     fn robot_joint_names(&self) -> Vec<String> {
@@ -842,6 +890,10 @@ impl Domain for ChairDomain {
 
     fn object_joint_names(&self) -> Vec<String> {
         vec![self.chair_var.clone()]
+    }
+
+    fn step_name(&self, kind: StepKind) -> &'static str {
+        step_name(kind)
     }
 
     fn grasp_name(&self, grasp: GraspId) -> String {

@@ -14,7 +14,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
+use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::stance::Stance;
 use crate::state::WorldState;
@@ -50,7 +50,10 @@ impl ChairDomain {
         let mut rng = ChaCha8Rng::seed_from_u64(angle_key(theta));
         for arm in 0..ARMS {
             let Some(g) = stance.get(arm).grasp() else {
-                return Err(format!("the {} arm holds nothing", ARM_NAMES[arm]));
+                return Err(format!(
+                    "the {} arm holds nothing",
+                    self.setup.arm_name(arm)
+                ));
             };
             let seed = &prev[arm * ARM_DOF..(arm + 1) * ARM_DOF];
             let target = self
@@ -61,7 +64,7 @@ impl ChairDomain {
             let sol = a.track_ik.solve(&target, seed, &mut rng).map_err(|_| {
                 format!(
                     "IK: the {} arm loses grasp {} at {:.2} rad",
-                    ARM_NAMES[arm],
+                    self.setup.arm_name(arm),
                     self.grasp_name_of(g),
                     theta
                 )
@@ -75,7 +78,7 @@ impl ChairDomain {
             if jump > self.opts.max_jump {
                 return Err(format!(
                     "IK: the {} arm would jump {:.2} rad holding grasp {} at {:.2} rad",
-                    ARM_NAMES[arm],
+                    self.setup.arm_name(arm),
                     jump,
                     self.grasp_name_of(g),
                     theta
@@ -159,7 +162,7 @@ impl ChairDomain {
 
     /// Whether the straight segment between two closed-chain rows (14 arm values and the chair
     /// angle) is certified free by conservative advancement over every pair (the motion
-    /// guarantee of [`super::free_path`]).
+    /// guarantee of [`crate::motion`]).
     fn chain_segment_free(
         &mut self,
         stance: &Stance,
@@ -190,8 +193,7 @@ impl ChairDomain {
                 counters,
             )
         };
-        super::free_path::segment_certified_at(a, b, &check, total, &mut buf, &mut advance)
-            .is_some()
+        crate::motion::segment_certified_at(a, b, &check, total, &mut buf, &mut advance).is_some()
     }
 
     /// The closed-chain path from `from` to chair angle `target`: rows of 14 arm values and the

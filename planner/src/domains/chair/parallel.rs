@@ -145,7 +145,7 @@ impl ChairDomain {
                 if d.sols.is_empty() {
                     let msg = format!(
                         "IK: the {} arm cannot reach grasp {} at {:.2} rad",
-                        super::ARM_NAMES[j.arm],
+                        self.setup.arm_name(j.arm),
                         self.grasp_name_of(j.grasp),
                         theta
                     );
