@@ -60,7 +60,7 @@ impl ChairDomain {
                 .grasp_target(g, theta, 0.0)
                 .ok_or_else(|| format!("no target for grasp {g}"))?;
             counters.ik_calls += 1;
-            let a = &self.arms[arm];
+            let a = &self.arms.arms[arm];
             let sol = a.track_ik.solve(&target, seed, &mut rng).map_err(|_| {
                 format!(
                     "IK: the {} arm loses grasp {} at {:.2} rad",
@@ -89,8 +89,8 @@ impl ChairDomain {
         if let Some((a, b)) = self.collides(&row, theta, stance, None, counters) {
             return Err(format!(
                 "collision: {} with {} at {:.2} rad",
-                self.world.part_name(a),
-                self.world.part_name(b),
+                self.collision.world.part_name(a),
+                self.collision.world.part_name(b),
                 theta
             ));
         }
@@ -121,7 +121,7 @@ impl ChairDomain {
                 "collision: the motion from {:.2} to {:.2} rad cannot be certified ({})",
                 a[ROBOT_DOF],
                 b[ROBOT_DOF],
-                self.closest_text()
+                self.collision.closest_text()
             ))
         }
     }
@@ -171,17 +171,12 @@ impl ChairDomain {
         counters: &mut Counters,
     ) -> bool {
         let check = self.opts.free_path.motion;
-        let total: f64 = self
-            .weights
-            .iter()
-            .zip(a.iter().zip(b))
-            .map(|(w, (p, q))| w * (p - q).abs())
-            .sum();
-        let mut speeds = self.row_speeds(ARMS, a, b);
+        let total = self.collision.motion_bound(0..ROBOT_DOF + 1, a, b);
+        let mut speeds = self.collision.row_speeds(ARMS, a, b);
         let mut buf = vec![0.0; ROBOT_DOF + 1];
         // every pair whose distance the motion changes (the rest was checked at the ends)
         let mut advance = |q: &[f64], at: f64, max_t: f64| {
-            self.advance_moving(
+            self.collision.advance(
                 &q[..ROBOT_DOF],
                 q[ROBOT_DOF],
                 stance,

@@ -13,15 +13,17 @@
 //!   approach axis ([`reachability`], through [`crate::motion`]); the chair moves only in a closed-chain step
 //!   ([`closed_chain`]) while the two grippers hold two links joined by a moving joint.
 
+mod arms;
 pub mod closed_chain;
+mod collision;
 pub mod parallel;
 pub mod reachability;
+mod setup;
 
 use std::collections::HashMap;
 
-use model::collision::{Allowances, CollisionScratch, CollisionWorld, MovingParts, Part};
-use model::ik::{IkConfig, IkSolver};
-use model::{Chain, LinkId, RobotModel};
+use model::collision::CollisionWorld;
+use model::{Chain, LinkId};
 use nalgebra::Isometry3;
 use rand_chacha::ChaCha8Rng;
 
@@ -32,6 +34,7 @@ use crate::state::{StateKey, WorldState};
 use crate::store::Sample;
 
 pub use crate::motion::{FreePathConfig, MotionCheck};
+pub use setup::{ChairConfig, ChairError, ChairGrasp, ChairSetup, SetupPaths};
 
 /// Number of arms (grippers) of the chair domain.
 pub const ARMS: usize = 2;
@@ -45,269 +48,6 @@ pub const UNREACHABLE_H: u32 = 1_000_000;
 /// Tolerance on chair angles (rad) for "at the goal" and keys.
 pub const ANGLE_EPS: f64 = 1e-6;
 
-/// Errors setting up the chair domain.
-#[derive(Debug, thiserror::Error)]
-pub enum ChairError {
-    /// A model query failed (missing link or joint, bad chain).
-    #[error("model: {0}")]
-    Model(#[from] model::ModelError),
-    /// The chair model does not have exactly one independent variable.
-    #[error("the chair model must have exactly one independent joint variable, it has {0}")]
-    ChairDof(usize),
-    /// A grasp names a link the chair does not have.
-    #[error("grasp `{grasp}` is on link `{link}`, which the chair model does not have")]
-    UnknownGraspLink {
-        /// The grasp.
-        grasp: String,
-        /// The link.
-        link: String,
-    },
-    /// A rest posture has the wrong length.
-    #[error("rest posture of the {arm} arm has {got} values, expected {ARM_DOF}")]
-    RestLength {
-        /// The arm.
-        arm: String,
-        /// Its length.
-        got: usize,
-    },
-    /// The scene's arms do not fit the robot.
-    #[error("arms: {0}")]
-    Arm(#[from] model::arms::ArmError),
-    /// The scene does not describe the two arms the domain plans for, of [`ARM_DOF`] joints
-    /// each, from one base link.
-    #[error(
-        "the chair domain needs {ARMS} arms of {ARM_DOF} chain joints from one base link: {0}"
-    )]
-    ArmLayout(String),
-    /// No grasps.
-    #[error("the grasp set is empty")]
-    NoGrasps,
-    /// The scene file could not be loaded.
-    #[error("scene: {0}")]
-    Scene(#[from] model::scene::SceneError),
-    /// The grasp file could not be loaded.
-    #[error("grasps: {0}")]
-    Grasps(#[from] model::grasps::GraspError),
-    /// The option values are unusable.
-    #[error("bad option: {0}")]
-    BadOption(String),
-}
-
-/// One grasp on the chair.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ChairGrasp {
-    /// Its name.
-    pub name: String,
-    /// The chair link it is on.
-    pub link: String,
-    /// The gripper tool frame's pose in that link's frame.
-    pub pose: Isometry3<f64>,
-}
-
-/// Everything the chair domain is built from: models, where things are, grasps.
-#[derive(Clone, Debug)]
-pub struct ChairSetup {
-    /// The robot (PR2).
-    pub robot: RobotModel,
-    /// The chair.
-    pub chair: RobotModel,
-    /// The robot root's pose in the world frame (the floor is the world's `z = 0` plane).
-    pub robot_base: Isometry3<f64>,
-    /// The chair's root (back) pose in the robot's root frame.
-    pub chair_pose: Isometry3<f64>,
-    /// The robot joint held fixed during planning (the scene's `torso_joint`).
-    pub torso_joint: String,
-    /// Its value during planning (the scene's `torso_lift`).
-    pub torso: f64,
-    /// The arms, in gripper order (the scene's `[[robot.arms]]`).
-    pub arms: Vec<model::arms::Arm>,
-    /// Rest posture of each arm (left, right), chain variable order.
-    pub rest: [Vec<f64>; ARMS],
-    /// The grasp set.
-    pub grasps: Vec<ChairGrasp>,
-}
-
-/// Where the setup files are. `None` fields fall back to what the scene file names.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SetupPaths {
-    /// The scene file (robot base, torso value, rest postures, chair pose, default files).
-    pub scene: std::path::PathBuf,
-    /// Robot URDF instead of the scene's.
-    pub robot: Option<std::path::PathBuf>,
-    /// Chair URDF instead of the scene's.
-    pub object: Option<std::path::PathBuf>,
-    /// Grasp file instead of the scene's.
-    pub grasps: Option<std::path::PathBuf>,
-    /// Densify the grasp set (`GraspSet::densified(n)`), for the scaling benchmark.
-    pub densify: usize,
-}
-
-impl ChairSetup {
-    /// The robot's joint vector with the torso at its planning height and every other joint
-    /// at 0 (arm joints are filled in by whoever plans or replays them).
-    pub fn base_configuration(&self) -> Vec<f64> {
-        let mut q = self.robot.zero_configuration();
-        // [`ChairSetup::load`] checked that the robot has the torso joint
-        if let Ok(i) = self.robot.variable_index(&self.torso_joint) {
-            q[i] = self.torso;
-        }
-        q
-    }
-
-    /// The name of arm (gripper) `i`, or `?` for an index past the arms.
-    pub fn arm_name(&self, i: usize) -> &str {
-        self.arms.get(i).map_or("?", |a| a.name())
-    }
-
-    /// The planner's collision world of this setup: the robot at its base pose, the chair at
-    /// its pose, the floor, and the allowed-collision matrix (pairs that provably cannot touch,
-    /// and pairs in contact in every one of `acm_samples` random states, a fixed seed). The
-    /// validator builds its own world and does not use this one. The chair has no
-    /// floor-contact model (its back legs stand on the floor, its leg frame swings through it
-    /// when folding): chair-floor pairs are not checked.
-    pub fn collision_world(&self, acm_samples: usize) -> Result<CollisionWorld, model::ModelError> {
-        let mut world = CollisionWorld::new(
-            self.robot.clone(),
-            self.robot_base,
-            Some((self.chair.clone(), self.robot_base * self.chair_pose)),
-            true,
-        )?;
-        world.compute_allowed_collisions(acm_samples, 7);
-        for k in 0..self.chair.links().len() {
-            world.allow(
-                Part::Object(LinkId(k)),
-                Part::Floor,
-                model::collision::AllowReason::User,
-            );
-        }
-        Ok(world)
-    }
-
-    /// Load the setup from a scene file and the models and grasps it names (or the overrides).
-    pub fn load(paths: &SetupPaths) -> Result<ChairSetup, ChairError> {
-        let scene = model::scene::Scene::from_file(&paths.scene)?;
-        let robot_path = paths.robot.clone().unwrap_or(scene.robot.urdf.clone());
-        let chair_path = paths.object.clone().unwrap_or(scene.chair.urdf.clone());
-        let grasp_path = paths.grasps.clone().unwrap_or(scene.chair.grasps.clone());
-        let robot = RobotModel::from_urdf_file(&robot_path)?;
-        let chair = RobotModel::from_urdf_file(&chair_path)?;
-        let mut set = model::grasps::GraspSet::from_file(&grasp_path)?;
-        if paths.densify > 0 {
-            set = set.densified(paths.densify);
-        }
-        let names: Vec<&str> = chair.links().iter().map(|l| l.name.as_str()).collect();
-        set.validate_links(&names)?;
-        let rest_q = scene.rest_configuration(&robot)?;
-        let arms = model::arms::resolve_arms(&scene.robot.arms, &robot)?;
-        if arms.len() != ARMS {
-            return Err(ChairError::ArmLayout(format!(
-                "the scene describes {}",
-                arms.len()
-            )));
-        }
-        let mut rest: [Vec<f64>; ARMS] = [vec![0.0; ARM_DOF], vec![0.0; ARM_DOF]];
-        for (r, arm) in rest.iter_mut().zip(&arms) {
-            if arm.chain().dof() != ARM_DOF {
-                return Err(ChairError::ArmLayout(format!(
-                    "arm `{}` has {}",
-                    arm.name(),
-                    arm.chain().dof()
-                )));
-            }
-            arm.chain().extract(&rest_q, r);
-        }
-        if arms[0].base() != arms[1].base() {
-            return Err(ChairError::ArmLayout(format!(
-                "arms `{}` and `{}` start from different links",
-                arms[0].name(),
-                arms[1].name()
-            )));
-        }
-        let grasps = set
-            .iter()
-            .map(|g| ChairGrasp {
-                name: g.id.clone(),
-                link: g.link.clone(),
-                pose: g.pose,
-            })
-            .collect();
-        Ok(ChairSetup {
-            robot,
-            chair,
-            robot_base: scene.robot.base_pose,
-            chair_pose: scene.chair.pose,
-            torso_joint: scene.robot.torso_joint,
-            torso: scene.robot.torso_lift,
-            arms,
-            rest,
-            grasps,
-        })
-    }
-}
-
-/// Tuning of the chair domain.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ChairConfig {
-    /// Number of candidate chair angles spread over the joint range (the goal is added).
-    pub angles: usize,
-    /// Chair-angle step of the closed-chain interpolation (rad).
-    pub chain_step: f64,
-    /// Largest change of any arm joint between consecutive closed-chain points (rad).
-    pub max_jump: f64,
-    /// Pre-grasp distance, backed off along the tool frame's x axis (m).
-    pub approach: f64,
-    /// Free-arm path settings.
-    pub free_path: FreePathConfig,
-    /// IK solutions kept per arm, grasp and chair angle.
-    pub ik_solutions: usize,
-    /// Random restarts of IK when sampling a grasp.
-    pub ik_restarts: usize,
-    /// Require every gripper to have released at the goal.
-    pub release_at_goal: bool,
-    /// Samples for the always-in-contact part of the allowed-collision matrix (the other pairs
-    /// are skipped only when provably unable to touch).
-    pub acm_samples: usize,
-    /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
-    /// threads). The samples are the same as with one thread, so plans do not change.
-    pub threads: usize,
-    /// Lazy edge evaluation: certify a grasp step's transfer path (the long free-arm motion, and
-    /// RRT-Connect if it is blocked) and the motion between a closed-chain step's points only
-    /// once the step lies on a plan that reaches the goal.
-    pub lazy_paths: bool,
-}
-
-impl Default for ChairConfig {
-    fn default() -> Self {
-        ChairConfig {
-            angles: 16,
-            chain_step: 0.05,
-            max_jump: 0.35,
-            approach: 0.08,
-            free_path: FreePathConfig::default(),
-            ik_solutions: 2,
-            ik_restarts: 8,
-            release_at_goal: false,
-            acm_samples: 1000,
-            lazy_paths: true,
-            threads: 1,
-        }
-    }
-}
-
-/// One arm's kinematics.
-#[derive(Clone, Debug)]
-pub(crate) struct Arm {
-    /// The arm as the scene describes it (name, chain, hand).
-    pub(crate) spec: model::arms::Arm,
-    pub(crate) chain: Chain,
-    pub(crate) sample_ik: IkSolver,
-    pub(crate) track_ik: IkSolver,
-    /// Shoulder position in the torso frame (for a cheap reach test).
-    pub(crate) shoulder: nalgebra::Vector3<f64>,
-    pub(crate) lower: Vec<f64>,
-    pub(crate) upper: Vec<f64>,
-}
-
 /// Why closed-chain and grasp checks failed, for the failure report.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct FailureLog {
@@ -318,7 +58,11 @@ pub(crate) struct FailureLog {
     pub(crate) best: Option<(f64, f64, String)>,
 }
 
-/// The chair domain (implements [`Domain`]).
+/// The chair domain (implements [`Domain`]): the set-up it was built from, the task (goal,
+/// candidate angles, which grasps can end a move), and the parts that own their state: the
+/// arms ([`arms`]: kinematics, IK caches), the collision checks ([`collision`]: world,
+/// scratch, allowances) and the closed-chain sweeps ([`closed_chain`]). The free-arm steps
+/// (`reachable` for grasps and releases) are in [`reachability`].
 pub struct ChairDomain {
     pub(crate) setup: ChairSetup,
     pub(crate) opts: ChairConfig,
@@ -327,22 +71,17 @@ pub struct ChairDomain {
     /// Whether the chair joint is continuous (its range is then the request's start to goal).
     pub(crate) chair_continuous: bool,
     pub(crate) chair_var: String,
-    pub(crate) arms: [Arm; ARMS],
-    pub(crate) world: CollisionWorld,
-    pub(crate) scratch: CollisionScratch,
-    /// Per arm: the pairs whose distance changes when only that arm moves (paths of one arm);
-    /// at index [`ARMS`], those that change when both arms and the chair move (closed chain).
-    pub(crate) arm_pairs: [MovingParts; ARMS + 1],
-    pub(crate) q_full: Vec<f64>,
-    pub(crate) torso_from_chair: Isometry3<f64>,
+    /// The arms: kinematics and IK answers.
+    pub(crate) arms: arms::Arms,
+    /// The collision world and its queries.
+    pub(crate) collision: collision::Collisions,
+    /// The chair link of each grasp.
     pub(crate) grasp_link: Vec<LinkId>,
     /// Pairs of chair links (rigid groups) whose relative pose a joint changes.
     pub(crate) moving_pairs: Vec<(LinkId, LinkId)>,
     pub(crate) angles: Vec<f64>,
     pub(crate) grasp_ids: Vec<GraspId>,
-    pub(crate) allowance_cache: HashMap<[Option<(usize, GraspId)>; 3], Allowances>,
-    pub(crate) ik_cache: HashMap<(usize, GraspId, u64), Vec<Vec<f64>>>,
-    pub(crate) pregrasp_cache: HashMap<(usize, GraspId, u64, u64), Option<Vec<f64>>>,
+    /// The closed-chain moves computed so far.
     pub(crate) sweeps: HashMap<closed_chain::SweepKey, closed_chain::Sweep>,
     pub(crate) log: FailureLog,
     /// Per arm and grasp: whether the grasp IK sampler reaches it at the goal angle. A chair
@@ -351,13 +90,8 @@ pub struct ChairDomain {
     /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
     /// angle key, arm, grasp).
     pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
-    /// Per row column (14 arm values, the chair angle): metres any point of any link (robot or
-    /// chair) may move per unit change ([`model::motion::MotionBound`]).
-    pub(crate) weights: Vec<f64>,
     /// When the search gives up; sampling loops stop here too.
     pub(crate) deadline: Option<std::time::Instant>,
-    /// The closest pair of the last clearance query and its distance (for failure reports).
-    pub(crate) closest: Option<(Part, Part, f64)>,
 }
 
 impl std::fmt::Debug for ChairDomain {
@@ -455,58 +189,9 @@ impl ChairDomain {
             (var.limits.lower, var.limits.upper)
         };
         let chair_var = var.name.clone();
-        let robot = &setup.robot;
         let mut q_full = setup.base_configuration();
-        // both chains start from this link (checked above): grasp targets are poses in its frame
-        let torso_pose = robot.link_pose(&q_full, setup.arms[0].base())?;
-        let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
-        let arm_kinematics = |spec: &model::arms::Arm| -> Result<Arm, ChairError> {
-            let chain = spec.chain().clone();
-            let sample_ik = IkSolver::new(
-                chain.clone(),
-                IkConfig {
-                    max_restarts: opts.ik_restarts,
-                    ..IkConfig::default()
-                },
-            );
-            let track_ik = IkSolver::new(
-                chain.clone(),
-                IkConfig {
-                    max_restarts: 0,
-                    max_iterations: 40,
-                    ..IkConfig::default()
-                },
-            );
-            let shoulder = (torso_pose.inverse() * robot.link_pose(&q_full, spec.shoulder())?)
-                .translation
-                .vector;
-            let lower = chain
-                .limits()
-                .iter()
-                .zip(chain.continuous())
-                .map(|(l, &c)| if c { -std::f64::consts::PI } else { l.lower })
-                .collect();
-            let upper = chain
-                .limits()
-                .iter()
-                .zip(chain.continuous())
-                .map(|(l, &c)| if c { std::f64::consts::PI } else { l.upper })
-                .collect();
-            Ok(Arm {
-                spec: spec.clone(),
-                chain,
-                sample_ik,
-                track_ik,
-                shoulder,
-                lower,
-                upper,
-            })
-        };
-        let arms = [
-            arm_kinematics(&setup.arms[0])?,
-            arm_kinematics(&setup.arms[1])?,
-        ];
-        for (i, arm) in arms.iter().enumerate() {
+        let arms = arms::Arms::new(&setup, &q_full, &opts)?;
+        for (i, arm) in arms.arms.iter().enumerate() {
             arm.chain.check(&setup.rest[i])?;
             arm.chain.insert(&setup.rest[i], &mut q_full);
         }
@@ -522,28 +207,8 @@ impl ChairDomain {
             grasp_link.push(l);
         }
         let moving_pairs = setup.chair.moving_link_pairs();
-        let world = setup.collision_world(opts.acm_samples)?;
-        let scratch = world.scratch();
-        // The pairs each kind of motion can change: one arm's variables, or both arms' and the
-        // chair's.
-        let arm_vars = |i: usize| arms[i].chain.variable_indices().to_vec();
-        let both: Vec<usize> = arm_vars(0).into_iter().chain(arm_vars(1)).collect();
-        let chair_vars = [0usize];
-        let arm_pairs = [
-            world.motion_pairs(&arm_vars(0), &[]),
-            world.motion_pairs(&arm_vars(1), &[]),
-            world.motion_pairs(&both, &chair_vars),
-        ];
+        let collision = collision::Collisions::new(&setup, &opts, q_full, grasp_link.clone())?;
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
-        let robot_bound = model::motion::MotionBound::new(&setup.robot);
-        let chair_bound = model::motion::MotionBound::new(&setup.chair);
-        let mut weights = Vec::with_capacity(ROBOT_DOF + 1);
-        for arm in &arms {
-            for &v in arm.chain.variable_indices() {
-                weights.push(robot_bound.per_variable()[v]);
-            }
-        }
-        weights.push(chair_bound.per_variable()[0]);
         let mut d = ChairDomain {
             setup,
             opts,
@@ -552,25 +217,16 @@ impl ChairDomain {
             chair_continuous,
             chair_var,
             arms,
-            world,
-            scratch,
-            arm_pairs,
-            q_full,
-            torso_from_chair,
+            collision,
             grasp_link,
             moving_pairs,
             angles: Vec::new(),
             grasp_ids,
-            allowance_cache: HashMap::new(),
-            ik_cache: HashMap::new(),
-            pregrasp_cache: HashMap::new(),
             sweeps: HashMap::new(),
             log: FailureLog::default(),
             goal_ok: [Vec::new(), Vec::new()],
             presampled: HashMap::new(),
-            weights,
             deadline: None,
-            closest: None,
         };
         d.rebuild_angles();
         Ok(d)
@@ -613,30 +269,17 @@ impl ChairDomain {
     /// cache that depends on where the chair is (IK, pre-grasps, closed-chain sweeps) is
     /// cleared.
     pub fn set_chair_pose(&mut self, chair_pose: Isometry3<f64>) {
-        let torso_inverse = self.torso_from_chair * self.setup.chair_pose.inverse();
-        self.torso_from_chair = torso_inverse * chair_pose;
+        self.arms
+            .set_chair_pose(&self.setup.chair_pose, &chair_pose);
         self.setup.chair_pose = chair_pose;
-        self.world
+        self.collision
+            .world
             .set_object_pose(self.setup.robot_base * chair_pose);
-        self.ik_cache.clear();
-        self.pregrasp_cache.clear();
         self.sweeps.clear();
         self.presampled.clear();
     }
 
     /// Whether the search's deadline has passed (sampling loops check it).
-    pub(crate) fn closest_text(&self) -> String {
-        match self.closest {
-            Some((a, b, d)) => format!(
-                "{} is {:.1} mm from {}",
-                self.world.part_name(a),
-                d * 1e3,
-                self.world.part_name(b)
-            ),
-            None => "no close pair".into(),
-        }
-    }
-
     pub(crate) fn past_deadline(&self) -> bool {
         self.deadline
             .is_some_and(|d| std::time::Instant::now() >= d)
@@ -675,17 +318,20 @@ impl ChairDomain {
 
     /// The collision world (robot, chair, floor) the domain checks against.
     pub fn collision_world(&self) -> &CollisionWorld {
-        &self.world
+        &self.collision.world
     }
 
     /// The chain of one arm (0 = left, 1 = right).
     pub fn arm_chain(&self, arm: usize) -> Option<&Chain> {
-        self.arms.get(arm).map(|a| &a.chain)
+        self.arms.arms.get(arm).map(|a| &a.chain)
     }
 
     /// The hand links of one arm (allowed to touch the chair link it holds).
     pub fn gripper_links(&self, arm: usize) -> &[LinkId] {
-        self.arms.get(arm).map_or(&[][..], |a| a.spec.hand_links())
+        self.arms
+            .arms
+            .get(arm)
+            .map_or(&[][..], |a| a.spec.hand_links())
     }
 
     /// The chair link of a grasp.
@@ -786,7 +432,7 @@ impl ChairDomain {
                 self.chair_var
             ));
         }
-        for (i, arm) in self.arms.iter().enumerate() {
+        for (i, arm) in self.arms.arms.iter().enumerate() {
             let q = &start.robot[i * ARM_DOF..(i + 1) * ARM_DOF];
             arm.chain
                 .check(q)
@@ -804,8 +450,8 @@ impl ChairDomain {
         if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut c) {
             return Err(format!(
                 "start state is in collision: {} with {}",
-                self.world.part_name(a),
-                self.world.part_name(b)
+                self.collision.world.part_name(a),
+                self.collision.world.part_name(b)
             ));
         }
         Ok(())
@@ -875,14 +521,16 @@ impl Domain for ChairDomain {
     }
 
     fn gripper_names(&self) -> Vec<String> {
-        self.arms
+        self.setup
+            .arms
             .iter()
-            .map(|a| a.spec.name().to_string())
+            .map(|a| a.name().to_string())
             .collect()
     }
 
     fn robot_joint_names(&self) -> Vec<String> {
         self.arms
+            .arms
             .iter()
             .flat_map(|a| a.chain.variable_names().iter().cloned())
             .collect()

@@ -13,7 +13,7 @@
 use model::collision::Allowances;
 use nalgebra::Isometry3;
 
-use super::reachability::{ik_seed_key, solve_grasp_ik};
+use super::arms::{ik_seed_key, solve_grasp_ik};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF};
 use crate::domain::{Action, Candidate, Counters};
 use crate::stance::{GraspId, Switch};
@@ -53,12 +53,12 @@ impl ChairDomain {
             if self.presampled.contains_key(&(rkey, akey, gripper, grasp)) {
                 continue;
             }
-            let allow = self.allowances(&c.predicted.stance, None).clone();
+            let allow = self.collision.allowances(&c.predicted.stance, None).clone();
             jobs.push(Job {
                 arm: gripper,
                 grasp,
                 target: self.grasp_target(grasp, theta, 0.0),
-                cached: self.ik_cache.get(&(gripper, grasp, akey)).cloned(),
+                cached: self.arms.cached_ik(gripper, grasp, theta).cloned(),
                 allow,
             });
         }
@@ -69,19 +69,19 @@ impl ChairDomain {
         let threads = self.opts.threads.min(jobs.len()).max(1);
         let chunk = jobs.len().div_ceil(threads);
         let (arms, world, rest, n) = (
-            &self.arms,
-            &self.world,
+            &self.arms.arms,
+            &self.collision.world,
             &self.setup.rest,
             self.opts.ik_solutions,
         );
-        let q_template = &self.q_full;
+        let q_template = self.collision.q_full();
         let done: Vec<Done> = crossbeam::thread::scope(|scope| {
             let handles: Vec<_> = jobs
                 .chunks(chunk)
                 .map(|part| {
                     scope.spawn(move |_| {
                         let mut scratch = world.scratch();
-                        let mut q_full = q_template.clone();
+                        let mut q_full = q_template.to_vec();
                         part.iter()
                             .map(|j| {
                                 let mut d = Done {
@@ -151,7 +151,7 @@ impl ChairDomain {
                     );
                     self.note_failure(msg);
                 }
-                self.ik_cache.insert((j.arm, j.grasp, akey), d.sols);
+                self.arms.ik_cache.insert((j.arm, j.grasp, akey), d.sols);
             }
             self.presampled
                 .insert((rkey, akey, j.arm, j.grasp), d.samples);

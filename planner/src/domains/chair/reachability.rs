@@ -1,8 +1,10 @@
-//! Kinematics and collisions of the chair domain: grasp targets, IK (cached, seeded), the
-//! counted collision query, and the free-arm path to a grasp (retreat, transfer, approach).
+//! The free-arm steps of the chair domain, in one place: sampling a grasp (IK answers from
+//! [`super::arms`], checked by [`super::collision`]), the path of a grasp step (retreat,
+//! transfer, approach) and of a release step, and the certification of each straight segment
+//! of one arm ([`crate::motion`]); with the grasp diagnostics of `msp grasps`.
 
-use model::collision::{Allowances, Part};
-use nalgebra::{Isometry3, Translation3};
+use model::collision::Part;
+use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -18,56 +20,6 @@ type Waypoint = (Vec<f64>, Option<(usize, GraspId)>);
 
 /// Position tolerance for "the gripper is at a grasp pose" (m).
 const AT_GRASP_TOL: f64 = 2e-3;
-/// Reach of a PR2 arm from the shoulder to the tool frame, with a margin (m).
-const REACH: f64 = 0.95;
-
-/// Seed of the random stream of one grasp IK (arm, grasp, quantised angle).
-pub(crate) fn ik_seed_key(arm: usize, g: GraspId, angle: u64) -> u64 {
-    let mut h = crate::store::Fnv::new();
-    h.write_u64(arm as u64);
-    h.write_u64(g as u64);
-    h.write_u64(angle);
-    h.finish()
-}
-
-/// IK solutions of one arm for a grasp target (torso frame): the first attempt seeded from the
-/// rest posture, the next ones from random postures; a solution within 0.3 rad of one already
-/// kept ends the search, as does a failed solve (which has spent all its restarts). A pure
-/// function of its inputs, so that it can run on any thread and give the same answer.
-pub(crate) fn solve_grasp_ik(
-    a: &super::Arm,
-    target: &Isometry3<f64>,
-    rest: &[f64],
-    n: usize,
-    seed_key: u64,
-    ik_calls: &mut u64,
-) -> Vec<Vec<f64>> {
-    let mut sols: Vec<Vec<f64>> = Vec::new();
-    if (target.translation.vector - a.shoulder).norm() > REACH {
-        return sols;
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed_key);
-    let mut seed = rest.to_vec();
-    let mut failures = 0;
-    while sols.len() < n.max(1) && failures < 2 {
-        *ik_calls += 1;
-        match a.sample_ik.solve(target, &seed, &mut rng) {
-            Ok(s) => {
-                if sols.iter().all(|k| a.sample_ik.distance(k, &s.q) > 0.3) {
-                    sols.push(s.q);
-                } else {
-                    failures += 1;
-                }
-            }
-            Err(_) => failures += 2,
-        }
-        for (i, v) in seed.iter_mut().enumerate() {
-            use rand::Rng;
-            *v = rng.random_range(a.lower[i]..=a.upper[i]);
-        }
-    }
-    sols
-}
 
 impl ChairDomain {
     /// Target pose of an arm's tool frame, in the torso (chain base) frame, for a grasp at a
@@ -75,31 +27,8 @@ impl ChairDomain {
     pub fn grasp_target(&self, g: GraspId, theta: f64, back: f64) -> Option<Isometry3<f64>> {
         let grasp = self.setup.grasps.get(g as usize)?;
         let link = self.grasp_link(g)?;
-        let link_pose = self.setup.chair.link_pose(&[theta], link).ok()?;
-        Some(self.torso_from_chair * link_pose * grasp.pose * Translation3::new(-back, 0.0, 0.0))
-    }
-
-    /// Allowances for a world state: each holding gripper may touch the link it holds, and
-    /// optionally one more gripper-link pair (an approach or retreat in progress).
-    pub(crate) fn allowances(
-        &mut self,
-        stance: &Stance,
-        extra: Option<(usize, GraspId)>,
-    ) -> &Allowances {
-        let key = [
-            stance.get(0).grasp().map(|g| (0, g)),
-            stance.get(1).grasp().map(|g| (1, g)),
-            extra,
-        ];
-        if !self.allowance_cache.contains_key(&key) {
-            let holds = key
-                .iter()
-                .flatten()
-                .filter_map(|&(arm, g)| Some((&self.arms[arm].spec, self.grasp_link(g)?)));
-            let allow = model::arms::grasp_allowances(holds);
-            self.allowance_cache.insert(key, allow);
-        }
-        &self.allowance_cache[&key]
+        self.arms
+            .target(&self.setup.chair, link, &grasp.pose, theta, back)
     }
 
     /// The counted collision query of a world state: the first colliding pair, if any.
@@ -111,122 +40,8 @@ impl ChairDomain {
         extra: Option<(usize, GraspId)>,
         counters: &mut Counters,
     ) -> Option<(Part, Part)> {
-        self.collides_moving(robot, theta, stance, extra, None, counters)
-    }
-
-    /// The counted collision query of a world state; with `moving_arm`, only the pairs that
-    /// arm takes part in (for states along a path of that arm alone, whose ends were checked
-    /// in full, so that every other pair is as it was there).
-    pub(crate) fn collides_moving(
-        &mut self,
-        robot: &[f64],
-        theta: f64,
-        stance: &Stance,
-        extra: Option<(usize, GraspId)>,
-        moving_arm: Option<usize>,
-        counters: &mut Counters,
-    ) -> Option<(Part, Part)> {
-        counters.collision_queries += 1;
-        for (i, arm) in self.arms.iter().enumerate() {
-            arm.chain
-                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
-        }
-        self.allowances(stance, extra);
-        let key = [
-            stance.get(0).grasp().map(|g| (0, g)),
-            stance.get(1).grasp().map(|g| (1, g)),
-            extra,
-        ];
-        let allow = &self.allowance_cache[&key];
-        let result = match moving_arm {
-            Some(arm) => self.world.first_collision_moving(
-                &mut self.scratch,
-                &self.q_full,
-                &[theta],
-                allow,
-                &self.arm_pairs[arm],
-            ),
-            None => self
-                .world
-                .first_collision(&mut self.scratch, &self.q_full, &[theta], allow),
-        };
-        match result {
-            Ok(hit) => hit,
-            // a malformed query counts as a collision: the planner can only become more careful
-            Err(_) => Some((Part::Floor, Part::Floor)),
-        }
-    }
-
-    /// One counted step of conservative advancement (see
-    /// `model::collision::CollisionWorld::advance`) for the motion kind `pairs` (an arm, or
-    /// [`ARMS`] for both arms and the chair); `None` when a pair is within the margin.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn advance_moving(
-        &mut self,
-        robot: &[f64],
-        theta: f64,
-        stance: &Stance,
-        extra: Option<(usize, GraspId)>,
-        pairs: usize,
-        speeds: &mut model::collision::PairSpeeds,
-        at: f64,
-        max_t: f64,
-        counters: &mut Counters,
-    ) -> Option<f64> {
-        counters.collision_queries += 1;
-        for (i, arm) in self.arms.iter().enumerate() {
-            arm.chain
-                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
-        }
-        self.allowances(stance, extra);
-        let key = [
-            stance.get(0).grasp().map(|g| (0, g)),
-            stance.get(1).grasp().map(|g| (1, g)),
-            extra,
-        ];
-        let allow = &self.allowance_cache[&key];
-        let margin = self.opts.free_path.motion.margin;
-        match self.world.advance(
-            &mut self.scratch,
-            &self.q_full,
-            &[theta],
-            allow,
-            &self.arm_pairs[pairs],
-            speeds,
-            at,
-            margin,
-            max_t,
-        ) {
-            Ok(a) => {
-                self.closest = a.limit;
-                a.t
-            }
-            // a malformed query can only make the planner more careful
-            Err(_) => None,
-        }
-    }
-
-    /// The approach bounds of the pairs of motion kind `pairs` over the segment between two
-    /// rows (14 arm values and the chair angle).
-    pub(crate) fn row_speeds(
-        &self,
-        pairs: usize,
-        a: &[f64],
-        b: &[f64],
-    ) -> model::collision::PairSpeeds {
-        let mut dq = vec![0.0; self.q_full.len()];
-        for (i, arm) in self.arms.iter().enumerate() {
-            let diff: Vec<f64> = (0..ARM_DOF)
-                .map(|k| b[i * ARM_DOF + k] - a[i * ARM_DOF + k])
-                .collect();
-            arm.chain.insert(&diff, &mut dq);
-        }
-        let dtheta = match (a.get(ROBOT_DOF), b.get(ROBOT_DOF)) {
-            (Some(x), Some(y)) => y - x,
-            _ => 0.0,
-        };
-        self.world
-            .pair_speeds(&self.arm_pairs[pairs], &dq, &[dtheta])
+        self.collision
+            .first_collision(robot, theta, stance, extra, None, counters)
     }
 
     /// IK solutions of one arm for one grasp at one chair angle, cached. The first attempt is
@@ -239,8 +54,7 @@ impl ChairDomain {
         theta: f64,
         counters: &mut Counters,
     ) -> Vec<Vec<f64>> {
-        let key = (arm, g, angle_key(theta));
-        if let Some(s) = self.ik_cache.get(&key) {
+        if let Some(s) = self.arms.cached_ik(arm, g, theta) {
             counters.ik_cache_hits += 1;
             return s.clone();
         }
@@ -248,17 +62,16 @@ impl ChairDomain {
             // not cached: the search stops at its next check of the limit
             return Vec::new();
         }
-        let sols = match self.grasp_target(g, theta, 0.0) {
-            Some(target) => solve_grasp_ik(
-                &self.arms[arm],
-                &target,
-                &self.setup.rest[arm],
-                self.opts.ik_solutions,
-                ik_seed_key(arm, g, key.2),
-                &mut counters.ik_calls,
-            ),
-            None => Vec::new(),
-        };
+        let target = self.grasp_target(g, theta, 0.0);
+        let sols = self.arms.solve_and_cache(
+            arm,
+            g,
+            theta,
+            target,
+            &self.setup.rest[arm],
+            self.opts.ik_solutions,
+            counters,
+        );
         if sols.is_empty() {
             self.note_failure(format!(
                 "IK: the {} arm cannot reach grasp {} at {:.2} rad",
@@ -267,7 +80,6 @@ impl ChairDomain {
                 theta
             ));
         }
-        self.ik_cache.insert(key, sols.clone());
         sols
     }
 
@@ -288,23 +100,8 @@ impl ChairDomain {
         q_grasp: &[f64],
         counters: &mut Counters,
     ) -> Option<Vec<f64>> {
-        let key = (arm, g, angle_key(theta), q_hash(q_grasp));
-        if let Some(p) = self.pregrasp_cache.get(&key) {
-            counters.ik_cache_hits += 1;
-            return p.clone();
-        }
-        let target = self.grasp_target(g, theta, self.opts.approach)?;
-        counters.ik_calls += 1;
-        let mut rng = ChaCha8Rng::seed_from_u64(key.3);
-        let a = &self.arms[arm];
-        let r = a
-            .track_ik
-            .solve(&target, q_grasp, &mut rng)
-            .ok()
-            .map(|s| s.q)
-            .filter(|q| a.track_ik.distance(q, q_grasp) < 1.0);
-        self.pregrasp_cache.insert(key, r.clone());
-        r
+        let target = self.grasp_target(g, theta, self.opts.approach);
+        self.arms.pregrasp(arm, g, theta, target, q_grasp, counters)
     }
 
     /// Sample world states in the intersection of `from.stance` and `to` (arm `arm` takes grasp
@@ -347,8 +144,8 @@ impl ChairDomain {
                     self.grasp_name_of(g),
                     self.setup.arm_name(arm),
                     theta,
-                    self.world.part_name(a),
-                    self.world.part_name(b)
+                    self.collision.world.part_name(a),
+                    self.collision.world.part_name(b)
                 );
                 self.note_failure(msg);
                 continue;
@@ -364,7 +161,7 @@ impl ChairDomain {
 
     /// The grasp the arm's tool frame is at (it has just released it), if any.
     fn grasp_at(&self, arm: usize, q: &[f64], theta: f64) -> Option<GraspId> {
-        let tool = self.arms[arm].chain.fk(q);
+        let tool = self.arms.arms[arm].chain.fk(q);
         (0..self.setup.grasps.len() as GraspId).find(|&g| {
             self.grasp_target(g, theta, 0.0).is_some_and(|t| {
                 (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
@@ -453,8 +250,8 @@ impl ChairDomain {
         } else {
             counters.rrt_calls += 1;
             let mut rng = ChaCha8Rng::seed_from_u64(q_hash(&transfer_from) ^ q_hash(&q_pre));
-            let lower = self.arms[arm].lower.clone();
-            let upper = self.arms[arm].upper.clone();
+            let lower = self.arms.arms[arm].lower.clone();
+            let upper = self.arms.arms[arm].upper.clone();
             let cfg = self.opts.free_path;
             let base = from.clone();
             let mut c = Counters::default();
@@ -527,29 +324,26 @@ impl ChairDomain {
         let coarse = self.opts.free_path.resolution * 5.0;
         let mut blocked = |q: &[f64]| {
             full[a0..a1].copy_from_slice(q);
-            self.collides_moving(&full, theta, &stance, extra, Some(arm), counters)
+            self.collision
+                .first_collision(&full, theta, &stance, extra, Some(arm), counters)
                 .is_none()
         };
         if !crate::motion::segment_free(a, b, coarse, &mut buf, &mut blocked) {
             return false;
         }
         let check = self.opts.free_path.motion;
-        let total: f64 = self.weights[a0..a1]
-            .iter()
-            .zip(a.iter().zip(b))
-            .map(|(w, (p, q))| w * (p - q).abs())
-            .sum();
+        let total = self.collision.motion_bound(a0..a1, a, b);
         // the approach bounds of this arm's pairs over the segment (the other arm stands still)
         let mut ra = base.robot.clone();
         let mut rb = base.robot.clone();
         ra[a0..a1].copy_from_slice(a);
         rb[a0..a1].copy_from_slice(b);
-        let mut speeds = self.row_speeds(arm, &ra, &rb);
+        let mut speeds = self.collision.row_speeds(arm, &ra, &rb);
         // The ends of a segment are checked in full where they are reached; between them only
         // this arm moves, so only its pairs can change.
         let mut advance = |q: &[f64], at: f64, max_t: f64| {
             full[a0..a1].copy_from_slice(q);
-            self.advance_moving(
+            self.collision.advance(
                 &full,
                 theta,
                 &stance,
@@ -622,37 +416,11 @@ impl ChairDomain {
         else {
             return Vec::new();
         };
-        let key = [
-            stance.get(0).grasp().map(|g| (0, g)),
-            stance.get(1).grasp().map(|g| (1, g)),
-            None,
-        ];
-        self.allowances(&stance, None);
         let mut out = Vec::new();
         for q in sols {
             let mut robot = start.robot.clone();
             robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
-            for (i, a) in self.arms.iter().enumerate() {
-                a.chain
-                    .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
-            }
-            let allow = &self.allowance_cache[&key];
-            let pairs = self
-                .world
-                .contacts(&self.q_full, &[theta], allow)
-                .unwrap_or_default();
-            out.push(
-                pairs
-                    .iter()
-                    .map(|(a, b)| {
-                        format!(
-                            "{} / {}",
-                            self.world.part_name(*a),
-                            self.world.part_name(*b)
-                        )
-                    })
-                    .collect(),
-            );
+            out.push(self.collision.contacts(&robot, theta, &stance));
         }
         out
     }

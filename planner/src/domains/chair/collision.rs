@@ -1,0 +1,269 @@
+//! The chair domain's collision checks: the planner's collision world (robot, chair, floor),
+//! its scratch space, the pairs each kind of motion can change, the allowances of each stance
+//! (the scene's one definition of a hand, through `model::arms::grasp_allowances`), and the
+//! counted queries the domain makes: is a world state free, and how far may a motion advance
+//! from one (conservative advancement, [`crate::motion`]).
+
+use std::collections::HashMap;
+
+use model::collision::{
+    Allowances, CollisionScratch, CollisionWorld, MovingParts, PairSpeeds, Part,
+};
+use model::LinkId;
+
+use super::{ChairConfig, ChairError, ChairSetup, ARMS, ARM_DOF, ROBOT_DOF};
+use crate::domain::Counters;
+use crate::stance::{GraspId, Stance};
+
+/// Which gripper may touch which grasp's link: the holding grippers of a stance and at most
+/// one gripper-grasp contact more (an approach or retreat in progress).
+type AllowanceKey = [Option<(usize, GraspId)>; 3];
+
+/// The collision world and what the domain keeps to query it.
+pub(crate) struct Collisions {
+    pub(crate) world: CollisionWorld,
+    scratch: CollisionScratch,
+    /// The scene's arms (their chains fill in `q_full`, their hands are allowed to touch what
+    /// they hold).
+    arms: [model::arms::Arm; ARMS],
+    /// The chair link of each grasp.
+    grasp_link: Vec<LinkId>,
+    /// Per arm: the pairs whose distance changes when only that arm moves (paths of one arm);
+    /// at index [`ARMS`], those that change when both arms and the chair move (closed chain).
+    arm_pairs: [MovingParts; ARMS + 1],
+    /// The robot's full joint vector (torso at its planning value), arm values filled in per
+    /// query.
+    q_full: Vec<f64>,
+    allowance_cache: HashMap<AllowanceKey, Allowances>,
+    /// Per row column (14 arm values, the chair angle): metres any point of any link (robot or
+    /// chair) may move per unit change ([`model::motion::MotionBound`]).
+    pub(crate) weights: Vec<f64>,
+    /// Clearance every certified motion keeps (m).
+    margin: f64,
+    /// The closest pair of the last advancement query and its distance (for failure reports).
+    pub(crate) closest: Option<(Part, Part, f64)>,
+}
+
+impl Collisions {
+    /// The collision world of `setup` with the robot at `q_full` (arm values are filled in per
+    /// query) and the grasps on `grasp_link`.
+    pub(crate) fn new(
+        setup: &ChairSetup,
+        opts: &ChairConfig,
+        q_full: Vec<f64>,
+        grasp_link: Vec<LinkId>,
+    ) -> Result<Collisions, ChairError> {
+        let world = setup.collision_world(opts.acm_samples)?;
+        let scratch = world.scratch();
+        let arms = [setup.arms[0].clone(), setup.arms[1].clone()];
+        // The pairs each kind of motion can change: one arm's variables, or both arms' and the
+        // chair's.
+        let arm_vars = |i: usize| arms[i].joint_variables().to_vec();
+        let both: Vec<usize> = arm_vars(0).into_iter().chain(arm_vars(1)).collect();
+        let chair_vars = [0usize];
+        let arm_pairs = [
+            world.motion_pairs(&arm_vars(0), &[]),
+            world.motion_pairs(&arm_vars(1), &[]),
+            world.motion_pairs(&both, &chair_vars),
+        ];
+        let robot_bound = model::motion::MotionBound::new(&setup.robot);
+        let chair_bound = model::motion::MotionBound::new(&setup.chair);
+        let mut weights = Vec::with_capacity(ROBOT_DOF + 1);
+        for arm in &arms {
+            for &v in arm.joint_variables() {
+                weights.push(robot_bound.per_variable()[v]);
+            }
+        }
+        weights.push(chair_bound.per_variable()[0]);
+        Ok(Collisions {
+            world,
+            scratch,
+            arms,
+            grasp_link,
+            arm_pairs,
+            q_full,
+            allowance_cache: HashMap::new(),
+            weights,
+            margin: opts.free_path.motion.margin,
+            closest: None,
+        })
+    }
+
+    /// The robot's full joint vector as the last query left it (a template for workers).
+    pub(crate) fn q_full(&self) -> &[f64] {
+        &self.q_full
+    }
+
+    /// Puts the 14 arm values of `robot` into the full joint vector.
+    fn set_arms(&mut self, robot: &[f64]) {
+        for (i, arm) in self.arms.iter().enumerate() {
+            arm.chain()
+                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
+        }
+    }
+
+    /// The key of the allowances of `stance` plus `extra`.
+    fn allowance_key(stance: &Stance, extra: Option<(usize, GraspId)>) -> AllowanceKey {
+        [
+            stance.get(0).grasp().map(|g| (0, g)),
+            stance.get(1).grasp().map(|g| (1, g)),
+            extra,
+        ]
+    }
+
+    /// Allowances for a world state: each holding gripper may touch the link it holds, and
+    /// optionally one more gripper-link pair (an approach or retreat in progress). Cached.
+    pub(crate) fn allowances(
+        &mut self,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+    ) -> &Allowances {
+        let key = Self::allowance_key(stance, extra);
+        if !self.allowance_cache.contains_key(&key) {
+            let holds = key
+                .iter()
+                .flatten()
+                .filter_map(|&(arm, g)| Some((&self.arms[arm], *self.grasp_link.get(g as usize)?)));
+            let allow = model::arms::grasp_allowances(holds);
+            self.allowance_cache.insert(key, allow);
+        }
+        &self.allowance_cache[&key]
+    }
+
+    /// The counted collision query of a world state (14 arm values, chair angle `theta`): the
+    /// first colliding pair, if any. With `moving_arm`, only the pairs that arm takes part in
+    /// (for states along a path of that arm alone, whose ends were checked in full, so that
+    /// every other pair is as it was there).
+    pub(crate) fn first_collision(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        moving_arm: Option<usize>,
+        counters: &mut Counters,
+    ) -> Option<(Part, Part)> {
+        counters.collision_queries += 1;
+        self.set_arms(robot);
+        self.allowances(stance, extra);
+        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        let result = match moving_arm {
+            Some(arm) => self.world.first_collision_moving(
+                &mut self.scratch,
+                &self.q_full,
+                &[theta],
+                allow,
+                &self.arm_pairs[arm],
+            ),
+            None => self
+                .world
+                .first_collision(&mut self.scratch, &self.q_full, &[theta], allow),
+        };
+        match result {
+            Ok(hit) => hit,
+            // a malformed query counts as a collision: the planner can only become more careful
+            Err(_) => Some((Part::Floor, Part::Floor)),
+        }
+    }
+
+    /// One counted step of conservative advancement (see
+    /// `model::collision::CollisionWorld::advance`) for the motion kind `pairs` (an arm, or
+    /// [`ARMS`] for both arms and the chair); `None` when a pair is within the margin.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn advance(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        pairs: usize,
+        speeds: &mut PairSpeeds,
+        at: f64,
+        max_t: f64,
+        counters: &mut Counters,
+    ) -> Option<f64> {
+        counters.collision_queries += 1;
+        self.set_arms(robot);
+        self.allowances(stance, extra);
+        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        match self.world.advance(
+            &mut self.scratch,
+            &self.q_full,
+            &[theta],
+            allow,
+            &self.arm_pairs[pairs],
+            speeds,
+            at,
+            self.margin,
+            max_t,
+        ) {
+            Ok(a) => {
+                self.closest = a.limit;
+                a.t
+            }
+            // a malformed query can only make the planner more careful
+            Err(_) => None,
+        }
+    }
+
+    /// The approach bounds of the pairs of motion kind `pairs` over the segment between two
+    /// rows (14 arm values and the chair angle).
+    pub(crate) fn row_speeds(&self, pairs: usize, a: &[f64], b: &[f64]) -> PairSpeeds {
+        let mut dq = vec![0.0; self.q_full.len()];
+        for (i, arm) in self.arms.iter().enumerate() {
+            let diff: Vec<f64> = (0..ARM_DOF)
+                .map(|k| b[i * ARM_DOF + k] - a[i * ARM_DOF + k])
+                .collect();
+            arm.chain().insert(&diff, &mut dq);
+        }
+        let dtheta = match (a.get(ROBOT_DOF), b.get(ROBOT_DOF)) {
+            (Some(x), Some(y)) => y - x,
+            _ => 0.0,
+        };
+        self.world
+            .pair_speeds(&self.arm_pairs[pairs], &dq, &[dtheta])
+    }
+
+    /// Motion bound (m) of the segment between two rows, over the columns `cols`.
+    pub(crate) fn motion_bound(&self, cols: std::ops::Range<usize>, a: &[f64], b: &[f64]) -> f64 {
+        self.weights[cols]
+            .iter()
+            .zip(a.iter().zip(b))
+            .map(|(w, (p, q))| w * (p - q).abs())
+            .sum()
+    }
+
+    /// The closest pair of the last advancement query, as text (for failure reports).
+    pub(crate) fn closest_text(&self) -> String {
+        match self.closest {
+            Some((a, b, d)) => format!(
+                "{} is {:.1} mm from {}",
+                self.world.part_name(a),
+                d * 1e3,
+                self.world.part_name(b)
+            ),
+            None => "no close pair".into(),
+        }
+    }
+
+    /// Every pair of parts in contact in a world state, named (diagnostics).
+    pub(crate) fn contacts(&mut self, robot: &[f64], theta: f64, stance: &Stance) -> Vec<String> {
+        self.set_arms(robot);
+        self.allowances(stance, None);
+        let allow = &self.allowance_cache[&Self::allowance_key(stance, None)];
+        let pairs = self
+            .world
+            .contacts(&self.q_full, &[theta], allow)
+            .unwrap_or_default();
+        pairs
+            .iter()
+            .map(|(a, b)| {
+                format!(
+                    "{} / {}",
+                    self.world.part_name(*a),
+                    self.world.part_name(*b)
+                )
+            })
+            .collect()
+    }
+}
