@@ -186,7 +186,7 @@ fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_and_a_refuse
     // collision), and the executor, told so, faults and holds still
     let answer = try_answer(&mut run, &r, fold_plan());
     assert!(
-        matches!(&answer, Err(planner::Failure::InvalidRequest(m)) if m.contains("collision")),
+        matches!(&answer, Err(planner::Failure::InvalidRequest(m)) if m.to_string().contains("collision")),
         "{:?}",
         answer.err()
     );

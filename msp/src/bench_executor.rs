@@ -232,8 +232,9 @@ fn load_world(a: &BenchExecutorArgs) -> anyhow::Result<World> {
             ..SearchConfig::default()
         },
     );
-    let Some(p) = out.plan else {
-        bail!("the planner found no fold: {:?}", out.failure);
+    let p = match out.result {
+        Ok(p) => p,
+        Err(failure) => bail!("the planner found no fold: {failure:?}"),
     };
     let plan = planner::wire::to_wire(&p, &setup.robot, 0)?;
     let mut q0 = setup.base_configuration();

@@ -146,15 +146,15 @@ fn fold(
         .map(|v| v.limits)
         .context("the chair model has no joint variable")?;
     let t = Instant::now();
-    let mut d = ChairDomain::new(setup.clone(), opts.clone(), limits.upper)?;
+    let mut domain = ChairDomain::new(setup.clone(), opts.clone(), limits.upper)?;
     let setup_ms = t.elapsed().as_secs_f64() * 1e3;
-    let start = d.start_at_rest(limits.lower);
+    let start = domain.start_at_rest(limits.lower);
     let cfg = SearchConfig {
         kind,
         time_limit: Some(limit),
         ..SearchConfig::default()
     };
-    Ok((planner::plan(&mut d, start, &cfg), setup_ms))
+    Ok((planner::plan(&mut domain, start, &cfg), setup_ms))
 }
 
 /// A grasp set of exactly `n` grasps: the file's set densified along its tubes until it has at
@@ -220,7 +220,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         a2_ms.push(a2.stats.elapsed_ms);
     }
     let b2m = median(&mut b2_ms);
-    let steps = |o: &SearchOutcome| o.plan.as_ref().map_or(0, |p| p.steps.len());
+    let steps = |o: &SearchOutcome| o.plan().map_or(0, |p| p.steps.len());
     let (am, bm) = (median(&mut a_ms.clone()), median(&mut b_ms.clone()));
     let mut scaling = Vec::new();
     if args.scaling {
@@ -228,12 +228,12 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         let mut push = |grasps: Vec<ChairGrasp>, angles: usize| -> anyhow::Result<()> {
             let mut s = setup.clone();
             s.grasps = grasps;
-            let o = ChairConfig {
+            let tuning = ChairConfig {
                 angles,
                 ..ChairConfig::default()
             };
             for kind in [SearchKind::AStar, SearchKind::Bfs] {
-                let (r, _) = fold(&s, &o, kind, lim)?;
+                let (r, _) = fold(&s, &tuning, kind, lim)?;
                 let row = ScalingRow {
                     grasps: s.grasps.len(),
                     angles,
@@ -246,7 +246,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
                     checked: r.stats.checked,
                     ik_calls: r.stats.counters.ik_calls,
                     collision_queries: r.stats.counters.collision_queries,
-                    reason: r.failure.as_ref().map(|f| f.to_string()),
+                    reason: r.failure().map(|f| f.to_string()),
                 };
                 if !args.json {
                     eprintln!(

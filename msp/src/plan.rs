@@ -216,16 +216,17 @@ pub struct PlanJson {
     pub validation: Option<ValidationReport>,
 }
 
-/// Build the report of one search.
+/// Build the report of one search; `plan` is the plan shown (the search's, unless the
+/// validator rejected it).
 pub fn report(
     outcome: &SearchOutcome,
+    plan: Option<&Plan>,
     from: f64,
     to: f64,
     setup_ms: f64,
     paths: bool,
     validation: Option<ValidationReport>,
 ) -> PlanJson {
-    let plan: Option<&Plan> = outcome.plan.as_ref();
     let steps = plan
         .map(|p| {
             p.steps
@@ -243,11 +244,11 @@ pub fn report(
         })
         .unwrap_or_default();
     PlanJson {
-        found: outcome.found(),
+        found: plan.is_some(),
         search: outcome.kind.name(),
         from,
         to,
-        reason: outcome.failure.as_ref().map(|f| f.to_string()),
+        reason: outcome.failure().map(|f| f.to_string()),
         steps,
         regrasps_mid_motion: plan.map_or(0, |p| p.regrasps_mid_motion(from, to)),
         plan_ms: outcome.stats.elapsed_ms,
@@ -499,15 +500,15 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         time_limit: Some(Duration::from_millis(args.time_limit_ms)),
         ..SearchConfig::default()
     };
-    let mut outcome = planner::plan(&mut domain, start, &cfg);
-    if let Some(Failure::InvalidRequest(reason)) = &outcome.failure {
+    let outcome = planner::plan(&mut domain, start, &cfg);
+    if let Some(Failure::InvalidRequest(reason)) = outcome.failure() {
         bail!("the planner refused the request: {reason}");
     }
     let start_holding = start_state
         .held
         .map(|g| g.map(|g| setup.grasps[g as usize].name.clone()));
     // Every plan is replayed by the independent validator; one it rejects is not printed.
-    let validation = match &outcome.plan {
+    let validation = match outcome.plan() {
         Some(p) => Some(
             validate_chair_plan(p, &setup, start_holding, to, &ValidationConfig::default())
                 .context("validating the plan")?,
@@ -520,16 +521,17 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
             "the independent validator rejected the plan: {}",
             v.errors.first().map_or("no reason given", |e| e.as_str())
         );
-        outcome.plan = None;
         rejected = Some(reason);
     }
-    match (&args.render, &outcome.plan) {
+    let shown = outcome.plan().filter(|_| rejected.is_none());
+    match (&args.render, shown) {
         (Some(file), Some(p)) => crate::render::plan_strip::render_plan(&setup, p, file)?,
         (Some(file), None) => eprintln!("no plan, so {} was not drawn", file.display()),
         _ => {}
     }
     let mut rep = report(
         &outcome,
+        shown,
         from,
         to,
         setup_ms,

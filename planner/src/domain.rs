@@ -43,19 +43,36 @@ impl Counters {
     }
 }
 
+/// A domain's own error, as the core carries it (shared, so that a failure can be cloned).
+pub type Reason = std::sync::Arc<dyn std::error::Error + Send + Sync>;
+
 /// Why a request cannot be planned, found before searching.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum RequestError {
-    /// The request is malformed (a start state off its limits, a goal outside the joint range).
+    /// The request is malformed (a start state off its limits, a goal outside the joint range);
+    /// the source is the domain's error.
     #[error("invalid request: {0}")]
-    Invalid(String),
+    Invalid(#[source] Reason),
     /// The request is well formed but its goal cannot be reached with these models (for
-    /// example no pair of grasps can hold the object at the goal).
+    /// example no pair of grasps can hold the object at the goal); the source is the domain's
+    /// error.
     #[error("goal unreachable: {0}")]
-    Unreachable(String),
+    Unreachable(#[source] Reason),
     /// The time limit passed while the request was being checked.
     #[error("time limit")]
     TimeLimit,
+}
+
+impl RequestError {
+    /// An invalid request, for the domain's error `e`.
+    pub fn invalid(e: impl std::error::Error + Send + Sync + 'static) -> RequestError {
+        RequestError::Invalid(std::sync::Arc::new(e))
+    }
+
+    /// An unreachable goal, for the domain's error `e`.
+    pub fn unreachable(e: impl std::error::Error + Send + Sync + 'static) -> RequestError {
+        RequestError::Unreachable(std::sync::Arc::new(e))
+    }
 }
 
 /// What a successor does, before it is checked.

@@ -42,7 +42,7 @@ pub mod wire;
 /// the CLI import.
 pub use domains::chair;
 
-pub use domain::{Action, Candidate, Counters, Domain, RequestError};
+pub use domain::{Action, Candidate, Counters, Domain, Reason, RequestError};
 pub use plan::{Plan, PlanStep, StepKind};
 pub use search::{plan, Failure, SearchConfig, SearchKind, SearchOutcome, SearchStats};
 pub use stance::{Attachment, GraspId, Stance, Switch};

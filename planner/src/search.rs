@@ -27,7 +27,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::domain::{Action, Candidate, Counters, Domain, RequestError};
+use crate::domain::{Action, Candidate, Counters, Domain, Reason, RequestError};
 use crate::plan::{Plan, PlanStep};
 use crate::state::{StateKey, WorldState};
 use crate::store::{Fnv, IntersectionKey, Sample, StateStore};
@@ -120,15 +120,16 @@ pub struct SearchStats {
 }
 
 /// Why a search found no plan.
-#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum Failure {
-    /// The request itself is invalid or its goal plainly impossible.
+    /// The request itself is invalid or its goal plainly impossible (the domain's error).
     #[error("invalid request: {0}")]
-    InvalidRequest(String),
-    /// The domain found before searching that the goal cannot be reached.
+    InvalidRequest(#[source] Reason),
+    /// The domain found before searching that the goal cannot be reached (the domain's error).
     #[error("goal unreachable: {0}")]
-    Unreachable(String),
-    /// Every reachable state was expanded without reaching the goal.
+    Unreachable(#[source] Reason),
+    /// Every reachable state was expanded without reaching the goal; the text is the domain's
+    /// account of what failed most ([`Domain::explain_failure`]) or the number of states.
     #[error("no plan: the search graph was exhausted ({0})")]
     Exhausted(String),
     /// The expansion limit was hit.
@@ -137,6 +138,15 @@ pub enum Failure {
     /// The time limit was hit.
     #[error("time limit: no plan within {0} ms")]
     TimeLimit(u128),
+}
+
+impl PartialEq for Failure {
+    /// Two failures are equal when they are of the same kind and say the same (a domain's
+    /// error has no equality of its own).
+    fn eq(&self, other: &Failure) -> bool {
+        std::mem::discriminant(self) == std::mem::discriminant(other)
+            && self.to_string() == other.to_string()
+    }
 }
 
 /// What checking a candidate successor gave.
@@ -149,15 +159,14 @@ enum Accepted {
     Goal(usize),
 }
 
-/// The result of a search.
+/// The result of a search: the plan or why there is none, and what the search did either
+/// way.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchOutcome {
     /// Which search ran.
     pub kind: SearchKind,
-    /// The plan, if one was found.
-    pub plan: Option<Plan>,
-    /// Why not, if none was found.
-    pub failure: Option<Failure>,
+    /// The plan, or why none was found.
+    pub result: Result<Plan, Failure>,
     /// Statistics.
     pub stats: SearchStats,
 }
@@ -165,7 +174,17 @@ pub struct SearchOutcome {
 impl SearchOutcome {
     /// Whether a plan was found.
     pub fn found(&self) -> bool {
-        self.plan.is_some()
+        self.result.is_ok()
+    }
+
+    /// The plan, if one was found.
+    pub fn plan(&self) -> Option<&Plan> {
+        self.result.as_ref().ok()
+    }
+
+    /// Why no plan was found, if none was.
+    pub fn failure(&self) -> Option<&Failure> {
+        self.result.as_ref().err()
     }
 }
 
@@ -217,14 +236,9 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
     s.stats.samples_stored = s.store.len() as u64;
     s.stats.counters = s.counters;
     s.stats.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
-    let (plan, failure) = match result {
-        Ok(plan) => (Some(plan), None),
-        Err(f) => (None, Some(f)),
-    };
     SearchOutcome {
         kind: cfg.kind,
-        plan,
-        failure,
+        result,
         stats: s.stats,
     }
 }
@@ -239,22 +253,24 @@ struct OpenEntry {
 }
 
 impl PartialEq for OpenEntry {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
     }
 }
 impl Eq for OpenEntry {}
 impl PartialOrd for OpenEntry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
     }
 }
 impl Ord for OpenEntry {
     /// Max-heap order: smallest f first, then deepest g, then first inserted.
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.f.cmp(&self.f)
-            .then(self.g.cmp(&o.g))
-            .then(o.seq.cmp(&self.seq))
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .f
+            .cmp(&self.f)
+            .then(self.g.cmp(&other.g))
+            .then(other.seq.cmp(&self.seq))
     }
 }
 
@@ -502,28 +518,28 @@ impl<D: Domain> Search<'_, D> {
             chain.reverse();
             let mut bad = None;
             for w in chain.windows(2) {
-                let (p, c) = (w[0], w[1]);
-                let Some(mut step) = self.nodes[c].step.take() else {
+                let (parent, child) = (w[0], w[1]);
+                let Some(mut step) = self.nodes[child].step.take() else {
                     continue;
                 };
                 let ok = self.domain.finalize_step(
-                    &self.nodes[p].state,
-                    &self.nodes[c].state,
+                    &self.nodes[parent].state,
+                    &self.nodes[child].state,
                     &mut step,
                     &mut self.counters,
                 );
-                self.nodes[c].step = Some(step);
+                self.nodes[child].step = Some(step);
                 if !ok {
-                    bad = Some((p, c));
+                    bad = Some((parent, child));
                     break;
                 }
             }
             match bad {
                 None => return Ok(self.trace(&chain)),
-                Some((p, c)) => {
+                Some((parent, child)) => {
                     let edge = (
-                        self.domain.key(&self.nodes[p].state),
-                        self.domain.key(&self.nodes[c].state),
+                        self.domain.key(&self.nodes[parent].state),
+                        self.domain.key(&self.nodes[child].state),
                     );
                     self.rejected.insert(edge);
                     self.stats.repairs += 1;

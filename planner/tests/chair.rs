@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths};
+use planner::chair::{ChairConfig, ChairDomain, ChairRequestError, ChairSetup, SetupPaths};
 use planner::validate::{validate_chair_plan, ValidationConfig};
 use planner::{plan, Failure, Plan, SearchConfig, SearchKind, SearchOutcome, StepKind};
 
@@ -71,7 +71,7 @@ fn fold_needs_a_mid_motion_regrasp_and_both_searches_agree() {
     let (open, folded) = limits(&s);
     let a = run(&s, open, folded, SearchKind::AStar);
     let b = run(&s, open, folded, SearchKind::Bfs);
-    let (pa, pb) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
+    let (pa, pb) = (a.plan().unwrap(), b.plan().unwrap());
     assert_eq!(
         pa.steps.len(),
         pb.steps.len(),
@@ -104,8 +104,8 @@ fn unfold_plans_with_both_searches() {
     let a = run(&s, folded, open, SearchKind::AStar);
     let b = run(&s, folded, open, SearchKind::Bfs);
     let (pa, pb) = (
-        a.plan.as_ref().expect("A* unfolds"),
-        b.plan.as_ref().expect("BFS unfolds"),
+        a.plan().expect("A* unfolds"),
+        b.plan().expect("BFS unfolds"),
     );
     assert_eq!(pa.steps.len(), pb.steps.len());
     check_valid(&s, pa, open);
@@ -117,7 +117,7 @@ fn plans_are_self_contained_and_serialisable() {
     let s = setup();
     let (open, folded) = limits(&s);
     let o = run(&s, open, folded, SearchKind::AStar);
-    let p = o.plan.unwrap();
+    let p = o.result.unwrap();
     assert_eq!(p.robot_joints.len(), 14);
     assert_eq!(p.object_joints, vec!["seat_joint".to_string()]);
     for st in &p.steps {
@@ -149,7 +149,7 @@ fn plans_are_self_contained_and_serialisable() {
 fn validator_rejects_a_tampered_plan() {
     let s = setup();
     let (open, folded) = limits(&s);
-    let p = run(&s, open, folded, SearchKind::AStar).plan.unwrap();
+    let p = run(&s, open, folded, SearchKind::AStar).result.unwrap();
     // the chair moved during a grasp step
     let mut bad = p.clone();
     let gi = bad
@@ -194,8 +194,11 @@ fn goal_outside_the_joint_range_is_refused_with_reason() {
     for kind in [SearchKind::AStar, SearchKind::Bfs] {
         let o = run(&s, open, folded + 0.5, kind);
         assert!(!o.found());
-        match &o.failure {
-            Some(Failure::InvalidRequest(r)) => assert!(r.contains("outside"), "{r}"),
+        match o.failure() {
+            Some(Failure::InvalidRequest(r)) => {
+                assert!(r.to_string().contains("outside"), "{r}");
+                assert!(r.downcast_ref::<ChairRequestError>().is_some(), "{r}");
+            }
             f => panic!("unexpected {f:?}"),
         }
     }
@@ -211,8 +214,14 @@ fn grasp_set_without_a_finishing_grasp_cannot_fold() {
     for kind in [SearchKind::AStar, SearchKind::Bfs] {
         let o = run(&s, open, folded, kind);
         assert!(!o.found());
-        match &o.failure {
-            Some(Failure::Unreachable(r)) => assert!(r.contains("cannot do it"), "{r}"),
+        match o.failure() {
+            Some(Failure::Unreachable(r)) => assert!(
+                matches!(
+                    r.downcast_ref::<ChairRequestError>(),
+                    Some(ChairRequestError::NoGoalGrasps { .. })
+                ),
+                "{r}"
+            ),
             f => panic!("unexpected {f:?}"),
         }
         assert!(o.stats.counters.ik_calls > 0);
@@ -230,7 +239,7 @@ fn grasp_set_without_a_starting_grasp_exhausts_the_search() {
     for kind in [SearchKind::AStar, SearchKind::Bfs] {
         let o = run(&s, open, folded, kind);
         assert!(!o.found());
-        match &o.failure {
+        match o.failure() {
             Some(Failure::Exhausted(r)) => assert!(!r.is_empty()),
             f => panic!("unexpected {f:?}"),
         }
@@ -246,7 +255,7 @@ fn replanning_from_a_held_mid_fold_state() {
     let (open, folded) = limits(&s);
     let mid = 0.5 * (open + folded);
     let o = run(&s, mid, folded, SearchKind::AStar);
-    let p = o.plan.expect("plans from mid fold");
+    let p = o.result.expect("plans from mid fold");
     check_valid(&s, &p, folded);
 }
 
@@ -256,7 +265,7 @@ fn search_is_deterministic_for_a_seed_and_follows_a_moved_chair() {
     let (open, folded) = limits(&s);
     let a = run(&s, open, folded, SearchKind::AStar);
     let b = run(&s, open, folded, SearchKind::AStar);
-    assert_eq!(a.plan, b.plan);
+    assert_eq!(a.plan(), b.plan());
     assert_eq!(a.stats.expanded, b.stats.expanded);
     // the chair estimate moved 3 cm: a domain told so plans like one built there
     let mut moved = s.clone();
@@ -266,8 +275,8 @@ fn search_is_deterministic_for_a_seed_and_follows_a_moved_chair() {
     let start = d.start_at_rest(open);
     let via_set = plan(&mut d, start, &SearchConfig::default());
     let fresh = run(&moved, open, folded, SearchKind::AStar);
-    assert_eq!(via_set.plan, fresh.plan);
-    check_valid(&moved, via_set.plan.as_ref().unwrap(), folded);
+    assert_eq!(via_set.plan(), fresh.plan());
+    check_valid(&moved, via_set.plan().unwrap(), folded);
 }
 
 #[test]
@@ -282,7 +291,7 @@ fn bfs_and_astar_agree_across_discretisations_and_seeds() {
                 ..ChairConfig::default()
             };
             let o = run_with(&s, opts, open, folded, kind, seed);
-            let p = o.plan.expect("fold plans");
+            let p = o.result.expect("fold plans");
             check_valid(&s, &p, folded);
             counts.push(p.steps.len());
         }
@@ -302,7 +311,7 @@ fn parallel_intersection_sampling_gives_the_same_plans() {
                 ..ChairConfig::default()
             };
             let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
-            plans.push((o.plan.expect("fold plans"), o.stats.expanded));
+            plans.push((o.result.expect("fold plans"), o.stats.expanded));
         }
         assert_eq!(plans[0], plans[1], "{kind:?}");
     }
@@ -319,7 +328,7 @@ fn release_at_goal_backs_both_grippers_off_and_validates() {
             ..ChairConfig::default()
         };
         let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
-        let p = o.plan.expect("plans");
+        let p = o.result.expect("plans");
         let last_two: Vec<StepKind> = p.steps.iter().rev().take(2).map(|s| s.kind).collect();
         assert_eq!(last_two, vec![StepKind::Release, StepKind::Release]);
         // a release backs the arm off: its path moves

@@ -72,7 +72,7 @@ fn fold(setup: &ChairSetup) -> Plan {
         .expect("the chair domain builds");
     let start = d.start_at_rest(from);
     let out = plan(&mut d, start, &SearchConfig::default());
-    let plan = out.plan.expect("the fold is found");
+    let plan = out.result.expect("the fold is found");
     let rep = validate_chair_plan(
         &plan,
         setup,

@@ -60,7 +60,7 @@ fn fold_unfold_and_random_requests_keep_the_guarantee_under_the_validator() {
             None => domain.insert(ChairDomain::new(s.clone(), ChairConfig::default(), to).unwrap()),
         };
         let out = run(d, from, &cfg);
-        match &out.plan {
+        match out.plan() {
             Some(p) => {
                 found += 1;
                 let rep = validate_chair_plan(p, &s, [None, None], to, &vcfg).unwrap();
@@ -74,7 +74,7 @@ fn fold_unfold_and_random_requests_keep_the_guarantee_under_the_validator() {
             None => assert!(
                 i >= 2,
                 "request {i} ({from} -> {to}) found no plan: {:?}",
-                out.failure
+                out.failure()
             ),
         }
     }
@@ -92,7 +92,9 @@ fn a_plan_corrupted_between_two_collision_free_rows_is_rejected() {
     let s = setup();
     let l = s.chair.variables()[0].limits;
     let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), l.upper).unwrap();
-    let mut p = run(&mut d, l.lower, &SearchConfig::default()).plan.unwrap();
+    let mut p = run(&mut d, l.lower, &SearchConfig::default())
+        .result
+        .unwrap();
     let vcfg = ValidationConfig::default();
     assert!(
         validate_chair_plan(&p, &s, [None, None], l.upper, &vcfg)
@@ -198,9 +200,9 @@ fn mimic_follower_limits_bound_the_leader() {
     let mut d = ChairDomain::new(s, ChairConfig::default(), 1.5).unwrap();
     let out = run(&mut d, 0.0, &SearchConfig::default());
     assert!(
-        matches!(out.failure, Some(Failure::InvalidRequest(_))),
+        matches!(out.failure(), Some(Failure::InvalidRequest(_))),
         "{:?}",
-        out.failure
+        out.failure()
     );
 }
 
@@ -221,7 +223,7 @@ fn a_continuous_seat_joint_plans_over_the_requested_angles() {
     assert!(s.chair.variables()[0].continuous);
     let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), 0.5).unwrap();
     let out = run(&mut d, 0.0, &SearchConfig::default());
-    let p = out.plan.unwrap_or_else(|| panic!("{:?}", out.failure));
+    let p = out.result.unwrap_or_else(|f| panic!("{f:?}"));
     let rep = validate_chair_plan(&p, &s, [None, None], 0.5, &ValidationConfig::default()).unwrap();
     assert!(rep.valid, "{:#?}", rep.errors);
     assert!(
@@ -252,7 +254,9 @@ fn angles_within_a_micro_radian_of_a_limit_are_the_limit() {
     assert_eq!(d.goal(), l.upper);
     let start = d.start_at_rest(l.lower - 5e-7);
     assert_eq!(start.object[0], l.lower);
-    let p = plan(&mut d, start, &SearchConfig::default()).plan.unwrap();
+    let p = plan(&mut d, start, &SearchConfig::default())
+        .result
+        .unwrap();
     let rep =
         validate_chair_plan(&p, &s, [None, None], l.upper, &ValidationConfig::default()).unwrap();
     assert!(rep.valid, "{:#?}", rep.errors);
@@ -282,13 +286,13 @@ fn dense_grasp_sets_stop_at_the_time_limit() {
             },
         );
         let took = t.elapsed();
-        if out.plan.is_none() {
+        if !out.found() {
             assert!(
-                matches!(out.failure, Some(Failure::TimeLimit(_))),
+                matches!(out.failure(), Some(Failure::TimeLimit(_))),
                 "{densify}: {:?}",
-                out.failure
+                out.failure()
             );
-            assert!(out.failure.unwrap().to_string().contains("time limit"));
+            assert!(out.failure().unwrap().to_string().contains("time limit"));
         }
         assert!(
             took <= limit + limit / 10,

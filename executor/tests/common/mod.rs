@@ -51,7 +51,7 @@ pub fn plan_from(start: WorldState, goal: f64) -> planner::Plan {
             ..SearchConfig::default()
         },
     );
-    out.plan.expect("the planner finds a plan")
+    out.result.expect("the planner finds a plan")
 }
 
 /// The fold from the rest posture, unfolded to folded.
@@ -234,17 +234,17 @@ pub fn try_answer(
         },
     );
     run.h.plan_ready = true;
-    match out.plan {
-        Some(p) => {
+    match out.result {
+        Ok(p) => {
             planner::wire::write_wire(&p, &setup().robot, r.request_id, &mut run.h.plan).unwrap();
             Ok(p)
         }
-        None => {
+        Err(failure) => {
             run.h
                 .plan
                 .begin(r.request_id, ipc_types::PlanStatus::Infeasible, &[])
                 .unwrap();
-            Err(out.failure.expect("a failure without a plan"))
+            Err(failure)
         }
     }
 }

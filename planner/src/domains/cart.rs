@@ -156,35 +156,81 @@ impl CartWorld {
     }
 }
 
+/// Why the cart world refuses a request.
+#[derive(Debug, thiserror::Error)]
+pub enum CartRequestError {
+    /// The start state is not one robot value, one cart value and one gripper.
+    #[error("the cart world has one robot variable, one cart variable, one gripper")]
+    Shape,
+    /// The start state is not finite.
+    #[error("start state is not finite")]
+    NonFinite,
+    /// The start is off the line.
+    #[error("start (robot {robot}, cart {cart}) is off the line [{lo}, {hi}]")]
+    StartOffLine {
+        /// Robot position.
+        robot: f64,
+        /// Cart position.
+        cart: f64,
+        /// Line start.
+        lo: f64,
+        /// Line end.
+        hi: f64,
+    },
+    /// The cart's goal is off the line.
+    #[error("cart goal {goal} is off the line [{lo}, {hi}]")]
+    CartGoalOffLine {
+        /// The goal.
+        goal: f64,
+        /// Line start.
+        lo: f64,
+        /// Line end.
+        hi: f64,
+    },
+    /// The robot's goal is off the line.
+    #[error("robot goal {goal} is off the line [{lo}, {hi}]")]
+    RobotGoalOffLine {
+        /// The goal.
+        goal: f64,
+        /// Line start.
+        lo: f64,
+        /// Line end.
+        hi: f64,
+    },
+}
+
 impl CartWorld {
-    fn check(&self, start: &WorldState) -> Result<(), String> {
+    fn check(&self, start: &WorldState) -> Result<(), CartRequestError> {
         let half = self.cart_width / 2.0;
+        let (lo, hi) = (self.lo, self.hi);
         if start.robot.len() != 1 || start.object.len() != 1 || start.stance.grippers() != 1 {
-            return Err(
-                "the cart world has one robot variable, one cart variable, one gripper".into(),
-            );
+            return Err(CartRequestError::Shape);
         }
-        let (r, c) = (start.robot[0], start.object[0]);
-        if !r.is_finite() || !c.is_finite() {
-            return Err("start state is not finite".into());
+        let (robot, cart) = (start.robot[0], start.object[0]);
+        if !robot.is_finite() || !cart.is_finite() {
+            return Err(CartRequestError::NonFinite);
         }
-        if !self.on_line(c - half, c + half) || !self.on_line(r, r) {
-            return Err(format!(
-                "start (robot {r}, cart {c}) is off the line [{}, {}]",
-                self.lo, self.hi
-            ));
+        if !self.on_line(cart - half, cart + half) || !self.on_line(robot, robot) {
+            return Err(CartRequestError::StartOffLine {
+                robot,
+                cart,
+                lo,
+                hi,
+            });
         }
         if !self.on_line(self.cart_goal - half, self.cart_goal + half) {
-            return Err(format!(
-                "cart goal {} is off the line [{}, {}]",
-                self.cart_goal, self.lo, self.hi
-            ));
+            return Err(CartRequestError::CartGoalOffLine {
+                goal: self.cart_goal,
+                lo,
+                hi,
+            });
         }
         if !self.on_line(self.robot_goal, self.robot_goal) {
-            return Err(format!(
-                "robot goal {} is off the line [{}, {}]",
-                self.robot_goal, self.lo, self.hi
-            ));
+            return Err(CartRequestError::RobotGoalOffLine {
+                goal: self.robot_goal,
+                lo,
+                hi,
+            });
         }
         Ok(())
     }
@@ -228,7 +274,7 @@ impl Domain for CartWorld {
         _counters: &mut Counters,
     ) -> Result<(), RequestError> {
         self.rebuild();
-        self.check(start).map_err(RequestError::Invalid)
+        self.check(start).map_err(RequestError::invalid)
     }
 
     fn is_goal(&self, s: &WorldState) -> bool {
@@ -449,8 +495,9 @@ mod tests {
         }
     }
 
-    fn kinds(o: &crate::SearchOutcome) -> Vec<StepKind> {
-        o.plan
+    fn kinds(outcome: &crate::SearchOutcome) -> Vec<StepKind> {
+        outcome
+            .plan()
             .as_ref()
             .map(|p| p.steps.iter().map(|s| s.kind).collect())
             .unwrap_or_default()
@@ -470,9 +517,9 @@ mod tests {
                 StepKind::Release,
                 StepKind::MoveArm,
             ];
-            assert_eq!(kinds(&b), expected, "bfs n={n}: {:?}", b.failure);
-            assert_eq!(kinds(&a), expected, "astar n={n}: {:?}", a.failure);
-            let p = a.plan.as_ref().unwrap();
+            assert_eq!(kinds(&b), expected, "bfs n={n}: {:?}", b.failure());
+            assert_eq!(kinds(&a), expected, "astar n={n}: {:?}", a.failure());
+            let p = a.plan().unwrap();
             // the robot took the left handle (it cannot pass the cart) and the cart is at its goal
             assert_eq!(p.steps[0].grasp.as_deref(), Some("left_handle"));
             assert!((p.steps[1].object_to[0] - 7.3).abs() < 1e-9);
@@ -495,42 +542,48 @@ mod tests {
     fn pulling_needs_the_far_handle_and_a_detour_is_impossible() {
         // robot right of the cart, cart goal to the left: the robot takes the right handle
         let mut w = CartWorld::new(0.0, 10.0, 11, 2.0, 9.0);
-        let o = plan(&mut w, CartWorld::start(8.0, 5.0), &cfg(SearchKind::AStar));
-        assert!(o.found(), "{:?}", o.failure);
+        let outcome = plan(&mut w, CartWorld::start(8.0, 5.0), &cfg(SearchKind::AStar));
+        assert!(outcome.found(), "{:?}", outcome.failure());
         assert_eq!(
-            o.plan.unwrap().steps[0].grasp.as_deref(),
+            outcome.result.unwrap().steps[0].grasp.as_deref(),
             Some("right_handle")
         );
         // robot left of the cart, its goal right of the cart's goal: it can never pass the cart
         let mut w = CartWorld::new(0.0, 10.0, 11, 7.0, 9.0);
-        let o = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
-        assert!(!o.found());
-        assert!(matches!(o.failure, Some(Failure::Exhausted(_))));
+        let outcome = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        assert!(!outcome.found());
+        assert!(matches!(outcome.failure(), Some(Failure::Exhausted(_))));
     }
 
     #[test]
     fn wall_makes_goal_unreachable_with_reason_and_stats() {
         for kind in [SearchKind::Bfs, SearchKind::AStar] {
             let mut w = CartWorld::new(0.0, 10.0, 11, 8.0, 1.0).with_wall(6.0, 6.2);
-            let o = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(kind));
-            assert!(!o.found());
+            let outcome = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(kind));
+            assert!(!outcome.found());
             assert!(
-                matches!(o.failure, Some(Failure::Exhausted(_))),
+                matches!(outcome.failure(), Some(Failure::Exhausted(_))),
                 "{:?}",
-                o.failure
+                outcome.failure()
             );
-            assert!(o.stats.expanded > 1);
-            assert!(o.stats.counters.collision_queries > 0);
+            assert!(outcome.stats.expanded > 1);
+            assert!(outcome.stats.counters.collision_queries > 0);
         }
     }
 
     #[test]
     fn goal_off_the_line_is_an_invalid_request() {
         let mut w = CartWorld::new(0.0, 10.0, 11, 12.0, 1.0);
-        let o = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::AStar));
-        assert!(!o.found());
-        match o.failure {
-            Some(Failure::InvalidRequest(r)) => assert!(r.contains("cart goal"), "{r}"),
+        let outcome = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::AStar));
+        assert!(!outcome.found());
+        match outcome.failure() {
+            Some(Failure::InvalidRequest(r)) => assert!(
+                matches!(
+                    r.downcast_ref::<CartRequestError>(),
+                    Some(CartRequestError::CartGoalOffLine { .. })
+                ),
+                "{r}"
+            ),
             f => panic!("unexpected {f:?}"),
         }
     }
@@ -541,7 +594,7 @@ mod tests {
         let mut w2 = w1.clone();
         let a = plan(&mut w1, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
         let b = plan(&mut w2, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
-        assert_eq!(a.plan, b.plan);
+        assert_eq!(a.plan(), b.plan());
         assert_eq!(a.stats.expanded, b.stats.expanded);
     }
 }

@@ -14,6 +14,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::stance::Stance;
@@ -32,7 +33,7 @@ pub struct SweepKey {
 #[derive(Clone, Debug, Default)]
 pub struct Sweep {
     rows: Vec<Vec<f64>>,
-    failed: Option<(usize, String)>,
+    failed: Option<(usize, Why)>,
 }
 
 impl ChairDomain {
@@ -45,30 +46,27 @@ impl ChairDomain {
         prev_theta: f64,
         theta: f64,
         counters: &mut Counters,
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<Vec<f64>, Why> {
         let mut row = Vec::with_capacity(ROBOT_DOF + 1);
         let mut rng = ChaCha8Rng::seed_from_u64(angle_key(theta));
         for arm in 0..ARMS {
             let Some(g) = stance.get(arm).grasp() else {
-                return Err(format!(
-                    "the {} arm holds nothing",
-                    self.setup.arm_name(arm)
-                ));
+                return Err(Why::ArmHoldsNothing { arm });
             };
             let seed = &prev[arm * ARM_DOF..(arm + 1) * ARM_DOF];
             let target = self
                 .grasp_target(g, theta, 0.0)
-                .ok_or_else(|| format!("no target for grasp {g}"))?;
+                .ok_or(Why::NoTarget { grasp: g })?;
             counters.ik_calls += 1;
             let a = &self.arms.arms[arm];
-            let sol = a.track_ik.solve(&target, seed, &mut rng).map_err(|_| {
-                format!(
-                    "IK: the {} arm loses grasp {} at {:.2} rad",
-                    self.setup.arm_name(arm),
-                    self.grasp_name_of(g),
-                    theta
-                )
-            })?;
+            let sol = a
+                .track_ik
+                .solve(&target, seed, &mut rng)
+                .map_err(|_| Why::LosesGrasp {
+                    arm,
+                    grasp: g,
+                    angle: centi(theta),
+                })?;
             let jump = sol
                 .q
                 .iter()
@@ -76,23 +74,20 @@ impl ChairDomain {
                 .map(|(x, y)| (x - y).abs())
                 .fold(0.0, f64::max);
             if jump > self.opts.max_jump {
-                return Err(format!(
-                    "IK: the {} arm would jump {:.2} rad holding grasp {} at {:.2} rad",
-                    self.setup.arm_name(arm),
-                    jump,
-                    self.grasp_name_of(g),
-                    theta
-                ));
+                return Err(Why::Jumps {
+                    arm,
+                    grasp: g,
+                    jump: centi(jump),
+                    angle: centi(theta),
+                });
             }
             row.extend_from_slice(&sol.q);
         }
         if let Some((a, b)) = self.collides(&row, theta, stance, None, counters) {
-            return Err(format!(
-                "collision: {} with {} at {:.2} rad",
-                self.collision.world.part_name(a),
-                self.collision.world.part_name(b),
-                theta
-            ));
+            return Err(Why::ChainCollides {
+                parts: (a, b),
+                angle: centi(theta),
+            });
         }
         row.push(theta);
         // The motion from the previous point (both arms and the chair move together) is
@@ -113,16 +108,19 @@ impl ChairDomain {
         a: &[f64],
         b: &[f64],
         counters: &mut Counters,
-    ) -> Result<(), String> {
+    ) -> Result<(), Why> {
         if self.chain_segment_free(stance, a, b, counters) {
             Ok(())
         } else {
-            Err(format!(
-                "collision: the motion from {:.2} to {:.2} rad cannot be certified ({})",
-                a[ROBOT_DOF],
-                b[ROBOT_DOF],
-                self.collision.closest_text()
-            ))
+            Err(Why::ChainMotion {
+                from: centi(a[ROBOT_DOF]),
+                to: centi(b[ROBOT_DOF]),
+                // the distance in tenths of a millimetre
+                closest: self
+                    .collision
+                    .closest
+                    .map(|(p, q, d)| (p, q, (d * 1e4).round() as i64)),
+            })
         }
     }
 
@@ -150,7 +148,7 @@ impl ChairDomain {
                 if let Some(sweep) = self.sweeps.get_mut(&key) {
                     if i <= sweep.rows.len() && sweep.rows[i - 1] == path[i] {
                         sweep.rows.truncate(i - 1);
-                        sweep.failed = Some((i, why.clone()));
+                        sweep.failed = Some((i, why));
                     }
                 }
                 self.note_failure(why);
@@ -240,9 +238,9 @@ impl ChairDomain {
                 Err(e) => sweep.failed = Some((k, e)),
             }
         }
-        let result = if let Some((k, why)) = sweep.failed.clone().filter(|(k, _)| *k <= k_before) {
+        let result = if let Some((k, why)) = sweep.failed.filter(|(k, _)| *k <= k_before) {
             let reached = theta0 + dir * step * (k - 1) as f64;
-            self.note_progress(reached, &why);
+            self.note_progress(reached, why);
             self.note_failure(why);
             None
         } else {
@@ -260,7 +258,6 @@ impl ChairDomain {
                     rows.push(first);
                     rows.extend(sweep.rows[..k_before].iter().cloned());
                     rows.push(last);
-                    self.note_progress(target, "");
                     Some(rows)
                 }
                 Err(why) => {
@@ -269,7 +266,7 @@ impl ChairDomain {
                     } else {
                         sweep.rows[k_before - 1][ROBOT_DOF]
                     };
-                    self.note_progress(reached, &why);
+                    self.note_progress(reached, why);
                     self.note_failure(why);
                     None
                 }
@@ -279,13 +276,11 @@ impl ChairDomain {
         result
     }
 
-    fn note_progress(&mut self, reached: f64, why: &str) {
-        if why.is_empty() {
-            return;
-        }
+    /// Keeps the closed-chain move that stopped closest to the goal, and why it stopped.
+    fn note_progress(&mut self, reached: f64, why: Why) {
         let d = (reached - self.goal).abs();
         if self.log.best.as_ref().is_none_or(|b| d < b.0 - 1e-9) {
-            self.log.best = Some((d, reached, why.to_string()));
+            self.log.best = Some((d, reached, why));
         }
     }
 }

@@ -233,19 +233,6 @@ impl Collisions {
             .sum()
     }
 
-    /// The closest pair of the last advancement query, as text (for failure reports).
-    pub(crate) fn closest_text(&self) -> String {
-        match self.closest {
-            Some((a, b, d)) => format!(
-                "{} is {:.1} mm from {}",
-                self.world.part_name(a),
-                d * 1e3,
-                self.world.part_name(b)
-            ),
-            None => "no close pair".into(),
-        }
-    }
-
     /// Every pair of parts in contact in a world state, named (diagnostics).
     pub(crate) fn contacts(&mut self, robot: &[f64], theta: f64, stance: &Stance) -> Vec<String> {
         self.set_arms(robot);

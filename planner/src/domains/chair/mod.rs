@@ -16,6 +16,7 @@
 mod arms;
 pub mod closed_chain;
 mod collision;
+mod failures;
 pub mod parallel;
 pub mod reachability;
 mod setup;
@@ -34,7 +35,10 @@ use crate::state::{StateKey, WorldState};
 use crate::store::Sample;
 
 pub use crate::motion::{FreePathConfig, MotionCheck};
+pub use failures::ChairRequestError;
 pub use setup::{ChairConfig, ChairError, ChairGrasp, ChairSetup, SetupPaths};
+
+use failures::{FailureLog, Why};
 
 /// Number of arms (grippers) of the chair domain.
 pub const ARMS: usize = 2;
@@ -47,16 +51,6 @@ const TAG_MOVE_CHAIR: u32 = 0;
 pub const UNREACHABLE_H: u32 = 1_000_000;
 /// Tolerance on chair angles (rad) for "at the goal" and keys.
 pub const ANGLE_EPS: f64 = 1e-6;
-
-/// Why closed-chain and grasp checks failed, for the failure report.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct FailureLog {
-    /// Counts by reason.
-    pub(crate) reasons: HashMap<String, u64>,
-    /// Closest approach of the chair to the goal along any closed-chain move, and what stopped
-    /// it there.
-    pub(crate) best: Option<(f64, f64, String)>,
-}
 
 /// The chair domain (implements [`Domain`]): the set-up it was built from, the task (goal,
 /// candidate angles, which grasps can end a move), and the parts that own their state: the
@@ -209,7 +203,7 @@ impl ChairDomain {
         let moving_pairs = setup.chair.moving_link_pairs();
         let collision = collision::Collisions::new(&setup, &opts, q_full, grasp_link.clone())?;
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
-        let mut d = ChairDomain {
+        let mut domain = ChairDomain {
             setup,
             opts,
             goal,
@@ -228,8 +222,8 @@ impl ChairDomain {
             presampled: HashMap::new(),
             deadline: None,
         };
-        d.rebuild_angles();
-        Ok(d)
+        domain.rebuild_angles();
+        Ok(domain)
     }
 
     fn rebuild_angles(&mut self) {
@@ -375,8 +369,9 @@ impl ChairDomain {
         }
     }
 
-    pub(crate) fn note_failure(&mut self, reason: String) {
-        *self.log.reasons.entry(reason).or_default() += 1;
+    /// Counts a failed check (formatted only if the failure is explained).
+    pub(crate) fn note_failure(&mut self, why: Why) {
+        self.log.note(why);
     }
 
     pub(crate) fn make_step(
@@ -400,66 +395,74 @@ impl ChairDomain {
 }
 
 impl ChairDomain {
-    fn check_start(&mut self, start: &WorldState) -> Result<(), String> {
+    fn check_start(&mut self, start: &WorldState) -> Result<(), ChairRequestError> {
         self.log = FailureLog::default();
         if self.chair_continuous {
             let theta = start.object.first().copied().unwrap_or(self.goal);
             if !theta.is_finite() || !self.goal.is_finite() {
-                return Err("start and goal chair angles must be finite".into());
+                return Err(ChairRequestError::NonFiniteAngles);
             }
             self.chair_limits = (theta.min(self.goal), theta.max(self.goal));
         }
         self.rebuild_angles();
         let (lo, hi) = self.chair_limits;
         if !self.goal.is_finite() || self.goal < lo - ANGLE_EPS || self.goal > hi + ANGLE_EPS {
-            return Err(format!(
-                "goal chair angle {} rad is outside the {} range [{lo}, {hi}]",
-                self.goal, self.chair_var
-            ));
+            return Err(ChairRequestError::GoalOutOfRange {
+                goal: self.goal,
+                joint: self.chair_var.clone(),
+                lower: lo,
+                upper: hi,
+            });
         }
         if start.robot.len() != ROBOT_DOF
             || start.object.len() != 1
             || start.stance.grippers() != ARMS
         {
-            return Err(format!(
-                "start state must have {ROBOT_DOF} arm values, 1 chair value and {ARMS} grippers"
-            ));
+            return Err(ChairRequestError::StartShape {
+                robot: ROBOT_DOF,
+                grippers: ARMS,
+            });
         }
         let theta = start.object[0];
         if !theta.is_finite() || theta < lo - ANGLE_EPS || theta > hi + ANGLE_EPS {
-            return Err(format!(
-                "start chair angle {theta} rad is outside the {} range [{lo}, {hi}]",
-                self.chair_var
-            ));
+            return Err(ChairRequestError::StartOutOfRange {
+                angle: theta,
+                joint: self.chair_var.clone(),
+                lower: lo,
+                upper: hi,
+            });
         }
         for (i, arm) in self.arms.arms.iter().enumerate() {
             let q = &start.robot[i * ARM_DOF..(i + 1) * ARM_DOF];
             arm.chain
                 .check(q)
-                .map_err(|e| format!("start posture of the {} arm: {e}", arm.spec.name()))?;
+                .map_err(|source| ChairRequestError::StartPosture {
+                    arm: arm.spec.name().to_string(),
+                    source,
+                })?;
         }
         for (i, g) in start.stance.held() {
             if g as usize >= self.setup.grasps.len() {
-                return Err(format!(
-                    "start stance: the {} arm holds unknown grasp {g}",
-                    self.setup.arm_name(i)
-                ));
+                return Err(ChairRequestError::UnknownStartGrasp {
+                    arm: self.setup.arm_name(i).to_string(),
+                    grasp: g,
+                });
             }
         }
-        let mut c = Counters::default();
-        if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut c) {
-            return Err(format!(
-                "start state is in collision: {} with {}",
-                self.collision.world.part_name(a),
-                self.collision.world.part_name(b)
-            ));
+        let mut counters = Counters::default();
+        if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut counters)
+        {
+            return Err(ChairRequestError::StartInCollision {
+                first: self.collision.world.part_name(a),
+                second: self.collision.world.part_name(b),
+            });
         }
         Ok(())
     }
 
     /// Compute which grasps the IK sampler reaches at the goal angle, and refuse a goal that
     /// no pair of grasps joined by a moving joint can hold.
-    fn check_goal_grasps(&mut self, c: &mut Counters) -> Result<(), RequestError> {
+    fn check_goal_grasps(&mut self, counters: &mut Counters) -> Result<(), RequestError> {
         let theta = self.goal;
         let n = self.setup.grasps.len();
         for arm in 0..ARMS {
@@ -468,7 +471,7 @@ impl ChairDomain {
                 if self.past_deadline() {
                     return Err(RequestError::TimeLimit);
                 }
-                ok.push(!self.grasp_ik(arm, g, theta, c).is_empty());
+                ok.push(!self.grasp_ik(arm, g, theta, counters).is_empty());
             }
             self.goal_ok[arm] = ok;
         }
@@ -476,9 +479,9 @@ impl ChairDomain {
         if start_angle_ok {
             Ok(())
         } else {
-            Err(RequestError::Unreachable(format!(
-                "no pair of grasps on two links joined by a moving joint can be held by the two arms at the goal angle {theta:.3} rad (IK): the grasp set cannot do it"
-            )))
+            Err(RequestError::unreachable(ChairRequestError::NoGoalGrasps {
+                goal: theta,
+            }))
         }
     }
 
@@ -556,7 +559,7 @@ impl Domain for ChairDomain {
         start: &WorldState,
         counters: &mut Counters,
     ) -> Result<(), RequestError> {
-        self.check_start(start).map_err(RequestError::Invalid)?;
+        self.check_start(start).map_err(RequestError::invalid)?;
         self.check_goal_grasps(counters)
     }
 
@@ -775,7 +778,12 @@ impl Domain for ChairDomain {
     }
 
     fn explain_failure(&self) -> Option<String> {
-        let mut reasons: Vec<_> = self.log.reasons.iter().collect();
+        // reasons that read the same are counted together
+        let mut counts: HashMap<String, u64> = HashMap::new();
+        for (why, n) in &self.log.reasons {
+            *counts.entry(self.describe(why)).or_default() += n;
+        }
+        let mut reasons: Vec<_> = counts.iter().collect();
         reasons.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
         let top: Vec<String> = reasons
             .iter()
@@ -784,8 +792,10 @@ impl Domain for ChairDomain {
             .collect();
         let best = self.log.best.as_ref().map(|(_, reached, why)| {
             format!(
-                "no closed-chain move took the chair closer to the goal {:.3} rad than {:.3} rad: {why}",
-                self.goal, reached
+                "no closed-chain move took the chair closer to the goal {:.3} rad than {:.3} rad: {}",
+                self.goal,
+                reached,
+                self.describe(why)
             )
         });
         match (best, top.is_empty()) {

@@ -14,6 +14,7 @@ use model::collision::Allowances;
 use nalgebra::Isometry3;
 
 use super::arms::{ik_seed_key, solve_grasp_ik};
+use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF};
 use crate::domain::{Action, Candidate, Counters};
 use crate::stance::{GraspId, Switch};
@@ -84,13 +85,13 @@ impl ChairDomain {
                         let mut q_full = q_template.to_vec();
                         part.iter()
                             .map(|j| {
-                                let mut d = Done {
+                                let mut answer = Done {
                                     sols: Vec::new(),
                                     samples: Vec::new(),
                                     ik_calls: 0,
                                     collision_queries: 0,
                                 };
-                                d.sols = match (&j.cached, &j.target) {
+                                answer.sols = match (&j.cached, &j.target) {
                                     (Some(c), _) => c.clone(),
                                     (None, Some(t)) => solve_grasp_ik(
                                         &arms[j.arm],
@@ -98,11 +99,11 @@ impl ChairDomain {
                                         &rest[j.arm],
                                         n,
                                         ik_seed_key(j.arm, j.grasp, akey),
-                                        &mut d.ik_calls,
+                                        &mut answer.ik_calls,
                                     ),
                                     (None, None) => Vec::new(),
                                 };
-                                for q in &d.sols {
+                                for q in &answer.sols {
                                     let mut robot = s.robot.clone();
                                     robot[j.arm * ARM_DOF..(j.arm + 1) * ARM_DOF]
                                         .copy_from_slice(q);
@@ -112,17 +113,17 @@ impl ChairDomain {
                                             &mut q_full,
                                         );
                                     }
-                                    d.collision_queries += 1;
+                                    answer.collision_queries += 1;
                                     if let Ok(None) = world.first_collision(
                                         &mut scratch,
                                         &q_full,
                                         &[theta],
                                         &j.allow,
                                     ) {
-                                        d.samples.push(robot);
+                                        answer.samples.push(robot);
                                     }
                                 }
-                                d
+                                answer
                             })
                             .collect::<Vec<_>>()
                     })
@@ -138,23 +139,23 @@ impl ChairDomain {
             // a worker failed: fall back to sampling on demand
             return;
         }
-        for (j, d) in jobs.iter().zip(done) {
-            counters.ik_calls += d.ik_calls;
-            counters.collision_queries += d.collision_queries;
-            if j.cached.is_none() {
-                if d.sols.is_empty() {
-                    let msg = format!(
-                        "IK: the {} arm cannot reach grasp {} at {:.2} rad",
-                        self.setup.arm_name(j.arm),
-                        self.grasp_name_of(j.grasp),
-                        theta
-                    );
-                    self.note_failure(msg);
+        for (job, result) in jobs.iter().zip(done) {
+            counters.ik_calls += result.ik_calls;
+            counters.collision_queries += result.collision_queries;
+            if job.cached.is_none() {
+                if result.sols.is_empty() {
+                    self.note_failure(Why::Unreachable {
+                        arm: job.arm,
+                        grasp: job.grasp,
+                        angle: centi(theta),
+                    });
                 }
-                self.arms.ik_cache.insert((j.arm, j.grasp, akey), d.sols);
+                self.arms
+                    .ik_cache
+                    .insert((job.arm, job.grasp, akey), result.sols);
             }
             self.presampled
-                .insert((rkey, akey, j.arm, j.grasp), d.samples);
+                .insert((rkey, akey, job.arm, job.grasp), result.samples);
         }
     }
 }

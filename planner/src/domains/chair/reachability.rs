@@ -8,6 +8,7 @@ use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::motion::{densify_into, rrt_connect, segment_certified_at};
@@ -73,12 +74,11 @@ impl ChairDomain {
             counters,
         );
         if sols.is_empty() {
-            self.note_failure(format!(
-                "IK: the {} arm cannot reach grasp {} at {:.2} rad",
-                self.setup.arm_name(arm),
-                self.grasp_name_of(g),
-                theta
-            ));
+            self.note_failure(Why::Unreachable {
+                arm,
+                grasp: g,
+                angle: centi(theta),
+            });
         }
         sols
     }
@@ -139,15 +139,12 @@ impl ChairDomain {
             let mut robot = from.robot.clone();
             robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
             if let Some((a, b)) = self.collides(&robot, theta, to, None, counters) {
-                let msg = format!(
-                    "collision: grasp {} by the {} arm at {:.2} rad hits {} with {}",
-                    self.grasp_name_of(g),
-                    self.setup.arm_name(arm),
-                    theta,
-                    self.collision.world.part_name(a),
-                    self.collision.world.part_name(b)
-                );
-                self.note_failure(msg);
+                self.note_failure(Why::GraspCollides {
+                    arm,
+                    grasp: g,
+                    angle: centi(theta),
+                    parts: (a, b),
+                });
                 continue;
             }
             counters.samples_drawn += 1;
@@ -201,10 +198,7 @@ impl ChairDomain {
         if let Some(d) = self.grasp_at(arm, &q_start, theta) {
             let q_ret = self.pregrasp(arm, d, theta, &q_start, counters)?;
             if !self.arm_segment_free(from, arm, &q_start, &q_ret, Some((arm, d)), counters) {
-                self.note_failure(format!(
-                    "retreat from grasp {} collides",
-                    self.grasp_name_of(d)
-                ));
+                self.note_failure(Why::RetreatCollides { grasp: d });
                 return None;
             }
             waypoints.push((q_ret.clone(), Some((arm, d))));
@@ -213,10 +207,7 @@ impl ChairDomain {
         let q_pre = match self.pregrasp(arm, g, theta, &q_goal, counters) {
             Some(q) => q,
             None => {
-                self.note_failure(format!(
-                    "IK: no pre-grasp posture for grasp {}",
-                    self.grasp_name_of(g)
-                ));
+                self.note_failure(Why::NoPregrasp { grasp: g });
                 return None;
             }
         };
@@ -227,19 +218,13 @@ impl ChairDomain {
             .collides(&probe, theta, &stance, None, counters)
             .is_some()
         {
-            self.note_failure(format!(
-                "pre-grasp posture of grasp {} collides",
-                self.grasp_name_of(g)
-            ));
+            self.note_failure(Why::PregraspCollides { grasp: g });
             return None;
         }
         if check_transfer
             && !self.arm_segment_free(from, arm, &q_pre, &q_goal, Some((arm, g)), counters)
         {
-            self.note_failure(format!(
-                "approach to grasp {} collides",
-                self.grasp_name_of(g)
-            ));
+            self.note_failure(Why::ApproachCollides { grasp: g });
             return None;
         }
         // transfer (unchecked when the check is deferred to `finalize_step`)
@@ -254,10 +239,11 @@ impl ChairDomain {
             let upper = self.arms.arms[arm].upper.clone();
             let cfg = self.opts.free_path;
             let base = from.clone();
-            let mut c = Counters::default();
+            let mut rrt_counters = Counters::default();
             let deadline = self.deadline;
-            let mut free =
-                |a: &[f64], b: &[f64]| self.arm_segment_free(&base, arm, a, b, None, &mut c);
+            let mut free = |a: &[f64], b: &[f64]| {
+                self.arm_segment_free(&base, arm, a, b, None, &mut rrt_counters)
+            };
             let path = rrt_connect(
                 &transfer_from,
                 &q_pre,
@@ -268,13 +254,10 @@ impl ChairDomain {
                 &mut free,
                 &|| deadline.is_some_and(|d| std::time::Instant::now() >= d),
             );
-            let count = c.collision_queries;
+            let count = rrt_counters.collision_queries;
             counters.collision_queries += count;
             let Some(path) = path else {
-                self.note_failure(format!(
-                    "RRT-Connect found no free path to grasp {}",
-                    self.grasp_name_of(g)
-                ));
+                self.note_failure(Why::NoFreePath { grasp: g });
                 return None;
             };
             for w in path.into_iter().skip(1) {
@@ -366,8 +349,8 @@ impl ChairDomain {
     /// other arm at rest: `.` feasible, `I` no IK solution, `C` every IK solution collides, `P`
     /// no collision-free pre-grasp (diagnostics for reports).
     pub fn grasp_report(&mut self, arm: usize, g: GraspId, theta: f64) -> char {
-        let mut c = Counters::default();
-        let sols = self.grasp_ik(arm, g, theta, &mut c);
+        let mut counters = Counters::default();
+        let sols = self.grasp_ik(arm, g, theta, &mut counters);
         if sols.is_empty() {
             return 'I';
         }
@@ -382,12 +365,15 @@ impl ChairDomain {
         for q in sols {
             let mut robot = start.robot.clone();
             robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
-            if self.collides(&robot, theta, &to, None, &mut c).is_none() {
+            if self
+                .collides(&robot, theta, &to, None, &mut counters)
+                .is_none()
+            {
                 any_free = true;
-                if let Some(p) = self.pregrasp(arm, g, theta, &q, &mut c) {
+                if let Some(p) = self.pregrasp(arm, g, theta, &q, &mut counters) {
                     robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&p);
                     if self
-                        .collides(&robot, theta, &start.stance, None, &mut c)
+                        .collides(&robot, theta, &start.stance, None, &mut counters)
                         .is_none()
                     {
                         return '.';
@@ -407,8 +393,8 @@ impl ChairDomain {
     /// For diagnostics: the colliding pairs of each IK solution of an arm holding a grasp at a
     /// chair angle (the other arm at rest); empty when IK finds no solution.
     pub fn grasp_contacts(&mut self, arm: usize, g: GraspId, theta: f64) -> Vec<Vec<String>> {
-        let mut c = Counters::default();
-        let sols = self.grasp_ik(arm, g, theta, &mut c);
+        let mut counters = Counters::default();
+        let sols = self.grasp_ik(arm, g, theta, &mut counters);
         let start = self.start_at_rest(theta);
         let Ok(stance) = start
             .stance
@@ -441,19 +427,13 @@ impl ChairDomain {
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let q_grasp = from.robot[a0..a1].to_vec();
         let Some(q_ret) = self.pregrasp(arm, g, theta, &q_grasp, counters) else {
-            self.note_failure(format!(
-                "IK: no retreat posture from grasp {}",
-                self.grasp_name_of(g)
-            ));
+            self.note_failure(Why::NoRetreat { grasp: g });
             return None;
         };
         let mut robot = from.robot.clone();
         robot[a0..a1].copy_from_slice(&q_ret);
         if self.collides(&robot, theta, to, None, counters).is_some() {
-            self.note_failure(format!(
-                "retreat posture from grasp {} collides",
-                self.grasp_name_of(g)
-            ));
+            self.note_failure(Why::RetreatPostureCollides { grasp: g });
             return None;
         }
         Some(robot)
@@ -484,10 +464,7 @@ impl ChairDomain {
             robot: from.robot.clone(),
         };
         if !self.arm_segment_free(&base, arm, &q0, &q1, Some((arm, g)), counters) {
-            self.note_failure(format!(
-                "retreat from grasp {} collides",
-                self.grasp_name_of(g)
-            ));
+            self.note_failure(Why::RetreatCollides { grasp: g });
             return None;
         }
         let mut arm_rows = vec![q0.clone()];
