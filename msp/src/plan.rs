@@ -94,7 +94,8 @@ pub struct StartArgs {
     /// row of `msp plan --json --paths` can be pasted with its `joint_names`.
     #[arg(long, default_value = "", allow_hyphen_values = true)]
     pub start_joints: String,
-    /// Grasps held at the start as `left=GRASP,right=GRASP` (either may be left out: free).
+    /// Grasps held at the start as `ARM=GRASP,...`, ARM one of the scene's arms (for the PR2
+    /// `left=GRASP,right=GRASP`; either may be left out: free).
     /// Each arm's tool frame must be at its grasp's pose at the start chair angle, within the
     /// validator's held-grasp tolerance (1 mm, 0.01 rad).
     #[arg(long, default_value = "")]
@@ -168,7 +169,7 @@ pub struct PlanArgs {
 pub struct StepJson {
     /// grasp, release, move_arm or move_chair.
     pub kind: &'static str,
-    /// left or right (none for a chair move).
+    /// The arm's name in the scene (none for a chair move).
     pub arm: Option<String>,
     /// The grasp taken or released.
     pub grasp: Option<String>,
@@ -389,14 +390,17 @@ fn joint_kind(robot: &RobotModel, name: &str) -> Option<JointKind> {
     robot.joint_by_name(name).ok().map(|j| j.kind)
 }
 
-/// Parses `left=GRASP,right=GRASP` into grasp indices.
+/// Parses `ARM=GRASP,...` (ARM one of the domain's arm names) into grasp indices.
 fn start_grasps(text: &str, domain: &ChairDomain) -> anyhow::Result<[Option<GraspId>; ARMS]> {
     let grasps = &domain.setup().grasps;
     let arm_names = domain.gripper_names();
     let mut held = [None; ARMS];
     for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let Some((arm, grasp)) = item.split_once('=') else {
-            bail!("--start-grasps: `{item}` is not ARM=GRASP (ARM is left or right)");
+            bail!(
+                "--start-grasps: `{item}` is not ARM=GRASP (ARM is {})",
+                arm_names.join(" or ")
+            );
         };
         let (arm, grasp) = (arm.trim(), grasp.trim());
         let Some(i) = arm_names.iter().position(|a| a == arm) else {
