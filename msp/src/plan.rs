@@ -94,7 +94,8 @@ pub struct StartArgs {
     /// row of `msp plan --json --paths` can be pasted with its `joint_names`.
     #[arg(long, default_value = "", allow_hyphen_values = true)]
     pub start_joints: String,
-    /// Grasps held at the start as `left=GRASP,right=GRASP` (either may be left out: free).
+    /// Grasps held at the start as `ARM=GRASP,...`, ARM one of the scene's arms (for the PR2
+    /// `left=GRASP,right=GRASP`; either may be left out: free).
     /// Each arm's tool frame must be at its grasp's pose at the start chair angle, within the
     /// validator's held-grasp tolerance (1 mm, 0.01 rad).
     #[arg(long, default_value = "")]
@@ -168,7 +169,7 @@ pub struct PlanArgs {
 pub struct StepJson {
     /// grasp, release, move_arm or move_chair.
     pub kind: &'static str,
-    /// left or right (none for a chair move).
+    /// The arm's name in the scene (none for a chair move).
     pub arm: Option<String>,
     /// The grasp taken or released.
     pub grasp: Option<String>,
@@ -216,22 +217,23 @@ pub struct PlanJson {
     pub validation: Option<ValidationReport>,
 }
 
-/// Build the report of one search.
+/// Build the report of one search; `plan` is the plan shown (the search's, unless the
+/// validator rejected it).
 pub fn report(
     outcome: &SearchOutcome,
+    plan: Option<&Plan>,
     from: f64,
     to: f64,
     setup_ms: f64,
     paths: bool,
     validation: Option<ValidationReport>,
 ) -> PlanJson {
-    let plan: Option<&Plan> = outcome.plan.as_ref();
     let steps = plan
         .map(|p| {
             p.steps
                 .iter()
                 .map(|s| StepJson {
-                    kind: s.kind.chair_name(),
+                    kind: planner::chair::step_name(s.kind),
                     arm: s.arm.clone(),
                     grasp: s.grasp.clone(),
                     chair_from: s.object_from.first().copied().unwrap_or(f64::NAN),
@@ -243,11 +245,11 @@ pub fn report(
         })
         .unwrap_or_default();
     PlanJson {
-        found: outcome.found(),
+        found: plan.is_some(),
         search: outcome.kind.name(),
         from,
         to,
-        reason: outcome.failure.as_ref().map(|f| f.to_string()),
+        reason: outcome.failure().map(|f| f.to_string()),
         steps,
         regrasps_mid_motion: plan.map_or(0, |p| p.regrasps_mid_motion(from, to)),
         plan_ms: outcome.stats.elapsed_ms,
@@ -388,14 +390,17 @@ fn joint_kind(robot: &RobotModel, name: &str) -> Option<JointKind> {
     robot.joint_by_name(name).ok().map(|j| j.kind)
 }
 
-/// Parses `left=GRASP,right=GRASP` into grasp indices.
+/// Parses `ARM=GRASP,...` (ARM one of the domain's arm names) into grasp indices.
 fn start_grasps(text: &str, domain: &ChairDomain) -> anyhow::Result<[Option<GraspId>; ARMS]> {
     let grasps = &domain.setup().grasps;
     let arm_names = domain.gripper_names();
     let mut held = [None; ARMS];
     for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let Some((arm, grasp)) = item.split_once('=') else {
-            bail!("--start-grasps: `{item}` is not ARM=GRASP (ARM is left or right)");
+            bail!(
+                "--start-grasps: `{item}` is not ARM=GRASP (ARM is {})",
+                arm_names.join(" or ")
+            );
         };
         let (arm, grasp) = (arm.trim(), grasp.trim());
         let Some(i) = arm_names.iter().position(|a| a == arm) else {
@@ -499,15 +504,15 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
         time_limit: Some(Duration::from_millis(args.time_limit_ms)),
         ..SearchConfig::default()
     };
-    let mut outcome = planner::plan(&mut domain, start, &cfg);
-    if let Some(Failure::InvalidRequest(reason)) = &outcome.failure {
+    let outcome = planner::plan(&mut domain, start, &cfg);
+    if let Some(Failure::InvalidRequest(reason)) = outcome.failure() {
         bail!("the planner refused the request: {reason}");
     }
     let start_holding = start_state
         .held
         .map(|g| g.map(|g| setup.grasps[g as usize].name.clone()));
     // Every plan is replayed by the independent validator; one it rejects is not printed.
-    let validation = match &outcome.plan {
+    let validation = match outcome.plan() {
         Some(p) => Some(
             validate_chair_plan(p, &setup, start_holding, to, &ValidationConfig::default())
                 .context("validating the plan")?,
@@ -520,16 +525,17 @@ pub fn plan_report(args: &PlanArgs) -> anyhow::Result<PlanJson> {
             "the independent validator rejected the plan: {}",
             v.errors.first().map_or("no reason given", |e| e.as_str())
         );
-        outcome.plan = None;
         rejected = Some(reason);
     }
-    match (&args.render, &outcome.plan) {
+    let shown = outcome.plan().filter(|_| rejected.is_none());
+    match (&args.render, shown) {
         (Some(file), Some(p)) => crate::render::plan_strip::render_plan(&setup, p, file)?,
         (Some(file), None) => eprintln!("no plan, so {} was not drawn", file.display()),
         _ => {}
     }
     let mut rep = report(
         &outcome,
+        shown,
         from,
         to,
         setup_ms,

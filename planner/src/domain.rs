@@ -8,7 +8,7 @@
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::plan::PlanStep;
+use crate::plan::{PlanStep, StepKind};
 use crate::stance::{GraspId, Stance, Switch};
 use crate::state::{StateKey, WorldState};
 use crate::store::Sample;
@@ -43,19 +43,36 @@ impl Counters {
     }
 }
 
+/// A domain's own error, as the core carries it (shared, so that a failure can be cloned).
+pub type Reason = std::sync::Arc<dyn std::error::Error + Send + Sync>;
+
 /// Why a request cannot be planned, found before searching.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum RequestError {
-    /// The request is malformed (a start state off its limits, a goal outside the joint range).
+    /// The request is malformed (a start state off its limits, a goal outside the joint range);
+    /// the source is the domain's error.
     #[error("invalid request: {0}")]
-    Invalid(String),
+    Invalid(#[source] Reason),
     /// The request is well formed but its goal cannot be reached with these models (for
-    /// example no pair of grasps can hold the object at the goal).
+    /// example no pair of grasps can hold the object at the goal); the source is the domain's
+    /// error.
     #[error("goal unreachable: {0}")]
-    Unreachable(String),
+    Unreachable(#[source] Reason),
     /// The time limit passed while the request was being checked.
     #[error("time limit")]
     TimeLimit,
+}
+
+impl RequestError {
+    /// An invalid request, for the domain's error `e`.
+    pub fn invalid(e: impl std::error::Error + Send + Sync + 'static) -> RequestError {
+        RequestError::Invalid(std::sync::Arc::new(e))
+    }
+
+    /// An unreachable goal, for the domain's error `e`.
+    pub fn unreachable(e: impl std::error::Error + Send + Sync + 'static) -> RequestError {
+        RequestError::Unreachable(std::sync::Arc::new(e))
+    }
 }
 
 /// What a successor does, before it is checked.
@@ -104,6 +121,12 @@ pub trait Domain {
 
     /// Name of a grasp.
     fn grasp_name(&self, grasp: GraspId) -> String;
+
+    /// The domain's name for a kind of step (in plans shown to people and in JSON output).
+    /// The default is the kind's generic name ([`StepKind::generic_name`]).
+    fn step_name(&self, kind: StepKind) -> &'static str {
+        kind.generic_name()
+    }
 
     /// Check that a start state is valid and that the goal is not plainly impossible (for
     /// example outside the joint range); the error names the problem.

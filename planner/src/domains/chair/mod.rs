@@ -1,27 +1,30 @@
 //! The chair domain: a two-armed PR2 folds or unfolds a folding chair.
 //!
-//! * Grippers: 0 = left arm, 1 = right arm (chains `torso_lift_link` to
-//!   `{l,r}_gripper_tool_frame`, 7 variables each, torso held at the scene's planning value).
-//!   The robot state is the 14 arm variables, left then right.
+//! * Grippers: the scene's two arms (`[[robot.arms]]`, read as `model::arms::Arm`), in the
+//!   scene's order (for the PR2: left, right), 7 chain variables each, both chains from the same
+//!   base link, the torso joint held at the scene's planning value. The robot state is the 14
+//!   arm variables, first arm then second.
 //! * Object: the chair's independent variable (`seat_joint`; the leg frame is its mimic).
 //!   Candidate chair angles are a discretisation of the joint range plus the goal.
 //! * Grasps: the grasp set's poses of the gripper tool frame in a chair link's frame.
 //! * A grasp is feasible when IK reaches it ([`reachability`]) and the world state is free of
 //!   collisions (parry3d through `model::collision`, the gripper being allowed to touch the link
 //!   it holds). Free-arm motion goes through a pre-grasp pose backed off along the gripper's
-//!   approach axis ([`free_path`]); the chair moves only in a closed-chain step
+//!   approach axis ([`reachability`], through [`crate::motion`]); the chair moves only in a closed-chain step
 //!   ([`closed_chain`]) while the two grippers hold two links joined by a moving joint.
 
+mod arms;
 pub mod closed_chain;
-pub mod free_path;
+mod collision;
+mod failures;
 pub mod parallel;
 pub mod reachability;
+mod setup;
 
 use std::collections::HashMap;
 
-use model::collision::{Allowances, CollisionScratch, CollisionWorld, MovingParts, Part};
-use model::ik::{IkConfig, IkSolver};
-use model::{Chain, LinkId, RobotModel};
+use model::collision::CollisionWorld;
+use model::{Chain, LinkId};
 use nalgebra::Isometry3;
 use rand_chacha::ChaCha8Rng;
 
@@ -31,7 +34,11 @@ use crate::stance::{Attachment, GraspId, Stance, Switch};
 use crate::state::{StateKey, WorldState};
 use crate::store::Sample;
 
-pub use free_path::FreePathConfig;
+pub use crate::motion::{FreePathConfig, MotionCheck};
+pub use failures::ChairRequestError;
+pub use setup::{ChairConfig, ChairError, ChairGrasp, ChairSetup, SetupPaths};
+
+use failures::{FailureLog, Why};
 
 /// Number of arms (grippers) of the chair domain.
 pub const ARMS: usize = 2;
@@ -39,249 +46,17 @@ pub const ARMS: usize = 2;
 pub const ARM_DOF: usize = 7;
 /// Width of the robot state (both arms).
 pub const ROBOT_DOF: usize = ARMS * ARM_DOF;
-const ARM_NAMES: [&str; ARMS] = ["left", "right"];
-const ARM_PREFIX: [&str; ARMS] = ["l", "r"];
 const TAG_MOVE_CHAIR: u32 = 0;
 /// Heuristic value of a state from which the goal cannot be reached.
 pub const UNREACHABLE_H: u32 = 1_000_000;
 /// Tolerance on chair angles (rad) for "at the goal" and keys.
 pub const ANGLE_EPS: f64 = 1e-6;
 
-/// Errors setting up the chair domain.
-#[derive(Debug, thiserror::Error)]
-pub enum ChairError {
-    /// A model query failed (missing link or joint, bad chain).
-    #[error("model: {0}")]
-    Model(#[from] model::ModelError),
-    /// The chair model does not have exactly one independent variable.
-    #[error("the chair model must have exactly one independent joint variable, it has {0}")]
-    ChairDof(usize),
-    /// A grasp names a link the chair does not have.
-    #[error("grasp `{grasp}` is on link `{link}`, which the chair model does not have")]
-    UnknownGraspLink {
-        /// The grasp.
-        grasp: String,
-        /// The link.
-        link: String,
-    },
-    /// A rest posture has the wrong length.
-    #[error("rest posture of the {arm} arm has {got} values, expected {ARM_DOF}")]
-    RestLength {
-        /// The arm.
-        arm: &'static str,
-        /// Its length.
-        got: usize,
-    },
-    /// No grasps.
-    #[error("the grasp set is empty")]
-    NoGrasps,
-    /// The scene file could not be loaded.
-    #[error("scene: {0}")]
-    Scene(#[from] model::scene::SceneError),
-    /// The grasp file could not be loaded.
-    #[error("grasps: {0}")]
-    Grasps(#[from] model::grasps::GraspError),
-    /// The option values are unusable.
-    #[error("bad option: {0}")]
-    BadOption(String),
-}
-
-/// One grasp on the chair.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ChairGrasp {
-    /// Its name.
-    pub name: String,
-    /// The chair link it is on.
-    pub link: String,
-    /// The gripper tool frame's pose in that link's frame.
-    pub pose: Isometry3<f64>,
-}
-
-/// Everything the chair domain is built from: models, where things are, grasps.
-#[derive(Clone, Debug)]
-pub struct ChairSetup {
-    /// The robot (PR2).
-    pub robot: RobotModel,
-    /// The chair.
-    pub chair: RobotModel,
-    /// The robot root's pose in the world frame (the floor is the world's `z = 0` plane).
-    pub robot_base: Isometry3<f64>,
-    /// The chair's root (back) pose in the robot's root frame.
-    pub chair_pose: Isometry3<f64>,
-    /// Torso lift value held during planning (m).
-    pub torso: f64,
-    /// Rest posture of each arm (left, right), chain variable order.
-    pub rest: [Vec<f64>; ARMS],
-    /// The grasp set.
-    pub grasps: Vec<ChairGrasp>,
-}
-
-/// Where the setup files are. `None` fields fall back to what the scene file names.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SetupPaths {
-    /// The scene file (robot base, torso value, rest postures, chair pose, default files).
-    pub scene: std::path::PathBuf,
-    /// Robot URDF instead of the scene's.
-    pub robot: Option<std::path::PathBuf>,
-    /// Chair URDF instead of the scene's.
-    pub object: Option<std::path::PathBuf>,
-    /// Grasp file instead of the scene's.
-    pub grasps: Option<std::path::PathBuf>,
-    /// Densify the grasp set (`GraspSet::densified(n)`), for the scaling benchmark.
-    pub densify: usize,
-}
-
-impl ChairSetup {
-    /// The robot's joint vector with the torso at its planning height and every other joint
-    /// at 0 (arm joints are filled in by whoever plans or replays them).
-    pub fn base_configuration(&self) -> Vec<f64> {
-        let mut q = self.robot.zero_configuration();
-        if let Ok(i) = self.robot.variable_index("torso_lift_joint") {
-            q[i] = self.torso;
-        }
-        q
-    }
-
-    /// The planner's collision world of this setup: the robot at its base pose, the chair at
-    /// its pose, the floor, and the allowed-collision matrix (pairs that provably cannot touch,
-    /// and pairs in contact in every one of `acm_samples` random states, a fixed seed). The
-    /// validator builds its own world and does not use this one. The chair has no
-    /// floor-contact model (its back legs stand on the floor, its leg frame swings through it
-    /// when folding): chair-floor pairs are not checked.
-    pub fn collision_world(&self, acm_samples: usize) -> Result<CollisionWorld, model::ModelError> {
-        let mut world = CollisionWorld::new(
-            self.robot.clone(),
-            self.robot_base,
-            Some((self.chair.clone(), self.robot_base * self.chair_pose)),
-            true,
-        )?;
-        world.compute_allowed_collisions(acm_samples, 7);
-        for k in 0..self.chair.links().len() {
-            world.allow(
-                Part::Object(LinkId(k)),
-                Part::Floor,
-                model::collision::AllowReason::User,
-            );
-        }
-        Ok(world)
-    }
-
-    /// Load the setup from a scene file and the models and grasps it names (or the overrides).
-    pub fn load(paths: &SetupPaths) -> Result<ChairSetup, ChairError> {
-        let scene = model::scene::Scene::from_file(&paths.scene)?;
-        let robot_path = paths.robot.clone().unwrap_or(scene.robot.urdf.clone());
-        let chair_path = paths.object.clone().unwrap_or(scene.chair.urdf.clone());
-        let grasp_path = paths.grasps.clone().unwrap_or(scene.chair.grasps.clone());
-        let robot = RobotModel::from_urdf_file(&robot_path)?;
-        let chair = RobotModel::from_urdf_file(&chair_path)?;
-        let mut set = model::grasps::GraspSet::from_file(&grasp_path)?;
-        if paths.densify > 0 {
-            set = set.densified(paths.densify);
-        }
-        let names: Vec<&str> = chair.links().iter().map(|l| l.name.as_str()).collect();
-        set.validate_links(&names)?;
-        let rest_q = scene.rest_configuration(&robot)?;
-        let mut rest: [Vec<f64>; ARMS] = [vec![0.0; ARM_DOF], vec![0.0; ARM_DOF]];
-        for (i, r) in rest.iter_mut().enumerate() {
-            let chain = robot.chain(
-                "torso_lift_link",
-                &format!("{}_gripper_tool_frame", ARM_PREFIX[i]),
-            )?;
-            chain.extract(&rest_q, r);
-        }
-        let grasps = set
-            .iter()
-            .map(|g| ChairGrasp {
-                name: g.id.clone(),
-                link: g.link.clone(),
-                pose: g.pose,
-            })
-            .collect();
-        Ok(ChairSetup {
-            robot,
-            chair,
-            robot_base: scene.robot.base_pose,
-            chair_pose: scene.chair.pose,
-            torso: scene.robot.torso_lift,
-            rest,
-            grasps,
-        })
-    }
-}
-
-/// Tuning of the chair domain.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ChairConfig {
-    /// Number of candidate chair angles spread over the joint range (the goal is added).
-    pub angles: usize,
-    /// Chair-angle step of the closed-chain interpolation (rad).
-    pub chain_step: f64,
-    /// Largest change of any arm joint between consecutive closed-chain points (rad).
-    pub max_jump: f64,
-    /// Pre-grasp distance, backed off along the tool frame's x axis (m).
-    pub approach: f64,
-    /// Free-arm path settings.
-    pub free_path: FreePathConfig,
-    /// IK solutions kept per arm, grasp and chair angle.
-    pub ik_solutions: usize,
-    /// Random restarts of IK when sampling a grasp.
-    pub ik_restarts: usize,
-    /// Require every gripper to have released at the goal.
-    pub release_at_goal: bool,
-    /// Samples for the always-in-contact part of the allowed-collision matrix (the other pairs
-    /// are skipped only when provably unable to touch).
-    pub acm_samples: usize,
-    /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
-    /// threads). The samples are the same as with one thread, so plans do not change.
-    pub threads: usize,
-    /// Lazy edge evaluation: certify a grasp step's transfer path (the long free-arm motion, and
-    /// RRT-Connect if it is blocked) and the motion between a closed-chain step's points only
-    /// once the step lies on a plan that reaches the goal.
-    pub lazy_paths: bool,
-}
-
-impl Default for ChairConfig {
-    fn default() -> Self {
-        ChairConfig {
-            angles: 16,
-            chain_step: 0.05,
-            max_jump: 0.35,
-            approach: 0.08,
-            free_path: FreePathConfig::default(),
-            ik_solutions: 2,
-            ik_restarts: 8,
-            release_at_goal: false,
-            acm_samples: 1000,
-            lazy_paths: true,
-            threads: 1,
-        }
-    }
-}
-
-/// One arm's kinematics.
-#[derive(Clone, Debug)]
-pub(crate) struct Arm {
-    pub(crate) chain: Chain,
-    pub(crate) sample_ik: IkSolver,
-    pub(crate) track_ik: IkSolver,
-    pub(crate) gripper_links: Vec<LinkId>,
-    /// Shoulder position in the torso frame (for a cheap reach test).
-    pub(crate) shoulder: nalgebra::Vector3<f64>,
-    pub(crate) lower: Vec<f64>,
-    pub(crate) upper: Vec<f64>,
-}
-
-/// Why closed-chain and grasp checks failed, for the failure report.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct FailureLog {
-    /// Counts by reason.
-    pub(crate) reasons: HashMap<String, u64>,
-    /// Closest approach of the chair to the goal along any closed-chain move, and what stopped
-    /// it there.
-    pub(crate) best: Option<(f64, f64, String)>,
-}
-
-/// The chair domain (implements [`Domain`]).
+/// The chair domain (implements [`Domain`]): the set-up it was built from, the task (goal,
+/// candidate angles, which grasps can end a move), and the parts that own their state: the
+/// arms ([`arms`]: kinematics, IK caches), the collision checks ([`collision`]: world,
+/// scratch, allowances) and the closed-chain sweeps ([`closed_chain`]). The free-arm steps
+/// (`reachable` for grasps and releases) are in [`reachability`].
 pub struct ChairDomain {
     pub(crate) setup: ChairSetup,
     pub(crate) opts: ChairConfig,
@@ -290,22 +65,17 @@ pub struct ChairDomain {
     /// Whether the chair joint is continuous (its range is then the request's start to goal).
     pub(crate) chair_continuous: bool,
     pub(crate) chair_var: String,
-    pub(crate) arms: [Arm; ARMS],
-    pub(crate) world: CollisionWorld,
-    pub(crate) scratch: CollisionScratch,
-    /// Per arm: the pairs whose distance changes when only that arm moves (paths of one arm);
-    /// at index [`ARMS`], those that change when both arms and the chair move (closed chain).
-    pub(crate) arm_pairs: [MovingParts; ARMS + 1],
-    pub(crate) q_full: Vec<f64>,
-    pub(crate) torso_from_chair: Isometry3<f64>,
+    /// The arms: kinematics and IK answers.
+    pub(crate) arms: arms::Arms,
+    /// The collision world and its queries.
+    pub(crate) collision: collision::Collisions,
+    /// The chair link of each grasp.
     pub(crate) grasp_link: Vec<LinkId>,
     /// Pairs of chair links (rigid groups) whose relative pose a joint changes.
     pub(crate) moving_pairs: Vec<(LinkId, LinkId)>,
     pub(crate) angles: Vec<f64>,
     pub(crate) grasp_ids: Vec<GraspId>,
-    pub(crate) allowance_cache: HashMap<[Option<(usize, GraspId)>; 3], Allowances>,
-    pub(crate) ik_cache: HashMap<(usize, GraspId, u64), Vec<Vec<f64>>>,
-    pub(crate) pregrasp_cache: HashMap<(usize, GraspId, u64, u64), Option<Vec<f64>>>,
+    /// The closed-chain moves computed so far.
     pub(crate) sweeps: HashMap<closed_chain::SweepKey, closed_chain::Sweep>,
     pub(crate) log: FailureLog,
     /// Per arm and grasp: whether the grasp IK sampler reaches it at the goal angle. A chair
@@ -314,13 +84,8 @@ pub struct ChairDomain {
     /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
     /// angle key, arm, grasp).
     pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
-    /// Per row column (14 arm values, the chair angle): metres any point of any link (robot or
-    /// chair) may move per unit change ([`model::motion::MotionBound`]).
-    pub(crate) weights: Vec<f64>,
     /// When the search gives up; sampling loops stop here too.
     pub(crate) deadline: Option<std::time::Instant>,
-    /// The closest pair of the last clearance query and its distance (for failure reports).
-    pub(crate) closest: Option<(Part, Part, f64)>,
 }
 
 impl std::fmt::Debug for ChairDomain {
@@ -330,6 +95,15 @@ impl std::fmt::Debug for ChairDomain {
             .field("grasps", &self.setup.grasps.len())
             .field("angles", &self.angles.len())
             .finish()
+    }
+}
+
+/// The chair domain's name for a kind of step: an object move is `move_chair`, the others
+/// keep their generic names.
+pub fn step_name(kind: StepKind) -> &'static str {
+    match kind {
+        StepKind::MoveObject => "move_chair",
+        other => other.generic_name(),
     }
 }
 
@@ -377,10 +151,19 @@ impl ChairDomain {
                 "need at least 2 angles, a positive chain step and a positive jump limit".into(),
             ));
         }
+        if setup.arms.len() != ARMS
+            || setup.arms.iter().any(|a| a.chain().dof() != ARM_DOF)
+            || setup.arms[0].base() != setup.arms[1].base()
+        {
+            return Err(ChairError::ArmLayout(format!(
+                "the setup has {} arms",
+                setup.arms.len()
+            )));
+        }
         for (i, r) in setup.rest.iter().enumerate() {
             if r.len() != ARM_DOF {
                 return Err(ChairError::RestLength {
-                    arm: ARM_NAMES[i],
+                    arm: setup.arm_name(i).to_string(),
                     got: r.len(),
                 });
             }
@@ -400,64 +183,9 @@ impl ChairDomain {
             (var.limits.lower, var.limits.upper)
         };
         let chair_var = var.name.clone();
-        let robot = &setup.robot;
         let mut q_full = setup.base_configuration();
-        let torso_link = robot.link_id("torso_lift_link")?;
-        let torso_pose = robot.link_pose(&q_full, torso_link)?;
-        let torso_from_chair = torso_pose.inverse() * setup.chair_pose;
-        let mk_arm = |i: usize| -> Result<Arm, ChairError> {
-            let p = ARM_PREFIX[i];
-            let chain = robot.chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))?;
-            let sample_ik = IkSolver::new(
-                chain.clone(),
-                IkConfig {
-                    max_restarts: opts.ik_restarts,
-                    ..IkConfig::default()
-                },
-            );
-            let track_ik = IkSolver::new(
-                chain.clone(),
-                IkConfig {
-                    max_restarts: 0,
-                    max_iterations: 40,
-                    ..IkConfig::default()
-                },
-            );
-            let gripper_links = robot
-                .links()
-                .iter()
-                .enumerate()
-                .filter(|(_, l)| l.name.starts_with(&format!("{p}_gripper")))
-                .map(|(k, _)| LinkId(k))
-                .collect();
-            let shoulder_link = robot.link_id(&format!("{p}_shoulder_pan_link"))?;
-            let shoulder = (torso_pose.inverse() * robot.link_pose(&q_full, shoulder_link)?)
-                .translation
-                .vector;
-            let lower = chain
-                .limits()
-                .iter()
-                .zip(chain.continuous())
-                .map(|(l, &c)| if c { -std::f64::consts::PI } else { l.lower })
-                .collect();
-            let upper = chain
-                .limits()
-                .iter()
-                .zip(chain.continuous())
-                .map(|(l, &c)| if c { std::f64::consts::PI } else { l.upper })
-                .collect();
-            Ok(Arm {
-                chain,
-                sample_ik,
-                track_ik,
-                gripper_links,
-                shoulder,
-                lower,
-                upper,
-            })
-        };
-        let arms = [mk_arm(0)?, mk_arm(1)?];
-        for (i, arm) in arms.iter().enumerate() {
+        let arms = arms::Arms::new(&setup, &q_full, &opts)?;
+        for (i, arm) in arms.arms.iter().enumerate() {
             arm.chain.check(&setup.rest[i])?;
             arm.chain.insert(&setup.rest[i], &mut q_full);
         }
@@ -473,29 +201,9 @@ impl ChairDomain {
             grasp_link.push(l);
         }
         let moving_pairs = setup.chair.moving_link_pairs();
-        let world = setup.collision_world(opts.acm_samples)?;
-        let scratch = world.scratch();
-        // The pairs each kind of motion can change: one arm's variables, or both arms' and the
-        // chair's.
-        let arm_vars = |i: usize| arms[i].chain.variable_indices().to_vec();
-        let both: Vec<usize> = arm_vars(0).into_iter().chain(arm_vars(1)).collect();
-        let chair_vars = [0usize];
-        let arm_pairs = [
-            world.motion_pairs(&arm_vars(0), &[]),
-            world.motion_pairs(&arm_vars(1), &[]),
-            world.motion_pairs(&both, &chair_vars),
-        ];
+        let collision = collision::Collisions::new(&setup, &opts, q_full, grasp_link.clone())?;
         let grasp_ids = (0..setup.grasps.len() as GraspId).collect();
-        let robot_bound = model::motion::MotionBound::new(&setup.robot);
-        let chair_bound = model::motion::MotionBound::new(&setup.chair);
-        let mut weights = Vec::with_capacity(ROBOT_DOF + 1);
-        for arm in &arms {
-            for &v in arm.chain.variable_indices() {
-                weights.push(robot_bound.per_variable()[v]);
-            }
-        }
-        weights.push(chair_bound.per_variable()[0]);
-        let mut d = ChairDomain {
+        let mut domain = ChairDomain {
             setup,
             opts,
             goal,
@@ -503,28 +211,19 @@ impl ChairDomain {
             chair_continuous,
             chair_var,
             arms,
-            world,
-            scratch,
-            arm_pairs,
-            q_full,
-            torso_from_chair,
+            collision,
             grasp_link,
             moving_pairs,
             angles: Vec::new(),
             grasp_ids,
-            allowance_cache: HashMap::new(),
-            ik_cache: HashMap::new(),
-            pregrasp_cache: HashMap::new(),
             sweeps: HashMap::new(),
             log: FailureLog::default(),
             goal_ok: [Vec::new(), Vec::new()],
             presampled: HashMap::new(),
-            weights,
             deadline: None,
-            closest: None,
         };
-        d.rebuild_angles();
-        Ok(d)
+        domain.rebuild_angles();
+        Ok(domain)
     }
 
     fn rebuild_angles(&mut self) {
@@ -564,30 +263,17 @@ impl ChairDomain {
     /// cache that depends on where the chair is (IK, pre-grasps, closed-chain sweeps) is
     /// cleared.
     pub fn set_chair_pose(&mut self, chair_pose: Isometry3<f64>) {
-        let torso_inverse = self.torso_from_chair * self.setup.chair_pose.inverse();
-        self.torso_from_chair = torso_inverse * chair_pose;
+        self.arms
+            .set_chair_pose(&self.setup.chair_pose, &chair_pose);
         self.setup.chair_pose = chair_pose;
-        self.world
+        self.collision
+            .world
             .set_object_pose(self.setup.robot_base * chair_pose);
-        self.ik_cache.clear();
-        self.pregrasp_cache.clear();
         self.sweeps.clear();
         self.presampled.clear();
     }
 
     /// Whether the search's deadline has passed (sampling loops check it).
-    pub(crate) fn closest_text(&self) -> String {
-        match self.closest {
-            Some((a, b, d)) => format!(
-                "{} is {:.1} mm from {}",
-                self.world.part_name(a),
-                d * 1e3,
-                self.world.part_name(b)
-            ),
-            None => "no close pair".into(),
-        }
-    }
-
     pub(crate) fn past_deadline(&self) -> bool {
         self.deadline
             .is_some_and(|d| std::time::Instant::now() >= d)
@@ -626,19 +312,20 @@ impl ChairDomain {
 
     /// The collision world (robot, chair, floor) the domain checks against.
     pub fn collision_world(&self) -> &CollisionWorld {
-        &self.world
+        &self.collision.world
     }
 
     /// The chain of one arm (0 = left, 1 = right).
     pub fn arm_chain(&self, arm: usize) -> Option<&Chain> {
-        self.arms.get(arm).map(|a| &a.chain)
+        self.arms.arms.get(arm).map(|a| &a.chain)
     }
 
-    /// The gripper links of one arm (allowed to touch the chair link it holds).
+    /// The hand links of one arm (allowed to touch the chair link it holds).
     pub fn gripper_links(&self, arm: usize) -> &[LinkId] {
         self.arms
+            .arms
             .get(arm)
-            .map_or(&[][..], |a| a.gripper_links.as_slice())
+            .map_or(&[][..], |a| a.spec.hand_links())
     }
 
     /// The chair link of a grasp.
@@ -682,8 +369,9 @@ impl ChairDomain {
         }
     }
 
-    pub(crate) fn note_failure(&mut self, reason: String) {
-        *self.log.reasons.entry(reason).or_default() += 1;
+    /// Counts a failed check (formatted only if the failure is explained).
+    pub(crate) fn note_failure(&mut self, why: Why) {
+        self.log.note(why);
     }
 
     pub(crate) fn make_step(
@@ -695,80 +383,86 @@ impl ChairDomain {
         to: f64,
         path: Vec<Vec<f64>>,
     ) -> PlanStep {
-        PlanStep {
+        PlanStep::new(
             kind,
-            gripper,
-            arm: gripper.map(|g| ARM_NAMES[g].to_string()),
-            grasp: grasp.map(|g| self.grasp_name(g)),
-            grasp_id: grasp,
-            object_from: vec![from],
-            object_to: vec![to],
+            gripper.map(|g| (g, self.setup.arm_name(g).to_string())),
+            grasp.map(|g| (g, self.grasp_name(g))),
+            vec![from],
+            vec![to],
             path,
-        }
+        )
     }
 }
 
 impl ChairDomain {
-    fn check_start(&mut self, start: &WorldState) -> Result<(), String> {
+    fn check_start(&mut self, start: &WorldState) -> Result<(), ChairRequestError> {
         self.log = FailureLog::default();
         if self.chair_continuous {
             let theta = start.object.first().copied().unwrap_or(self.goal);
             if !theta.is_finite() || !self.goal.is_finite() {
-                return Err("start and goal chair angles must be finite".into());
+                return Err(ChairRequestError::NonFiniteAngles);
             }
             self.chair_limits = (theta.min(self.goal), theta.max(self.goal));
         }
         self.rebuild_angles();
         let (lo, hi) = self.chair_limits;
         if !self.goal.is_finite() || self.goal < lo - ANGLE_EPS || self.goal > hi + ANGLE_EPS {
-            return Err(format!(
-                "goal chair angle {} rad is outside the {} range [{lo}, {hi}]",
-                self.goal, self.chair_var
-            ));
+            return Err(ChairRequestError::GoalOutOfRange {
+                goal: self.goal,
+                joint: self.chair_var.clone(),
+                lower: lo,
+                upper: hi,
+            });
         }
         if start.robot.len() != ROBOT_DOF
             || start.object.len() != 1
             || start.stance.grippers() != ARMS
         {
-            return Err(format!(
-                "start state must have {ROBOT_DOF} arm values, 1 chair value and {ARMS} grippers"
-            ));
+            return Err(ChairRequestError::StartShape {
+                robot: ROBOT_DOF,
+                grippers: ARMS,
+            });
         }
         let theta = start.object[0];
         if !theta.is_finite() || theta < lo - ANGLE_EPS || theta > hi + ANGLE_EPS {
-            return Err(format!(
-                "start chair angle {theta} rad is outside the {} range [{lo}, {hi}]",
-                self.chair_var
-            ));
+            return Err(ChairRequestError::StartOutOfRange {
+                angle: theta,
+                joint: self.chair_var.clone(),
+                lower: lo,
+                upper: hi,
+            });
         }
-        for (i, arm) in self.arms.iter().enumerate() {
+        for (i, arm) in self.arms.arms.iter().enumerate() {
             let q = &start.robot[i * ARM_DOF..(i + 1) * ARM_DOF];
             arm.chain
                 .check(q)
-                .map_err(|e| format!("start posture of the {} arm: {e}", ARM_NAMES[i]))?;
+                .map_err(|source| ChairRequestError::StartPosture {
+                    arm: arm.spec.name().to_string(),
+                    source,
+                })?;
         }
         for (i, g) in start.stance.held() {
             if g as usize >= self.setup.grasps.len() {
-                return Err(format!(
-                    "start stance: the {} arm holds unknown grasp {g}",
-                    ARM_NAMES[i]
-                ));
+                return Err(ChairRequestError::UnknownStartGrasp {
+                    arm: self.setup.arm_name(i).to_string(),
+                    grasp: g,
+                });
             }
         }
-        let mut c = Counters::default();
-        if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut c) {
-            return Err(format!(
-                "start state is in collision: {} with {}",
-                self.world.part_name(a),
-                self.world.part_name(b)
-            ));
+        let mut counters = Counters::default();
+        if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut counters)
+        {
+            return Err(ChairRequestError::StartInCollision {
+                first: self.collision.world.part_name(a),
+                second: self.collision.world.part_name(b),
+            });
         }
         Ok(())
     }
 
     /// Compute which grasps the IK sampler reaches at the goal angle, and refuse a goal that
     /// no pair of grasps joined by a moving joint can hold.
-    fn check_goal_grasps(&mut self, c: &mut Counters) -> Result<(), RequestError> {
+    fn check_goal_grasps(&mut self, counters: &mut Counters) -> Result<(), RequestError> {
         let theta = self.goal;
         let n = self.setup.grasps.len();
         for arm in 0..ARMS {
@@ -777,7 +471,7 @@ impl ChairDomain {
                 if self.past_deadline() {
                     return Err(RequestError::TimeLimit);
                 }
-                ok.push(!self.grasp_ik(arm, g, theta, c).is_empty());
+                ok.push(!self.grasp_ik(arm, g, theta, counters).is_empty());
             }
             self.goal_ok[arm] = ok;
         }
@@ -785,9 +479,9 @@ impl ChairDomain {
         if start_angle_ok {
             Ok(())
         } else {
-            Err(RequestError::Unreachable(format!(
-                "no pair of grasps on two links joined by a moving joint can be held by the two arms at the goal angle {theta:.3} rad (IK): the grasp set cannot do it"
-            )))
+            Err(RequestError::unreachable(ChairRequestError::NoGoalGrasps {
+                goal: theta,
+            }))
         }
     }
 
@@ -830,11 +524,16 @@ impl Domain for ChairDomain {
     }
 
     fn gripper_names(&self) -> Vec<String> {
-        ARM_NAMES.iter().map(|s| s.to_string()).collect()
+        self.setup
+            .arms
+            .iter()
+            .map(|a| a.name().to_string())
+            .collect()
     }
 
     fn robot_joint_names(&self) -> Vec<String> {
         self.arms
+            .arms
             .iter()
             .flat_map(|a| a.chain.variable_names().iter().cloned())
             .collect()
@@ -842,6 +541,10 @@ impl Domain for ChairDomain {
 
     fn object_joint_names(&self) -> Vec<String> {
         vec![self.chair_var.clone()]
+    }
+
+    fn step_name(&self, kind: StepKind) -> &'static str {
+        step_name(kind)
     }
 
     fn grasp_name(&self, grasp: GraspId) -> String {
@@ -856,7 +559,7 @@ impl Domain for ChairDomain {
         start: &WorldState,
         counters: &mut Counters,
     ) -> Result<(), RequestError> {
-        self.check_start(start).map_err(RequestError::Invalid)?;
+        self.check_start(start).map_err(RequestError::invalid)?;
         self.check_goal_grasps(counters)
     }
 
@@ -1075,7 +778,12 @@ impl Domain for ChairDomain {
     }
 
     fn explain_failure(&self) -> Option<String> {
-        let mut reasons: Vec<_> = self.log.reasons.iter().collect();
+        // reasons that read the same are counted together
+        let mut counts: HashMap<String, u64> = HashMap::new();
+        for (why, n) in &self.log.reasons {
+            *counts.entry(self.describe(why)).or_default() += n;
+        }
+        let mut reasons: Vec<_> = counts.iter().collect();
         reasons.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
         let top: Vec<String> = reasons
             .iter()
@@ -1084,8 +792,10 @@ impl Domain for ChairDomain {
             .collect();
         let best = self.log.best.as_ref().map(|(_, reached, why)| {
             format!(
-                "no closed-chain move took the chair closer to the goal {:.3} rad than {:.3} rad: {why}",
-                self.goal, reached
+                "no closed-chain move took the chair closer to the goal {:.3} rad than {:.3} rad: {}",
+                self.goal,
+                reached,
+                self.describe(why)
             )
         });
         match (best, top.is_empty()) {

@@ -1,6 +1,6 @@
-//! The paper's 1-D toy world, a second domain on the same core.
+//! The paper's 1-D robot-and-cart world, a second domain on the same core.
 //!
-//! A robot (a point) and a cart (an interval of width [`ToyWorld::cart_width`]) live on a
+//! A robot (a point) and a cart (an interval of width [`CartWorld::cart_width`]) live on a
 //! line. The robot can attach to the cart's left or right handle (one gripper, two grasps)
 //! when it stands next to that handle; attached, it pushes or pulls the cart to one of a set of
 //! candidate positions (a discretisation of the line plus the cart's goal); it must then detach
@@ -24,7 +24,7 @@ const HANDLES: [GraspId; 2] = [0, 1];
 
 /// The 1-D world and its goal.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ToyWorld {
+pub struct CartWorld {
     /// Lower end of the line.
     pub lo: f64,
     /// Upper end of the line.
@@ -44,10 +44,10 @@ pub struct ToyWorld {
     candidates: Vec<f64>,
 }
 
-impl ToyWorld {
+impl CartWorld {
     /// A world on `[lo, hi]` with a cart of width 1 and `cart_positions` candidate positions.
     pub fn new(lo: f64, hi: f64, cart_positions: usize, cart_goal: f64, robot_goal: f64) -> Self {
-        let mut w = ToyWorld {
+        let mut w = CartWorld {
             lo,
             hi,
             walls: Vec::new(),
@@ -117,15 +117,12 @@ impl ToyWorld {
             && !(lo < cart + half - EPS && hi > cart - half + EPS)
     }
 
+    /// The straight path of robot and cart, one row (robot, cart) per `resolution` of the
+    /// larger change.
     fn path(&self, r0: f64, r1: f64, c0: f64, c1: f64) -> Vec<Vec<f64>> {
-        let d = (r1 - r0).abs().max((c1 - c0).abs());
-        let n = ((d / self.resolution).ceil() as usize).max(1);
-        (0..=n)
-            .map(|i| {
-                let t = i as f64 / n as f64;
-                vec![r0 + (r1 - r0) * t, c0 + (c1 - c0) * t]
-            })
-            .collect()
+        let mut rows = vec![vec![r0, c0]];
+        crate::motion::densify_into(&[r0, c0], &[r1, c1], self.resolution, &mut rows);
+        rows
     }
 
     fn qkey(x: f64) -> u64 {
@@ -148,54 +145,98 @@ impl ToyWorld {
         c0: f64,
         c1: f64,
     ) -> PlanStep {
-        PlanStep {
+        PlanStep::new(
             kind,
-            gripper: (kind != StepKind::MoveObject).then_some(0),
-            arm: (kind != StepKind::MoveObject).then(|| "robot".to_string()),
-            grasp: grasp.map(|g| self.grasp_name(g)),
-            grasp_id: grasp,
-            object_from: vec![c0],
-            object_to: vec![c1],
+            (kind != StepKind::MoveObject).then(|| (0, "robot".to_string())),
+            grasp.map(|g| (g, self.grasp_name(g))),
+            vec![c0],
+            vec![c1],
             path,
-        }
+        )
     }
 }
 
-impl ToyWorld {
-    fn check(&self, start: &WorldState) -> Result<(), String> {
+/// Why the cart world refuses a request.
+#[derive(Debug, thiserror::Error)]
+pub enum CartRequestError {
+    /// The start state is not one robot value, one cart value and one gripper.
+    #[error("the cart world has one robot variable, one cart variable, one gripper")]
+    Shape,
+    /// The start state is not finite.
+    #[error("start state is not finite")]
+    NonFinite,
+    /// The start is off the line.
+    #[error("start (robot {robot}, cart {cart}) is off the line [{lo}, {hi}]")]
+    StartOffLine {
+        /// Robot position.
+        robot: f64,
+        /// Cart position.
+        cart: f64,
+        /// Line start.
+        lo: f64,
+        /// Line end.
+        hi: f64,
+    },
+    /// The cart's goal is off the line.
+    #[error("cart goal {goal} is off the line [{lo}, {hi}]")]
+    CartGoalOffLine {
+        /// The goal.
+        goal: f64,
+        /// Line start.
+        lo: f64,
+        /// Line end.
+        hi: f64,
+    },
+    /// The robot's goal is off the line.
+    #[error("robot goal {goal} is off the line [{lo}, {hi}]")]
+    RobotGoalOffLine {
+        /// The goal.
+        goal: f64,
+        /// Line start.
+        lo: f64,
+        /// Line end.
+        hi: f64,
+    },
+}
+
+impl CartWorld {
+    fn check(&self, start: &WorldState) -> Result<(), CartRequestError> {
         let half = self.cart_width / 2.0;
+        let (lo, hi) = (self.lo, self.hi);
         if start.robot.len() != 1 || start.object.len() != 1 || start.stance.grippers() != 1 {
-            return Err(
-                "the toy world has one robot variable, one cart variable, one gripper".into(),
-            );
+            return Err(CartRequestError::Shape);
         }
-        let (r, c) = (start.robot[0], start.object[0]);
-        if !r.is_finite() || !c.is_finite() {
-            return Err("start state is not finite".into());
+        let (robot, cart) = (start.robot[0], start.object[0]);
+        if !robot.is_finite() || !cart.is_finite() {
+            return Err(CartRequestError::NonFinite);
         }
-        if !self.on_line(c - half, c + half) || !self.on_line(r, r) {
-            return Err(format!(
-                "start (robot {r}, cart {c}) is off the line [{}, {}]",
-                self.lo, self.hi
-            ));
+        if !self.on_line(cart - half, cart + half) || !self.on_line(robot, robot) {
+            return Err(CartRequestError::StartOffLine {
+                robot,
+                cart,
+                lo,
+                hi,
+            });
         }
         if !self.on_line(self.cart_goal - half, self.cart_goal + half) {
-            return Err(format!(
-                "cart goal {} is off the line [{}, {}]",
-                self.cart_goal, self.lo, self.hi
-            ));
+            return Err(CartRequestError::CartGoalOffLine {
+                goal: self.cart_goal,
+                lo,
+                hi,
+            });
         }
         if !self.on_line(self.robot_goal, self.robot_goal) {
-            return Err(format!(
-                "robot goal {} is off the line [{}, {}]",
-                self.robot_goal, self.lo, self.hi
-            ));
+            return Err(CartRequestError::RobotGoalOffLine {
+                goal: self.robot_goal,
+                lo,
+                hi,
+            });
         }
         Ok(())
     }
 }
 
-impl Domain for ToyWorld {
+impl Domain for CartWorld {
     fn grippers(&self) -> usize {
         1
     }
@@ -212,6 +253,13 @@ impl Domain for ToyWorld {
         vec!["cart_x".into()]
     }
 
+    fn step_name(&self, kind: StepKind) -> &'static str {
+        match kind {
+            StepKind::MoveObject => "move_cart",
+            other => other.generic_name(),
+        }
+    }
+
     fn grasp_name(&self, grasp: GraspId) -> String {
         if grasp == 0 {
             "left_handle".into()
@@ -226,7 +274,7 @@ impl Domain for ToyWorld {
         _counters: &mut Counters,
     ) -> Result<(), RequestError> {
         self.rebuild();
-        self.check(start).map_err(RequestError::Invalid)
+        self.check(start).map_err(RequestError::invalid)
     }
 
     fn is_goal(&self, s: &WorldState) -> bool {
@@ -447,8 +495,9 @@ mod tests {
         }
     }
 
-    fn kinds(o: &crate::SearchOutcome) -> Vec<StepKind> {
-        o.plan
+    fn kinds(outcome: &crate::SearchOutcome) -> Vec<StepKind> {
+        outcome
+            .plan()
             .as_ref()
             .map(|p| p.steps.iter().map(|s| s.kind).collect())
             .unwrap_or_default()
@@ -457,9 +506,9 @@ mod tests {
     #[test]
     fn bfs_and_astar_find_attach_push_detach_go() {
         for n in [5, 11, 41] {
-            let mut bfs_world = ToyWorld::new(0.0, 10.0, n, 7.3, 1.0);
+            let mut bfs_world = CartWorld::new(0.0, 10.0, n, 7.3, 1.0);
             let mut astar_world = bfs_world.clone();
-            let start = ToyWorld::start(0.0, 3.0);
+            let start = CartWorld::start(0.0, 3.0);
             let b = plan(&mut bfs_world, start.clone(), &cfg(SearchKind::Bfs));
             let a = plan(&mut astar_world, start, &cfg(SearchKind::AStar));
             let expected = vec![
@@ -468,9 +517,9 @@ mod tests {
                 StepKind::Release,
                 StepKind::MoveArm,
             ];
-            assert_eq!(kinds(&b), expected, "bfs n={n}: {:?}", b.failure);
-            assert_eq!(kinds(&a), expected, "astar n={n}: {:?}", a.failure);
-            let p = a.plan.as_ref().unwrap();
+            assert_eq!(kinds(&b), expected, "bfs n={n}: {:?}", b.failure());
+            assert_eq!(kinds(&a), expected, "astar n={n}: {:?}", a.failure());
+            let p = a.plan().unwrap();
             // the robot took the left handle (it cannot pass the cart) and the cart is at its goal
             assert_eq!(p.steps[0].grasp.as_deref(), Some("left_handle"));
             assert!((p.steps[1].object_to[0] - 7.3).abs() < 1e-9);
@@ -492,54 +541,60 @@ mod tests {
     #[test]
     fn pulling_needs_the_far_handle_and_a_detour_is_impossible() {
         // robot right of the cart, cart goal to the left: the robot takes the right handle
-        let mut w = ToyWorld::new(0.0, 10.0, 11, 2.0, 9.0);
-        let o = plan(&mut w, ToyWorld::start(8.0, 5.0), &cfg(SearchKind::AStar));
-        assert!(o.found(), "{:?}", o.failure);
+        let mut w = CartWorld::new(0.0, 10.0, 11, 2.0, 9.0);
+        let outcome = plan(&mut w, CartWorld::start(8.0, 5.0), &cfg(SearchKind::AStar));
+        assert!(outcome.found(), "{:?}", outcome.failure());
         assert_eq!(
-            o.plan.unwrap().steps[0].grasp.as_deref(),
+            outcome.result.unwrap().steps[0].grasp.as_deref(),
             Some("right_handle")
         );
         // robot left of the cart, its goal right of the cart's goal: it can never pass the cart
-        let mut w = ToyWorld::new(0.0, 10.0, 11, 7.0, 9.0);
-        let o = plan(&mut w, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
-        assert!(!o.found());
-        assert!(matches!(o.failure, Some(Failure::Exhausted(_))));
+        let mut w = CartWorld::new(0.0, 10.0, 11, 7.0, 9.0);
+        let outcome = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        assert!(!outcome.found());
+        assert!(matches!(outcome.failure(), Some(Failure::Exhausted(_))));
     }
 
     #[test]
     fn wall_makes_goal_unreachable_with_reason_and_stats() {
         for kind in [SearchKind::Bfs, SearchKind::AStar] {
-            let mut w = ToyWorld::new(0.0, 10.0, 11, 8.0, 1.0).with_wall(6.0, 6.2);
-            let o = plan(&mut w, ToyWorld::start(0.0, 3.0), &cfg(kind));
-            assert!(!o.found());
+            let mut w = CartWorld::new(0.0, 10.0, 11, 8.0, 1.0).with_wall(6.0, 6.2);
+            let outcome = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(kind));
+            assert!(!outcome.found());
             assert!(
-                matches!(o.failure, Some(Failure::Exhausted(_))),
+                matches!(outcome.failure(), Some(Failure::Exhausted(_))),
                 "{:?}",
-                o.failure
+                outcome.failure()
             );
-            assert!(o.stats.expanded > 1);
-            assert!(o.stats.counters.collision_queries > 0);
+            assert!(outcome.stats.expanded > 1);
+            assert!(outcome.stats.counters.collision_queries > 0);
         }
     }
 
     #[test]
     fn goal_off_the_line_is_an_invalid_request() {
-        let mut w = ToyWorld::new(0.0, 10.0, 11, 12.0, 1.0);
-        let o = plan(&mut w, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::AStar));
-        assert!(!o.found());
-        match o.failure {
-            Some(Failure::InvalidRequest(r)) => assert!(r.contains("cart goal"), "{r}"),
+        let mut w = CartWorld::new(0.0, 10.0, 11, 12.0, 1.0);
+        let outcome = plan(&mut w, CartWorld::start(0.0, 3.0), &cfg(SearchKind::AStar));
+        assert!(!outcome.found());
+        match outcome.failure() {
+            Some(Failure::InvalidRequest(r)) => assert!(
+                matches!(
+                    r.downcast_ref::<CartRequestError>(),
+                    Some(CartRequestError::CartGoalOffLine { .. })
+                ),
+                "{r}"
+            ),
             f => panic!("unexpected {f:?}"),
         }
     }
 
     #[test]
     fn search_is_deterministic() {
-        let mut w1 = ToyWorld::new(0.0, 10.0, 21, 7.3, 1.0);
+        let mut w1 = CartWorld::new(0.0, 10.0, 21, 7.3, 1.0);
         let mut w2 = w1.clone();
-        let a = plan(&mut w1, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
-        let b = plan(&mut w2, ToyWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
-        assert_eq!(a.plan, b.plan);
+        let a = plan(&mut w1, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        let b = plan(&mut w2, CartWorld::start(0.0, 3.0), &cfg(SearchKind::Bfs));
+        assert_eq!(a.plan(), b.plan());
         assert_eq!(a.stats.expanded, b.stats.expanded);
     }
 }

@@ -14,7 +14,8 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ARM_NAMES, ROBOT_DOF};
+use super::failures::{centi, Why};
+use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
 use crate::stance::Stance;
 use crate::state::WorldState;
@@ -32,7 +33,7 @@ pub struct SweepKey {
 #[derive(Clone, Debug, Default)]
 pub struct Sweep {
     rows: Vec<Vec<f64>>,
-    failed: Option<(usize, String)>,
+    failed: Option<(usize, Why)>,
 }
 
 impl ChairDomain {
@@ -45,27 +46,27 @@ impl ChairDomain {
         prev_theta: f64,
         theta: f64,
         counters: &mut Counters,
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<Vec<f64>, Why> {
         let mut row = Vec::with_capacity(ROBOT_DOF + 1);
         let mut rng = ChaCha8Rng::seed_from_u64(angle_key(theta));
         for arm in 0..ARMS {
             let Some(g) = stance.get(arm).grasp() else {
-                return Err(format!("the {} arm holds nothing", ARM_NAMES[arm]));
+                return Err(Why::ArmHoldsNothing { arm });
             };
             let seed = &prev[arm * ARM_DOF..(arm + 1) * ARM_DOF];
             let target = self
                 .grasp_target(g, theta, 0.0)
-                .ok_or_else(|| format!("no target for grasp {g}"))?;
+                .ok_or(Why::NoTarget { grasp: g })?;
             counters.ik_calls += 1;
-            let a = &self.arms[arm];
-            let sol = a.track_ik.solve(&target, seed, &mut rng).map_err(|_| {
-                format!(
-                    "IK: the {} arm loses grasp {} at {:.2} rad",
-                    ARM_NAMES[arm],
-                    self.grasp_name_of(g),
-                    theta
-                )
-            })?;
+            let a = &self.arms.arms[arm];
+            let sol = a
+                .track_ik
+                .solve(&target, seed, &mut rng)
+                .map_err(|_| Why::LosesGrasp {
+                    arm,
+                    grasp: g,
+                    angle: centi(theta),
+                })?;
             let jump = sol
                 .q
                 .iter()
@@ -73,23 +74,20 @@ impl ChairDomain {
                 .map(|(x, y)| (x - y).abs())
                 .fold(0.0, f64::max);
             if jump > self.opts.max_jump {
-                return Err(format!(
-                    "IK: the {} arm would jump {:.2} rad holding grasp {} at {:.2} rad",
-                    ARM_NAMES[arm],
-                    jump,
-                    self.grasp_name_of(g),
-                    theta
-                ));
+                return Err(Why::Jumps {
+                    arm,
+                    grasp: g,
+                    jump: centi(jump),
+                    angle: centi(theta),
+                });
             }
             row.extend_from_slice(&sol.q);
         }
         if let Some((a, b)) = self.collides(&row, theta, stance, None, counters) {
-            return Err(format!(
-                "collision: {} with {} at {:.2} rad",
-                self.world.part_name(a),
-                self.world.part_name(b),
-                theta
-            ));
+            return Err(Why::ChainCollides {
+                parts: (a, b),
+                angle: centi(theta),
+            });
         }
         row.push(theta);
         // The motion from the previous point (both arms and the chair move together) is
@@ -110,16 +108,19 @@ impl ChairDomain {
         a: &[f64],
         b: &[f64],
         counters: &mut Counters,
-    ) -> Result<(), String> {
+    ) -> Result<(), Why> {
         if self.chain_segment_free(stance, a, b, counters) {
             Ok(())
         } else {
-            Err(format!(
-                "collision: the motion from {:.2} to {:.2} rad cannot be certified ({})",
-                a[ROBOT_DOF],
-                b[ROBOT_DOF],
-                self.closest_text()
-            ))
+            Err(Why::ChainMotion {
+                from: centi(a[ROBOT_DOF]),
+                to: centi(b[ROBOT_DOF]),
+                // the distance in tenths of a millimetre
+                closest: self
+                    .collision
+                    .closest
+                    .map(|(p, q, d)| (p, q, (d * 1e4).round() as i64)),
+            })
         }
     }
 
@@ -147,7 +148,7 @@ impl ChairDomain {
                 if let Some(sweep) = self.sweeps.get_mut(&key) {
                     if i <= sweep.rows.len() && sweep.rows[i - 1] == path[i] {
                         sweep.rows.truncate(i - 1);
-                        sweep.failed = Some((i, why.clone()));
+                        sweep.failed = Some((i, why));
                     }
                 }
                 self.note_failure(why);
@@ -159,7 +160,7 @@ impl ChairDomain {
 
     /// Whether the straight segment between two closed-chain rows (14 arm values and the chair
     /// angle) is certified free by conservative advancement over every pair (the motion
-    /// guarantee of [`super::free_path`]).
+    /// guarantee of [`crate::motion`]).
     fn chain_segment_free(
         &mut self,
         stance: &Stance,
@@ -168,17 +169,12 @@ impl ChairDomain {
         counters: &mut Counters,
     ) -> bool {
         let check = self.opts.free_path.motion;
-        let total: f64 = self
-            .weights
-            .iter()
-            .zip(a.iter().zip(b))
-            .map(|(w, (p, q))| w * (p - q).abs())
-            .sum();
-        let mut speeds = self.row_speeds(ARMS, a, b);
+        let total = self.collision.motion_bound(0..ROBOT_DOF + 1, a, b);
+        let mut speeds = self.collision.row_speeds(ARMS, a, b);
         let mut buf = vec![0.0; ROBOT_DOF + 1];
         // every pair whose distance the motion changes (the rest was checked at the ends)
         let mut advance = |q: &[f64], at: f64, max_t: f64| {
-            self.advance_moving(
+            self.collision.advance(
                 &q[..ROBOT_DOF],
                 q[ROBOT_DOF],
                 stance,
@@ -190,8 +186,7 @@ impl ChairDomain {
                 counters,
             )
         };
-        super::free_path::segment_certified_at(a, b, &check, total, &mut buf, &mut advance)
-            .is_some()
+        crate::motion::segment_certified_at(a, b, &check, total, &mut buf, &mut advance).is_some()
     }
 
     /// The closed-chain path from `from` to chair angle `target`: rows of 14 arm values and the
@@ -243,9 +238,9 @@ impl ChairDomain {
                 Err(e) => sweep.failed = Some((k, e)),
             }
         }
-        let result = if let Some((k, why)) = sweep.failed.clone().filter(|(k, _)| *k <= k_before) {
+        let result = if let Some((k, why)) = sweep.failed.filter(|(k, _)| *k <= k_before) {
             let reached = theta0 + dir * step * (k - 1) as f64;
-            self.note_progress(reached, &why);
+            self.note_progress(reached, why);
             self.note_failure(why);
             None
         } else {
@@ -263,7 +258,6 @@ impl ChairDomain {
                     rows.push(first);
                     rows.extend(sweep.rows[..k_before].iter().cloned());
                     rows.push(last);
-                    self.note_progress(target, "");
                     Some(rows)
                 }
                 Err(why) => {
@@ -272,7 +266,7 @@ impl ChairDomain {
                     } else {
                         sweep.rows[k_before - 1][ROBOT_DOF]
                     };
-                    self.note_progress(reached, &why);
+                    self.note_progress(reached, why);
                     self.note_failure(why);
                     None
                 }
@@ -282,13 +276,11 @@ impl ChairDomain {
         result
     }
 
-    fn note_progress(&mut self, reached: f64, why: &str) {
-        if why.is_empty() {
-            return;
-        }
+    /// Keeps the closed-chain move that stopped closest to the goal, and why it stopped.
+    fn note_progress(&mut self, reached: f64, why: Why) {
         let d = (reached - self.goal).abs();
         if self.log.best.as_ref().is_none_or(|b| d < b.0 - 1e-9) {
-            self.log.best = Some((d, reached, why.to_string()));
+            self.log.best = Some((d, reached, why));
         }
     }
 }
