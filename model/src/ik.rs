@@ -11,6 +11,11 @@
 //! when the seed attempt fails, a few extra restarts are spent and the solution nearest the seed
 //! among them is returned.
 //!
+//! Before any iteration, a target that provably has no solution (its wrist point beyond the
+//! chain's reach: [`crate::kinematics::ReachBound`]) is refused: random restarts can only fail
+//! there, and proving it costs one point transform where the restarts cost hundreds of
+//! iterations.
+//!
 //! The solver allocates only the returned joint vector: its workspace is on the stack, sized by
 //! [`MAX_CHAIN_DOF`].
 
@@ -94,6 +99,19 @@ pub enum IkError {
     /// The target pose contains NaN or infinity.
     #[error("target pose is not finite")]
     NonFiniteTarget,
+    /// The target provably has no solution within the tolerances: its wrist point lies
+    /// further from the shoulder than the links between them reach, whatever the joints do
+    /// (see [`crate::kinematics::ReachBound`]). No iteration was spent.
+    #[error(
+        "no solution: the target is out of reach (its wrist point is {distance:.4} m from the \
+         shoulder, the arm reaches {reach:.4} m)"
+    )]
+    OutOfReach {
+        /// Distance of the target's wrist point from where the shoulder point can be (m).
+        distance: f64,
+        /// The most the chain reaches from the shoulder point, with the tolerances (m).
+        reach: f64,
+    },
     /// Every attempt stalled: the target is probably out of reach.
     #[error(
         "no solution within tolerance after {iterations} iterations and {restarts} restarts \
@@ -301,6 +319,19 @@ impl IkSolver {
         let r = target.rotation.coords;
         if !t.iter().chain(r.iter()).all(|v| v.is_finite()) {
             return Err(IkError::NonFiniteTarget);
+        }
+        if let Some(bound) = self.chain.reach_bound() {
+            // An accepted pose is within the position tolerance and turned by at most the
+            // orientation tolerance, which moves the wrist point by at most that angle times
+            // its distance from the tip; 1e-9 m covers the rounding of the transforms.
+            let reach = bound.reach()
+                + self.config.position_tolerance
+                + self.config.orientation_tolerance * bound.wrist_in_tip().norm()
+                + 1e-9;
+            let distance = bound.wrist_distance(target);
+            if distance > reach {
+                return Err(IkError::OutOfReach { distance, reach });
+            }
         }
         let limits = self.chain.limits();
         let mut seed_clamped = [0.0; MAX_CHAIN_DOF];

@@ -1,6 +1,7 @@
 //! Serial chains cut out of the tree for the solvers: forward kinematics of the tip and the
 //! geometric Jacobian, with fixed joints folded into the moving ones so the inner loops touch
-//! only what moves.
+//! only what moves, and a provable bound on where the tip can reach ([`ReachBound`]), which
+//! lets the inverse kinematics refuse a target no configuration attains without iterating.
 
 use nalgebra::{Isometry3, Matrix6xX, Unit, Vector3, Vector6};
 
@@ -47,6 +48,141 @@ pub struct Chain {
     variable_names: Vec<String>,
     limits: Vec<JointLimits>,
     continuous: Vec<bool>,
+    reach: Option<ReachBound>,
+}
+
+/// A provable outer bound on the tip poses a [`Chain`] attains, over every value of every
+/// variable (joint limits ignored, which only makes the bound larger).
+///
+/// The *wrist point* `W` is the point where the trailing revolute axes meet (for the PR2 arm,
+/// forearm roll, wrist flex and wrist roll meet at the wrist flex origin; without such a
+/// group, a point on the last axis, or the tip itself): it is fixed in the tip frame, so a
+/// target pose fixes where `W` must be. Before the wrist, each revolute joint `i` turns
+/// everything after it about an axis through its origin `o_i`, so the distance from `o_i` to
+/// the next joint's origin `o_(i+1)` (fixed after joint `i`) never changes, and by the triangle
+/// inequality `|W - o_1| <= sum |o_(i+1) - o_i| =: reach` whatever the joints do. The first joint
+/// carries `o_1` round a circle about its axis. A target whose wrist point lies further than
+/// `reach` from that circle has no solution. Chains with a prismatic joint before the wrist get
+/// no bound (`Chain::reach_bound` is `None`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReachBound {
+    /// The wrist point in the tip frame.
+    wrist_in_tip: Vector3<f64>,
+    /// Where the shoulder point `o_1` can be: a circle (centre, unit axis, radius) in the base
+    /// frame; radius 0 and any axis when it does not move.
+    circle: (Vector3<f64>, Vector3<f64>, f64),
+    /// Largest distance of the wrist point from the shoulder point (m).
+    reach: f64,
+}
+
+/// Distance (m) within which a point counts as lying on a joint axis when the wrist point is
+/// found: far below any link length, far above the rounding of the frames.
+const ON_AXIS: f64 = 1e-9;
+
+impl ReachBound {
+    /// The bound of a chain of `segments` with tip offset `tail` after the last one, from the
+    /// frames at the joint values `offset` (any configuration gives the same bound).
+    fn of(segments: &[Segment], tail: &Isometry3<f64>) -> Option<ReachBound> {
+        // Frames of the segments' joints in the base frame (after `pre`, before the motion).
+        let mut frames = Vec::with_capacity(segments.len());
+        let mut pose = Isometry3::identity();
+        for s in segments {
+            pose *= s.pre;
+            frames.push(pose);
+            pose *= Chain::segment_motion_value(s, s.offset);
+        }
+        let tip = pose * tail;
+        let n = segments.len();
+        let origin = |i: usize| frames[i].translation.vector;
+        let axis = |i: usize| frames[i].rotation * segments[i].axis.into_inner();
+        let revolute = |i: usize| !segments[i].prismatic;
+        let on_axis = |i: usize, p: &Vector3<f64>| {
+            let d = p - origin(i);
+            (d - axis(i) * axis(i).dot(&d)).norm() <= ON_AXIS
+        };
+        // The wrist point and the first segment of the group of axes through it.
+        let (wrist, mut k) = if n >= 2 && revolute(n - 1) && revolute(n - 2) {
+            match axes_meet(origin(n - 2), axis(n - 2), origin(n - 1), axis(n - 1)) {
+                Some(w) => (w, n - 2),
+                None => (origin(n - 1), n - 1),
+            }
+        } else if n >= 1 && revolute(n - 1) {
+            (origin(n - 1), n - 1)
+        } else {
+            (tip.translation.vector, n)
+        };
+        while k > 0 && revolute(k - 1) && on_axis(k - 1, &wrist) {
+            k -= 1;
+        }
+        if (0..k).any(|i| !revolute(i)) {
+            return None;
+        }
+        let wrist_in_tip = tip.inverse_transform_point(&wrist.into()).coords;
+        if k == 0 {
+            // every joint turns about the wrist point: it stays where it is
+            return Some(ReachBound {
+                wrist_in_tip,
+                circle: (wrist, Vector3::z(), 0.0),
+                reach: 0.0,
+            });
+        }
+        // The points o_1 .. o_(k-1), W; o_1 turns about the first axis.
+        let mut points: Vec<Vector3<f64>> = (1..k).map(origin).collect();
+        points.push(wrist);
+        let reach = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let (o0, u0) = (origin(0), axis(0));
+        let rel = points[0] - o0;
+        let along = u0.dot(&rel);
+        let circle = (o0 + u0 * along, u0, (rel - u0 * along).norm());
+        Some(ReachBound {
+            wrist_in_tip,
+            circle,
+            reach,
+        })
+    }
+
+    /// The wrist point in the tip frame (fixed whatever the joints do).
+    pub fn wrist_in_tip(&self) -> Vector3<f64> {
+        self.wrist_in_tip
+    }
+
+    /// Largest distance of the wrist point from the shoulder point (m).
+    pub fn reach(&self) -> f64 {
+        self.reach
+    }
+
+    /// How far (m) the wrist point of a tip pose `target` (base frame) lies from the circle
+    /// that the shoulder point can be on; at most [`reach`](Self::reach) for every attainable
+    /// pose.
+    pub fn wrist_distance(&self, target: &Isometry3<f64>) -> f64 {
+        let w = target * nalgebra::Point3::from(self.wrist_in_tip);
+        let (c, u, radius) = self.circle;
+        let rel = w.coords - c;
+        let h = u.dot(&rel);
+        let rho = (rel - u * h).norm();
+        (h * h + (rho - radius) * (rho - radius)).sqrt()
+    }
+}
+
+/// The point where two axis lines (point, unit direction) meet, if they do (within
+/// [`ON_AXIS`]) and are not parallel.
+fn axes_meet(
+    p1: Vector3<f64>,
+    u1: Vector3<f64>,
+    p2: Vector3<f64>,
+    u2: Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let b = u1.dot(&u2);
+    let denom = 1.0 - b * b;
+    if denom < 1e-12 {
+        return None;
+    }
+    let r = p1 - p2;
+    let (d, e) = (u1.dot(&r), u2.dot(&r));
+    let s = (b * e - d) / denom;
+    let t = (e - b * d) / denom;
+    let (c1, c2) = (p1 + u1 * s, p2 + u2 * t);
+    ((c1 - c2).norm() <= ON_AXIS).then(|| (c1 + c2) / 2.0)
 }
 
 impl RobotModel {
@@ -98,7 +234,9 @@ impl RobotModel {
             });
         }
         let vars = self.variables();
+        let reach = ReachBound::of(&segments, &pre);
         Ok(Chain {
+            reach,
             base: base.to_string(),
             tip: tip.to_string(),
             segments,
@@ -209,9 +347,19 @@ impl Chain {
         Ok(())
     }
 
+    /// The provable bound on where the tip reaches (`None` for a chain with a prismatic joint
+    /// before its wrist point).
+    pub fn reach_bound(&self) -> Option<&ReachBound> {
+        self.reach.as_ref()
+    }
+
     #[inline]
     fn segment_motion(s: &Segment, q: &[f64]) -> Isometry3<f64> {
-        let value = s.multiplier * q[s.var] + s.offset;
+        Self::segment_motion_value(s, s.multiplier * q[s.var] + s.offset)
+    }
+
+    #[inline]
+    fn segment_motion_value(s: &Segment, value: f64) -> Isometry3<f64> {
         if s.prismatic {
             Isometry3::from_parts(
                 nalgebra::Translation3::from(s.axis.into_inner() * value),
@@ -282,5 +430,109 @@ impl Chain {
         let mut cols = [Vector6::zeros(); MAX_CHAIN_DOF];
         self.fk_jacobian_into(q, &mut cols);
         Matrix6xX::from_columns(&cols[..self.dof()])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Translation3, UnitQuaternion};
+    use rand::{Rng, SeedableRng};
+
+    fn pr2() -> RobotModel {
+        RobotModel::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/pr2.urdf"))
+            .unwrap()
+    }
+
+    /// The PR2 arm's wrist point is the wrist flex origin (where forearm roll, wrist flex and
+    /// wrist roll meet), 0.18 m behind the tool frame, and it reaches the upper arm (0.4 m)
+    /// plus the forearm (0.321 m) from the shoulder lift origin, which the shoulder pan carries
+    /// round a circle of 0.1 m: the URDF's numbers.
+    #[test]
+    fn the_pr2_arm_has_a_spherical_wrist_and_reaches_upper_arm_plus_forearm() {
+        let m = pr2();
+        for p in ["l", "r"] {
+            let chain = m
+                .chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))
+                .unwrap();
+            let b = chain
+                .reach_bound()
+                .expect("an all-revolute chain has a bound");
+            assert!((b.wrist_in_tip() - Vector3::new(-0.18, 0.0, 0.0)).norm() < 1e-12);
+            assert!((b.reach() - 0.721).abs() < 1e-12, "{}", b.reach());
+            assert!((b.circle.2 - 0.1).abs() < 1e-12);
+        }
+    }
+
+    /// No pose the chain attains lies beyond the bound: forward kinematics of random
+    /// configurations, inside the limits and far outside them (the bound ignores limits), for
+    /// both arms and for chains that start or end elsewhere (a shorter group at the wrist, a
+    /// chain through the torso's prismatic joint, which gets no bound).
+    #[test]
+    fn no_attainable_pose_lies_beyond_the_reach_bound() {
+        let m = pr2();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let mut closest = f64::INFINITY;
+        for (base, tip) in [
+            ("torso_lift_link", "l_gripper_tool_frame"),
+            ("torso_lift_link", "r_gripper_tool_frame"),
+            ("torso_lift_link", "r_wrist_flex_link"),
+            ("r_shoulder_pan_link", "r_forearm_link"),
+            ("r_upper_arm_link", "r_gripper_palm_link"),
+        ] {
+            let chain = m.chain(base, tip).unwrap();
+            let b = chain.reach_bound().unwrap();
+            for k in 0..3000 {
+                let q: Vec<f64> = if k % 2 == 0 {
+                    chain.random_configuration(&mut rng)
+                } else {
+                    (0..chain.dof())
+                        .map(|_| rng.random_range(-7.0..7.0))
+                        .collect()
+                };
+                let d = b.wrist_distance(&chain.fk(&q));
+                assert!(
+                    d <= b.reach() + 1e-12,
+                    "{base} -> {tip}: {d} > {}",
+                    b.reach()
+                );
+                closest = closest.min(b.reach() - d);
+            }
+        }
+        // the bound is tight: the arm stretched out attains it
+        assert!(closest < 0.01, "{closest}");
+        // the torso's prismatic joint before the wrist: no bound is claimed
+        let through_torso = m.chain("base_link", "r_gripper_tool_frame").unwrap();
+        assert!(through_torso.reach_bound().is_none());
+    }
+
+    /// Targets just beyond the bound are refused without an iteration; the same wrist point
+    /// just inside is left to the solver.
+    #[test]
+    fn ik_refuses_a_target_beyond_reach_before_iterating() {
+        let m = pr2();
+        let chain = m.chain("torso_lift_link", "r_gripper_tool_frame").unwrap();
+        let solver = crate::ik::IkSolver::new(chain.clone(), crate::ik::IkConfig::default());
+        let b = chain.reach_bound().unwrap().clone();
+        // The arm stretched straight ahead: the wrist point at the reach, tool along +x.
+        let (c, _, r) = b.circle;
+        let wrist = c + Vector3::new(r + b.reach(), 0.0, 0.0);
+        let at = |dx: f64| {
+            Isometry3::from_parts(
+                Translation3::from(wrist + Vector3::new(dx + 0.18, 0.0, 0.0)),
+                UnitQuaternion::identity(),
+            )
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let seed = vec![0.0; chain.dof()];
+        match solver.solve(&at(1e-3), &seed, &mut rng) {
+            Err(crate::ik::IkError::OutOfReach { distance, reach }) => {
+                assert!(distance > reach && reach > b.reach(), "{distance} {reach}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let sol = solver.solve(&at(-1e-3), &seed, &mut rng).unwrap();
+        let tip = chain.fk(&sol.q) * Point3::origin();
+        assert!((tip.coords - at(-1e-3).translation.vector).norm() < 1e-5);
     }
 }

@@ -130,6 +130,16 @@ fn ik_rejects_unreachable_and_bad_input() {
     let seed = vec![0.0; chain.dof()];
     assert!(matches!(
         solver.solve(&far, &seed, &mut rng),
+        Err(IkError::OutOfReach { .. })
+    ));
+    // Within the reach bound but not within the joint limits (the tool frame at the shoulder
+    // would need the elbow folded further than it goes): the restarts run out.
+    let shoulder = Isometry3::from_parts(
+        Translation3::new(0.1, -0.188, 0.0),
+        UnitQuaternion::identity(),
+    );
+    assert!(matches!(
+        solver.solve(&shoulder, &seed, &mut rng),
         Err(IkError::NoSolution { .. })
     ));
     let nan = Isometry3::from_parts(

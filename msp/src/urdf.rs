@@ -500,6 +500,20 @@ fn ik(a: &IkArgs) -> anyhow::Result<ExitCode> {
             },
             ExitCode::FAILURE,
         ),
+        // proven before any iteration; the residual reported is how far the target's wrist
+        // point lies beyond the reach (no pose of the arm comes nearer)
+        Err(e @ model::ik::IkError::OutOfReach { distance, reach }) => (
+            IkJson {
+                found: false,
+                joints: serde_json::Map::new(),
+                position_residual: distance - reach,
+                orientation_residual: 0.0,
+                iterations: 0,
+                restarts: 0,
+                reason: Some(e.to_string()),
+            },
+            ExitCode::FAILURE,
+        ),
         Err(e) => return Err(e.into()),
     };
     if a.json {
