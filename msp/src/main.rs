@@ -1,6 +1,7 @@
 //! `msp`: the launcher and offline tools of the multi-step manipulation planner.
 //!
-//! Subcommands: `demo` (the most complete job the project can run end to end), `urdf`
+//! Subcommands: `demo` (the most complete job the project can run end to end), `run` (the
+//! closed loop across the four processes), `urdf`
 //! (inspect a URDF: check, forward and inverse kinematics), `plan` (fold or unfold the chair;
 //! `--render` draws it), `grasps` (grasp feasibility per arm and chair angle, drawn),
 //! `estimate` (chair state from tag
@@ -13,6 +14,7 @@
 mod bench;
 mod bench_estimate;
 mod bench_executor;
+mod bench_ipc;
 mod bench_plan;
 mod demo;
 mod estimate;
@@ -20,6 +22,7 @@ mod grasps;
 mod output;
 mod plan;
 mod render;
+mod run;
 mod urdf;
 
 use std::process::ExitCode;
@@ -38,6 +41,9 @@ struct Cli {
 enum Command {
     /// Run the main job: grasp reachability map, then fold and unfold planned and validated.
     Demo(demo::DemoArgs),
+    /// Run a fold or unfold across the four processes (sim, estimator, planner, executor)
+    /// and report.
+    Run(run::RunArgs),
     /// Inspect a URDF: structure, forward and inverse kinematics.
     #[command(subcommand)]
     Urdf(urdf::UrdfCommand),
@@ -63,6 +69,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Demo(args) => demo::run(args),
+        Command::Run(args) => run::run(args),
         Command::Urdf(cmd) => urdf::run(cmd),
         Command::Plan(args) => plan::run_plan(args),
         Command::Grasps(args) => grasps::run(args),

@@ -1,0 +1,737 @@
+//! `msp run`: the launcher of the closed loop. It starts the four processes (`sim`,
+//! `estimator`, `planner`, `executor`) as separate OS processes under one instance prefix,
+//! shows live progress from the executor's [`ipc_types::ExecutorStatus`] and the estimator's
+//! [`ipc_types::ChairEstimate`] (a progress bar on standard error: step i of N, chair angle,
+//! replans), waits for the executor to exit (0 at the goal, 1 on a fault) or the timeout,
+//! stops the others with SIGINT, collects the one JSON line of counters each prints at shutdown
+//! and reports: success, final chair angle error (the simulator's truth when its report has it,
+//! else the last estimate; the report says which), each plan and its time, each replan and
+//! its reason, the executed duration, cycle timing, deadline misses, rejected tags and
+//! messages.
+//!
+//! Where it sits: above everything; it talks to the processes only through their command
+//! lines, their exit codes, their report lines and the iceoryx2 services any UI could open.
+//! [`binaries`] finds (and with Cargo, builds) the process binaries, [`children`] owns the
+//! processes (none is ever left behind), [`monitor`] follows the status stream.
+//!
+//! Exit codes: 0 the goal was reached, 1 a well-formed run that failed (fault, timeout,
+//! interrupted), 2 bad input (a flag, the scene, a missing binary, a process refusing its
+//! flags).
+
+pub mod binaries;
+pub mod children;
+pub mod monitor;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use ipc_types::{ExecutorState, ServiceNames};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::plan::Scenario;
+use children::{ChildProcess, Finished};
+use monitor::{Monitor, SeenDivergence};
+
+/// How long a process gets to shut down after SIGINT before it is killed.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
+/// How often the launcher polls its subscriptions and its children.
+const POLL: Duration = Duration::from_millis(10);
+
+/// Arguments of `msp run`.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Fold (unfolded to folded) or unfold (folded to unfolded).
+    #[arg(long, value_enum, default_value_t = Scenario::Fold)]
+    pub scenario: Scenario,
+    /// A fault for the simulator to inject (repeatable): `slip@N` (the N-th gripper closing
+    /// closes on nothing), `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]`
+    /// (an arm stops following).
+    #[arg(long = "fault", value_name = "FAULT")]
+    pub faults: Vec<sim::Fault>,
+    /// Kill a process mid-run (repeatable, fault injection at the process level):
+    /// `NAME@SECONDS` with NAME one of sim, estimator, planner, executor and SECONDS after the
+    /// executor first starts executing a plan. The process gets SIGKILL (no clean shutdown).
+    #[arg(long = "kill", value_name = "NAME@SECONDS", value_parser = parse_kill)]
+    pub kills: Vec<Kill>,
+    /// Print the report as JSON on standard output (no progress bar).
+    #[arg(long)]
+    pub json: bool,
+    /// Instance prefix of the service names (default: a unique one per run).
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// Give up (and stop everything) after this many seconds.
+    #[arg(long, default_value_t = 180.0)]
+    pub timeout: f64,
+    /// Scene file, given to every process.
+    #[arg(long, default_value = "assets/scene.toml")]
+    pub scene: PathBuf,
+}
+
+/// A scheduled `--kill`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Kill {
+    /// Which process.
+    pub name: String,
+    /// Seconds after the first plan starts executing.
+    pub after_s: f64,
+}
+
+fn parse_kill(text: &str) -> Result<Kill, String> {
+    let (name, at) = text
+        .split_once('@')
+        .ok_or_else(|| format!("`{text}`: expected NAME@SECONDS"))?;
+    if !binaries::PROCESS_BINARIES.contains(&name) {
+        return Err(format!(
+            "`{name}` is not one of {}",
+            binaries::PROCESS_BINARIES.join(", ")
+        ));
+    }
+    let after_s: f64 = at
+        .parse()
+        .map_err(|e| format!("`{at}`: not a number of seconds ({e})"))?;
+    if !(after_s.is_finite() && after_s >= 0.0) {
+        return Err(format!("`{at}`: must be a finite number of seconds >= 0"));
+    }
+    Ok(Kill {
+        name: name.to_string(),
+        after_s,
+    })
+}
+
+/// A plan as the report lists it.
+#[derive(Serialize, Debug, Clone)]
+pub struct PlanJson {
+    /// Which plan request (1 = the first).
+    pub request: u64,
+    /// Planning time (ms): the planner's own figure when its report lists it, else the time
+    /// from the executor's request to its first status executing the plan.
+    pub plan_ms: f64,
+    /// Where `plan_ms` comes from: `planner` or `launcher`.
+    pub plan_ms_source: &'static str,
+    /// Steps.
+    pub steps: u32,
+    /// Launcher time (s) the plan started executing.
+    pub started_at_s: f64,
+}
+
+/// A replan as the report lists it.
+#[derive(Serialize, Debug, Clone)]
+pub struct ReplanJson {
+    /// The divergence that caused it.
+    #[serde(flatten)]
+    pub divergence: SeenDivergence,
+}
+
+/// The executor's control-loop timing (from its last status).
+#[derive(Serialize, Debug, Clone, Default)]
+pub struct CycleJson {
+    /// Nominal period (µs).
+    pub period_us: f64,
+    /// Shortest, mean, longest cycle compute time (µs).
+    pub min_us: f64,
+    /// Mean cycle compute time (µs).
+    pub mean_us: f64,
+    /// Longest cycle compute time (µs).
+    pub max_us: f64,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles whose compute time exceeded the period.
+    pub overruns: u64,
+}
+
+/// The report of `msp run`.
+#[derive(Serialize, Debug, Clone)]
+pub struct RunReport {
+    /// The goal was reached: the executor exited 0 in its `Done` state.
+    pub success: bool,
+    /// `done`, `executor_failed`, `timeout`, `interrupted`, or `<name>_died`.
+    pub outcome: String,
+    /// `fold` or `unfold`.
+    pub scenario: String,
+    /// Instance prefix the run used.
+    pub instance: String,
+    /// Faults injected (as given).
+    pub faults: Vec<String>,
+    /// Processes killed on purpose (`NAME@SECONDS`).
+    pub kills: Vec<String>,
+    /// Chair angle at the start and the goal (rad).
+    pub start_angle: f64,
+    /// Goal chair angle (rad).
+    pub goal_angle: f64,
+    /// Final chair angle (rad), see `final_angle_source`.
+    pub final_angle: Option<f64>,
+    /// |final - goal| (degrees).
+    pub final_angle_error_deg: Option<f64>,
+    /// `sim` (the simulated truth) or `estimate` (the estimator's last estimate).
+    pub final_angle_source: Option<&'static str>,
+    /// Plans received after the first one.
+    pub replans: usize,
+    /// Every plan executed, in order.
+    pub plans: Vec<PlanJson>,
+    /// Every divergence that led to a stop (the executor then replans, or gives up).
+    pub replan_reasons: Vec<ReplanJson>,
+    /// Time from the first plan starting to execute to the executor's end (s).
+    pub executed_s: Option<f64>,
+    /// Whole run, launcher start to report (s).
+    pub wall_s: f64,
+    /// Executor cycle timing.
+    pub cycle: Option<CycleJson>,
+    /// Executor cycles that overran their period (from its report, else its last status).
+    pub deadline_misses: u64,
+    /// Tag detections the estimator rejected.
+    pub rejected_tags: Option<u64>,
+    /// Messages each process dropped as invalid.
+    pub rejected_messages: BTreeMap<String, u64>,
+    /// Process ids.
+    pub pids: BTreeMap<String, u32>,
+    /// Each process: exit code or signal, and its report line.
+    pub processes: Vec<ProcessJson>,
+}
+
+/// One process in the report.
+#[derive(Serialize, Debug, Clone)]
+pub struct ProcessJson {
+    /// Binary name.
+    pub name: String,
+    /// Process id.
+    pub pid: u32,
+    /// Exit code, if it exited.
+    pub exit_code: Option<i32>,
+    /// Signal that ended it, if one did.
+    pub signal: Option<i32>,
+    /// Its JSON report line (`null` if it printed none, e.g. killed).
+    pub report: Option<Value>,
+    /// A panic message found on its standard error, if any.
+    pub panicked: Option<String>,
+    /// Last lines of standard error when it did not exit cleanly.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stderr_tail: Vec<String>,
+}
+
+/// Runs `msp run`.
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let report = match launch(args, None)? {
+        Launch::Report(r) => *r,
+        Launch::BadInput(code) => return Ok(code),
+    };
+    if args.json {
+        crate::output::print_json(&report)?;
+    } else {
+        print_human(&report);
+    }
+    Ok(exit_code(&report))
+}
+
+/// The exit code of a finished run: 0 on success, 1 otherwise (the reason on stderr).
+pub fn exit_code(report: &RunReport) -> ExitCode {
+    if report.success {
+        ExitCode::SUCCESS
+    } else {
+        crate::output::no_answer(&format!(
+            "the run did not reach its goal ({})",
+            report.outcome
+        ))
+    }
+}
+
+/// What [`launch`] gives back.
+pub enum Launch {
+    /// The run happened (successfully or not).
+    Report(Box<RunReport>),
+    /// A process refused its input; its message is printed, here is the exit code.
+    BadInput(ExitCode),
+}
+
+/// The chair's start and goal angles for a scenario, from the scene's chair model.
+fn scenario_angles(args: &RunArgs) -> anyhow::Result<(f64, f64)> {
+    let scene = model::scene::Scene::from_file(&args.scene)
+        .with_context(|| format!("--scene {}", args.scene.display()))?;
+    let chair = model::RobotModel::from_urdf_file(&scene.chair.urdf)
+        .with_context(|| format!("chair URDF {}", scene.chair.urdf.display()))?;
+    let limits = chair
+        .variables()
+        .first()
+        .map(|v| v.limits)
+        .context("the chair model has no joint variable")?;
+    Ok(crate::plan::scenario_angles(
+        args.scenario,
+        limits.lower,
+        limits.upper,
+    ))
+}
+
+/// A unique instance prefix for this run: the launcher's pid and the time.
+fn default_instance() -> String {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis())
+        .unwrap_or(0);
+    format!("msp_run/{}_{t}", std::process::id())
+}
+
+fn scenario_name(s: Scenario) -> &'static str {
+    match s {
+        Scenario::Fold => "fold",
+        Scenario::Unfold => "unfold",
+    }
+}
+
+/// Starts the processes, follows the run and collects the report. `progress_title` overrides
+/// the progress bar's prefix (the demo's).
+pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<Launch> {
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        anyhow::bail!(
+            "--timeout {}: must be a positive number of seconds",
+            args.timeout
+        );
+    }
+    let instance = args.instance.clone().unwrap_or_else(default_instance);
+    let names = ServiceNames::new(&instance).with_context(|| format!("--instance `{instance}`"))?;
+    let (start_angle, goal_angle) = scenario_angles(args)?;
+    let paths = binaries::locate(&binaries::PROCESS_BINARIES)?;
+
+    children::install_signal_flag();
+    let start = Instant::now();
+    let mut monitor = Monitor::new(&names, start)?;
+
+    let scene = args.scene.display().to_string();
+    let common = [
+        "--instance".to_string(),
+        instance.clone(),
+        "--scene".into(),
+        scene,
+    ];
+    let mut sim_args: Vec<String> = common.to_vec();
+    sim_args.extend(["--angle".to_string(), format!("{start_angle}")]);
+    for f in &args.faults {
+        sim_args.extend(["--fault".to_string(), f.to_string()]);
+    }
+    let mut exec_args: Vec<String> = common.to_vec();
+    exec_args.extend([
+        "--goal".to_string(),
+        scenario_name(args.scenario).to_string(),
+    ]);
+    let arg_lists = [sim_args, common.to_vec(), common.to_vec(), exec_args];
+
+    let mut procs: Vec<ChildProcess> = Vec::new();
+    for ((name, path), a) in binaries::PROCESS_BINARIES
+        .iter()
+        .zip(&paths)
+        .zip(&arg_lists)
+    {
+        let child = children::spawn(name, path, a)
+            .with_context(|| format!("starting {}", path.display()))?;
+        procs.push(child);
+    }
+    let pids: BTreeMap<String, u32> = procs.iter().map(|p| (p.name.clone(), p.pid())).collect();
+
+    let bar = progress_bar(
+        args.json,
+        progress_title.unwrap_or(scenario_name(args.scenario)),
+    );
+    let deadline = start + Duration::from_secs_f64(args.timeout);
+    let mut pending_kills: Vec<Kill> = args.kills.clone();
+    let mut killed: Vec<String> = Vec::new();
+    let outcome: String = loop {
+        monitor.poll()?;
+        update_bar(&bar, &monitor, goal_angle);
+        if children::interrupted() {
+            break "interrupted".into();
+        }
+        if Instant::now() >= deadline {
+            break "timeout".into();
+        }
+        if let Some(t0) = monitor.first_executing_s {
+            let since = start.elapsed().as_secs_f64() - t0;
+            pending_kills.retain(|k| {
+                if since < k.after_s {
+                    return true;
+                }
+                if let Some(p) = procs.iter_mut().find(|p| p.name == k.name) {
+                    p.signal(libc::SIGKILL);
+                    killed.push(k.name.clone());
+                }
+                false
+            });
+        }
+        // The executor ends the run; any other process ending early is a failure, unless
+        // it was killed on purpose (then the executor must cope, which is what is tested).
+        let mut ended = None;
+        for p in procs.iter_mut() {
+            if let Some(status) = p.try_status()? {
+                if p.name == "executor" {
+                    ended = Some(if status.success() {
+                        "done".to_string()
+                    } else if status.code() == Some(2) {
+                        "bad_input".to_string()
+                    } else {
+                        "executor_failed".to_string()
+                    });
+                    break;
+                } else if !killed.contains(&p.name) {
+                    ended = Some(if status.code() == Some(2) {
+                        "bad_input".to_string()
+                    } else {
+                        format!("{}_died", p.name)
+                    });
+                    break;
+                }
+            }
+        }
+        if let Some(o) = ended {
+            break o;
+        }
+        std::thread::sleep(POLL);
+    };
+    bar.finish_and_clear();
+    // The executor's last statuses (Done / Failed) may still be queued.
+    monitor.poll()?;
+    let end_s = start.elapsed().as_secs_f64();
+
+    // Stop in the reverse of the start order: the executor first (it stops the arms), the
+    // simulator last.
+    let mut finished: Vec<Finished> = Vec::new();
+    while let Some(p) = procs.pop() {
+        finished.push(p.finish(SHUTDOWN_GRACE));
+    }
+    finished.reverse();
+
+    if outcome == "bad_input" {
+        for f in &finished {
+            if f.code == Some(2) {
+                let msg = f
+                    .stderr_tail
+                    .iter()
+                    .rev()
+                    .find(|l| l.starts_with("error:"))
+                    .cloned()
+                    .unwrap_or_else(|| format!("error: {} refused its input", f.name));
+                eprintln!("{msg}");
+            }
+        }
+        return Ok(Launch::BadInput(ExitCode::from(2)));
+    }
+
+    Ok(Launch::Report(Box::new(build_report(
+        args,
+        &instance,
+        outcome,
+        (start_angle, goal_angle),
+        &monitor,
+        &finished,
+        pids,
+        &killed,
+        end_s,
+    ))))
+}
+
+fn progress_bar(json: bool, title: &str) -> ProgressBar {
+    let target = if json {
+        ProgressDrawTarget::hidden()
+    } else {
+        // Draws only when standard error is a terminal.
+        ProgressDrawTarget::stderr()
+    };
+    let bar = ProgressBar::with_draw_target(Some(1), target);
+    let style = ProgressStyle::with_template(
+        "{prefix:>8} [{elapsed_precise}] {bar:30.cyan/blue} step {pos}/{len} {msg}",
+    )
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_prefix(title.to_string());
+    bar.set_message("starting processes");
+    bar.enable_steady_tick(Duration::from_millis(200));
+    bar
+}
+
+fn update_bar(bar: &ProgressBar, m: &Monitor, goal: f64) {
+    let Some(s) = m.last_status else {
+        return;
+    };
+    bar.set_length(u64::from(s.step_count.max(1)));
+    bar.set_position(u64::from(s.step_index));
+    let state = s.state().map(monitor::state_name).unwrap_or("?");
+    let angle = m
+        .last_estimate
+        .map(|e| {
+            format!(
+                "chair {:.1}° (goal {:.1}°)",
+                e.angle.to_degrees(),
+                goal.to_degrees()
+            )
+        })
+        .unwrap_or_else(|| "chair ?".into());
+    bar.set_message(format!(
+        "{state} {:.0}% | {angle} | replans {}",
+        100.0 * s.progress,
+        s.plans_requested.saturating_sub(1)
+    ));
+}
+
+/// A number in a process's report line.
+fn num(report: Option<&Value>, key: &str) -> Option<f64> {
+    report?.get(key)?.as_f64()
+}
+
+/// A counter in a process's report line.
+fn count(report: Option<&Value>, key: &str) -> Option<u64> {
+    report?.get(key)?.as_u64()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_report(
+    args: &RunArgs,
+    instance: &str,
+    outcome: String,
+    (start_angle, goal_angle): (f64, f64),
+    m: &Monitor,
+    finished: &[Finished],
+    pids: BTreeMap<String, u32>,
+    killed: &[String],
+    end_s: f64,
+) -> RunReport {
+    let by_name = |n: &str| finished.iter().find(|f| f.name == n);
+    let report_of = |n: &str| by_name(n).and_then(|f| f.report.as_ref());
+    let sim = report_of("sim");
+    let planner = report_of("planner");
+    let executor = report_of("executor");
+    let estimator = report_of("estimator");
+
+    let executor_done = m.last_status.and_then(|s| s.state()) == Some(ExecutorState::Done);
+    let success = outcome == "done" && executor_done;
+
+    let (final_angle, source) = match num(sim, "chair_angle") {
+        Some(a) => (Some(a), Some("sim")),
+        None => match m.last_estimate {
+            Some(e) => (Some(e.angle), Some("estimate")),
+            None => (None, None),
+        },
+    };
+
+    // The planner's own planning times, by request, when its report lists them.
+    let planner_ms: BTreeMap<u64, f64> = planner
+        .and_then(|p| p.get("plans"))
+        .and_then(Value::as_array)
+        .map(|plans| {
+            plans
+                .iter()
+                .filter_map(|p| Some((p.get("request")?.as_u64()?, p.get("plan_ms")?.as_f64()?)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let plans: Vec<PlanJson> = m
+        .plans
+        .iter()
+        .map(|p| {
+            let (plan_ms, plan_ms_source) = match planner_ms.get(&p.request) {
+                Some(&ms) => (ms, "planner"),
+                None => (
+                    p.requested_at_s
+                        .map(|r| 1e3 * (p.started_at_s - r))
+                        .unwrap_or(f64::NAN),
+                    "launcher",
+                ),
+            };
+            PlanJson {
+                request: p.request,
+                plan_ms,
+                plan_ms_source,
+                steps: p.steps,
+                started_at_s: p.started_at_s,
+            }
+        })
+        .collect();
+
+    let cycle = m.last_status.map(|s| {
+        let t = s.timing;
+        CycleJson {
+            period_us: 1e6 * t.period,
+            min_us: 1e6 * t.min,
+            mean_us: 1e6 * t.mean,
+            max_us: 1e6 * t.max,
+            cycles: t.cycles,
+            overruns: t.overruns,
+        }
+    });
+    let deadline_misses = count(executor, "deadline_misses")
+        .or_else(|| count(executor, "overruns"))
+        .or(cycle.as_ref().map(|c| c.overruns))
+        .unwrap_or(0);
+
+    let mut rejected_messages = BTreeMap::new();
+    for f in finished {
+        if let Some(r) = count(f.report.as_ref(), "rejected") {
+            rejected_messages.insert(f.name.clone(), r);
+        }
+    }
+    rejected_messages.insert("launcher".to_string(), m.rejected);
+
+    let processes = finished
+        .iter()
+        .map(|f| {
+            let panicked = f
+                .stderr_tail
+                .iter()
+                .find(|l| l.contains("panicked"))
+                .cloned();
+            let clean = f.code == Some(0);
+            ProcessJson {
+                name: f.name.clone(),
+                pid: f.pid,
+                exit_code: f.code,
+                signal: f.signal,
+                report: f.report.clone(),
+                panicked,
+                stderr_tail: if clean {
+                    Vec::new()
+                } else {
+                    f.stderr_tail.clone()
+                },
+            }
+        })
+        .collect();
+
+    RunReport {
+        success,
+        outcome,
+        scenario: scenario_name(args.scenario).to_string(),
+        instance: instance.to_string(),
+        faults: args.faults.iter().map(ToString::to_string).collect(),
+        kills: args
+            .kills
+            .iter()
+            .filter(|k| killed.contains(&k.name))
+            .map(|k| format!("{}@{}", k.name, k.after_s))
+            .collect(),
+        start_angle,
+        goal_angle,
+        final_angle,
+        final_angle_error_deg: final_angle.map(|a| (a - goal_angle).abs().to_degrees()),
+        final_angle_source: source,
+        replans: plans.len().saturating_sub(1),
+        plans,
+        replan_reasons: m
+            .divergences
+            .iter()
+            .cloned()
+            .map(|divergence| ReplanJson { divergence })
+            .collect(),
+        executed_s: m
+            .first_executing_s
+            .map(|t0| m.finished_s.unwrap_or(end_s) - t0),
+        wall_s: end_s,
+        cycle,
+        deadline_misses,
+        rejected_tags: count(estimator, "tags_rejected"),
+        rejected_messages,
+        pids,
+        processes,
+    }
+}
+
+/// Prints the report for a person.
+pub fn print_human(r: &RunReport) {
+    println!(
+        "{}: {} ({}), instance {}",
+        r.scenario,
+        if r.success { "SUCCESS" } else { "FAILED" },
+        r.outcome,
+        r.instance
+    );
+    if !r.faults.is_empty() || !r.kills.is_empty() {
+        let mut f = r.faults.clone();
+        f.extend(r.kills.iter().map(|k| format!("kill {k}")));
+        println!("  injected: {}", f.join(", "));
+    }
+    match (r.final_angle, r.final_angle_error_deg, r.final_angle_source) {
+        (Some(a), Some(e), Some(src)) => println!(
+            "  chair: {:.2}° -> {:.2}° (goal {:.2}°), final error {e:.2}° ({})",
+            r.start_angle.to_degrees(),
+            a.to_degrees(),
+            r.goal_angle.to_degrees(),
+            if src == "sim" {
+                "simulated truth"
+            } else {
+                "estimate"
+            }
+        ),
+        _ => println!("  chair: final angle unknown"),
+    }
+    for (i, p) in r.plans.iter().enumerate() {
+        println!(
+            "  plan {}: {} steps, planned in {:.1} ms ({}), started at {:.2} s",
+            i + 1,
+            p.steps,
+            p.plan_ms,
+            if p.plan_ms_source == "planner" {
+                "planner's time"
+            } else {
+                "request to first command"
+            },
+            p.started_at_s
+        );
+    }
+    for d in &r.replan_reasons {
+        let d = &d.divergence;
+        println!(
+            "  divergence at {:.2} s: {} in step {} of {} (tracking error {:.4}, chair error {:.2}°)",
+            d.at_s,
+            d.reason,
+            d.step_index + 1,
+            d.step_count,
+            d.tracking_error,
+            d.chair_error.to_degrees()
+        );
+    }
+    println!("  replans: {}", r.replans);
+    if let Some(t) = r.executed_s {
+        println!("  executed for {t:.2} s (whole run {:.2} s)", r.wall_s);
+    }
+    if let Some(c) = &r.cycle {
+        println!(
+            "  executor cycles: {} at {:.0} µs, compute min/mean/max {:.1}/{:.1}/{:.1} µs, deadline misses {}",
+            c.cycles, c.period_us, c.min_us, c.mean_us, c.max_us, r.deadline_misses
+        );
+    }
+    let rejected: Vec<String> = r
+        .rejected_messages
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    println!(
+        "  rejected: tags {}, messages: {}",
+        r.rejected_tags
+            .map(|t| t.to_string())
+            .unwrap_or_else(|| "?".into()),
+        rejected.join(", ")
+    );
+    let pids: Vec<String> = r.pids.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!("  processes: {}", pids.join(", "));
+    for p in &r.processes {
+        if p.exit_code != Some(0) || p.panicked.is_some() {
+            println!(
+                "  {} ended with {}{}",
+                p.name,
+                match (p.exit_code, p.signal) {
+                    (Some(c), _) => format!("exit code {c}"),
+                    (None, Some(s)) => format!("signal {s}"),
+                    _ => "unknown status".into(),
+                },
+                p.panicked
+                    .as_ref()
+                    .map(|m| format!(" ({m})"))
+                    .unwrap_or_default()
+            );
+            for l in p.stderr_tail.iter().rev().take(5).rev() {
+                println!("    | {l}");
+            }
+        }
+    }
+}
