@@ -557,6 +557,24 @@ impl Scene {
     }
 }
 
+/// Where a process finds a file given on its command line: `path` as given when it exists
+/// (absolute, or relative to the working directory), else relative to `workspace` (the
+/// repository root a binary was built in), so that `--scene assets/scene.toml`, the default of
+/// every binary, works from the repository root and from a crate directory (where `cargo test`
+/// runs integration tests). A path found in neither is returned as given, so that loading it
+/// reports it by the name the user wrote.
+pub fn resolve_path(path: &Path, workspace: &Path) -> PathBuf {
+    if path.is_absolute() || path.exists() {
+        return path.to_path_buf();
+    }
+    let there = workspace.join(path);
+    if there.exists() {
+        there
+    } else {
+        path.to_path_buf()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

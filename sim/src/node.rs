@@ -85,6 +85,12 @@ fn newest<T: ipc_types::Message + Copy>(
 
 /// Runs the world behind its services until a signal (or `duration`).
 pub fn run(mut sim: Sim, config: &NodeConfig) -> Result<NodeReport, NodeError> {
+    run_on(&mut sim, config)
+}
+
+/// [`run`] on a borrowed world, which the caller reads afterwards (the final chair angle and
+/// the events for the `sim` process's report).
+pub fn run_on(sim: &mut Sim, config: &NodeConfig) -> Result<NodeReport, NodeError> {
     if !(config.period > 0.0 && config.period <= 1.0) {
         return Err(NodeError::Period(config.period));
     }

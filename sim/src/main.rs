@@ -1,0 +1,208 @@
+//! The `sim` process: the simulated PR2, chair and camera behind iceoryx2 services, a thin
+//! shell over [`sim::node::run_on`].
+//!
+//! ```text
+//! sim --instance lab2 [--scene assets/scene.toml] [--config sim.toml] [--period 0.001]
+//!     [--duration S] [--seed N] [--angle RAD] [--fault slip@N|bump@S:DEG|block@S[:ARM]]...
+//! ```
+//!
+//! It cleans up what dead nodes left behind, runs until SIGINT/SIGTERM (or `--duration`
+//! seconds of simulated time), then prints one JSON line on stdout with its counters, the
+//! final chair angle and what happened in the world (the launcher builds its report from it).
+//! Logs go to stderr (`RUST_LOG`, default `info`). Exit codes: 0 a clean stop, 1 a failure
+//! while running, 2 bad input (a flag, the scene, the config), with a message naming it.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Parser;
+use model::scene::Scene;
+use sim::node::{run_on, NodeConfig, NodeError, NodeReport};
+use sim::{Fault, Sim, SimConfig, SimEvent, SimSetup};
+
+/// The simulated PR2, chair and camera behind iceoryx2 services.
+#[derive(Parser, Debug)]
+#[command(name = "sim", version, about)]
+struct Args {
+    /// Instance prefix of the service names (every process of one system uses the same).
+    #[arg(long)]
+    instance: String,
+    /// Scene file (robot, chair, grasps, camera, tags); a relative path is looked up in the
+    /// working directory, then in the repository the binary was built from.
+    #[arg(long, default_value = "assets/scene.toml")]
+    scene: PathBuf,
+    /// Simulator settings (TOML, the fields of `sim::SimConfig`; missing fields keep their
+    /// defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Loop period (s).
+    #[arg(long, default_value_t = 0.001, allow_hyphen_values = true)]
+    period: f64,
+    /// Stop after this much simulated time (s); without it, run until a signal.
+    #[arg(long, allow_hyphen_values = true)]
+    duration: Option<f64>,
+    /// Seed of the camera's noise and dropouts (overrides the config's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Initial chair angle (rad); default the chair joint's lower limit (unfolded).
+    #[arg(long, allow_hyphen_values = true)]
+    angle: Option<f64>,
+    /// A fault to inject (repeatable): `slip@N` (the N-th gripper closing closes on nothing),
+    /// `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]` (an arm stops).
+    #[arg(long = "fault", value_name = "FAULT")]
+    faults: Vec<Fault>,
+}
+
+/// A failure and its exit code.
+struct Failure {
+    code: u8,
+    message: String,
+}
+
+fn bad_input(message: impl Into<String>) -> Failure {
+    Failure {
+        code: 2,
+        message: message.into(),
+    }
+}
+
+/// The repository root this binary was built in (the fallback for relative asset paths).
+fn workspace() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+fn load_config(args: &Args) -> Result<SimConfig, Failure> {
+    let mut config = match &args.config {
+        None => SimConfig::default(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| bad_input(format!("--config {}: {e}", path.display())))?;
+            toml::from_str(&text)
+                .map_err(|e| bad_input(format!("--config {}: {e}", path.display())))?
+        }
+    };
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    Ok(config)
+}
+
+fn check_flags(args: &Args) -> Result<(), Failure> {
+    if !(args.period.is_finite() && args.period > 0.0 && args.period <= 1.0) {
+        return Err(bad_input(format!(
+            "--period {}: must be within (0, 1] s",
+            args.period
+        )));
+    }
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(bad_input(format!(
+                "--duration {d}: must be a positive number of seconds"
+            )));
+        }
+    }
+    if let Some(a) = args.angle {
+        if !a.is_finite() {
+            return Err(bad_input(format!(
+                "--angle {a}: must be a finite angle (rad)"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// What the world did, counted by kind, for the report line.
+fn event_counts(events: &[SimEvent]) -> serde_json::Value {
+    let mut c = [0u64; 7];
+    for e in events {
+        let k = match e {
+            SimEvent::Attached { .. } => 0,
+            SimEvent::Slipped { .. } => 1,
+            SimEvent::Detached { lost: false, .. } => 2,
+            SimEvent::Detached { lost: true, .. } => 3,
+            SimEvent::Bumped { .. } => 4,
+            SimEvent::Blocked { .. } => 5,
+            SimEvent::CommandTimeout { .. } => 6,
+        };
+        c[k] += 1;
+    }
+    serde_json::json!({
+        "attached": c[0], "slipped": c[1], "released": c[2], "lost": c[3],
+        "bumped": c[4], "blocked": c[5], "command_timeouts": c[6],
+    })
+}
+
+fn report_line(report: &NodeReport, sim: &Sim) -> String {
+    let held: Vec<Option<usize>> = sim.held().collect();
+    serde_json::json!({
+        "process": "sim",
+        "cycles": report.cycles,
+        "overruns": report.overruns,
+        "rejected": report.rejected,
+        "skipped": report.skipped,
+        "sim_time_s": sim.time(),
+        "chair_angle": sim.chair_angle(),
+        "held": held,
+        "events": event_counts(sim.events()),
+    })
+    .to_string()
+}
+
+fn run(args: &Args) -> Result<(), Failure> {
+    check_flags(args)?;
+    let config = load_config(args)?;
+    let scene_path = model::scene::resolve_path(&args.scene, workspace());
+    let scene = Scene::from_file(&scene_path).map_err(|e| bad_input(format!("--scene: {e}")))?;
+    let setup = SimSetup::from_scene(&scene).map_err(|e| bad_input(format!("--scene: {e}")))?;
+    let angle = args.angle.unwrap_or(setup.chair_limits().lower);
+    let mut sim = Sim::new(setup, config, &args.faults, angle).map_err(|e| {
+        let flag = match e {
+            sim::SimError::UnknownArm { .. } => "--fault",
+            sim::SimError::Config(ref m) if m.starts_with("chair angle") => "--angle",
+            _ => "--config",
+        };
+        bad_input(format!("{flag}: {e}"))
+    })?;
+    let node = NodeConfig {
+        instance: args.instance.clone(),
+        period: args.period,
+        duration: args.duration,
+    };
+    tracing::info!(
+        "sim `{}`: period {} s, {} fault(s)",
+        args.instance,
+        args.period,
+        args.faults.len()
+    );
+    let result = run_on(&mut sim, &node);
+    match result {
+        Ok(report) => {
+            println!("{}", report_line(&report, &sim));
+            Ok(())
+        }
+        Err(NodeError::Names(e)) => Err(bad_input(format!("--instance: {e}"))),
+        Err(e) => Err(Failure {
+            code: 1,
+            message: e.to_string(),
+        }),
+    }
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}

@@ -1,0 +1,124 @@
+//! The `sim` binary as a process: it publishes joint state on its instance's services, stops
+//! on SIGTERM with its report line, ends by itself after `--duration`, and refuses bad flags
+//! with exit code 2 and a message naming the flag.
+
+use std::io::Read;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use ipc_types::{open_service, JointState, MessageSubscriber, ServiceNames};
+
+const BIN: &str = env!("CARGO_BIN_EXE_sim");
+
+fn instance(test: &str) -> String {
+    format!("simbin_{}_{test}", std::process::id())
+}
+
+fn report(stdout: &str) -> serde_json::Value {
+    let line = stdout.lines().last().expect("a report line");
+    serde_json::from_str(line).expect("the report line is JSON")
+}
+
+#[test]
+fn publishes_joint_state_and_stops_on_sigterm_with_its_report() {
+    let inst = instance("sigterm");
+    let mut child = Command::new(BIN)
+        .args(["--instance", &inst, "--period", "0.002"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let names = ServiceNames::new(&inst).unwrap();
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let mut sub =
+        MessageSubscriber::new(&open_service::<_, JointState>(&node, &names).unwrap()).unwrap();
+    let t0 = Instant::now();
+    let mut got = None;
+    while got.is_none() && t0.elapsed() < Duration::from_secs(30) {
+        if let Ok(Some(s)) = sub.receive() {
+            got = Some(*s.payload());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let js = got.expect("the sim publishes joint state");
+    assert_eq!(js.len(), 19, "every robot variable");
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    let mut out = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    assert_eq!(status.code(), Some(0), "a clean stop: {out}");
+    let r = report(&out);
+    assert_eq!(r["process"], "sim");
+    assert!(r["cycles"].as_u64().unwrap() >= 1, "{r}");
+    assert_eq!(
+        r["chair_angle"].as_f64(),
+        Some(0.0),
+        "nobody moved the chair: {r}"
+    );
+}
+
+#[test]
+fn runs_for_its_duration_with_faults_and_reports() {
+    let out = Command::new(BIN)
+        .args([
+            "--instance",
+            &instance("duration"),
+            "--duration",
+            "0.5",
+            "--period",
+            "0.005",
+            "--angle",
+            "0.3",
+            "--fault",
+            "bump@0.2:10",
+        ])
+        .stderr(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let r = report(&String::from_utf8(out.stdout).unwrap());
+    assert_eq!(r["cycles"], 100, "{r}");
+    assert_eq!(r["events"]["bumped"], 1, "{r}");
+    let angle = r["chair_angle"].as_f64().unwrap();
+    assert!((angle - (0.3 + 10f64.to_radians())).abs() < 1e-9, "{r}");
+}
+
+#[test]
+fn bad_flags_exit_2_naming_the_flag() {
+    for (args, says) in [
+        (vec!["--period", "0"], "--period"),
+        (vec!["--duration", "-1"], "--duration"),
+        (vec!["--fault", "melt@1"], "--fault"),
+        (vec!["--fault", "block@1:nose"], "--fault"),
+        (vec!["--angle", "9"], "--angle"),
+        (vec!["--scene", "/nonexistent/scene.toml"], "--scene"),
+        (vec!["--seed", "x"], "--seed"),
+    ] {
+        let out = Command::new(BIN)
+            .args(["--instance", &instance("bad")])
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let out = Command::new(BIN)
+        .args(["--instance", "iox2_reserved", "--duration", "0.01"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("--instance"));
+}
