@@ -49,6 +49,10 @@ pub struct RunArgs {
     /// Fold (unfolded to folded) or unfold (folded to unfolded).
     #[arg(long, value_enum, default_value_t = Scenario::Fold)]
     pub scenario: Scenario,
+    /// Goal chair angle (rad) instead of the scenario's end (the scenario still sets the start):
+    /// a shorter run, e.g. for tests whose point is not the whole fold.
+    #[arg(long, allow_hyphen_values = true)]
+    pub goal: Option<f64>,
     /// A fault for the simulator to inject (repeatable): `slip@N` (the N-th gripper closing
     /// closes on nothing), `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]`
     /// (an arm stops following).
@@ -248,7 +252,8 @@ pub enum Launch {
     BadInput(ExitCode),
 }
 
-/// The chair's start and goal angles for a scenario, from the scene's chair model.
+/// The chair's start and goal angles for a scenario (or `--goal`), from the scene's chair
+/// model; a goal outside the chair's range is bad input.
 fn scenario_angles(args: &RunArgs) -> anyhow::Result<(f64, f64)> {
     let scene = model::scene::Scene::from_file(&args.scene)
         .with_context(|| format!("--scene {}", args.scene.display()))?;
@@ -259,11 +264,17 @@ fn scenario_angles(args: &RunArgs) -> anyhow::Result<(f64, f64)> {
         .first()
         .map(|v| v.limits)
         .context("the chair model has no joint variable")?;
-    Ok(crate::plan::scenario_angles(
-        args.scenario,
-        limits.lower,
-        limits.upper,
-    ))
+    let (start, end) = crate::plan::scenario_angles(args.scenario, limits.lower, limits.upper);
+    let goal = match args.goal {
+        None => end,
+        Some(g) if g.is_finite() && g >= limits.lower && g <= limits.upper => g,
+        Some(g) => anyhow::bail!(
+            "--goal {g}: outside the chair joint's range [{}, {}] rad",
+            limits.lower,
+            limits.upper
+        ),
+    };
+    Ok((start, goal))
 }
 
 /// A unique instance prefix for this run: the launcher's pid and the time.
@@ -294,7 +305,7 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
     let instance = args.instance.clone().unwrap_or_else(default_instance);
     let names = ServiceNames::new(&instance).with_context(|| format!("--instance `{instance}`"))?;
     let (start_angle, goal_angle) = scenario_angles(args)?;
-    let paths = binaries::locate(&binaries::PROCESS_BINARIES)?;
+    let paths = binaries::locate(&binaries::PROCESS_BINARIES, binaries::Build::Bins)?;
 
     children::install_signal_flag();
     let start = Instant::now();
@@ -313,10 +324,11 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
         sim_args.extend(["--fault".to_string(), f.to_string()]);
     }
     let mut exec_args: Vec<String> = common.to_vec();
-    exec_args.extend([
-        "--goal".to_string(),
-        scenario_name(args.scenario).to_string(),
-    ]);
+    let goal = match args.goal {
+        Some(g) => format!("{g}"),
+        None => scenario_name(args.scenario).to_string(),
+    };
+    exec_args.extend(["--goal".to_string(), goal]);
     let arg_lists = [sim_args, common.to_vec(), common.to_vec(), exec_args];
 
     let mut procs: Vec<ChildProcess> = Vec::new();

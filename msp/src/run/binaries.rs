@@ -11,7 +11,11 @@
 //! builds it.
 //!
 //! The integration tests of the `tests` crate include this file (`#[path]`), so they find and
-//! build the binaries by the same rule: one place for it.
+//! build the binaries by the same rule: one place for it. They build with
+//! [`Build::WorkspaceTests`] (`$CARGO test --workspace --no-run`): the binaries exactly as
+//! `cargo test --workspace` builds them, so that under that command (CI's) the build is a
+//! no-op. A narrower `cargo build -p ...` there would resolve the dependencies' features for
+//! another set of packages and compile many of them a second time.
 
 use std::ffi::OsString;
 use std::fmt;
@@ -94,25 +98,53 @@ fn profile_flags(dir: &Path) -> Vec<String> {
     }
 }
 
-/// The `cargo build` command line that builds `packages`' bins in the profile of `dir`.
-pub fn build_command_line(dir: &Path, packages: &[&str]) -> String {
-    let mut words = vec!["cargo".to_string(), "build".to_string()];
-    words.extend(profile_flags(dir));
-    for p in packages {
-        words.push("-p".into());
-        words.push((*p).to_string());
+/// How Cargo builds the binaries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Build {
+    /// `cargo build [profile] -p NAME... --bins`: just the binaries asked for (the launcher).
+    Bins,
+    /// `cargo test --workspace --no-run`: every binary as `cargo test --workspace` builds it
+    /// (the process tests; see the module docs).
+    #[allow(dead_code)] // built only by the `tests` crate, which includes this file
+    WorkspaceTests,
+}
+
+/// The Cargo arguments (after `cargo`) that build `packages`' bins in the profile of `dir`.
+fn build_args(dir: &Path, packages: &[&str], how: Build) -> Vec<String> {
+    let mut words = Vec::new();
+    match how {
+        Build::Bins => {
+            words.push("build".to_string());
+            words.extend(profile_flags(dir));
+            for p in packages {
+                words.push("-p".into());
+                words.push((*p).to_string());
+            }
+            words.push("--bins".into());
+        }
+        Build::WorkspaceTests => {
+            words.extend(["test", "--workspace", "--no-run"].map(String::from));
+            words.extend(profile_flags(dir));
+        }
     }
-    words.push("--bins".into());
+    words
+}
+
+/// The command line that builds `packages`' bins in the profile of `dir`, as a person types it
+/// at the workspace root.
+pub fn build_command_line(dir: &Path, packages: &[&str], how: Build) -> String {
+    let mut words = vec!["cargo".to_string()];
+    words.extend(build_args(dir, packages, how));
     words.join(" ")
 }
 
 /// Finds the bins `names` (of the packages of the same names) beside the running executable,
-/// building them first with `$CARGO` when Cargo started this process. Returns their paths in
-/// the order of `names`.
-pub fn locate(names: &[&str]) -> Result<Vec<PathBuf>, LocateError> {
+/// building them first with `$CARGO` (as `how` says) when Cargo started this process. Returns
+/// their paths in the order of `names`.
+pub fn locate(names: &[&str], how: Build) -> Result<Vec<PathBuf>, LocateError> {
     let dir = profile_dir()?;
     if let Some(cargo) = std::env::var_os("CARGO") {
-        build(&cargo, &dir, names)?;
+        build(&cargo, &dir, names, how)?;
     }
     names
         .iter()
@@ -124,26 +156,22 @@ pub fn locate(names: &[&str]) -> Result<Vec<PathBuf>, LocateError> {
                 Err(LocateError::Missing {
                     name: (*name).to_string(),
                     path,
-                    build: build_command_line(&dir, names),
+                    build: build_command_line(&dir, names, how),
                 })
             }
         })
         .collect()
 }
 
-/// Runs `cargo build` for `packages`' bins in the profile of `dir`. Its progress goes to
+/// Runs Cargo to build `packages`' bins in the profile of `dir`. Its progress goes to
 /// standard error (standard output stays free for the caller's report).
-fn build(cargo: &OsString, dir: &Path, packages: &[&str]) -> Result<(), LocateError> {
+fn build(cargo: &OsString, dir: &Path, packages: &[&str], how: Build) -> Result<(), LocateError> {
     let mut cmd = Command::new(cargo);
-    cmd.arg("build").args(profile_flags(dir));
-    for p in packages {
-        cmd.arg("-p").arg(p);
-    }
-    cmd.arg("--bins")
+    cmd.args(build_args(dir, packages, how))
         .arg("--manifest-path")
         .arg(workspace_manifest())
         .stdout(std::process::Stdio::null());
-    let command = build_command_line(dir, packages);
+    let command = build_command_line(dir, packages, how);
     match cmd.status() {
         Ok(s) if s.success() => Ok(()),
         Ok(s) => Err(LocateError::Build {

@@ -1,0 +1,763 @@
+//! The closed loop across real OS processes: `msp run` (and the four process binaries it
+//! starts, `sim`, `estimator`, `planner`, `executor`) as a user runs them, faults injected,
+//! processes killed, hostile messages, another OS user.
+//!
+//! The binaries are found and built by the launcher's own rule (`msp/src/run/binaries.rs`,
+//! included here): beside this test executable's profile directory, built with `$CARGO build`
+//! first. A missing binary fails the test (it never skips).
+//!
+//! Each test has its own instance prefix. They run one at a time ([`serial`]): each starts
+//! four processes with a 1 kHz loop among them, and the machines have two cores. Where the
+//! whole fold is not the point, a test folds only part way (`--goal`).
+
+#[path = "../../msp/src/run/binaries.rs"]
+#[allow(dead_code)]
+mod binaries;
+#[path = "../../msp/src/run/children.rs"]
+#[allow(dead_code)]
+mod children;
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use ipc_types::{
+    open_service, ChairEstimate, ExecutorState, ExecutorStatus, GripperCommand, GripperState,
+    JointCommand, JointState, Message, MessagePublisher, MessageSubscriber, Plan, PlanRequest,
+    ServiceNames, TagDetections,
+};
+use serde_json::Value;
+
+/// Partial fold for the tests whose point is not the whole fold (rad).
+const PART_FOLD: f64 = 0.5;
+
+/// The workspace root (the default asset paths resolve there).
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// One process test at a time.
+fn serial() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// This test's own instance prefix.
+fn instance(test: &str) -> String {
+    format!("msp_tests/{}_{test}", std::process::id())
+}
+
+/// The `msp` binary and the four process binaries, built if stale (once per test process).
+fn binaries() -> Vec<PathBuf> {
+    static PATHS: std::sync::OnceLock<Vec<PathBuf>> = std::sync::OnceLock::new();
+    PATHS
+        .get_or_init(|| {
+            let mut names = vec!["msp"];
+            names.extend(binaries::PROCESS_BINARIES);
+            binaries::locate(&names, binaries::Build::WorkspaceTests)
+                .unwrap_or_else(|e| panic!("{e}"))
+        })
+        .clone()
+}
+
+/// One binary (of the package of the same name), built if stale.
+fn binary(name: &str) -> PathBuf {
+    binaries::locate(&[name], binaries::Build::WorkspaceTests)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .remove(0)
+}
+
+fn msp() -> PathBuf {
+    binaries().remove(0)
+}
+
+/// Runs `msp run --json --instance I ARGS` and returns its output and report.
+fn msp_run(instance: &str, args: &[&str]) -> (Output, Value) {
+    let out = Command::new(msp())
+        .args(["run", "--json", "--instance", instance])
+        .args(args)
+        .current_dir(root())
+        .env_remove("CARGO") // built above; the launcher need not run cargo again
+        .output()
+        .expect("msp runs");
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "msp run printed no JSON report ({e}): {}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    (out, v)
+}
+
+/// No process of the run panicked, each left its report line (unless it was killed).
+fn assert_no_panic(v: &Value) {
+    for p in v["processes"].as_array().expect("processes") {
+        assert!(p["panicked"].is_null(), "{} panicked: {}", p["name"], p);
+    }
+}
+
+fn show(v: &Value) -> String {
+    serde_json::to_string_pretty(v).unwrap_or_default()
+}
+
+fn reasons(v: &Value) -> Vec<String> {
+    v["replan_reasons"]
+        .as_array()
+        .expect("replan_reasons")
+        .iter()
+        .map(|r| r["reason"].as_str().unwrap_or("?").to_string())
+        .collect()
+}
+
+/// Asserts a successful run: exit 0, the executor done, the simulated chair at the goal.
+fn assert_success(out: &Output, v: &Value) {
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        show(v),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(v["success"], true, "{}", show(v));
+    assert_eq!(v["final_angle_source"], "sim", "{}", show(v));
+    let err = v["final_angle_error_deg"].as_f64().expect("final error");
+    assert!(err < 3.0, "final chair error {err}°: {}", show(v));
+    let pids: Vec<u64> = ["sim", "estimator", "planner", "executor"]
+        .iter()
+        .map(|n| v["pids"][n].as_u64().expect("pid"))
+        .collect();
+    let mut distinct = pids.clone();
+    distinct.dedup();
+    assert_eq!(distinct.len(), 4, "four separate processes: {pids:?}");
+    assert!(!v["plans"].as_array().expect("plans").is_empty());
+    for p in v["plans"].as_array().expect("plans") {
+        assert!(p["plan_ms"].as_f64().is_some_and(|ms| ms >= 0.0), "{p}");
+    }
+    assert_no_panic(v);
+}
+
+/// A node of the test's own, to watch and to publish on a run's services.
+fn node() -> Node<ipc::Service> {
+    set_log_level_from_env_or(LogLevel::Error);
+    NodeBuilder::new()
+        .create::<ipc::Service>()
+        .expect("iceoryx2 node")
+}
+
+/// The fold from unfolded to folded, across the four processes: the goal is reached, with
+/// one plan and no replan, the simulated chair within 3° of the goal.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn fold_succeeds() {
+    let _g = serial();
+    let (out, v) = msp_run(&instance("fold"), &["--scenario", "fold"]);
+    assert_success(&out, &v);
+    assert_eq!(v["replans"], 0, "{}", show(&v));
+    assert_eq!(v["scenario"], "fold");
+}
+
+/// The unfold from folded to unfolded: the goal is reached, no replan.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn unfold_succeeds() {
+    let _g = serial();
+    let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold"]);
+    assert_success(&out, &v);
+    assert_eq!(v["replans"], 0, "{}", show(&v));
+    assert!(v["goal_angle"].as_f64().unwrap() < v["start_angle"].as_f64().unwrap());
+}
+
+/// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
+/// failed grasp, stops, replans, and still reaches the (partial) fold goal.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn slip_replans_then_succeeds() {
+    let _g = serial();
+    let goal = PART_FOLD.to_string();
+    let (out, v) = msp_run(&instance("slip"), &["--goal", &goal, "--fault", "slip@1"]);
+    assert_success(&out, &v);
+    assert!(v["replans"].as_u64().unwrap() >= 1, "{}", show(&v));
+    assert!(
+        reasons(&v).iter().any(|r| r == "grasp_failed"),
+        "{}",
+        show(&v)
+    );
+    let sim = &v["processes"][0]["report"];
+    assert!(sim["events"]["slipped"].as_u64().unwrap() >= 1, "{sim}");
+}
+
+/// Watches a run's plan requests (the planner's input) from the test's own subscriber.
+fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Vec<PlanRequest> {
+    let node = node();
+    let names = ServiceNames::new(instance).expect("names");
+    let mut sub = MessageSubscriber::new(
+        &open_service::<_, PlanRequest>(&node, &names).expect("plan_request service"),
+    )
+    .expect("subscriber");
+    let mut seen = Vec::new();
+    while Instant::now() < until && !done() {
+        while let Ok(Some(s)) = sub.receive() {
+            seen.push(*s.payload());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    seen
+}
+
+/// The chair knocked by 20° while the robot reaches for it: the executor sees the chair
+/// estimate disagree with the plan, stops, and replans **from the fresh estimate** (the
+/// second plan request carries a chair angle near the bumped one, not the planned one), then
+/// reaches the goal.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn bump_replans_from_the_fresh_estimate() {
+    let _g = serial();
+    let inst = instance("bump");
+    let bump_deg: f64 = 20.0;
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let (requests, (out, v)) = std::thread::scope(|s| {
+        let watcher = s.spawn(|| {
+            watch_requests(&inst, Instant::now() + Duration::from_secs(200), &|| {
+                done.load(std::sync::atomic::Ordering::SeqCst)
+            })
+        });
+        // Give the watcher its subscription before the first request goes out.
+        std::thread::sleep(Duration::from_millis(200));
+        let r = msp_run(&inst, &["--fault", &format!("bump@1.0:{bump_deg}")]);
+        done.store(true, std::sync::atomic::Ordering::SeqCst);
+        (watcher.join().expect("watcher"), r)
+    });
+    assert_success(&out, &v);
+    assert!(v["replans"].as_u64().unwrap() >= 1, "{}", show(&v));
+    assert!(
+        reasons(&v).iter().any(|r| r == "chair_mismatch"),
+        "{}",
+        show(&v)
+    );
+    assert!(requests.len() >= 2, "{} plan requests seen", requests.len());
+    let start = v["start_angle"].as_f64().unwrap();
+    let replan_chair = requests[1].chair.angle;
+    assert!(
+        (replan_chair - (start + bump_deg.to_radians())).abs() < 5f64.to_radians(),
+        "the replan's chair angle {:.1}° is not the bumped one ({:.1}°)",
+        replan_chair.to_degrees(),
+        (start + bump_deg.to_radians()).to_degrees()
+    );
+}
+
+/// An arm that stops following its commands: the executor sees the tracking error, stops,
+/// and either replans or reports the fault; nothing panics and the report says which.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn block_diverges_then_stops() {
+    let _g = serial();
+    let goal = PART_FOLD.to_string();
+    let (out, v) = msp_run(
+        &instance("block"),
+        &["--goal", &goal, "--fault", "block@1.0"],
+    );
+    assert_no_panic(&v);
+    assert!(
+        reasons(&v).iter().any(|r| r == "tracking_error"),
+        "{}",
+        show(&v)
+    );
+    if v["success"] == true {
+        assert!(v["replans"].as_u64().unwrap() >= 1, "{}", show(&v));
+    } else {
+        assert_eq!(out.status.code(), Some(1), "{}", show(&v));
+        assert_eq!(v["outcome"], "executor_failed", "{}", show(&v));
+    }
+}
+
+/// The joint state a run's simulator publishes, watched from outside.
+struct JointWatch {
+    /// (launcher-independent) receive time and message, in order.
+    states: Vec<(Instant, JointState)>,
+}
+
+fn watch_joints(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> JointWatch {
+    let node = node();
+    let names = ServiceNames::new(instance).expect("names");
+    let mut sub = MessageSubscriber::new(
+        &open_service::<_, JointState>(&node, &names).expect("joint_state service"),
+    )
+    .expect("subscriber");
+    let mut states = Vec::new();
+    while Instant::now() < until && !done() {
+        while let Ok(Some(s)) = sub.receive() {
+            states.push((Instant::now(), *s.payload()));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    JointWatch { states }
+}
+
+/// The robot's joint limits in `JointState` order (the robot model's variable order).
+fn joint_limits() -> Vec<(f64, f64)> {
+    let robot = model::RobotModel::from_urdf_file(root().join("assets/pr2.urdf")).expect("PR2");
+    robot
+        .variables()
+        .iter()
+        .map(|v| (v.limits.lower, v.limits.upper))
+        .collect()
+}
+
+/// The planner killed (SIGKILL) once execution has started, then a slip that needs a replan:
+/// the executor's request goes unanswered, it stops the arms (every joint stays within its
+/// limits and the arms come to rest), reports the fault (exit 1, `executor_failed`), and
+/// nothing panics.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn planner_killed_mid_run_the_executor_stops_and_reports() {
+    let _g = serial();
+    let inst = instance("planner_killed");
+    let goal = PART_FOLD.to_string();
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let (watch, (out, v)) = std::thread::scope(|s| {
+        let watcher = s.spawn(|| {
+            watch_joints(&inst, Instant::now() + Duration::from_secs(200), &|| {
+                done.load(std::sync::atomic::Ordering::SeqCst)
+            })
+        });
+        std::thread::sleep(Duration::from_millis(200));
+        let r = msp_run(
+            &inst,
+            &["--goal", &goal, "--fault", "slip@1", "--kill", "planner@0"],
+        );
+        done.store(true, std::sync::atomic::Ordering::SeqCst);
+        (watcher.join().expect("watcher"), r)
+    });
+    assert_eq!(out.status.code(), Some(1), "{}", show(&v));
+    assert_eq!(v["success"], false);
+    assert_eq!(v["outcome"], "executor_failed", "{}", show(&v));
+    assert_eq!(v["kills"][0], "planner@0");
+    assert_no_panic(&v);
+    let executor = v["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "executor")
+        .unwrap();
+    assert_eq!(executor["exit_code"], 1, "{executor}");
+
+    let limits = joint_limits();
+    assert!(
+        watch.states.len() > 100,
+        "{} joint states",
+        watch.states.len()
+    );
+    for (_, js) in &watch.states {
+        for (i, (&q, &(lo, hi))) in js.positions().iter().zip(&limits).enumerate() {
+            assert!(
+                q >= lo - 1e-6 && q <= hi + 1e-6,
+                "joint {i} at {q} outside [{lo}, {hi}]"
+            );
+        }
+    }
+    let (_, last) = watch.states.last().unwrap();
+    let vmax = last.velocities().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(vmax < 1e-3, "arms still moving at {vmax} rad/s at the end");
+}
+
+/// The executor killed (SIGKILL) mid-motion: without commands the simulator holds the robot
+/// where it is after its command timeout (positions stop changing, velocities zero) and
+/// counts the timeout.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn executor_killed_the_sim_holds() {
+    let _g = serial();
+    let inst = instance("executor_killed");
+    let bins = binaries();
+    let common = ["--instance".to_string(), inst.clone()];
+    let mut procs = Vec::new();
+    for (name, path) in binaries::PROCESS_BINARIES.iter().zip(&bins[1..]) {
+        let mut a = common.to_vec();
+        if *name == "executor" {
+            a.extend(["--goal".to_string(), "fold".to_string()]);
+        }
+        procs.push(
+            children::spawn(name, path, &a).unwrap_or_else(|e| panic!("starting {name}: {e}")),
+        );
+    }
+    let node = node();
+    let names = ServiceNames::new(&inst).unwrap();
+    let mut status =
+        MessageSubscriber::new(&open_service::<_, ExecutorStatus>(&node, &names).unwrap()).unwrap();
+    let mut joints =
+        MessageSubscriber::new(&open_service::<_, JointState>(&node, &names).unwrap()).unwrap();
+    // Wait until the arms are moving along a plan.
+    let until = Instant::now() + Duration::from_secs(60);
+    let mut moving = false;
+    while !moving {
+        assert!(Instant::now() < until, "the executor never started moving");
+        while let Ok(Some(s)) = status.receive() {
+            if s.state() == Some(ExecutorState::Executing) && s.progress > 0.2 {
+                moving = true;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let executor = procs.pop().unwrap();
+    let mut executor = executor;
+    executor.signal(libc::SIGKILL);
+    executor.wait_or_kill(Duration::from_secs(5));
+    let killed_at = Instant::now();
+    // Watch the joints for a second.
+    let mut seen: Vec<(Instant, JointState)> = Vec::new();
+    while killed_at.elapsed() < Duration::from_secs(1) {
+        while let Ok(Some(s)) = joints.receive() {
+            seen.push((Instant::now(), *s.payload()));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // After the sim's command timeout (0.1 s by default) plus slack, the robot holds.
+    let late: Vec<&JointState> = seen
+        .iter()
+        .filter(|(t, _)| t.duration_since(killed_at) > Duration::from_millis(400))
+        .map(|(_, js)| js)
+        .collect();
+    assert!(
+        late.len() > 50,
+        "{} joint states after the kill",
+        late.len()
+    );
+    let first = late[0].positions().to_vec();
+    for js in &late {
+        for (q, q0) in js.positions().iter().zip(&first) {
+            assert!((q - q0).abs() < 1e-9, "the robot still moves: {q} vs {q0}");
+        }
+        assert!(js.velocities().iter().all(|v| v.abs() < 1e-9));
+    }
+    let mut finished = Vec::new();
+    while let Some(p) = procs.pop() {
+        finished.push(p.finish(Duration::from_secs(5)));
+    }
+    let sim = finished.iter().find(|f| f.name == "sim").unwrap();
+    let report = sim.report.as_ref().expect("sim report line");
+    assert!(
+        report["events"]["command_timeouts"].as_u64().unwrap() >= 1,
+        "{report}"
+    );
+    for f in &finished {
+        assert!(
+            !f.stderr_tail.iter().any(|l| l.contains("panicked")),
+            "{}: {:?}",
+            f.name,
+            f.stderr_tail
+        );
+    }
+}
+
+/// Sends one message of every kind that fails validation (NaN in the first field after the
+/// header), bypassing the sender-side check, on its topic's service.
+struct Hostile {
+    tags: MessagePublisher<ipc::Service, TagDetections>,
+    estimate: MessagePublisher<ipc::Service, ChairEstimate>,
+    joint_cmd: MessagePublisher<ipc::Service, JointCommand>,
+    joint_state: MessagePublisher<ipc::Service, JointState>,
+    gripper_cmd: MessagePublisher<ipc::Service, GripperCommand>,
+    gripper_state: MessagePublisher<ipc::Service, GripperState>,
+    request: MessagePublisher<ipc::Service, PlanRequest>,
+    plan: MessagePublisher<ipc::Service, Plan>,
+    status: MessagePublisher<ipc::Service, ExecutorStatus>,
+    _node: Node<ipc::Service>,
+}
+
+/// Publishes a message that fails validation: a wrong schema version (every receiver checks
+/// it first), a sequence number and the header's stamp NaN.
+fn send_bad<T: Message>(p: &MessagePublisher<ipc::Service, T>) {
+    let mut s = ipc_types::loan_empty(p.raw()).expect("loan");
+    let h = s.payload_mut().header_mut();
+    h.schema_version = ipc_types::SCHEMA_VERSION + 1;
+    h.stamp = f64::NAN;
+    assert!(s.payload().validate().is_err());
+    s.send().expect("send");
+}
+
+impl Hostile {
+    fn new(instance: &str) -> Hostile {
+        let node = node();
+        let n = ServiceNames::new(instance).unwrap();
+        macro_rules! publisher {
+            ($t:ty) => {
+                MessagePublisher::new(&open_service::<_, $t>(&node, &n).unwrap()).unwrap()
+            };
+        }
+        Hostile {
+            tags: publisher!(TagDetections),
+            estimate: publisher!(ChairEstimate),
+            joint_cmd: publisher!(JointCommand),
+            joint_state: publisher!(JointState),
+            gripper_cmd: publisher!(GripperCommand),
+            gripper_state: publisher!(GripperState),
+            request: publisher!(PlanRequest),
+            plan: publisher!(Plan),
+            status: publisher!(ExecutorStatus),
+            _node: node,
+        }
+    }
+
+    fn send_all(&self) {
+        send_bad(&self.tags);
+        send_bad(&self.estimate);
+        send_bad(&self.joint_cmd);
+        send_bad(&self.joint_state);
+        send_bad(&self.gripper_cmd);
+        send_bad(&self.gripper_state);
+        send_bad(&self.request);
+        send_bad(&self.plan);
+        send_bad(&self.status);
+    }
+}
+
+/// Malformed messages published on every service of a running system (all nine topics,
+/// every 50 ms): each receiving process drops and counts them (the report's
+/// `rejected_messages` is non-zero for the sim, the estimator, the planner, the executor and
+/// the launcher), and the run still reaches its goal.
+#[test]
+#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+fn malformed_messages_are_rejected_and_counted_the_run_succeeds() {
+    let _g = serial();
+    let inst = instance("malformed");
+    let goal = PART_FOLD.to_string();
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let (sent, (out, v)) = std::thread::scope(|s| {
+        let sender = s.spawn(|| {
+            let hostile = Hostile::new(&inst);
+            let mut sent = 0u64;
+            while !done.load(std::sync::atomic::Ordering::SeqCst) {
+                hostile.send_all();
+                sent += 1;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            sent
+        });
+        std::thread::sleep(Duration::from_millis(100));
+        let r = msp_run(&inst, &["--goal", &goal]);
+        done.store(true, std::sync::atomic::Ordering::SeqCst);
+        (sender.join().expect("sender"), r)
+    });
+    assert!(sent > 10, "{sent} bursts sent");
+    assert_success(&out, &v);
+    for who in ["sim", "estimator", "planner", "executor", "launcher"] {
+        let n = v["rejected_messages"][who].as_u64().unwrap_or(0);
+        assert!(n > 0, "{who} rejected nothing: {}", show(&v));
+    }
+}
+
+/// What the other-user probe found, as one JSON line on stdout.
+const PROBE_ENV: &str = "MSP_PROBE_INSTANCE";
+
+/// The probe (run as another OS user by the next test; ignored otherwise): tries to open the
+/// instance's `JointCommand` service and publish a command, and to open each of the shared
+/// memory files listed in `MSP_PROBE_SHM` for writing; prints what happened.
+#[test]
+#[ignore = "run by other_user_cannot_open_the_services_or_command"]
+fn probe_other_user() {
+    let Ok(inst) = std::env::var(PROBE_ENV) else {
+        return;
+    };
+    let mut out = serde_json::Map::new();
+    let published = (|| -> Result<(), String> {
+        let node = NodeBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| format!("node: {e:?}"))?;
+        let names = ServiceNames::new(&inst).map_err(|e| e.to_string())?;
+        let service =
+            open_service::<_, JointCommand>(&node, &names).map_err(|e| format!("open: {e}"))?;
+        let mut publisher = MessagePublisher::new(&service).map_err(|e| format!("{e}"))?;
+        let cmd = JointCommand::from_slices(0.0, &[0.0], &[0.0], &[0.0]).unwrap();
+        publisher.send_copy(&cmd).map_err(|e| format!("{e}"))?;
+        Ok(())
+    })();
+    out.insert(
+        "published".into(),
+        match published {
+            Ok(()) => Value::Bool(true),
+            Err(e) => Value::String(e),
+        },
+    );
+    let shm = std::env::var("MSP_PROBE_SHM").unwrap_or_default();
+    let mut opened = 0;
+    let mut denied = 0;
+    for path in shm.split(':').filter(|p| !p.is_empty()) {
+        match std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+        {
+            Ok(_) => opened += 1,
+            Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => denied += 1,
+            Err(_) => {}
+        }
+    }
+    out.insert("shm_opened".into(), opened.into());
+    out.insert("shm_denied".into(), denied.into());
+    println!("PROBE {}", Value::Object(out));
+}
+
+/// Runs the probe test of this executable as `user` (via `setpriv`), returns its JSON line.
+fn probe_as(user: Option<(u32, u32)>, inst: &str, shm: &[PathBuf]) -> Value {
+    let exe = std::env::current_exe().unwrap();
+    let mut cmd = match user {
+        Some((uid, gid)) => {
+            let mut c = Command::new("setpriv");
+            c.args([
+                format!("--reuid={uid}"),
+                format!("--regid={gid}"),
+                "--clear-groups".to_string(),
+            ])
+            .arg(&exe);
+            c
+        }
+        None => Command::new(&exe),
+    };
+    let shm: Vec<String> = shm.iter().map(|p| p.display().to_string()).collect();
+    let out = cmd
+        .args(["probe_other_user", "--exact", "--ignored", "--nocapture"])
+        .env(PROBE_ENV, inst)
+        .env("MSP_PROBE_SHM", shm.join(":"))
+        .current_dir("/")
+        .output()
+        .expect("probe runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix("PROBE "))
+        .unwrap_or_else(|| {
+            panic!(
+                "probe printed nothing: {text}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    serde_json::from_str(line).expect("probe JSON")
+}
+
+/// A process of another OS user (`nobody`) cannot open a running system's services or publish
+/// a command, and cannot open its shared memory for writing (iceoryx2 creates it owner-only:
+/// its `dev_permissions` feature is off). Control: the same probe as the owner publishes. Runs
+/// where the test runs as root (it must change user); elsewhere it prints why it is skipped.
+#[test]
+fn other_user_cannot_open_the_services_or_command() {
+    let _g = serial();
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        println!("skipped: not root, cannot run a process as another user");
+        return;
+    }
+    if Command::new("setpriv").arg("--version").output().is_err() {
+        println!("skipped: no setpriv on this machine");
+        return;
+    }
+    let inst = instance("other_user");
+    let started = std::time::SystemTime::now() - Duration::from_secs(1);
+    let sim = children::spawn(
+        "sim",
+        &binary("sim"),
+        &["--instance".to_string(), inst.clone()],
+    )
+    .expect("sim starts");
+    // The sim's services exist once it publishes.
+    let node = node();
+    let names = ServiceNames::new(&inst).unwrap();
+    let mut js =
+        MessageSubscriber::new(&open_service::<_, JointState>(&node, &names).unwrap()).unwrap();
+    let until = Instant::now() + Duration::from_secs(30);
+    while !matches!(js.receive(), Ok(Some(_))) {
+        assert!(Instant::now() < until, "the sim never published");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // The shared memory segments of this run: iceoryx2's files in /dev/shm created since the
+    // sim started (iceoryx2's one machine-wide id counter, `..._node..._global_mgmt`, is older
+    // and open to all by design; it holds no data of a service).
+    let shm: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.filter_map(Result::ok)
+                .filter(|e| {
+                    e.file_name()
+                        .to_str()
+                        .is_some_and(|n| n.starts_with("iox2"))
+                        && e.metadata()
+                            .and_then(|m| m.modified())
+                            .is_ok_and(|t| t >= started)
+                })
+                .map(|e| e.path())
+                .collect()
+        })
+        .unwrap_or_default();
+    assert!(
+        !shm.is_empty(),
+        "no iceoryx2 shared memory found in /dev/shm"
+    );
+    for p in &shm {
+        use std::os::unix::fs::PermissionsExt;
+        if let Ok(m) = std::fs::metadata(p) {
+            assert_eq!(
+                m.permissions().mode() & 0o077,
+                0,
+                "{} is open to group or others",
+                p.display()
+            );
+        }
+    }
+    let owner = probe_as(None, &inst, &[]);
+    assert_eq!(
+        owner["published"], true,
+        "control: the owner publishes: {owner}"
+    );
+    let other = probe_as(Some((65534, 65534)), &inst, &shm);
+    println!("as the owner: {owner}; as nobody: {other}");
+    assert_ne!(
+        other["published"], true,
+        "nobody published a command: {other}"
+    );
+    assert_eq!(
+        other["shm_opened"], 0,
+        "nobody opened shared memory: {other}"
+    );
+    assert!(other["shm_denied"].as_u64().unwrap() > 0, "{other}");
+    let f = sim.finish(Duration::from_secs(5));
+    assert_eq!(f.code, Some(0), "{:?}", f.stderr_tail);
+}
+
+/// `msp bench ipc --json`: both transports measured in one run, with the fields BENCHMARKS.md
+/// records (the figures themselves are a benchmark's, not asserted here).
+#[test]
+fn bench_ipc_reports_both_transports() {
+    let _g = serial();
+    let out = Command::new(binary("msp"))
+        .args([
+            "bench",
+            "ipc",
+            "--json",
+            "--round-trips",
+            "500",
+            "--rounds",
+            "2",
+        ])
+        .env_remove("CARGO")
+        .output()
+        .expect("msp runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for k in [
+        "iceoryx2_p50_us",
+        "iceoryx2_p99_us",
+        "iceoryx2_max_us",
+        "uds_p50_us",
+        "uds_p99_us",
+        "uds_max_us",
+    ] {
+        let x = v[k].as_f64().unwrap_or(f64::NAN);
+        assert!(x > 0.0 && x.is_finite(), "{k} = {x}: {v}");
+    }
+    assert!(v["iceoryx2_p50_us"].as_f64() <= v["iceoryx2_p99_us"].as_f64());
+    assert_eq!(v["round_trips"], 500);
+}
