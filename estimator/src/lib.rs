@@ -22,6 +22,8 @@
 //!   confidence; it goes stale when measurements stop. Time is passed in.
 //! - [`synthetic`] makes detections from a known chair state with noise, for tests,
 //!   benchmarks and the simulator, through `model`'s forward kinematics (not this crate's).
+//! - [`ipc`] converts the wire messages (`TagDetections` in, `ChairEstimate` out) and
+//!   [`node`] is the `estimator` process loop over iceoryx2 (a `WaitSet` on the frames).
 //! - [`offline`] runs the estimator and the filter over an observations file and scores it
 //!   against the truth it may carry.
 //!
@@ -35,6 +37,8 @@ pub mod error;
 pub mod filter;
 pub mod frame;
 pub mod geometry;
+pub mod ipc;
+pub mod node;
 pub mod offline;
 pub mod synthetic;
 

@@ -96,5 +96,6 @@ pub use sensing::{ChairEstimate, TagDetection, TagDetections};
 pub use status::{CycleStats, DivergenceKind, ExecutorState, ExecutorStatus};
 pub use transport::{
     cleanup_dead_nodes, drain_notifications, loan_empty, open_event_service, open_service,
-    topic_listener, CleanupReport, MessagePublisher, MessageSubscriber, TransportError,
+    process_node, topic_listener, CleanupReport, MessagePublisher, MessageSubscriber,
+    TransportError,
 };

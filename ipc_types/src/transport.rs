@@ -97,6 +97,9 @@ pub enum TransportError {
     /// Receiving failed.
     #[error("receive sample: {0:?}")]
     Receive(#[from] ReceiveError),
+    /// Listing nodes or creating this process's node failed.
+    #[error("iceoryx2 node: {0}")]
+    Node(String),
     /// The message to send failed validation; nothing was sent.
     #[error("refusing to send an invalid message: {0}")]
     InvalidOutgoing(MessageError),
@@ -385,4 +388,20 @@ pub fn cleanup_dead_nodes<S: Service>(config: &Config) -> Result<CleanupReport, 
         CallbackProgression::Continue
     })?;
     Ok(report)
+}
+
+/// Starts a process's iceoryx2 node as every `msp` process does: first removes what dead
+/// nodes left behind ([`cleanup_dead_nodes`] under the global config), then creates the node
+/// named `name` (e.g. `"planner"`, shown by `iox2 node list`). Returns the node and what was
+/// cleaned.
+pub fn process_node<S: Service>(name: &str) -> Result<(Node<S>, CleanupReport), TransportError> {
+    let cleaned = cleanup_dead_nodes::<S>(Config::global_config())
+        .map_err(|e| TransportError::Node(format!("listing nodes: {e:?}")))?;
+    let node_name = iceoryx2::prelude::NodeName::new(name)
+        .map_err(|e| TransportError::Node(format!("node name {name:?}: {e:?}")))?;
+    let node = iceoryx2::prelude::NodeBuilder::new()
+        .name(&node_name)
+        .create::<S>()
+        .map_err(|e| TransportError::Node(format!("create node {name:?}: {e:?}")))?;
+    Ok((node, cleaned))
 }

@@ -11,8 +11,9 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use ipc_types::{
-    cleanup_dead_nodes, open_service, GripperCommand, GripperState, JointCommand, JointState,
-    MessagePublisher, MessageSubscriber, ServiceNames, TagDetections, TransportError,
+    open_event_service, open_service, process_node, GripperCommand, GripperState, JointCommand,
+    JointState, MessagePublisher, MessageSubscriber, ServiceNames, TagDetections, Topic,
+    TransportError,
 };
 use thiserror::Error;
 
@@ -95,23 +96,21 @@ pub fn run_on(sim: &mut Sim, config: &NodeConfig) -> Result<NodeReport, NodeErro
         return Err(NodeError::Period(config.period));
     }
     let names = ServiceNames::new(&config.instance)?;
-    let cleaned = cleanup_dead_nodes::<ipc::Service>(Config::global_config())
-        .map_err(|e| NodeError::Ipc(format!("listing nodes: {e:?}")))?;
+    let (node, cleaned) = process_node::<ipc::Service>("sim")?;
     if cleaned.cleaned > 0 {
         tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
     }
-    let node_name = NodeName::new("sim").map_err(|e| NodeError::Ipc(format!("{e:?}")))?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .create::<ipc::Service>()
-        .map_err(|e| NodeError::Ipc(format!("create node: {e:?}")))?;
     let mut joint_cmd = MessageSubscriber::new(&open_service::<_, JointCommand>(&node, &names)?)?;
     let mut gripper_cmd =
         MessageSubscriber::new(&open_service::<_, GripperCommand>(&node, &names)?)?;
     let mut joint_state = MessagePublisher::new(&open_service::<_, JointState>(&node, &names)?)?;
     let mut gripper_state =
         MessagePublisher::new(&open_service::<_, GripperState>(&node, &names)?)?;
-    let mut tags = MessagePublisher::new(&open_service::<_, TagDetections>(&node, &names)?)?;
+    // the estimator sleeps on a WaitSet until a frame comes: notify after each one
+    let mut tags = MessagePublisher::with_notifier(
+        &open_service::<_, TagDetections>(&node, &names)?,
+        &open_event_service(&node, &names, Topic::TagDetections)?,
+    )?;
 
     let period = Duration::from_secs_f64(config.period);
     let mut report = NodeReport::default();
