@@ -16,6 +16,8 @@
 //! * domains: [`chair`], the PR2 and the folding chair (IK, collisions through `model`,
 //!   free-arm paths with RRT-Connect, closed-chain steps), and [`toy`], the paper's 1-D
 //!   robot-and-cart world, which proves the core generic;
+//! * [`node`], the `planner` process: the wire request as a start state, the domain kept
+//!   alive between requests (warm start), the loop on a `WaitSet`;
 //! * [`validate`], an independent replay of a chair plan through `model`.
 //!
 //! Method, heuristic and measured figures: `docs/PLANNER.md`.
@@ -25,6 +27,7 @@
 
 pub mod chair;
 pub mod domain;
+pub mod node;
 pub mod plan;
 pub mod search;
 pub mod stance;

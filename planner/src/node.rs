@@ -1,0 +1,686 @@
+//! The `planner` process: plan requests in, plans out, over iceoryx2, with the chair domain
+//! kept alive between requests.
+//!
+//! Where it sits: the executor publishes a [`PlanRequest`] (its measured joints, what each
+//! gripper holds, the freshest chair estimate, the goal) and the planner answers every request
+//! with a wire [`ipc_types::Plan`]: `Ok` with the steps, or a status that says why not
+//! (`InvalidRequest`, `Infeasible`, `TimedOut`, `TooLarge`), never silence.
+//!
+//! * [`request_from_wire`] / [`request_to_wire`]: the boundary between the wire request and
+//!   the planner's start state and goal ([`StartRequest`]).
+//! * [`Planner`]: the chair domain built once (models, collision world and its allowed-
+//!   collision matrix, IK solvers) with its caches (grasp IK, pre-grasps, closed-chain sweeps)
+//!   kept from one request to the next: a replan after a failed grasp reuses them (warm start),
+//!   and each [`Answer`] says how much. The pose-dependent caches are dropped only when the
+//!   chair's estimated base pose moved beyond [`NodeSettings`]' tolerance.
+//! * [`run`]: the process loop, asleep on a `WaitSet` until a request comes.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use ipc_types::capacity::MAX_GRIPPERS;
+use ipc_types::{
+    drain_notifications, open_event_service, open_service, process_node, topic_listener,
+    GripperState, JointState, MessagePublisher, MessageSubscriber, PlanRequest, PlanStatus,
+    ServiceNames, Topic, TransportError, NO_GRASP,
+};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::chair::{ChairConfig, ChairDomain, ChairError, ChairSetup};
+use crate::search::{Failure, SearchConfig};
+use crate::stance::{Attachment, GraspId, Stance};
+use crate::state::WorldState;
+use crate::wire::{write_wire, WireError};
+
+/// Thresholds of the planner process (one place for them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeSettings {
+    /// A chair base pose estimate farther than this from the one the domain was built for
+    /// (m) moves the domain's chair (its pose-dependent caches are dropped).
+    pub pose_tolerance_m: f64,
+    /// The same for the base orientation (rad).
+    pub pose_tolerance_rad: f64,
+    /// A start chair angle this far outside the joint range (rad), estimation noise at a
+    /// limit, is taken as the limit; farther is an invalid request.
+    pub angle_clamp_rad: f64,
+}
+
+impl Default for NodeSettings {
+    fn default() -> Self {
+        NodeSettings {
+            pose_tolerance_m: 0.01,
+            pose_tolerance_rad: 1f64.to_radians(),
+            angle_clamp_rad: 2f64.to_radians(),
+        }
+    }
+}
+
+/// A plan request as the planner takes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartRequest {
+    /// The executor's request id (echoed in the plan).
+    pub request_id: u64,
+    /// The start: stance from what each gripper holds, arm joints from the measured joints,
+    /// the chair angle from the estimate.
+    pub start: WorldState,
+    /// Goal chair angle (rad).
+    pub goal: f64,
+    /// The chair's estimated base pose in the robot frame.
+    pub chair_pose: Isometry3<f64>,
+}
+
+/// Why a wire request cannot be planned.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum RequestError {
+    /// The message failed validation.
+    #[error("invalid message: {0}")]
+    Message(String),
+    /// The request carries fewer joints than the planned ones need.
+    #[error("the joint state has {got} joints, planned joint index {index} needs more")]
+    Joints {
+        /// Joints in the request.
+        got: usize,
+        /// The planned joint's index into the joint state.
+        index: usize,
+    },
+    /// The request has a different number of grippers than the planner.
+    #[error("the request has {got} grippers, the planner plans for {expected}")]
+    Grippers {
+        /// In the request.
+        got: usize,
+        /// The planner's.
+        expected: usize,
+    },
+    /// A gripper holds a grasp the grasp set does not have.
+    #[error("gripper {gripper} holds grasp {grasp}, the grasp set has {grasps}")]
+    UnknownGrasp {
+        /// The gripper.
+        gripper: usize,
+        /// Its grasp id.
+        grasp: u32,
+        /// Grasps in the set.
+        grasps: usize,
+    },
+    /// The chair was never estimated.
+    #[error("the request carries no chair estimate (never estimated)")]
+    NoChairEstimate,
+    /// The start chair angle is outside the joint range by more than the clamp tolerance.
+    #[error("start chair angle {angle} rad is outside [{lower}, {upper}]")]
+    ChairAngle {
+        /// The estimate.
+        angle: f64,
+        /// The joint range.
+        lower: f64,
+        /// The joint range.
+        upper: f64,
+    },
+}
+
+/// What [`request_from_wire`] needs to know of the planner: which joint state entries are the
+/// planned joints, how many grippers and grasps there are, and the chair's range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RequestShape {
+    /// The planned joints' indices into the joint state (the robot model's order), in the
+    /// planner's world-state order.
+    pub joint_ids: Vec<usize>,
+    /// Grippers the planner plans for.
+    pub grippers: usize,
+    /// Grasps in the grasp set.
+    pub grasps: usize,
+    /// The chair joint's range (rad).
+    pub chair_limits: (f64, f64),
+    /// See [`NodeSettings::angle_clamp_rad`].
+    pub angle_clamp_rad: f64,
+}
+
+/// The wire request as the planner's [`StartRequest`].
+pub fn request_from_wire(
+    req: &PlanRequest,
+    shape: &RequestShape,
+) -> Result<StartRequest, RequestError> {
+    req.validate()
+        .map_err(|e| RequestError::Message(e.to_string()))?;
+    let q = req.robot.positions();
+    let mut robot = Vec::with_capacity(shape.joint_ids.len());
+    for &index in &shape.joint_ids {
+        robot.push(*q.get(index).ok_or(RequestError::Joints {
+            got: q.len(),
+            index,
+        })?);
+    }
+    let held = req.stance();
+    if held.len() != shape.grippers {
+        return Err(RequestError::Grippers {
+            got: held.len(),
+            expected: shape.grippers,
+        });
+    }
+    let mut attachments = [Attachment::Free; MAX_GRIPPERS];
+    for (gripper, &grasp) in held.iter().enumerate() {
+        if grasp == NO_GRASP {
+            continue;
+        }
+        if grasp as usize >= shape.grasps {
+            return Err(RequestError::UnknownGrasp {
+                gripper,
+                grasp,
+                grasps: shape.grasps,
+            });
+        }
+        attachments[gripper] = Attachment::Holding(grasp as GraspId);
+    }
+    // at most MAX_GRIPPERS entries (the message's capacity), the stance's own bound too
+    let stance = Stance::from_attachments(&attachments[..held.len()]).map_err(|_| {
+        RequestError::Grippers {
+            got: held.len(),
+            expected: shape.grippers,
+        }
+    })?;
+    let c = &req.chair;
+    if c.age.is_infinite() {
+        return Err(RequestError::NoChairEstimate);
+    }
+    let (lower, upper) = shape.chair_limits;
+    let tol = shape.angle_clamp_rad;
+    if c.angle < lower - tol || c.angle > upper + tol {
+        return Err(RequestError::ChairAngle {
+            angle: c.angle,
+            lower,
+            upper,
+        });
+    }
+    let [w, x, y, z] = c.base_orientation;
+    let chair_pose = Isometry3::from_parts(
+        Translation3::from(Vector3::from(c.base_position)),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    );
+    Ok(StartRequest {
+        request_id: req.request_id,
+        start: WorldState {
+            stance,
+            object: vec![c.angle.clamp(lower, upper)],
+            robot,
+        },
+        goal: req.goal_angle,
+        chair_pose,
+    })
+}
+
+/// The planner's request as a wire request (what an executor sends): the planned joints
+/// written into `joints` (every robot joint, the others as given), grippers reported holding
+/// where the stance holds, and a fresh chair estimate at the start angle and pose.
+pub fn request_to_wire(
+    r: &StartRequest,
+    shape: &RequestShape,
+    joints: &[f64],
+    stamp: f64,
+) -> Result<PlanRequest, ipc_types::MessageError> {
+    let mut q = joints.to_vec();
+    // a planned joint beyond `joints` extends the state (zeros between)
+    if let Some(&max) = shape.joint_ids.iter().max() {
+        if max >= q.len() {
+            q.resize(max + 1, 0.0);
+        }
+    }
+    for (&index, &v) in shape.joint_ids.iter().zip(&r.start.robot) {
+        q[index] = v;
+    }
+    let robot = JointState::from_slice(stamp, &q, &vec![0.0; q.len()])?;
+    let n = r.start.stance.grippers();
+    let mut readings = [ipc_types::GripperReading::default(); MAX_GRIPPERS];
+    let mut stance = [NO_GRASP; MAX_GRIPPERS];
+    for (g, (slot, reading)) in stance.iter_mut().zip(&mut readings).enumerate().take(n) {
+        let grasp = r.start.stance.get(g).grasp();
+        reading.holding = u8::from(grasp.is_some());
+        *slot = grasp.unwrap_or(NO_GRASP);
+    }
+    let grippers = GripperState::from_slice(stamp, &readings[..n])?;
+    let mut chair = ipc_types::ChairEstimate::default();
+    chair.header.stamp = stamp;
+    let t = r.chair_pose.translation.vector;
+    let o = r.chair_pose.rotation.quaternion();
+    chair.base_position = [t.x, t.y, t.z];
+    chair.base_orientation = [o.w, o.i, o.j, o.k];
+    chair.angle = r.start.object[0];
+    chair.confidence = 1.0;
+    chair.age = 0.0;
+    chair.stale = 0;
+    PlanRequest::new(
+        stamp,
+        r.request_id,
+        r.goal,
+        robot,
+        grippers,
+        chair,
+        &stance[..r.start.stance.grippers()],
+    )
+}
+
+/// What the planner reused from earlier requests in answering one.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Reuse {
+    /// IK answers served from the domain's cache (kept across requests).
+    pub ik_cache_hits: u64,
+    /// IK solves done.
+    pub ik_calls: u64,
+    /// Stance intersections reused within the search.
+    pub intersections_reused: u64,
+    /// Whether the domain was kept (false: the chair moved and its caches were dropped, or
+    /// this is the first request).
+    pub domain_kept: bool,
+}
+
+/// How one request was answered (a line of the process's report).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Answer {
+    /// The executor's request id.
+    pub request_id: u64,
+    /// The status sent.
+    pub status: &'static str,
+    /// Wall time from receipt to the plan written (ms).
+    pub plan_ms: f64,
+    /// Steps of the plan (0 without one).
+    pub steps: usize,
+    /// Path rows of the plan.
+    pub points: usize,
+    /// What was reused.
+    pub reused: Reuse,
+    /// Why there is no plan, if there is none.
+    pub reason: Option<String>,
+}
+
+/// The planner with its domain kept alive between requests.
+pub struct Planner {
+    domain: ChairDomain,
+    search: SearchConfig,
+    settings: NodeSettings,
+    shape: RequestShape,
+    /// The chair base pose the domain's caches are for.
+    chair_pose: Isometry3<f64>,
+    requests: u64,
+}
+
+impl std::fmt::Debug for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Planner")
+            .field("requests", &self.requests)
+            .finish_non_exhaustive()
+    }
+}
+
+fn status_name(s: PlanStatus) -> &'static str {
+    match s {
+        PlanStatus::Ok => "ok",
+        PlanStatus::Infeasible => "infeasible",
+        PlanStatus::InvalidRequest => "invalid_request",
+        PlanStatus::TimedOut => "timed_out",
+        PlanStatus::TooLarge => "too_large",
+    }
+}
+
+impl Planner {
+    /// Builds the chair domain once (the expensive part: collision world, allowed-collision
+    /// matrix, IK solvers).
+    pub fn new(
+        setup: ChairSetup,
+        chair: ChairConfig,
+        search: SearchConfig,
+        settings: NodeSettings,
+    ) -> Result<Planner, ChairError> {
+        let chair_pose = setup.chair_pose;
+        let lower = setup.chair.variables()[0].limits;
+        let domain = ChairDomain::new(setup, chair, lower.lower)?;
+        let joint_ids = (0..crate::chair::ARMS)
+            .filter_map(|a| domain.arm_chain(a))
+            .flat_map(|c| c.variable_indices().iter().copied())
+            .collect();
+        let shape = RequestShape {
+            joint_ids,
+            grippers: crate::chair::ARMS,
+            grasps: domain.setup().grasps.len(),
+            chair_limits: (lower.lower, lower.upper),
+            angle_clamp_rad: settings.angle_clamp_rad,
+        };
+        Ok(Planner {
+            domain,
+            search,
+            settings,
+            shape,
+            chair_pose,
+            requests: 0,
+        })
+    }
+
+    /// What the wire conversion of requests needs (joint ids, grippers, grasps, chair range).
+    pub fn shape(&self) -> &RequestShape {
+        &self.shape
+    }
+
+    /// The domain (for tools and tests).
+    pub fn domain(&self) -> &ChairDomain {
+        &self.domain
+    }
+
+    /// Answers `req` into `out` (a loaned sample or a boxed plan): the plan, or a status.
+    pub fn answer(&mut self, req: &PlanRequest, out: &mut ipc_types::Plan) -> Answer {
+        let t0 = Instant::now();
+        let first = self.requests == 0;
+        self.requests += 1;
+        out.header.stamp = req.header.stamp;
+        let mut answer = Answer {
+            request_id: req.request_id,
+            status: status_name(PlanStatus::InvalidRequest),
+            plan_ms: 0.0,
+            steps: 0,
+            points: 0,
+            reused: Reuse::default(),
+            reason: None,
+        };
+        let status = match request_from_wire(req, &self.shape) {
+            Err(e) => {
+                answer.reason = Some(e.to_string());
+                PlanStatus::InvalidRequest
+            }
+            Ok(r) => {
+                answer.reused.domain_kept = !self.move_chair(&r.chair_pose) && !first;
+                self.domain.set_goal(r.goal);
+                let outcome = crate::search::plan(&mut self.domain, r.start, &self.search);
+                let c = outcome.stats.counters;
+                answer.reused.ik_cache_hits = c.ik_cache_hits;
+                answer.reused.ik_calls = c.ik_calls;
+                answer.reused.intersections_reused = outcome.stats.intersections_reused;
+                match (&outcome.plan, &outcome.failure) {
+                    (Some(plan), _) => {
+                        match write_wire(plan, &self.domain.setup().robot, req.request_id, out) {
+                            Ok(()) => {
+                                answer.steps = plan.steps.len();
+                                answer.points = plan.steps.iter().map(|s| s.path.len()).sum();
+                                PlanStatus::Ok
+                            }
+                            Err(e @ WireError::TooLarge { .. }) => {
+                                answer.reason = Some(e.to_string());
+                                PlanStatus::TooLarge
+                            }
+                            Err(e) => {
+                                tracing::error!("plan {} has no wire form: {e}", req.request_id);
+                                answer.reason = Some(e.to_string());
+                                PlanStatus::Infeasible
+                            }
+                        }
+                    }
+                    (None, Some(f)) => {
+                        answer.reason = Some(f.to_string());
+                        match f {
+                            Failure::InvalidRequest(_) => PlanStatus::InvalidRequest,
+                            Failure::TimeLimit(_) => PlanStatus::TimedOut,
+                            Failure::Unreachable(_)
+                            | Failure::Exhausted(_)
+                            | Failure::ExpansionLimit(_) => PlanStatus::Infeasible,
+                        }
+                    }
+                    (None, None) => {
+                        answer.reason = Some("the search returned neither plan nor failure".into());
+                        PlanStatus::Infeasible
+                    }
+                }
+            }
+        };
+        if status != PlanStatus::Ok {
+            // an empty plan with the status (joint ids none, so `begin` cannot fail)
+            if let Err(e) = out.begin(req.request_id, status, &[]) {
+                unreachable!("an empty plan always begins: {e}");
+            }
+        }
+        answer.status = status_name(status);
+        answer.plan_ms = t0.elapsed().as_secs_f64() * 1e3;
+        answer
+    }
+
+    /// Moves the domain's chair when the estimate is beyond the tolerance; returns whether it
+    /// did (its pose-dependent caches are then gone).
+    fn move_chair(&mut self, pose: &Isometry3<f64>) -> bool {
+        let d = (pose.translation.vector - self.chair_pose.translation.vector).norm();
+        let a = pose.rotation.angle_to(&self.chair_pose.rotation);
+        if d <= self.settings.pose_tolerance_m && a <= self.settings.pose_tolerance_rad {
+            return false;
+        }
+        tracing::info!(
+            "the chair moved {:.1} mm, {:.2} deg from the pose the caches are for: moving it",
+            d * 1e3,
+            a.to_degrees()
+        );
+        self.domain.set_chair_pose(*pose);
+        self.chair_pose = *pose;
+        true
+    }
+}
+
+/// Settings of the `planner` process loop.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    /// Instance prefix of the service names.
+    pub instance: String,
+    /// Timer of the WaitSet: requests from a publisher that does not notify are picked up at
+    /// the latest then, and `duration` is checked.
+    pub tick: Duration,
+    /// Stop after this much wall time; `None` runs until a signal.
+    pub duration: Option<Duration>,
+}
+
+/// Counters of a finished run (printed as the process's JSON report line).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct NodeReport {
+    /// Requests answered.
+    pub answered: u64,
+    /// Answers with a plan.
+    pub plans_found: u64,
+    /// Messages dropped because they failed validation.
+    pub rejected_messages: u64,
+    /// Messages lost (gaps in the sequence numbers).
+    pub lost_messages: u64,
+    /// Each request and how it was answered, in order.
+    pub requests: Vec<Answer>,
+}
+
+/// Why the planner process stopped with an error.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    /// The instance prefix is not a valid service name prefix.
+    #[error("--instance: {0}")]
+    Names(#[from] ipc_types::NameError),
+    /// Opening, publishing or receiving failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The WaitSet could not be made or failed while waiting.
+    #[error("waitset: {0}")]
+    WaitSet(String),
+}
+
+/// Runs the planner behind its services until a signal (or `duration`): every request is
+/// answered in order.
+pub fn run(planner: &mut Planner, config: &NodeConfig) -> Result<NodeReport, NodeError> {
+    let names = ServiceNames::new(&config.instance)?;
+    let (node, cleaned) = process_node::<ipc::Service>("planner")?;
+    if cleaned.cleaned > 0 {
+        tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
+    }
+    let mut requests = MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names)?)?;
+    let listener = topic_listener(&node, &names, Topic::PlanRequest)?;
+    let mut plans = MessagePublisher::with_notifier(
+        &open_service::<_, ipc_types::Plan>(&node, &names)?,
+        &open_event_service(&node, &names, Topic::Plan)?,
+    )?;
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| NodeError::WaitSet(format!("{e:?}")))?;
+    let request_guard = waitset
+        .attach_notification(&listener)
+        .map_err(|e| NodeError::WaitSet(format!("{e:?}")))?;
+    let tick_guard = waitset
+        .attach_interval(config.tick)
+        .map_err(|e| NodeError::WaitSet(format!("{e:?}")))?;
+    tracing::info!("planner `{}` waiting for requests", config.instance);
+
+    let mut report = NodeReport::default();
+    let mut failure = None;
+    let started = Instant::now();
+    let mut pump = |report: &mut NodeReport| -> Result<(), NodeError> {
+        loop {
+            match requests.receive() {
+                Ok(Some(sample)) => {
+                    let req = sample.payload();
+                    let mut answer = None;
+                    plans.send_with(|plan| {
+                        answer = Some(planner.answer(req, plan));
+                        Ok(())
+                    })?;
+                    if let Some(a) = answer {
+                        tracing::info!(
+                            "request {}: {} in {:.1} ms ({} steps; {} IK cache hits)",
+                            a.request_id,
+                            a.status,
+                            a.plan_ms,
+                            a.steps,
+                            a.reused.ik_cache_hits
+                        );
+                        report.answered += 1;
+                        report.plans_found += u64::from(a.status == "ok");
+                        report.requests.push(a);
+                    }
+                }
+                Ok(None) => break,
+                Err(TransportError::InvalidIncoming { sequence, error }) => {
+                    tracing::warn!("dropped PlanRequest #{sequence}: {error}");
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        report.rejected_messages = requests.rejected();
+        report.lost_messages = requests.lost();
+        Ok(())
+    };
+    let result = waitset.wait_and_process(|id| {
+        let step = if id.has_event_from(&request_guard) {
+            drain_notifications(&listener)
+                .map_err(NodeError::from)
+                .and_then(|_| pump(&mut report))
+        } else if id.has_event_from(&tick_guard) {
+            if config.duration.is_some_and(|d| started.elapsed() >= d) {
+                return CallbackProgression::Stop;
+            }
+            pump(&mut report)
+        } else {
+            Ok(())
+        };
+        match step {
+            Ok(()) => CallbackProgression::Continue,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    match result {
+        Ok(r) => tracing::info!("planner stops: {r:?}"),
+        Err(e) => return Err(NodeError::WaitSet(format!("{e:?}"))),
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shape() -> RequestShape {
+        RequestShape {
+            joint_ids: vec![3, 4, 5, 10, 11],
+            grippers: 2,
+            grasps: 6,
+            chair_limits: (0.0, 1.5),
+            angle_clamp_rad: 0.03,
+        }
+    }
+
+    fn request() -> StartRequest {
+        StartRequest {
+            request_id: 42,
+            start: WorldState {
+                stance: Stance::from_attachments(&[Attachment::Free, Attachment::Holding(4)])
+                    .unwrap(),
+                object: vec![0.7],
+                robot: vec![0.1, -0.2, 0.3, -0.4, 0.5],
+            },
+            goal: 1.5,
+            chair_pose: Isometry3::from_parts(
+                Translation3::new(0.8, 0.01, 0.0),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, 3.1),
+            ),
+        }
+    }
+
+    #[test]
+    fn a_request_round_trips_through_the_wire() {
+        let r = request();
+        let wire = request_to_wire(&r, &shape(), &[0.0; 19], 2.0).unwrap();
+        let back = request_from_wire(&wire, &shape()).unwrap();
+        assert_eq!(back.request_id, r.request_id);
+        assert_eq!(back.start.stance, r.start.stance);
+        assert_eq!(back.start.object, r.start.object);
+        assert_eq!(back.start.robot, r.start.robot);
+        assert_eq!(back.goal, r.goal);
+        assert!(
+            (back.chair_pose.translation.vector - r.chair_pose.translation.vector).norm() < 1e-15
+        );
+        assert!(back.chair_pose.rotation.angle_to(&r.chair_pose.rotation) < 1e-12);
+    }
+
+    #[test]
+    fn bad_requests_say_what_is_wrong() {
+        let r = request();
+        let mut wire = request_to_wire(&r, &shape(), &[0.0; 19], 2.0).unwrap();
+        wire.stance[1] = 6;
+        assert!(matches!(
+            request_from_wire(&wire, &shape()),
+            Err(RequestError::UnknownGrasp {
+                gripper: 1,
+                grasp: 6,
+                ..
+            })
+        ));
+        let mut wire = request_to_wire(&r, &shape(), &[0.0; 19], 2.0).unwrap();
+        wire.chair = ipc_types::ChairEstimate::default();
+        assert_eq!(
+            request_from_wire(&wire, &shape()),
+            Err(RequestError::NoChairEstimate)
+        );
+        let mut wire = request_to_wire(&r, &shape(), &[0.0; 19], 2.0).unwrap();
+        wire.chair.angle = -0.1;
+        assert!(matches!(
+            request_from_wire(&wire, &shape()),
+            Err(RequestError::ChairAngle { .. })
+        ));
+        // noise at a limit is taken as the limit
+        wire.chair.angle = -0.01;
+        assert_eq!(
+            request_from_wire(&wire, &shape()).unwrap().start.object,
+            vec![0.0]
+        );
+        let mut wire = request_to_wire(&r, &shape(), &[0.0; 19], 2.0).unwrap();
+        wire.robot.count = 11;
+        assert!(matches!(
+            request_from_wire(&wire, &shape()),
+            Err(RequestError::Joints { got: 11, index: 11 })
+        ));
+        let mut wire = request_to_wire(&r, &shape(), &[0.0; 19], 2.0).unwrap();
+        wire.goal_angle = f64::NAN;
+        assert!(matches!(
+            request_from_wire(&wire, &shape()),
+            Err(RequestError::Message(_))
+        ));
+    }
+}

@@ -1,0 +1,172 @@
+//! The `planner` binary as a process: it answers every request on its instance's services,
+//! with a plan (the fold from the rest posture), again faster from its kept domain (warm
+//! start, reported), and with `InvalidRequest` for a request it cannot plan; it stops on
+//! SIGTERM with its report line.
+
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use ipc_types::{
+    open_event_service, open_service, ChairEstimate, GripperReading, GripperState, JointState,
+    MessagePublisher, MessageSubscriber, Plan, PlanRequest, PlanStatus, ServiceNames, Topic,
+    NO_GRASP,
+};
+use planner::chair::{ChairSetup, SetupPaths};
+
+const BIN: &str = env!("CARGO_BIN_EXE_planner");
+
+fn fold_request(setup: &ChairSetup, id: u64) -> PlanRequest {
+    let robot = &setup.robot;
+    let mut q = setup.base_configuration();
+    for (arm, tip) in ["l_gripper_tool_frame", "r_gripper_tool_frame"]
+        .iter()
+        .enumerate()
+    {
+        let chain = robot.chain("torso_lift_link", tip).unwrap();
+        for (k, &v) in chain.variable_indices().iter().enumerate() {
+            q[v] = setup.rest[arm][k];
+        }
+    }
+    let js = JointState::from_slice(0.0, &q, &vec![0.0; q.len()]).unwrap();
+    let open = GripperReading {
+        opening: 0.08,
+        ..GripperReading::default()
+    };
+    let gs = GripperState::from_slice(0.0, &[open, open]).unwrap();
+    let mut chair = ChairEstimate::default();
+    let t = setup.chair_pose.translation.vector;
+    let o = setup.chair_pose.rotation.quaternion();
+    chair.base_position = [t.x, t.y, t.z];
+    chair.base_orientation = [o.w, o.i, o.j, o.k];
+    chair.angle = 0.0;
+    chair.confidence = 1.0;
+    chair.age = 0.0;
+    chair.stale = 0;
+    let folded = setup.chair.variables()[0].limits.upper;
+    PlanRequest::new(0.0, id, folded, js, gs, chair, &[NO_GRASP, NO_GRASP]).unwrap()
+}
+
+fn wait_plan(sub: &mut MessageSubscriber<ipc::Service, Plan>, id: u64) -> Box<Plan> {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(120) {
+        if let Ok(Some(s)) = sub.receive() {
+            if s.payload().request_id == id {
+                return ipc_types::Message::boxed_copy(s.payload());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("no answer to request {id}");
+}
+
+#[test]
+fn answers_every_request_warm_after_the_first_and_reports() {
+    let instance = format!("plantest_{}", std::process::id());
+    let mut child = Command::new(BIN)
+        .args(["--instance", &instance])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let setup = ChairSetup::load(&SetupPaths {
+        scene: assets.join("scene.toml"),
+        ..SetupPaths::default()
+    })
+    .unwrap();
+
+    let names = ServiceNames::new(&instance).unwrap();
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let request_service = open_service::<_, PlanRequest>(&node, &names).unwrap();
+    let mut requests = MessagePublisher::with_notifier(
+        &request_service,
+        &open_event_service(&node, &names, Topic::PlanRequest).unwrap(),
+    )
+    .unwrap();
+    // requests have no history: send once the planner subscribes (after building its domain)
+    let t0 = Instant::now();
+    while request_service.dynamic_config().number_of_subscribers() == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the planner never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut plans =
+        MessageSubscriber::new(&open_service::<_, Plan>(&node, &names).unwrap()).unwrap();
+
+    let first = fold_request(&setup, 1);
+    requests.send_copy(&first).unwrap();
+    let p1 = wait_plan(&mut plans, 1);
+    assert_eq!(p1.status(), Some(PlanStatus::Ok));
+    assert!(p1.steps().len() >= 4, "{} steps", p1.steps().len());
+
+    requests.send_copy(&fold_request(&setup, 2)).unwrap();
+    let p2 = wait_plan(&mut plans, 2);
+    assert_eq!(p2.status(), Some(PlanStatus::Ok));
+
+    let mut bad = fold_request(&setup, 3);
+    bad.stance[0] = 999;
+    requests.send_copy(&bad).unwrap();
+    let p3 = wait_plan(&mut plans, 3);
+    assert_eq!(p3.status(), Some(PlanStatus::InvalidRequest));
+    assert!(p3.steps().is_empty());
+
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    let mut out = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    assert_eq!(status.code(), Some(0), "{out}");
+    let r: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    assert_eq!(r["process"], "planner");
+    assert_eq!(r["answered"], 3, "{r}");
+    assert_eq!(r["plans_found"], 2, "{r}");
+    let reqs = r["requests"].as_array().unwrap();
+    assert_eq!(reqs[0]["reused"]["domain_kept"], false, "{r}");
+    assert_eq!(reqs[1]["reused"]["domain_kept"], true, "{r}");
+    assert!(
+        reqs[1]["reused"]["ik_cache_hits"].as_u64().unwrap() > 0,
+        "the second request reuses the first one's IK: {r}"
+    );
+    assert!(
+        reqs[1]["reused"]["ik_calls"].as_u64().unwrap()
+            < reqs[0]["reused"]["ik_calls"].as_u64().unwrap(),
+        "{r}"
+    );
+    assert_eq!(reqs[2]["status"], "invalid_request", "{r}");
+    assert!(
+        reqs[2]["reason"].as_str().unwrap().contains("grasp 999"),
+        "{r}"
+    );
+}
+
+#[test]
+fn bad_flags_exit_2_naming_the_flag() {
+    for (args, says) in [
+        (vec!["--time-limit", "0"], "--time-limit"),
+        (vec!["--threads", "0"], "--threads"),
+        (vec!["--search", "dfs"], "--search"),
+        (vec!["--scene", "/nonexistent.toml"], "--scene"),
+    ] {
+        let out = Command::new(BIN)
+            .args(["--instance", &format!("planbad_{}", std::process::id())])
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
