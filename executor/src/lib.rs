@@ -14,11 +14,13 @@
 //! * [`machine`]: the cycle and the state machine; [`config`]: every limit and threshold;
 //!   [`limits`]: URDF limits through `model` plus the configured dynamics.
 //! * [`telemetry`]: a lock-free queue out of the loop and the thread that drains it.
+//! * [`node`]: the `executor` process over iceoryx2 (the loop polls its subscribers, never
+//!   waits on IPC; a silent planner is answered `TimedOut` for it).
 //! * [`closure`]: closed-chain closure error; [`plant`]: an in-process plant and a harness for
 //!   deterministic tests.
 //!
 //! No heap allocation happens in a cycle after [`Executor::new`]. The methods are stated in
-//! `docs/EXECUTOR.md`; the process shell (IPC) is a thin layer on top, in a later issue.
+//! `docs/EXECUTOR.md`; the process shell (IPC, [`node`]) is a thin layer on top.
 
 #![warn(missing_docs)]
 
@@ -28,6 +30,7 @@ pub mod closure;
 pub mod config;
 pub mod limits;
 pub mod machine;
+pub mod node;
 pub mod path;
 pub mod plant;
 pub mod profile;

@@ -1,0 +1,541 @@
+//! The `executor` process: the [`Executor`] on a [`FixedRateLoop`] of the monotonic clock,
+//! wired to iceoryx2.
+//!
+//! Where it sits: every cycle it takes the newest [`JointState`], [`GripperState`],
+//! [`ChairEstimate`] and [`Plan`] that arrived (never waiting: it polls its subscribers),
+//! runs [`Executor::cycle`], and publishes the [`JointCommand`] and [`GripperCommand`]; a
+//! [`PlanRequest`] when the state machine asks for one (notifying the planner's WaitSet), and
+//! [`ExecutorStatus`] every [`NodeConfig::status_every`] cycles and on each state change.
+//! Telemetry leaves the loop through the lock-free queue and a drain thread logs it.
+//!
+//! Start-up: it holds the measured joints until the first joint state came, a fresh chair
+//! estimate came and the planner subscribed to the requests; then it asks for a plan to the
+//! goal. A planner that does not answer within [`NodeConfig::plan_timeout`] (dead, or gone
+//! from the request service) is answered for it with `TimedOut`: the machine faults, with the
+//! arms already at rest (a request goes out only after a stop). The loop ends with the goal
+//! reached ([`Outcome::Done`]), a fault, a signal, or `duration`.
+//!
+//! The cycle ([`Ports::cycle`]) does not allocate: messages are copied into buffers made at
+//! start-up (the plan into a boxed message, swapped with the executor's), samples are loaned
+//! from shared memory, and nothing is logged inside it (counts are kept and reported).
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::port_factory::PortFactory as _;
+use ipc_types::{
+    open_event_service, open_service, process_node, ChairEstimate, ExecutorStatus, GripperCommand,
+    GripperState, JointCommand, JointState, Message, MessagePublisher, MessageSubscriber, Plan,
+    PlanRequest, PlanStatus, ServiceNames, Topic, TransportError,
+};
+use model::RobotModel;
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::clock::MonotonicClock;
+use crate::closure::ClosureModel;
+use crate::config::{ConfigError, ExecutorConfig};
+use crate::machine::{Executor, Inputs, Outputs, State};
+use crate::telemetry::{self, Drain, Record};
+use crate::timing::FixedRateLoop;
+
+/// Settings of the `executor` process loop.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    /// Instance prefix of the service names.
+    pub instance: String,
+    /// The goal chair angle (rad).
+    pub goal: f64,
+    /// A plan request unanswered this long means the planner is dead: fault.
+    pub plan_timeout: Duration,
+    /// Longest wait at start-up for the joint state, a fresh chair estimate and the planner.
+    pub startup_timeout: Duration,
+    /// Status every this many cycles (and on every state change).
+    pub status_every: u64,
+    /// Stop after this much wall time; `None` runs until the goal, a fault or a signal.
+    pub duration: Option<Duration>,
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The plan reached the goal.
+    Done,
+    /// The state machine faulted (replanning failed, attempts exhausted, a dead planner, ...).
+    Fault,
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// `duration` passed.
+    Duration,
+    /// Start-up did not complete within its timeout (no joint state, estimate or planner).
+    StartupTimeout,
+}
+
+/// One state change, for the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TransitionLine {
+    /// Cycle.
+    pub cycle: u64,
+    /// From state.
+    pub from: String,
+    /// To state.
+    pub to: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// What the run did (printed as the process's JSON report line).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NodeReport {
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The executor's last state.
+    pub state: String,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles whose work ended after the next deadline.
+    pub overruns: u64,
+    /// Deadlines skipped after overruns.
+    pub missed: u64,
+    /// Largest wake-up lateness (us).
+    pub max_lateness_us: f64,
+    /// Mean wake-up lateness (us).
+    pub mean_lateness_us: f64,
+    /// Plan requests sent.
+    pub plans_requested: u64,
+    /// Plans received (any status).
+    pub plans_received: u64,
+    /// Plans the executor answered itself with `TimedOut` (planner dead or gone).
+    pub planner_timeouts: u64,
+    /// Received messages dropped because they failed validation (all topics).
+    pub rejected_messages: u64,
+    /// Received messages lost (gaps in sequence numbers, all topics).
+    pub lost_messages: u64,
+    /// Telemetry records dropped because the queue was full.
+    pub telemetry_dropped: u64,
+    /// Every state change with its reason.
+    pub transitions: Vec<TransitionLine>,
+    /// Real-time set-up applied, and what was skipped.
+    pub rt_applied: Vec<String>,
+    /// Real-time set-up warnings.
+    pub rt_warnings: Vec<String>,
+}
+
+/// Why the executor process stopped with an error.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    /// The instance prefix is not a valid service name prefix.
+    #[error("--instance: {0}")]
+    Names(#[from] ipc_types::NameError),
+    /// The executor's configuration or the models do not fit.
+    #[error("config: {0}")]
+    Config(#[from] ConfigError),
+    /// Opening, publishing or receiving failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The telemetry thread could not start.
+    #[error("telemetry thread: {0}")]
+    Telemetry(std::io::Error),
+}
+
+/// The models the executor runs with.
+#[derive(Debug, Clone)]
+pub struct Models {
+    /// The robot (joint order, URDF limits).
+    pub robot: RobotModel,
+    /// Grippers (the scene's arms).
+    pub grippers: usize,
+    /// The closed-chain closure model.
+    pub closure: Option<ClosureModel>,
+    /// Joint state entries the executor does not command: the grippers' driving joints, which
+    /// follow `GripperCommand`s and are reported by `GripperState`. The node shows the
+    /// executor its own command for them, so that a closing gripper is no tracking error.
+    pub gripper_joints: Vec<usize>,
+}
+
+/// Copies `src` into `dst` (both `Pod`, no stack temporary even for a `Plan`).
+fn copy_into<T: Message>(dst: &mut T, src: &T) {
+    bytemuck::bytes_of_mut(dst).copy_from_slice(bytemuck::bytes_of(src));
+}
+
+/// Newest valid sample of `sub` copied into `into`; whether one came. Invalid ones are
+/// counted by the subscriber.
+fn newest<T: Message>(
+    sub: &mut MessageSubscriber<ipc::Service, T>,
+    into: &mut T,
+) -> Result<bool, TransportError> {
+    let mut got = false;
+    loop {
+        match sub.receive() {
+            Ok(Some(sample)) => {
+                copy_into(into, sample.payload());
+                got = true;
+            }
+            Ok(None) => return Ok(got),
+            Err(TransportError::InvalidIncoming { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// The executor's ports and receive buffers; [`Ports::cycle`] is one control cycle.
+pub struct Ports {
+    joints: MessageSubscriber<ipc::Service, JointState>,
+    grippers: MessageSubscriber<ipc::Service, GripperState>,
+    chair: MessageSubscriber<ipc::Service, ChairEstimate>,
+    plans: MessageSubscriber<ipc::Service, Plan>,
+    joint_cmd: MessagePublisher<ipc::Service, JointCommand>,
+    gripper_cmd: MessagePublisher<ipc::Service, GripperCommand>,
+    requests: MessagePublisher<ipc::Service, PlanRequest>,
+    request_service: PortFactory<ipc::Service, PlanRequest, ()>,
+    status: MessagePublisher<ipc::Service, ExecutorStatus>,
+    js: JointState,
+    gs: GripperState,
+    ce: ChairEstimate,
+    plan: Box<Plan>,
+    out: Outputs,
+    gripper_joints: [usize; ipc_types::capacity::MAX_GRIPPERS],
+    n_gripper_joints: usize,
+    last_state: Option<State>,
+    request_sent: Option<(Instant, u64)>,
+    planner_seen: Option<Instant>,
+    /// Plan requests sent.
+    pub plans_requested: u64,
+    /// Plans received.
+    pub plans_received: u64,
+    /// Plans answered `TimedOut` for a dead planner.
+    pub planner_timeouts: u64,
+}
+
+impl std::fmt::Debug for Ports {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ports")
+            .field("plans_requested", &self.plans_requested)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Ports {
+    /// Opens every service of the executor on `node`.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        names: &ServiceNames,
+        gripper_joints: &[usize],
+    ) -> Result<Ports, NodeError> {
+        let mut gj = [0; ipc_types::capacity::MAX_GRIPPERS];
+        let n_gripper_joints = gripper_joints.len().min(gj.len());
+        gj[..n_gripper_joints].copy_from_slice(&gripper_joints[..n_gripper_joints]);
+        let request_service = open_service::<_, PlanRequest>(node, names)?;
+        Ok(Ports {
+            joints: MessageSubscriber::new(&open_service::<_, JointState>(node, names)?)?,
+            grippers: MessageSubscriber::new(&open_service::<_, GripperState>(node, names)?)?,
+            chair: MessageSubscriber::new(&open_service::<_, ChairEstimate>(node, names)?)?,
+            plans: MessageSubscriber::new(&open_service::<_, Plan>(node, names)?)?,
+            joint_cmd: MessagePublisher::new(&open_service::<_, JointCommand>(node, names)?)?,
+            gripper_cmd: MessagePublisher::new(&open_service::<_, GripperCommand>(node, names)?)?,
+            requests: MessagePublisher::with_notifier(
+                &request_service,
+                &open_event_service(node, names, Topic::PlanRequest)?,
+            )?,
+            request_service,
+            status: MessagePublisher::new(&open_service::<_, ExecutorStatus>(node, names)?)?,
+            js: JointState::default(),
+            gs: GripperState::default(),
+            ce: ChairEstimate::default(),
+            plan: Plan::new_boxed(),
+            out: Outputs::default(),
+            gripper_joints: gj,
+            n_gripper_joints,
+            last_state: None,
+            request_sent: None,
+            planner_seen: None,
+            plans_requested: 0,
+            plans_received: 0,
+            planner_timeouts: 0,
+        })
+    }
+
+    /// Waits (polling at `period`) for the first joint state; `None` after `timeout`.
+    pub fn first_joint_state(
+        &mut self,
+        timeout: Duration,
+        period: Duration,
+    ) -> Result<Option<JointState>, NodeError> {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if newest(&mut self.joints, &mut self.js)? {
+                return Ok(Some(self.js));
+            }
+            std::thread::sleep(period);
+        }
+        Ok(None)
+    }
+
+    /// Whether a planner subscribes to the requests.
+    pub fn planner_present(&self) -> bool {
+        self.request_service
+            .dynamic_config()
+            .number_of_subscribers()
+            > 0
+    }
+
+    /// Whether the newest chair estimate received is fresh (not flagged stale).
+    pub fn chair_fresh(&self) -> bool {
+        self.ce.age.is_finite() && !self.ce.is_stale()
+    }
+
+    /// One control cycle: newest inputs in, the executor's cycle, commands (and a request, a
+    /// status) out. `status_every` as in [`NodeConfig`]; `plan_timeout` decides a dead
+    /// planner. Allocation-free.
+    pub fn cycle(
+        &mut self,
+        exec: &mut Executor,
+        cycle: u64,
+        status_every: u64,
+        plan_timeout: Duration,
+    ) -> Result<(), TransportError> {
+        let js = newest(&mut self.joints, &mut self.js)?;
+        if js && cycle > 0 {
+            // the gripper joints as commanded (see `Models::gripper_joints`)
+            for &i in &self.gripper_joints[..self.n_gripper_joints] {
+                if i < self.js.len() {
+                    self.js.positions[i] = self.out.joints.positions[i];
+                    self.js.velocities[i] = 0.0;
+                }
+            }
+        }
+        let gs = newest(&mut self.grippers, &mut self.gs)?;
+        let ce = newest(&mut self.chair, &mut self.ce)?;
+        let mut plan_in = newest(&mut self.plans, &mut self.plan)?;
+        if plan_in {
+            self.plans_received += 1;
+            self.request_sent = None;
+        }
+        if exec.state() == State::Replanning {
+            if let Some((sent, id)) = self.request_sent {
+                if self.planner_present() {
+                    self.planner_seen = Some(Instant::now());
+                }
+                let gone = self
+                    .planner_seen
+                    .is_none_or(|t| t.elapsed() > plan_timeout.min(Duration::from_millis(500)));
+                if !plan_in && (sent.elapsed() > plan_timeout || gone) {
+                    // the planner's silence, answered for it: the machine faults at rest
+                    if self.plan.begin(id, PlanStatus::TimedOut, &[]).is_ok() {
+                        plan_in = true;
+                        self.planner_timeouts += 1;
+                        self.request_sent = None;
+                    }
+                }
+            }
+        }
+        let inputs = Inputs {
+            joints: js.then_some(&self.js),
+            grippers: gs.then_some(&self.gs),
+            chair: ce.then_some(&self.ce),
+            plan: if plan_in { Some(&mut self.plan) } else { None },
+        };
+        exec.cycle(inputs, &mut self.out);
+        self.joint_cmd.send_copy(&self.out.joints)?;
+        self.gripper_cmd.send_copy(&self.out.grippers)?;
+        if self.out.request_ready {
+            self.requests.send_copy(&self.out.request)?;
+            self.plans_requested += 1;
+            self.request_sent = Some((Instant::now(), self.out.request.request_id));
+            self.planner_seen = Some(Instant::now());
+        }
+        let state = exec.state();
+        if self.last_state != Some(state) || cycle.is_multiple_of(status_every.max(1)) {
+            self.status.send_copy(&self.out.status)?;
+            self.last_state = Some(state);
+        }
+        Ok(())
+    }
+
+    /// Messages dropped as invalid, all topics.
+    pub fn rejected(&self) -> u64 {
+        self.joints.rejected()
+            + self.grippers.rejected()
+            + self.chair.rejected()
+            + self.plans.rejected()
+    }
+
+    /// Messages lost, all topics.
+    pub fn lost(&self) -> u64 {
+        self.joints.lost() + self.grippers.lost() + self.chair.lost() + self.plans.lost()
+    }
+}
+
+/// Runs the executor behind its services until the goal, a fault, a signal or `duration`.
+pub fn run(
+    models: &Models,
+    cfg: ExecutorConfig,
+    config: &NodeConfig,
+    rt: Option<&crate::rt::RtConfig>,
+) -> Result<NodeReport, NodeError> {
+    let names = ServiceNames::new(&config.instance)?;
+    let (node, cleaned) = process_node::<ipc::Service>("executor")?;
+    if cleaned.cleaned > 0 {
+        tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
+    }
+    let mut ports = Ports::open(&node, &names, &models.gripper_joints)?;
+    let period = cfg.period;
+    let mut report = NodeReport {
+        outcome: Outcome::StartupTimeout,
+        state: format!("{:?}", State::Idle),
+        cycles: 0,
+        overruns: 0,
+        missed: 0,
+        max_lateness_us: 0.0,
+        mean_lateness_us: 0.0,
+        plans_requested: 0,
+        plans_received: 0,
+        planner_timeouts: 0,
+        rejected_messages: 0,
+        lost_messages: 0,
+        telemetry_dropped: 0,
+        transitions: Vec::new(),
+        rt_applied: Vec::new(),
+        rt_warnings: Vec::new(),
+    };
+    let started = Instant::now();
+    let Some(first) = ports.first_joint_state(config.startup_timeout, period)? else {
+        tracing::error!("no joint state within {:?}", config.startup_timeout);
+        return Ok(report);
+    };
+    let queue = telemetry::queue(cfg.telemetry_capacity);
+    let mut exec = Executor::new(
+        cfg,
+        &models.robot,
+        models.grippers,
+        first.positions(),
+        models.closure.clone(),
+        queue.clone(),
+    )?;
+    let transitions = Arc::new(Mutex::new(Vec::new()));
+    let sink = transitions.clone();
+    let drain = Drain::spawn(queue, Duration::from_millis(20), move |r| {
+        if let Record::Transition(t) = r {
+            tracing::info!(
+                "cycle {}: {:?} -> {:?} ({:?})",
+                t.cycle,
+                t.from,
+                t.to,
+                t.reason
+            );
+            if let Ok(mut v) = sink.lock() {
+                v.push(TransitionLine {
+                    cycle: t.cycle,
+                    from: format!("{:?}", t.from),
+                    to: format!("{:?}", t.to),
+                    reason: format!("{:?}", t.reason),
+                });
+            }
+        }
+    })
+    .map_err(NodeError::Telemetry)?;
+    if let Some(rt) = rt {
+        let r = crate::rt::setup_realtime(rt);
+        for w in &r.warnings {
+            tracing::warn!("real-time set-up: {w}");
+        }
+        report.rt_applied = r.applied.iter().map(|s| s.to_string()).collect();
+        report.rt_warnings = r.warnings.clone();
+    }
+
+    let mut lp = FixedRateLoop::new(MonotonicClock, period);
+    let mut started_plan = false;
+    let mut lateness_sum = 0u64;
+    let outcome = loop {
+        if node.wait(Duration::ZERO).is_err() {
+            break Outcome::Signal;
+        }
+        if config.duration.is_some_and(|d| started.elapsed() >= d) {
+            break Outcome::Duration;
+        }
+        if !started_plan {
+            if ports.chair_fresh() && ports.planner_present() {
+                exec.request_plan(config.goal);
+                started_plan = true;
+            } else if started.elapsed() > config.startup_timeout {
+                tracing::error!(
+                    "start-up: {} within {:?}",
+                    if ports.planner_present() {
+                        "no fresh chair estimate"
+                    } else {
+                        "no planner subscribed"
+                    },
+                    config.startup_timeout
+                );
+                break Outcome::StartupTimeout;
+            }
+        }
+        let wake = lp.wait();
+        lateness_sum += wake.lateness_ns();
+        ports.cycle(
+            &mut exec,
+            wake.cycle,
+            config.status_every,
+            config.plan_timeout,
+        )?;
+        match exec.state() {
+            State::Done => break Outcome::Done,
+            State::Fault => break Outcome::Fault,
+            _ => {}
+        }
+    };
+    drain.stop();
+    let stats = lp.stats();
+    report.outcome = outcome;
+    report.state = format!("{:?}", exec.state());
+    report.cycles = stats.cycles;
+    report.overruns = stats.overruns;
+    report.missed = stats.missed;
+    report.max_lateness_us = stats.max_lateness_ns as f64 / 1e3;
+    report.mean_lateness_us = lateness_sum as f64 / stats.cycles.max(1) as f64 / 1e3;
+    report.plans_requested = ports.plans_requested;
+    report.plans_received = ports.plans_received;
+    report.planner_timeouts = ports.planner_timeouts;
+    report.rejected_messages = ports.rejected();
+    report.lost_messages = ports.lost();
+    report.telemetry_dropped = exec.dropped_records();
+    report.transitions = transitions.lock().map(|v| v.clone()).unwrap_or_default();
+    Ok(report)
+}
+
+impl Models {
+    /// The robot, its arms' tool frames and the chair with its grasps, as the scene names
+    /// them.
+    pub fn from_scene(scene: &model::scene::Scene) -> Result<Models, String> {
+        let robot = RobotModel::from_urdf_file(&scene.robot.urdf)
+            .map_err(|e| format!("robot {}: {e}", scene.robot.urdf.display()))?;
+        let chair = RobotModel::from_urdf_file(&scene.chair.urdf)
+            .map_err(|e| format!("chair {}: {e}", scene.chair.urdf.display()))?;
+        let grasps = model::grasps::GraspSet::from_file(&scene.chair.grasps)
+            .map_err(|e| format!("grasps {}: {e}", scene.chair.grasps.display()))?;
+        let points: Vec<crate::closure::GraspPoint> = grasps
+            .iter()
+            .map(|g| crate::closure::GraspPoint {
+                link: g.link.clone(),
+                pose: g.pose,
+            })
+            .collect();
+        let tips: Vec<&str> = scene.robot.arms.iter().map(|a| a.tip.as_str()).collect();
+        if tips.is_empty() {
+            return Err("the scene describes no arms ([[robot.arms]])".into());
+        }
+        let closure = ClosureModel::new(&robot, &tips, chair, scene.chair.pose, &points)
+            .map_err(|e| e.to_string())?;
+        let arms = model::arms::resolve_arms(&scene.robot.arms, &robot)
+            .map_err(|e| format!("arms: {e}"))?;
+        Ok(Models {
+            gripper_joints: arms.iter().map(|a| a.gripper_variable()).collect(),
+            grippers: tips.len(),
+            robot,
+            closure: Some(closure),
+        })
+    }
+}
