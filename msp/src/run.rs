@@ -147,6 +147,10 @@ pub struct CycleJson {
     pub cycles: u64,
     /// Cycles whose compute time exceeded the period.
     pub overruns: u64,
+    /// Largest and mean wake-up lateness (µs), from the executor's report.
+    pub max_lateness_us: Option<f64>,
+    /// Mean wake-up lateness (µs), from the executor's report.
+    pub mean_lateness_us: Option<f64>,
 }
 
 /// The report of `msp run`.
@@ -178,6 +182,9 @@ pub struct RunReport {
     pub replans: usize,
     /// Every plan executed, in order.
     pub plans: Vec<PlanJson>,
+    /// Every request as the planner answered it (status, planning time, steps, what it
+    /// reused, why no plan), from its report line; empty when it left none (killed).
+    pub plan_requests: Vec<Value>,
     /// Every divergence that led to a stop (the executor then replans, or gives up).
     pub replan_reasons: Vec<ReplanJson>,
     /// Time from the first plan starting to execute to the executor's end (s).
@@ -528,16 +535,16 @@ fn build_report(
     };
 
     // The planner's own planning times, by request, when its report lists them.
-    let planner_ms: BTreeMap<u64, f64> = planner
-        .and_then(|p| p.get("plans"))
+    // (`requests: [{request_id, status, plan_ms, steps, reused, reason}, ...]`).
+    let planner_requests: Vec<Value> = planner
+        .and_then(|p| p.get("requests"))
         .and_then(Value::as_array)
-        .map(|plans| {
-            plans
-                .iter()
-                .filter_map(|p| Some((p.get("request")?.as_u64()?, p.get("plan_ms")?.as_f64()?)))
-                .collect()
-        })
+        .cloned()
         .unwrap_or_default();
+    let planner_ms: BTreeMap<u64, f64> = planner_requests
+        .iter()
+        .filter_map(|p| Some((p.get("request_id")?.as_u64()?, p.get("plan_ms")?.as_f64()?)))
+        .collect();
     let plans: Vec<PlanJson> = m
         .plans
         .iter()
@@ -568,8 +575,11 @@ fn build_report(
             min_us: 1e6 * t.min,
             mean_us: 1e6 * t.mean,
             max_us: 1e6 * t.max,
-            cycles: t.cycles,
-            overruns: t.overruns,
+            // The executor's own count when its report has it (the status may lag).
+            cycles: count(executor, "cycles").unwrap_or(t.cycles),
+            overruns: count(executor, "overruns").unwrap_or(t.overruns),
+            max_lateness_us: num(executor, "max_lateness_us"),
+            mean_lateness_us: num(executor, "mean_lateness_us"),
         }
     });
     let deadline_misses = count(executor, "deadline_misses")
@@ -579,8 +589,9 @@ fn build_report(
 
     let mut rejected_messages = BTreeMap::new();
     for f in finished {
-        if let Some(r) = count(f.report.as_ref(), "rejected") {
-            rejected_messages.insert(f.name.clone(), r);
+        let r = f.report.as_ref();
+        if let Some(n) = count(r, "rejected_messages").or_else(|| count(r, "rejected")) {
+            rejected_messages.insert(f.name.clone(), n);
         }
     }
     rejected_messages.insert("launcher".to_string(), m.rejected);
@@ -629,6 +640,7 @@ fn build_report(
         final_angle_source: source,
         replans: plans.len().saturating_sub(1),
         plans,
+        plan_requests: planner_requests,
         replan_reasons: m
             .divergences
             .iter()
@@ -690,6 +702,20 @@ pub fn print_human(r: &RunReport) {
             p.started_at_s
         );
     }
+    for q in &r.plan_requests {
+        let status = q.get("status").and_then(Value::as_str).unwrap_or("?");
+        if !status.eq_ignore_ascii_case("ok") {
+            println!(
+                "  plan request {}: {status} after {:.1} ms{}",
+                q.get("request_id").and_then(Value::as_u64).unwrap_or(0),
+                q.get("plan_ms").and_then(Value::as_f64).unwrap_or(f64::NAN),
+                q.get("reason")
+                    .and_then(Value::as_str)
+                    .map(|m| format!(" ({m})"))
+                    .unwrap_or_default()
+            );
+        }
+    }
     for d in &r.replan_reasons {
         let d = &d.divergence;
         println!(
@@ -711,6 +737,9 @@ pub fn print_human(r: &RunReport) {
             "  executor cycles: {} at {:.0} µs, compute min/mean/max {:.1}/{:.1}/{:.1} µs, deadline misses {}",
             c.cycles, c.period_us, c.min_us, c.mean_us, c.max_us, r.deadline_misses
         );
+        if let (Some(mean), Some(max)) = (c.mean_lateness_us, c.max_lateness_us) {
+            println!("  executor wake-up lateness: mean {mean:.1} µs, max {max:.1} µs");
+        }
     }
     let rejected: Vec<String> = r
         .rejected_messages

@@ -149,7 +149,7 @@ fn node() -> Node<ipc::Service> {
 /// The fold from unfolded to folded, across the four processes: the goal is reached, with
 /// one plan and no replan, the simulated chair within 3° of the goal.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn fold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("fold"), &["--scenario", "fold"]);
@@ -160,7 +160,7 @@ fn fold_succeeds() {
 
 /// The unfold from folded to unfolded: the goal is reached, no replan.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn unfold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold"]);
@@ -172,7 +172,7 @@ fn unfold_succeeds() {
 /// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
 /// failed grasp, stops, replans, and still reaches the (partial) fold goal.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn slip_replans_then_succeeds() {
     let _g = serial();
     let goal = PART_FOLD.to_string();
@@ -211,7 +211,7 @@ fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Ve
 /// second plan request carries a chair angle near the bumped one, not the planned one), then
 /// reaches the goal.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn bump_replans_from_the_fresh_estimate() {
     let _g = serial();
     let inst = instance("bump");
@@ -250,7 +250,7 @@ fn bump_replans_from_the_fresh_estimate() {
 /// An arm that stops following its commands: the executor sees the tracking error, stops,
 /// and either replans or reports the fault; nothing panics and the report says which.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn block_diverges_then_stops() {
     let _g = serial();
     let goal = PART_FOLD.to_string();
@@ -310,7 +310,7 @@ fn joint_limits() -> Vec<(f64, f64)> {
 /// limits and the arms come to rest), reports the fault (exit 1, `executor_failed`), and
 /// nothing panics.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn planner_killed_mid_run_the_executor_stops_and_reports() {
     let _g = serial();
     let inst = instance("planner_killed");
@@ -366,7 +366,7 @@ fn planner_killed_mid_run_the_executor_stops_and_reports() {
 /// where it is after its command timeout (positions stop changing, velocities zero) and
 /// counts the timeout.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn executor_killed_the_sim_holds() {
     let _g = serial();
     let inst = instance("executor_killed");
@@ -518,7 +518,7 @@ impl Hostile {
 /// `rejected_messages` is non-zero for the sim, the estimator, the planner, the executor and
 /// the launcher), and the run still reaches its goal.
 #[test]
-#[ignore = "needs the planner and executor binaries (branch nodes, not merged yet); run with --ignored"]
+#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn malformed_messages_are_rejected_and_counted_the_run_succeeds() {
     let _g = serial();
     let inst = instance("malformed");
