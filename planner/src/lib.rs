@@ -19,6 +19,8 @@
 //!   chair (IK, collisions through `model`, free-arm paths, closed-chain steps), and
 //!   [`domains::cart`], the paper's 1-D robot-and-cart world, which proves the core generic;
 //!   each names its own steps;
+//! * [`node`], the `planner` process: the wire request as a start state, the domain kept
+//!   alive between requests (warm start), the loop on a `WaitSet`;
 //! * [`validate`], an independent replay of a chair plan through `model` (it shares no
 //!   planner code: its own collision pairs, its own motion resolution, its own interpolation).
 //!
@@ -30,6 +32,7 @@
 pub mod domain;
 pub mod domains;
 pub mod motion;
+pub mod node;
 pub mod plan;
 pub mod search;
 pub mod stance;
