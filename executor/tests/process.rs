@@ -1,0 +1,139 @@
+//! The `executor` binary as a process, against the simulator (the `sim` library's process
+//! loop in a thread of this test) and a stand-in planner that takes the request and dies: the
+//! executor asks for a plan once it has joint state, a fresh chair estimate and a planner,
+//! notices that the planner is gone, faults with the arms at rest, and exits 1 with its report.
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use ipc_types::{
+    open_service, ChairEstimate, MessagePublisher, MessageSubscriber, PlanRequest, ServiceNames,
+};
+use model::scene::Scene;
+use sim::node::NodeConfig;
+use sim::{Sim, SimConfig, SimSetup};
+
+const BIN: &str = env!("CARGO_BIN_EXE_executor");
+
+#[test]
+fn a_planner_that_dies_after_the_request_is_a_fault_at_rest() {
+    let instance = format!("exectest_{}", std::process::id());
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
+    let sim = Sim::new(
+        SimSetup::from_scene(&scene).unwrap(),
+        SimConfig::default(),
+        &[],
+        0.0,
+    )
+    .unwrap();
+    let cfg = NodeConfig {
+        instance: instance.clone(),
+        period: 0.002,
+        duration: Some(10.0),
+    };
+    let world = std::thread::spawn(move || sim::node::run(sim, &cfg).map_err(|e| e.to_string()));
+
+    let names = ServiceNames::new(&instance).unwrap();
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let mut estimate =
+        MessagePublisher::new(&open_service::<_, ChairEstimate>(&node, &names).unwrap()).unwrap();
+    let mut planner = Some(
+        MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names).unwrap()).unwrap(),
+    );
+    let child = Command::new(BIN)
+        .args([
+            "--instance",
+            &instance,
+            "--goal",
+            "fold",
+            "--plan-timeout",
+            "5",
+            "--startup-timeout",
+            "30",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+
+    let mut fresh = ChairEstimate::default();
+    let p = scene.chair.pose;
+    let (t, o) = (p.translation.vector, p.rotation.quaternion());
+    fresh.base_position = [t.x, t.y, t.z];
+    fresh.base_orientation = [o.w, o.i, o.j, o.k];
+    fresh.confidence = 1.0;
+    fresh.age = 0.0;
+    fresh.stale = 0;
+    let t0 = Instant::now();
+    let mut request = None;
+    while request.is_none() && t0.elapsed() < Duration::from_secs(30) {
+        estimate.send_copy(&fresh).unwrap();
+        if let Some(Ok(Some(s))) = planner.as_mut().map(|p| p.receive()) {
+            request = Some(*s.payload());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let request = request.expect("the executor asks for a plan");
+    assert_eq!(request.request_id, 1);
+    assert_eq!(request.stance(), &[ipc_types::NO_GRASP; 2]);
+    assert!(!request.chair.is_stale());
+    // the planner dies without answering
+    planner = None;
+    drop(planner);
+    let t1 = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let waited = t1.elapsed();
+    assert_eq!(out.status.code(), Some(1), "a fault exits 1");
+    assert!(
+        waited < Duration::from_secs(5),
+        "the planner's absence is noticed: {waited:?}"
+    );
+    let r: serde_json::Value = serde_json::from_str(
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .last()
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(r["process"], "executor");
+    assert_eq!(r["outcome"], "fault", "{r}");
+    assert_eq!(r["planner_timeouts"], 1, "{r}");
+    assert_eq!(r["plans_requested"], 1, "{r}");
+    let last = r["transitions"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(last["to"], "Fault", "{r}");
+    assert!(
+        last["reason"].as_str().unwrap().starts_with("PlanFailed"),
+        "{r}"
+    );
+    world.join().unwrap().unwrap();
+}
+
+#[test]
+fn bad_flags_exit_2_naming_the_flag() {
+    for (args, says) in [
+        (vec!["--goal", "sideways"], "--goal"),
+        (vec!["--goal", "9"], "--goal"),
+        (vec!["--goal", "fold", "--period", "0"], "--period"),
+        (
+            vec!["--goal", "fold", "--plan-timeout", "-1"],
+            "--plan-timeout",
+        ),
+        (
+            vec!["--goal", "fold", "--scene", "/nonexistent.toml"],
+            "--scene",
+        ),
+    ] {
+        let out = Command::new(BIN)
+            .args(["--instance", &format!("execbad_{}", std::process::id())])
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
