@@ -32,6 +32,8 @@ pub enum BenchCommand {
     /// The executor: cycle compute time, allocations, wake-up lateness beside cyclictest,
     /// unloaded and loaded; the fold's execution time against its bound.
     Executor(crate::bench_executor::BenchExecutorArgs),
+    /// Replanning: plan request to plan message, cold (fresh planner) and warm (kept domain).
+    Replan(crate::bench_replan::BenchReplanArgs),
 }
 
 /// Arguments of `msp bench ik`.
@@ -80,6 +82,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::Estimate(a) => crate::bench_estimate::run_bench_estimate(a),
         BenchCommand::Plan(a) => crate::bench_plan::run_bench_plan(a),
         BenchCommand::Executor(a) => crate::bench_executor::run_bench_executor(a),
+        BenchCommand::Replan(a) => crate::bench_replan::run_bench_replan(a),
     }
 }
 

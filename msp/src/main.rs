@@ -14,6 +14,7 @@ mod bench;
 mod bench_estimate;
 mod bench_executor;
 mod bench_plan;
+mod bench_replan;
 mod demo;
 mod estimate;
 mod grasps;
