@@ -34,6 +34,8 @@ pub enum BenchCommand {
     Executor(crate::bench_executor::BenchExecutorArgs),
     /// The executor <-> sim command/state round trip over iceoryx2, beside a Unix socket.
     Ipc(crate::bench_ipc::BenchIpcArgs),
+    /// Replanning: plan request to plan message, cold (fresh planner) and warm (kept domain).
+    Replan(crate::bench_replan::BenchReplanArgs),
 }
 
 /// Arguments of `msp bench ik`.
@@ -86,6 +88,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::Plan(a) => crate::bench_plan::run_bench_plan(a),
         BenchCommand::Executor(a) => crate::bench_executor::run_bench_executor(a),
         BenchCommand::Ipc(a) => crate::bench_ipc::run_bench_ipc(a),
+        BenchCommand::Replan(a) => crate::bench_replan::run_bench_replan(a),
     }
 }
 

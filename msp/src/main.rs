@@ -16,6 +16,7 @@ mod bench_estimate;
 mod bench_executor;
 mod bench_ipc;
 mod bench_plan;
+mod bench_replan;
 mod demo;
 mod estimate;
 mod grasps;

@@ -50,6 +50,7 @@ pub fn divergence_name(kind: DivergenceKind) -> &'static str {
         DivergenceKind::GraspFailed => "grasp_failed",
         DivergenceKind::StaleEstimate => "stale_estimate",
         DivergenceKind::InvalidInput => "invalid_input",
+        DivergenceKind::StaleJointState => "stale_joint_state",
     }
 }
 
