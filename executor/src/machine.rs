@@ -9,7 +9,9 @@
 //! [`Executor::new`] a cycle allocates nothing: plans are handed over by swapping boxes, and
 //! every buffer a path needs is sized from the `ipc_types` capacities at construction.
 
-use ipc_types::capacity::{MAX_GRIPPERS, MAX_JOINTS, MAX_PLANNED_JOINTS};
+use ipc_types::capacity::{
+    MAX_GRIPPERS, MAX_JOINTS, MAX_PLANNED_JOINTS, MAX_PLAN_POINTS, PLAN_ROW_LEN,
+};
 use ipc_types::{
     ChairEstimate, DivergenceKind, ExecutorState, ExecutorStatus, GripperCommand, GripperSetpoint,
     GripperState, JointCommand, JointState, Message, Plan, PlanRequest, PlanStatus, StepKind,
@@ -164,6 +166,9 @@ enum Phase {
     WaitChair { since: u64 },
     /// Following the chair path, started at step time `t0`.
     Chair { t0: f64 },
+    /// A grasp closed on nothing: the gripper was told to open again at step time `t0`; once
+    /// it has settled, the arm backs off along the grasp step's own path, reversed.
+    Reopen { t0: f64 },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -185,6 +190,9 @@ pub struct Executor {
     joint_ids: [usize; MAX_PLANNED_JOINTS],
     bounds: Bounds,
     free: FreePath,
+    /// The grasp step's rows in reverse order (preallocated to the plan's capacity): the
+    /// back-off after a grasp that closed on nothing.
+    back_off: Vec<[f64; PLAN_ROW_LEN]>,
     chair: ChairPath,
     closure: Option<ClosureModel>,
     state: State,
@@ -286,6 +294,7 @@ impl Executor {
                 jerk: row(),
             },
             free: FreePath::new(),
+            back_off: Vec::with_capacity(MAX_PLAN_POINTS),
             chair: ChairPath::new(),
             closure,
             state: State::Idle,
@@ -677,6 +686,8 @@ impl Executor {
                 self.hold();
                 self.advance_gripper(tau, st);
             }
+            // only a stop reopens a gripper; it never runs as a step
+            Phase::Reopen { .. } => self.hold(),
             Phase::WaitChair { since } => {
                 self.hold();
                 if self.chair_fresh() {
@@ -751,7 +762,14 @@ impl Executor {
             let ok = reading
                 .is_some_and(|r| r.is_holding() && r.opening >= self.cfg.gripper.empty_below);
             if !ok {
+                // open again and back off along the approach before asking for a new plan:
+                // the planner certified that path with this gripper open, while the closed
+                // fingers now sit inside the grasp's tube, a start state it rightly refuses
+                if g < MAX_GRIPPERS {
+                    self.set_gripper(g, false);
+                }
                 self.diverge(Reason::GraspEmpty, tau);
+                self.phase = Phase::Reopen { t0: tau };
                 return;
             }
             if g < MAX_GRIPPERS {
@@ -806,6 +824,34 @@ impl Executor {
         }
     }
 
+    /// Starts the back-off of a grasp that closed on nothing: the grasp step's rows reversed,
+    /// from the grasp pose back to where the step began (a state the plan already reached).
+    fn begin_back_off(&mut self, tau: f64) {
+        let (first, count) = self.step_rows(self.step);
+        self.back_off.clear();
+        self.back_off
+            .extend(self.plan.points[first..first + count].iter().rev());
+        let start = self.current_planned();
+        match self.free.prepare(
+            &start,
+            &self.back_off,
+            &self.bounds,
+            self.cfg.path_tolerance,
+            &mut self.gen,
+            false,
+        ) {
+            Ok(_) => {
+                self.phase = Phase::Free { t0: tau };
+                self.active = Active::Free;
+            }
+            Err(e) => {
+                self.path_error = Some(e);
+                self.hold();
+                self.transition(State::Fault, Reason::BadPath);
+            }
+        }
+    }
+
     fn advance_stop(&mut self, tau: f64) {
         let (mut q, mut v, mut a) = (row(), row(), row());
         let done = match (self.active, self.phase) {
@@ -825,6 +871,13 @@ impl Executor {
                 self.command(&q, &v, &a);
                 self.chair_cmd = theta;
                 d
+            }
+            (Active::None, Phase::Reopen { t0 }) => {
+                self.hold();
+                if tau >= t0 + self.cfg.gripper.settle_s {
+                    self.begin_back_off(tau);
+                }
+                false
             }
             _ => {
                 self.hold();

@@ -156,7 +156,8 @@ fn a_knocked_chair_is_detected_and_replanned_from_its_new_angle() {
 }
 
 #[test]
-fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_and_a_refused_replan_faults() {
+fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_reopened_backed_off_and_replanned(
+) {
     let cfg = config();
     let mut run = harness(fold_plan(), cfg.clone());
     let g = fold_plan().steps[0].gripper.unwrap();
@@ -182,25 +183,32 @@ fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_and_a_refuse
     let r = until_request(&mut run, &mut cmds, &mut recs);
     check_request(&run, &r, [NO_GRASP, NO_GRASP]);
     assert_eq!(r.grippers.grippers()[g].holding, 0);
-    // the fingers closed through the grasp's tube: the planner refuses the start state (in
-    // collision), and the executor, told so, faults and holds still
-    let answer = try_answer(&mut run, &r, fold_plan());
+    // the gripper was opened again before the request ...
     assert!(
-        matches!(&answer, Err(planner::Failure::InvalidRequest(m)) if m.to_string().contains("collision")),
-        "{:?}",
-        answer.err()
+        cmds.last().unwrap().grip[g] == cfg.gripper.open,
+        "the gripper is still commanded closed"
     );
-    run_until(&mut run, 10, &mut cmds, &mut recs, |h| {
-        h.exec.state() == State::Fault
-    });
-    let last = *transitions(&recs).last().unwrap();
-    assert_eq!(last.to, State::Fault);
-    assert_eq!(
-        last.reason,
-        Reason::PlanFailed(ipc_types::PlanStatus::Infeasible as u8)
-    );
-    let c = cmds.last().unwrap();
-    assert!(c.v.iter().all(|&v| v == 0.0));
+    // ... and the arm backed off along the grasp step's path to where that step began (the
+    // fingers closed through the grasp's tube: the planner would refuse that start state)
+    let first = &fold_plan().steps[0].path[0];
+    let q = cmds.last().unwrap().q.clone();
+    let wire = wire_plan(fold_plan());
+    for (k, &id) in wire.joint_ids().iter().enumerate() {
+        assert!(
+            (q[id as usize] - first[k]).abs() < cfg.path_tolerance,
+            "joint {id} at {} rad, the step began at {} rad",
+            q[id as usize],
+            first[k]
+        );
+    }
+    // every back-off command stayed inside the limits and inside the step's tube
+    check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+    let from = close as usize;
+    for c in &cmds[from..] {
+        let d = tube_distance(&wire, 0, &c.q);
+        assert!(d <= cfg.path_tolerance + 1e-9, "left the tube by {d} rad");
+    }
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 
 #[test]
