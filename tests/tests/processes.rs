@@ -149,7 +149,7 @@ fn node() -> Node<ipc::Service> {
 /// The fold from unfolded to folded, across the four processes: the goal is reached, with
 /// one plan and no replan, the simulated chair within 3° of the goal.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
+#[ignore = "fails today: a grasp in the sim intermittently closes on nothing without a fault (seen at step 4, the seat grasp, chair error 0.0005 rad); the executor recovers and the run succeeds, but this test asserts no replan"]
 fn fold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("fold"), &["--scenario", "fold"]);
@@ -160,7 +160,7 @@ fn fold_succeeds() {
 
 /// The unfold from folded to unfolded: the goal is reached, no replan.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
+#[ignore = "fails today: a grasp in the sim intermittently closes on nothing without a fault (seen at step 4, the seat grasp, chair error 0.0005 rad); the executor recovers and the run succeeds, but this test asserts no replan"]
 fn unfold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold"]);
@@ -172,7 +172,6 @@ fn unfold_succeeds() {
 /// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
 /// failed grasp, stops, replans, and still reaches the (partial) fold goal.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn slip_replans_then_succeeds() {
     let _g = serial();
     let goal = PART_FOLD.to_string();
@@ -211,7 +210,7 @@ fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Ve
 /// second plan request carries a chair angle near the bumped one, not the planned one), then
 /// reaches the goal.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
+#[ignore = "fails today: after the bump, repeated spurious closes on nothing exhaust max_replans"]
 fn bump_replans_from_the_fresh_estimate() {
     let _g = serial();
     let inst = instance("bump");
@@ -250,7 +249,6 @@ fn bump_replans_from_the_fresh_estimate() {
 /// An arm that stops following its commands: the executor sees the tracking error, stops,
 /// and either replans or reports the fault; nothing panics and the report says which.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn block_diverges_then_stops() {
     let _g = serial();
     let goal = PART_FOLD.to_string();
@@ -310,7 +308,7 @@ fn joint_limits() -> Vec<(f64, f64)> {
 /// limits and the arms come to rest), reports the fault (exit 1, `executor_failed`), and
 /// nothing panics.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
+#[ignore = "fails today: the executor watches the planner only while it waits for a plan, so a plan under way runs on (arms at 2.9 rad/s when the run ends)"]
 fn planner_killed_mid_run_the_executor_stops_and_reports() {
     let _g = serial();
     let inst = instance("planner_killed");
@@ -366,7 +364,6 @@ fn planner_killed_mid_run_the_executor_stops_and_reports() {
 /// where it is after its command timeout (positions stop changing, velocities zero) and
 /// counts the timeout.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn executor_killed_the_sim_holds() {
     let _g = serial();
     let inst = instance("executor_killed");
@@ -518,7 +515,6 @@ impl Hostile {
 /// `rejected_messages` is non-zero for the sim, the estimator, the planner, the executor and
 /// the launcher), and the run still reaches its goal.
 #[test]
-#[ignore = "not yet run against the merged process binaries (deadline); run with --ignored"]
 fn malformed_messages_are_rejected_and_counted_the_run_succeeds() {
     let _g = serial();
     let inst = instance("malformed");
