@@ -55,14 +55,10 @@ pub struct BenchExecutorArgs {
     /// Leave out the loaded case.
     #[arg(long)]
     pub no_load: bool,
-    /// Tool frame link of each gripper (left, right), for the plant's grasps and the closure
-    /// error.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "l_gripper_tool_frame,r_gripper_tool_frame"
-    )]
-    pub tips: Vec<String>,
+    /// Tool frame link of each gripper, in the scene's arm order, for the plant's grasps and
+    /// the closure error (default: the tips of the scene's `[[robot.arms]]`).
+    #[arg(long, value_delimiter = ',')]
+    pub tips: Option<Vec<String>>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -252,12 +248,19 @@ fn load_world(a: &BenchExecutorArgs) -> anyhow::Result<World> {
     for (name, v) in p.robot_joints.iter().zip(&p.start_robot) {
         q0[setup.robot.variable_index(name)?] = *v;
     }
+    let tips = a.tips.clone().unwrap_or_else(|| {
+        setup
+            .arms
+            .iter()
+            .map(|arm| arm.spec().tip.clone())
+            .collect()
+    });
     Ok(World {
         setup,
         plan,
         q0,
         chair0: open,
-        tips: a.tips.clone(),
+        tips,
         config: ExecutorConfig::default(),
     })
 }

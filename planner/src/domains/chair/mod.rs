@@ -81,6 +81,10 @@ pub struct ChairDomain {
     /// Per arm and grasp: whether the grasp IK sampler reaches it at the goal angle. A chair
     /// move may end at the goal only with both grasps in this set; the heuristic reads it.
     pub(crate) goal_ok: [Vec<bool>; ARMS],
+    /// Per arm: the rigid chair bodies (rigid-root links) holding at least one grasp in
+    /// `goal_ok`, so that the heuristic, evaluated for every state the search meets, does not
+    /// walk every grasp (2,000 and more in dense sets) each time.
+    pub(crate) goal_links: [Vec<LinkId>; ARMS],
     /// Grasp intersection samples computed ahead on worker threads, by (robot state hash, chair
     /// angle key, arm, grasp).
     pub(crate) presampled: HashMap<(u64, u64, usize, GraspId), Vec<Vec<f64>>>,
@@ -219,6 +223,7 @@ impl ChairDomain {
             sweeps: HashMap::new(),
             log: FailureLog::default(),
             goal_ok: [Vec::new(), Vec::new()],
+            goal_links: [Vec::new(), Vec::new()],
             presampled: HashMap::new(),
             deadline: None,
         };
@@ -473,7 +478,14 @@ impl ChairDomain {
                 }
                 ok.push(!self.grasp_ik(arm, g, theta, counters).is_empty());
             }
+            let mut links: Vec<LinkId> = (0..n as GraspId)
+                .filter(|&g| ok[g as usize])
+                .filter_map(|g| self.grasp_link(g).map(|l| self.setup.chair.rigid_root(l)))
+                .collect();
+            links.sort_unstable_by_key(|l| l.0);
+            links.dedup();
             self.goal_ok[arm] = ok;
+            self.goal_links[arm] = links;
         }
         let start_angle_ok = self.goal_cost(&Stance::free::<ARMS>()).is_some();
         if start_angle_ok {
@@ -489,7 +501,6 @@ impl ChairDomain {
     /// goal: both grippers on grasps reachable at the goal, on two links a moving joint joins.
     /// `None` when no such stance exists.
     pub(crate) fn goal_cost(&self, stance: &Stance) -> Option<u32> {
-        let n = self.setup.grasps.len();
         let mut best: Option<u32> = None;
         // cost of arm `arm` ending on a goal-feasible grasp on rigid link `l`
         let arm_cost = |arm: usize, l: LinkId| -> Option<u32> {
@@ -497,7 +508,7 @@ impl ChairDomain {
                 self.goal_ok[arm].get(g as usize).copied().unwrap_or(false)
                     && self.grasp_link(g).map(|x| self.setup.chair.rigid_root(x)) == Some(l)
             };
-            if !(0..n as GraspId).any(feasible_on) {
+            if !self.goal_links[arm].contains(&l) {
                 return None;
             }
             Some(match stance.get(arm).grasp() {
