@@ -23,10 +23,20 @@ pub struct GripperConfig {
     pub closed: f64,
     /// Effort limit of the command (N).
     pub effort: f64,
-    /// Time given to the fingers after a command before the state is checked (s).
+    /// Time given to the fingers after a command before the state is first judged (s). From
+    /// then on the gripper is judged every cycle until it has a result: a closing gripper holds
+    /// (holding, opening at least `empty_below`) or has closed on nothing (opening below
+    /// `empty_below`); an opening one lets go and comes within `open_within` of `open`.
     pub settle_s: f64,
     /// A gripper whose opening is below this after closing has closed on nothing (m).
     pub empty_below: f64,
+    /// An opening gripper counts as open within this of [`GripperConfig::open`] (m): the arm
+    /// backs off only with the fingers as open as the planner certified the path for.
+    pub open_within: f64,
+    /// Longest time a gripper may take to reach a result after its command (s); past it the
+    /// gripper is stuck and the executor faults ([`crate::Reason::GripperStuck`]): no new plan
+    /// helps a gripper that does not move.
+    pub timeout_s: f64,
 }
 
 /// Divergence thresholds, each with the reason it reports ([`crate::Reason`]).
@@ -97,6 +107,8 @@ impl Default for ExecutorConfig {
                 effort: 50.0,
                 settle_s: 0.3,
                 empty_below: 0.004,
+                open_within: 0.005,
+                timeout_s: 2.0,
             },
             monitor: MonitorConfig {
                 tracking_error: 0.05,
@@ -144,6 +156,14 @@ pub enum ConfigError {
     /// The robot has more joints than a message carries.
     #[error("the robot has {0} joint variables, messages carry at most {max}", max = ipc_types::capacity::MAX_JOINTS)]
     TooManyJoints(usize),
+    /// The gripper timeout leaves no time after the settle time.
+    #[error("config `gripper.timeout_s` ({timeout}) must be above `gripper.settle_s` ({settle})")]
+    GripperTimeout {
+        /// The settle time (s).
+        settle: f64,
+        /// The timeout (s).
+        timeout: f64,
+    },
     /// The start tolerance is not below the path tolerance (it uses part of the tube).
     #[error("config `start_tolerance` ({start}) must be below `path_tolerance` ({path})")]
     StartTolerance {
@@ -186,6 +206,14 @@ impl ExecutorConfig {
         positive("gripper.effort", self.gripper.effort)?;
         positive("gripper.settle_s", self.gripper.settle_s)?;
         positive("gripper.empty_below", self.gripper.empty_below)?;
+        positive("gripper.open_within", self.gripper.open_within)?;
+        positive("gripper.timeout_s", self.gripper.timeout_s)?;
+        if self.gripper.timeout_s <= self.gripper.settle_s {
+            return Err(ConfigError::GripperTimeout {
+                settle: self.gripper.settle_s,
+                timeout: self.gripper.timeout_s,
+            });
+        }
         if !(self.gripper.closed.is_finite() && self.gripper.closed >= 0.0) {
             return Err(ConfigError::NotPositive {
                 name: "gripper.closed",

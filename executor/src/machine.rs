@@ -111,6 +111,9 @@ pub enum Reason {
     BadPath,
     /// After a stop the joints did not come to their command within `settle_cycles`.
     NotSettled,
+    /// A gripper reached no result (holding, closed on nothing, open) within
+    /// `gripper.timeout_s` of its command.
+    GripperStuck,
 }
 
 impl Reason {
@@ -158,7 +161,8 @@ pub struct Outputs {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Phase {
-    /// Gripper command given at `t0` (step time); the state is checked at `t0 + settle`.
+    /// Gripper command given at `t0` (step time); the state is judged each cycle from
+    /// `t0 + settle` until it has a result or `t0 + timeout`.
     Gripper { t0: f64, close: bool },
     /// Following the step's free path, started at step time `t0`.
     Free { t0: f64 },
@@ -169,6 +173,19 @@ enum Phase {
     /// A grasp closed on nothing: the gripper was told to open again at step time `t0`; once
     /// it has settled, the arm backs off along the grasp step's own path, reversed.
     Reopen { t0: f64 },
+}
+
+/// A gripper's reading judged against its command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum GripperResult {
+    /// Closed and holding, at an opening of at least `empty_below`.
+    Holding,
+    /// Closed on nothing: the opening fell below `empty_below`.
+    Empty,
+    /// Opened: lets go, within `open_within` of the open command.
+    Open,
+    /// No result yet (or no reading for this gripper).
+    Pending,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -757,11 +774,17 @@ impl Executor {
             return;
         }
         let g = st.arm().map_or(usize::MAX, usize::from);
-        let reading = self.gripper_state.grippers().get(g).copied();
+        let result = self.gripper_result(g, close);
+        if result == GripperResult::Pending {
+            // a gripper takes as long as its fingers need, which a fixed wait cannot know
+            if tau >= t0 + self.cfg.gripper.timeout_s {
+                self.hold();
+                self.transition(State::Fault, Reason::GripperStuck);
+            }
+            return;
+        }
         if close {
-            let ok = reading
-                .is_some_and(|r| r.is_holding() && r.opening >= self.cfg.gripper.empty_below);
-            if !ok {
+            if result == GripperResult::Empty {
                 // open again and back off along the approach before asking for a new plan:
                 // the planner certified that path with this gripper open, while the closed
                 // fingers now sit inside the grasp's tube, a start state it rightly refuses
@@ -780,12 +803,11 @@ impl Executor {
             if g < MAX_GRIPPERS {
                 self.held[g] = None;
             }
-            // the gripper is open: back off along the step's path
-            let t_end = t0 + self.cfg.gripper.settle_s;
+            // the gripper is open: back off along the step's path, from now
             match self.prepare_free(self.step, false) {
                 Ok(d) => {
-                    self.planned_s = t_end + d;
-                    self.phase = Phase::Free { t0: t_end };
+                    self.planned_s = tau + d;
+                    self.phase = Phase::Free { t0: tau };
                     self.active = Active::Free;
                     self.advance(tau);
                 }
@@ -826,6 +848,27 @@ impl Executor {
 
     /// Starts the back-off of a grasp that closed on nothing: the grasp step's rows reversed,
     /// from the grasp pose back to where the step began (a state the plan already reached).
+    /// What gripper `g`'s latest reading says about its command (`close` or open).
+    fn gripper_result(&self, g: usize, close: bool) -> GripperResult {
+        let Some(r) = self.gripper_state.grippers().get(g).copied() else {
+            return GripperResult::Pending;
+        };
+        let c = &self.cfg.gripper;
+        if close {
+            if r.opening < c.empty_below {
+                GripperResult::Empty
+            } else if r.is_holding() {
+                GripperResult::Holding
+            } else {
+                GripperResult::Pending
+            }
+        } else if !r.is_holding() && r.opening >= c.open - c.open_within {
+            GripperResult::Open
+        } else {
+            GripperResult::Pending
+        }
+    }
+
     fn begin_back_off(&mut self, tau: f64) {
         let (first, count) = self.step_rows(self.step);
         self.back_off.clear();
@@ -875,7 +918,15 @@ impl Executor {
             (Active::None, Phase::Reopen { t0 }) => {
                 self.hold();
                 if tau >= t0 + self.cfg.gripper.settle_s {
-                    self.begin_back_off(tau);
+                    let g = self.plan.steps()[self.step]
+                        .arm()
+                        .map_or(usize::MAX, usize::from);
+                    if self.gripper_result(g, false) == GripperResult::Open {
+                        self.begin_back_off(tau);
+                    } else if tau >= t0 + self.cfg.gripper.timeout_s {
+                        self.transition(State::Fault, Reason::GripperStuck);
+                        return;
+                    }
                 }
                 false
             }

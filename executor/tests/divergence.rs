@@ -211,6 +211,71 @@ fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_reopened_bac
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 
+/// Fingers that need longer than the settle time to reach the chair (0.55 s here against
+/// 0.3 s) still grasp: the gripper is judged each cycle until it holds or closes on nothing,
+/// never on a fixed timer (the cause of spurious empty grasps against the simulator, whose
+/// fingers needed 0.30 s, the settle time to the cycle).
+#[test]
+fn a_gripper_slower_than_the_settle_time_still_grasps_and_the_fold_completes() {
+    let cfg = config();
+    let plant = executor::plant::PlantConfig {
+        gripper_speed: 0.1,
+        ..Default::default()
+    };
+    let travel = (cfg.gripper.open - plant.object_width) / plant.gripper_speed;
+    assert!(
+        travel > 1.5 * cfg.gripper.settle_s,
+        "the test needs a slow gripper"
+    );
+    let mut run = harness_with(fold_plan(), cfg, plant);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let done = run_until(&mut run, 200_000, &mut cmds, &mut recs, |h| {
+        is_state(h, State::Done) || is_state(h, State::Fault)
+    });
+    let t = transitions(&recs);
+    assert!(done, "the fold did not finish: {t:#?}");
+    assert_eq!(run.h.exec.state(), State::Done, "{t:#?}");
+    assert!(
+        t.iter().all(|t| t.to != State::Stopping),
+        "a divergence with a slow gripper: {t:#?}"
+    );
+}
+
+/// A gripper that does not move faults the executor at `gripper.timeout_s` after its command
+/// (no new plan helps it), holding the arms where they are.
+#[test]
+fn a_stuck_gripper_faults_at_the_gripper_timeout() {
+    let cfg = config();
+    let plant = executor::plant::PlantConfig {
+        gripper_speed: 1e-9,
+        ..Default::default()
+    };
+    let mut run = harness_with(fold_plan(), cfg.clone(), plant);
+    let g = fold_plan().steps[0].gripper.unwrap();
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let done = run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        is_state(h, State::Fault) || is_state(h, State::Done)
+    });
+    let t = transitions(&recs);
+    assert!(done, "{t:#?}");
+    let fault = t.last().unwrap();
+    assert_eq!(fault.to, State::Fault, "{t:#?}");
+    assert_eq!(fault.reason, Reason::GripperStuck, "{t:#?}");
+    let close = cmds
+        .iter()
+        .find(|c| c.grip[g] == cfg.gripper.closed)
+        .unwrap()
+        .cycle;
+    let timeout = (cfg.gripper.timeout_s / cfg.dt()).ceil() as u64;
+    assert!(
+        fault.cycle + 1 >= close + timeout && fault.cycle <= close + timeout + 1,
+        "closed at {close}, faulted at {}",
+        fault.cycle
+    );
+    let last = cmds.last().unwrap();
+    assert!(last.v.iter().all(|&v| v == 0.0), "the arms hold still");
+}
+
 #[test]
 fn a_silent_joint_state_stops_at_once_and_faults() {
     let cfg = config();

@@ -113,7 +113,7 @@ fn check_flags(args: &Args) -> Result<(), Failure> {
 
 /// What the world did, counted by kind, for the report line.
 fn event_counts(events: &[SimEvent]) -> serde_json::Value {
-    let mut c = [0u64; 7];
+    let mut c = [0u64; 8];
     for e in events {
         let k = match e {
             SimEvent::Attached { .. } => 0,
@@ -123,13 +123,39 @@ fn event_counts(events: &[SimEvent]) -> serde_json::Value {
             SimEvent::Bumped { .. } => 4,
             SimEvent::Blocked { .. } => 5,
             SimEvent::CommandTimeout { .. } => 6,
+            SimEvent::Missed { .. } => 7,
         };
         c[k] += 1;
     }
     serde_json::json!({
         "attached": c[0], "slipped": c[1], "released": c[2], "lost": c[3],
-        "bumped": c[4], "blocked": c[5], "command_timeouts": c[6],
+        "bumped": c[4], "blocked": c[5], "command_timeouts": c[6], "missed": c[7],
     })
+}
+
+/// Each closing that found no grasp, with the nearest free grasp: what a user needs to tell a
+/// badly placed hand from a badly estimated chair.
+fn misses(sim: &Sim) -> serde_json::Value {
+    let grasps = sim.setup().grasps().as_slice();
+    sim.events()
+        .iter()
+        .filter_map(|e| match *e {
+            SimEvent::Missed {
+                time,
+                arm,
+                nearest,
+                distance,
+                angle,
+            } => Some(serde_json::json!({
+                "time": time,
+                "arm": sim.setup().arms()[arm].name(),
+                "nearest": nearest.and_then(|k| grasps.get(k)).map(|g| g.id.as_str()),
+                "distance_mm": if distance.is_finite() { Some(distance * 1e3) } else { None },
+                "angle_deg": if angle.is_finite() { Some(angle.to_degrees()) } else { None },
+            })),
+            _ => None,
+        })
+        .collect()
 }
 
 fn report_line(report: &NodeReport, sim: &Sim) -> String {
@@ -144,6 +170,7 @@ fn report_line(report: &NodeReport, sim: &Sim) -> String {
         "chair_angle": sim.chair_angle(),
         "held": held,
         "events": event_counts(sim.events()),
+        "misses": misses(sim),
     })
     .to_string()
 }

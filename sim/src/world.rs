@@ -152,6 +152,20 @@ pub enum SimEvent {
         /// When (s).
         time: f64,
     },
+    /// A gripper closed with no free grasp within the attach tolerance (no fault involved):
+    /// how far the nearest free grasp was says why.
+    Missed {
+        /// When (s).
+        time: f64,
+        /// The arm.
+        arm: usize,
+        /// The nearest free grasp by position (index into the grasp set), if any is free.
+        nearest: Option<usize>,
+        /// Distance from the tool frame to that grasp (m).
+        distance: f64,
+        /// Rotation between the tool frame and that grasp (rad).
+        angle: f64,
+    },
 }
 
 /// The models and scene facts the world is made of.
@@ -496,6 +510,11 @@ impl Sim {
         let alpha = 1.0 - (-dt / self.config.joint_time_constant).exp();
         let vars = self.setup.robot.variables();
         for (i, var) in vars.iter().enumerate() {
+            if self.setup.arms.iter().any(|a| a.gripper_variable() == i) {
+                // The gripper joints follow the gripper's opening (step_grippers), which also
+                // sets their velocity.
+                continue;
+            }
             let blocked = self
                 .setup
                 .arms
@@ -618,6 +637,17 @@ impl Sim {
                     } else {
                         // Closed on nothing; a scheduled slip for this closing is used up.
                         self.slip_now();
+                        let (nearest, distance, angle) = match self.nearest_free_grasp(&tool) {
+                            Some((k, d, r)) => (Some(k), d, r),
+                            None => (None, f64::INFINITY, f64::INFINITY),
+                        };
+                        self.events.push(SimEvent::Missed {
+                            time: self.time,
+                            arm: a,
+                            nearest,
+                            distance,
+                            angle,
+                        });
                         g2.opening = next;
                     }
                 } else {
@@ -625,7 +655,10 @@ impl Sim {
                 }
             }
             let arm = &self.setup.arms[a];
-            self.q[arm.gripper_variable()] = arm.gripper_value(g2.opening);
+            let v = arm.gripper_variable();
+            let value = arm.gripper_value(g2.opening);
+            self.qd[v] = (value - self.q[v]) / dt;
+            self.q[v] = value;
             self.grippers[a] = g2;
         }
     }
@@ -650,6 +683,24 @@ impl Sim {
             }
         }
         best.map(|(k, _)| k)
+    }
+
+    /// The free grasp nearest to `tool` by position: (index, distance in m, rotation in rad).
+    fn nearest_free_grasp(&mut self, tool: &Isometry3<f64>) -> Option<(usize, f64, f64)> {
+        let mut best: Option<(usize, f64, f64)> = None;
+        for k in 0..self.setup.grasps.len() {
+            if self.grippers.iter().any(|g| g.held == Some(k)) {
+                continue;
+            }
+            let pose = self
+                .setup
+                .grasp_pose_with(k, self.angle, &mut self.chair_poses);
+            let d = (pose.translation.vector - tool.translation.vector).norm();
+            if best.is_none_or(|(_, bd, _)| d < bd) {
+                best = Some((k, d, pose.rotation.angle_to(&tool.rotation)));
+            }
+        }
+        best
     }
 
     /// Moves the chair as the held links allow, then drops grasps pulled too far from the hand.

@@ -231,6 +231,57 @@ fn without_commands_the_robot_holds_after_the_timeout() {
     assert!(held < q[i] - 1e-3, "it had not reached the command");
 }
 
+/// The measured velocity of every joint, the gripper joints included, is its change of
+/// position over the step, while the grippers close and open and after the command timeout
+/// (where every velocity is zero: the process test of a killed executor reads it).
+#[test]
+fn reported_velocities_are_the_position_changes_gripper_joints_included() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let mut q = sim.joints().to_vec();
+    let i = sim.setup().arms()[0].joint_variables()[0];
+    q[i] += 0.3;
+    let gripper_vars: Vec<usize> = sim
+        .setup()
+        .arms()
+        .iter()
+        .map(|a| a.gripper_variable())
+        .collect();
+    let mut gripper_moved = false;
+    for step in 0..1200 {
+        if step < 400 && step % 10 == 0 {
+            sim.apply_joint_command(&command(&q)).unwrap();
+            let open = if step < 200 { 0.0 } else { 0.08 };
+            sim.apply_gripper_command(&grippers(&[open, open])).unwrap();
+        }
+        let before = sim.joints().to_vec();
+        sim.step(0.001);
+        let js = sim.joint_state();
+        for (j, ((p, p0), v)) in js
+            .positions()
+            .iter()
+            .zip(&before)
+            .zip(js.velocities())
+            .enumerate()
+        {
+            let expected = (p - p0) / 0.001;
+            assert!(
+                (v - expected).abs() < 1e-6,
+                "joint {j} at step {step}: velocity {v}, position change gives {expected}"
+            );
+            if gripper_vars.contains(&j) && expected.abs() > 1e-3 {
+                gripper_moved = true;
+            }
+        }
+        if step > 600 {
+            assert!(
+                js.velocities().iter().all(|v| *v == 0.0),
+                "after the timeout every joint holds still (step {step})"
+            );
+        }
+    }
+    assert!(gripper_moved, "the gripper joints moved during the test");
+}
+
 #[test]
 fn the_camera_reports_the_tags_at_its_rate_from_the_chair_model() {
     let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();

@@ -149,7 +149,6 @@ fn node() -> Node<ipc::Service> {
 /// The fold from unfolded to folded, across the four processes: the goal is reached, with
 /// one plan and no replan, the simulated chair within 3° of the goal.
 #[test]
-#[ignore = "fails today: a grasp in the sim intermittently closes on nothing without a fault (seen at step 4, the seat grasp, chair error 0.0005 rad); the executor recovers and the run succeeds, but this test asserts no replan"]
 fn fold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("fold"), &["--scenario", "fold"]);
@@ -160,7 +159,6 @@ fn fold_succeeds() {
 
 /// The unfold from folded to unfolded: the goal is reached, no replan.
 #[test]
-#[ignore = "fails today: a grasp in the sim intermittently closes on nothing without a fault (seen at step 4, the seat grasp, chair error 0.0005 rad); the executor recovers and the run succeeds, but this test asserts no replan"]
 fn unfold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold"]);
@@ -172,7 +170,6 @@ fn unfold_succeeds() {
 /// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
 /// failed grasp, stops, replans, and still reaches the (partial) fold goal.
 #[test]
-#[ignore = "intermittent: passed in 2 of 3 runs; in a clean-clone CI run the replanned grasp at step 0 closed on nothing again each time (no slip left to fire) until max_replans ran out; cause not found"]
 fn slip_replans_then_succeeds() {
     let _g = serial();
     let goal = PART_FOLD.to_string();
@@ -211,7 +208,6 @@ fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Ve
 /// second plan request carries a chair angle near the bumped one, not the planned one), then
 /// reaches the goal.
 #[test]
-#[ignore = "fails today: after the bump, repeated spurious closes on nothing exhaust max_replans"]
 fn bump_replans_from_the_fresh_estimate() {
     let _g = serial();
     let inst = instance("bump");
@@ -398,43 +394,66 @@ fn executor_killed_the_sim_holds() {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let executor = procs.pop().unwrap();
-    let mut executor = executor;
+    let mut executor = procs.pop().unwrap();
     executor.signal(libc::SIGKILL);
     executor.wait_or_kill(Duration::from_secs(5));
-    let killed_at = Instant::now();
-    // Watch the joints for a second.
-    let mut seen: Vec<(Instant, JointState)> = Vec::new();
-    while killed_at.elapsed() < Duration::from_secs(1) {
+    // The executor is dead: the newest joint state's stamp is the simulator's time (its own
+    // clock, which runs slower than the wall clock when the machine is loaded) at which no more
+    // commands can come, apart from those already queued, which it takes within a cycle.
+    let mut dead_at = None;
+    while let Ok(Some(s)) = joints.receive() {
+        dead_at = Some(s.payload().header.stamp);
+    }
+    let dead_at = dead_at.expect("the simulator publishes joint states");
+    // After the sim's command timeout (0.1 s of sim time by default) plus slack, the robot
+    // holds: collect 300 joint states stamped later than that, in sim time.
+    let hold_from = dead_at + 0.1 + 0.05;
+    let mut late: Vec<JointState> = Vec::new();
+    let until = Instant::now() + Duration::from_secs(20);
+    while late.len() < 300 {
+        assert!(
+            Instant::now() < until,
+            "{} joint states stamped after {hold_from:.3} s in 20 s",
+            late.len()
+        );
         while let Ok(Some(s)) = joints.receive() {
-            seen.push((Instant::now(), *s.payload()));
+            if s.payload().header.stamp > hold_from {
+                late.push(*s.payload());
+            }
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    // After the sim's command timeout (0.1 s by default) plus slack, the robot holds.
-    let late: Vec<&JointState> = seen
-        .iter()
-        .filter(|(t, _)| t.duration_since(killed_at) > Duration::from_millis(400))
-        .map(|(_, js)| js)
-        .collect();
-    assert!(
-        late.len() > 50,
-        "{} joint states after the kill",
-        late.len()
-    );
+    // The first joint state that still moves, if any: judged after the processes are stopped,
+    // so that the failure message can show the simulator's report.
     let first = late[0].positions().to_vec();
-    for js in &late {
-        for (q, q0) in js.positions().iter().zip(&first) {
-            assert!((q - q0).abs() < 1e-9, "the robot still moves: {q} vs {q0}");
-        }
-        assert!(js.velocities().iter().all(|v| v.abs() < 1e-9));
-    }
+    let moving = late.iter().find_map(|js| {
+        let moved = js
+            .positions()
+            .iter()
+            .zip(&first)
+            .position(|(q, q0)| (q - q0).abs() >= 1e-9);
+        let fast = js.velocities().iter().position(|v| v.abs() >= 1e-9);
+        moved.or(fast).map(|j| {
+            format!(
+                "joint {j} at {:.3} s (executor dead at {dead_at:.3} s): position {} (first {}), \
+                 velocity {} rad/s",
+                js.header.stamp,
+                js.positions()[j],
+                first[j],
+                js.velocities()[j]
+            )
+        })
+    });
     let mut finished = Vec::new();
     while let Some(p) = procs.pop() {
         finished.push(p.finish(Duration::from_secs(5)));
     }
     let sim = finished.iter().find(|f| f.name == "sim").unwrap();
     let report = sim.report.as_ref().expect("sim report line");
+    assert!(
+        moving.is_none(),
+        "the robot still moves: {moving:?}; sim: {report}"
+    );
     assert!(
         report["events"]["command_timeouts"].as_u64().unwrap() >= 1,
         "{report}"
@@ -516,7 +535,6 @@ impl Hostile {
 /// `rejected_messages` is non-zero for the sim, the estimator, the planner, the executor and
 /// the launcher), and the run still reaches its goal.
 #[test]
-#[ignore = "intermittent like slip_replans_then_succeeds: a run that needs every grasp to attach can lose them to the unexplained empty grasps in the sim"]
 fn malformed_messages_are_rejected_and_counted_the_run_succeeds() {
     let _g = serial();
     let inst = instance("malformed");

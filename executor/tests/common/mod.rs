@@ -100,6 +100,11 @@ pub struct Run {
 
 /// A harness at the start of `p`, with the wire plan loaded to be handed over in cycle 0.
 pub fn harness(p: &planner::Plan, cfg: ExecutorConfig) -> Run {
+    harness_with(p, cfg, PlantConfig::default())
+}
+
+/// [`harness`] with a plant configured by the test (a slow or stuck gripper).
+pub fn harness_with(p: &planner::Plan, cfg: ExecutorConfig, plant: PlantConfig) -> Run {
     let s = setup();
     let q0 = start_q(p);
     let queue = telemetry::queue(1 << 17);
@@ -113,7 +118,7 @@ pub fn harness(p: &planner::Plan, cfg: ExecutorConfig) -> Run {
     )
     .unwrap();
     let plant = Plant::new(
-        PlantConfig::default(),
+        plant,
         &q0,
         closure_model(),
         s.grasps.len() as u32,
