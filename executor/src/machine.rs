@@ -114,6 +114,9 @@ pub enum Reason {
     /// A gripper reached no result (holding, closed on nothing, open) within
     /// `gripper.timeout_s` of its command.
     GripperStuck,
+    /// The planner is gone ([`Executor::planner_lost`]): a plan under way is stopped, since no
+    /// divergence could be recovered from, and the executor faults at rest.
+    PlannerLost,
 }
 
 impl Reason {
@@ -239,6 +242,7 @@ pub struct Executor {
     goal: f64,
     request_id: u64,
     replans: u32,
+    planner_lost: bool,
     requested: u32,
     last_divergence: DivergenceKind,
     pending_request: bool,
@@ -340,6 +344,7 @@ impl Executor {
             goal: 0.0,
             request_id: 0,
             replans: 0,
+            planner_lost: false,
             requested: 0,
             last_divergence: DivergenceKind::None,
             pending_request: false,
@@ -395,6 +400,20 @@ impl Executor {
     /// Telemetry records dropped because the queue was full.
     pub fn dropped_records(&self) -> u64 {
         self.dropped
+    }
+
+    /// Tells the executor that its planner is gone (its process died; the node finds out
+    /// outside the cycle). From the next cycle a plan under way is stopped on its path and
+    /// the executor faults at rest with [`Reason::PlannerLost`]: without a planner no
+    /// divergence can be recovered from, and a robot that cannot recover must not go on
+    /// moving. A finished plan stays finished. Allocation-free; the loss is not undone.
+    pub fn report_planner_lost(&mut self) {
+        self.planner_lost = true;
+    }
+
+    /// Whether [`Executor::report_planner_lost`] was called.
+    pub fn planner_lost(&self) -> bool {
+        self.planner_lost
     }
 
     /// Asks for a first plan to `goal` (the request goes out on the next cycle).
@@ -846,8 +865,6 @@ impl Executor {
         }
     }
 
-    /// Starts the back-off of a grasp that closed on nothing: the grasp step's rows reversed,
-    /// from the grasp pose back to where the step began (a state the plan already reached).
     /// What gripper `g`'s latest reading says about its command (`close` or open).
     fn gripper_result(&self, g: usize, close: bool) -> GripperResult {
         let Some(r) = self.gripper_state.grippers().get(g).copied() else {
@@ -869,6 +886,8 @@ impl Executor {
         }
     }
 
+    /// Starts the back-off of a grasp that closed on nothing: the grasp step's rows reversed,
+    /// from the grasp pose back to where the step began (a state the plan already reached).
     fn begin_back_off(&mut self, tau: f64) {
         let (first, count) = self.step_rows(self.step);
         self.back_off.clear();
@@ -942,6 +961,8 @@ impl Executor {
         self.hold();
         if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles || !self.have_joints {
             self.transition(State::Fault, Reason::StaleJointState);
+        } else if self.planner_lost {
+            self.transition(State::Fault, Reason::PlannerLost);
         } else if self.replans >= self.cfg.max_replans {
             self.transition(State::Fault, Reason::AttemptsExhausted);
         } else {
@@ -1051,6 +1072,17 @@ impl Executor {
             self.handle_plan(slot);
         }
         let tau = (self.cycle - self.step_cycle) as f64 * self.dt;
+        if self.planner_lost {
+            match self.state {
+                State::Executing { .. } => self.diverge(Reason::PlannerLost, tau),
+                State::Idle | State::Replanning => {
+                    self.pending_request = false;
+                    self.transition(State::Fault, Reason::PlannerLost);
+                }
+                // a stop under way ends in the fault; a finished plan stays finished
+                State::Stopping | State::Done | State::Fault => {}
+            }
+        }
         match self.state {
             State::Executing { .. } => {
                 self.monitor(tau);

@@ -45,7 +45,8 @@ struct Args {
     /// skipped with a warning where not permitted).
     #[arg(long)]
     rt: bool,
-    /// A plan request unanswered this long (s) means a dead planner: fault.
+    /// A plan request unanswered this long (s) by a planner still subscribed (hung): fault. A
+    /// planner that is gone (killed, exited) is noticed within 0.1 s whatever this is.
     #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
     plan_timeout: f64,
     /// Longest wait (s) at start-up for joint state, a fresh chair estimate and the planner.
@@ -120,6 +121,7 @@ fn main_inner(args: &Args) -> Result<Outcome, (u8, String)> {
         instance: args.instance.clone(),
         goal,
         plan_timeout,
+        sweep_period: Duration::from_millis(100),
         startup_timeout,
         status_every,
         duration,

@@ -10,10 +10,13 @@
 //!
 //! Start-up: it holds the measured joints until the first joint state came, a fresh chair
 //! estimate came and the planner subscribed to the requests; then it asks for a plan to the
-//! goal. A planner that does not answer within [`NodeConfig::plan_timeout`] (dead, or gone
-//! from the request service) is answered for it with `TimedOut`: the machine faults, with the
-//! arms already at rest (a request goes out only after a stop). The loop ends with the goal
-//! reached ([`Outcome::Done`]), a fault, a signal, or `duration`.
+//! goal. A planner that leaves the request service (a killed one is removed from it by the
+//! [`DeadNodeSweeper`] beside the loop) is reported lost to the machine at any time: a plan
+//! under way is stopped on its path and the machine faults at rest
+//! ([`Executor::report_planner_lost`]). A planner that stays but does not answer within
+//! [`NodeConfig::plan_timeout`] (hung) is answered for it with `TimedOut`: the machine faults,
+//! with the arms already at rest (a request goes out only after a stop). The loop ends with
+//! the goal reached ([`Outcome::Done`]), a fault, a signal, or `duration`.
 //!
 //! The cycle ([`Ports::cycle`]) does not allocate: messages are copied into buffers made at
 //! start-up (the plan into a boxed message, swapped with the executor's), samples are loaned
@@ -48,8 +51,12 @@ pub struct NodeConfig {
     pub instance: String,
     /// The goal chair angle (rad).
     pub goal: f64,
-    /// A plan request unanswered this long means the planner is dead: fault.
+    /// A plan request unanswered this long, with the planner still subscribed, means it hung:
+    /// the request is answered `TimedOut` for it and the machine faults.
     pub plan_timeout: Duration,
+    /// How often a thread beside the loop removes what dead processes left behind, their
+    /// ports included; a killed planner is noticed within this (see [`DeadNodeSweeper`]).
+    pub sweep_period: Duration,
     /// Longest wait at start-up for the joint state, a fresh chair estimate and the planner.
     pub startup_timeout: Duration,
     /// Status every this many cycles (and on every state change).
@@ -139,6 +146,9 @@ pub enum NodeError {
     /// The telemetry thread could not start.
     #[error("telemetry thread: {0}")]
     Telemetry(std::io::Error),
+    /// The dead-node sweeper thread could not start.
+    #[error("dead-node sweeper thread: {0}")]
+    Sweeper(std::io::Error),
 }
 
 /// The models the executor runs with.
@@ -201,7 +211,7 @@ pub struct Ports {
     n_gripper_joints: usize,
     last_state: Option<State>,
     request_sent: Option<(Instant, u64)>,
-    planner_seen: Option<Instant>,
+    planner_subscribed: bool,
     /// Plan requests sent.
     pub plans_requested: u64,
     /// Plans received.
@@ -251,7 +261,7 @@ impl Ports {
             n_gripper_joints,
             last_state: None,
             request_sent: None,
-            planner_seen: None,
+            planner_subscribed: false,
             plans_requested: 0,
             plans_received: 0,
             planner_timeouts: 0,
@@ -310,25 +320,28 @@ impl Ports {
         let gs = newest(&mut self.grippers, &mut self.gs)?;
         let ce = newest(&mut self.chair, &mut self.ce)?;
         let mut plan_in = newest(&mut self.plans, &mut self.plan)?;
+        // A planner that subscribed and is now gone died (the sweeper removes a dead process's
+        // ports within its period) or left: the machine stops what it does and faults.
+        if self.planner_present() {
+            self.planner_subscribed = true;
+        } else if self.planner_subscribed && !exec.planner_lost() {
+            exec.report_planner_lost();
+        }
         if plan_in {
             self.plans_received += 1;
             self.request_sent = None;
         }
         if exec.state() == State::Replanning {
             if let Some((sent, id)) = self.request_sent {
-                if self.planner_present() {
-                    self.planner_seen = Some(Instant::now());
-                }
-                let gone = self
-                    .planner_seen
-                    .is_none_or(|t| t.elapsed() > plan_timeout.min(Duration::from_millis(500)));
-                if !plan_in && (sent.elapsed() > plan_timeout || gone) {
-                    // the planner's silence, answered for it: the machine faults at rest
-                    if self.plan.begin(id, PlanStatus::TimedOut, &[]).is_ok() {
-                        plan_in = true;
-                        self.planner_timeouts += 1;
-                        self.request_sent = None;
-                    }
+                // a planner that is gone is reported lost above; this is one that is there
+                // but silent (hung): its silence is answered for it, the machine faults at rest
+                if !plan_in
+                    && sent.elapsed() > plan_timeout
+                    && self.plan.begin(id, PlanStatus::TimedOut, &[]).is_ok()
+                {
+                    plan_in = true;
+                    self.planner_timeouts += 1;
+                    self.request_sent = None;
                 }
             }
         }
@@ -345,7 +358,6 @@ impl Ports {
             self.requests.send_copy(&self.out.request)?;
             self.plans_requested += 1;
             self.request_sent = Some((Instant::now(), self.out.request.request_id));
-            self.planner_seen = Some(Instant::now());
         }
         let state = exec.state();
         if self.last_state != Some(state) || cycle.is_multiple_of(status_every.max(1)) {
@@ -366,6 +378,54 @@ impl Ports {
     /// Messages lost, all topics.
     pub fn lost(&self) -> u64 {
         self.joints.lost() + self.grippers.lost() + self.chair.lost() + self.plans.lost()
+    }
+}
+
+/// A thread beside the control loop that removes, every period, what dead iceoryx2 nodes left
+/// behind (`ipc_types::cleanup_dead_nodes`: their ports leave the services). A planner
+/// killed with SIGKILL keeps its subscription to the plan requests until then; once it is
+/// gone, the cycle sees no subscriber and reports the planner lost. Listing nodes reads the
+/// file system, which the cycle must never do: hence the thread. Stops when dropped.
+#[derive(Debug)]
+pub struct DeadNodeSweeper {
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl DeadNodeSweeper {
+    /// Starts the thread.
+    pub fn spawn(period: Duration) -> std::io::Result<DeadNodeSweeper> {
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("dead-node-sweeper".into())
+            .spawn(move || {
+                while !flag.load(std::sync::atomic::Ordering::Relaxed) {
+                    match ipc_types::cleanup_dead_nodes::<ipc::Service>(
+                        iceoryx2::config::Config::global_config(),
+                    ) {
+                        Ok(r) if r.cleaned > 0 => {
+                            tracing::info!("removed what {} dead node(s) left behind", r.cleaned)
+                        }
+                        Ok(_) => {}
+                        Err(e) => tracing::warn!("listing nodes: {e:?}"),
+                    }
+                    std::thread::sleep(period);
+                }
+            })?;
+        Ok(DeadNodeSweeper {
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+impl Drop for DeadNodeSweeper {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -446,6 +506,8 @@ pub fn run(
         report.rt_warnings = r.warnings.clone();
     }
 
+    // a killed planner's ports stay until someone removes them: do it beside the loop
+    let _sweeper = DeadNodeSweeper::spawn(config.sweep_period).map_err(NodeError::Sweeper)?;
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
     let mut started_plan = false;
     let mut lateness_sum = 0u64;

@@ -276,6 +276,76 @@ fn a_stuck_gripper_faults_at_the_gripper_timeout() {
     assert!(last.v.iter().all(|&v| v == 0.0), "the arms hold still");
 }
 
+/// The planner lost while a step runs at speed (the node reports it; here the test does): the
+/// arms stop on their path within the limits, come to rest, and the executor faults with
+/// `PlannerLost` without asking for a plan. Lost while replanning: a fault at once.
+#[test]
+fn a_planner_lost_mid_step_stops_the_arms_on_the_path_and_faults_at_rest() {
+    let cfg = config();
+    let wire = wire_plan(fold_plan());
+    let mut run = harness(fold_plan(), cfg.clone());
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    // well into step 0, the arms moving
+    run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Executing { step: 0 }
+            && h.out.joints.velocities().iter().any(|v| v.abs() > 0.2)
+    });
+    let moving = cmds
+        .last()
+        .unwrap()
+        .v
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(
+        moving > 0.2,
+        "the arms move when the planner is lost ({moving} rad/s)"
+    );
+    let lost_at = cmds.len();
+    run.h.exec.report_planner_lost();
+    let mut asked = false;
+    let done = run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        asked |= h.out.request_ready;
+        is_state(h, State::Fault)
+    });
+    let t = transitions(&recs);
+    assert!(done, "{t:#?}");
+    assert!(!asked, "no plan is asked for without a planner");
+    let stop = t.iter().find(|t| t.to == State::Stopping).expect("a stop");
+    assert_eq!(stop.reason, Reason::PlannerLost);
+    assert_eq!(
+        stop.cycle, lost_at as u64,
+        "the stop begins in the next cycle"
+    );
+    let fault = t.last().unwrap();
+    assert_eq!(
+        (fault.to, fault.reason),
+        (State::Fault, Reason::PlannerLost)
+    );
+    check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+    for c in &cmds[lost_at..] {
+        let d = tube_distance(&wire, 0, &c.q);
+        assert!(d <= cfg.path_tolerance + 1e-9, "left the tube by {d} rad");
+    }
+    let last = cmds.last().unwrap();
+    assert!(last.v.iter().all(|&v| v == 0.0), "at rest at the fault");
+    assert!(last.a.iter().all(|&a| a == 0.0));
+
+    // lost while waiting for a plan: the fault comes in the next cycle
+    let mut run = harness(fold_plan(), cfg.clone());
+    run.h.plan_ready = false;
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    run_until(&mut run, 100, &mut cmds, &mut recs, |h| {
+        is_state(h, State::Replanning)
+    });
+    run.h.exec.report_planner_lost();
+    run_until(&mut run, 1, &mut cmds, &mut recs, |_| true);
+    let fault = *transitions(&recs).last().unwrap();
+    assert_eq!(
+        (fault.to, fault.reason),
+        (State::Fault, Reason::PlannerLost)
+    );
+}
+
 #[test]
 fn a_silent_joint_state_stops_at_once_and_faults() {
     let cfg = config();

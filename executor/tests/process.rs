@@ -1,7 +1,8 @@
 //! The `executor` binary as a process, against the simulator (the `sim` library's process
 //! loop in a thread of this test) and a stand-in planner that takes the request and dies: the
 //! executor asks for a plan once it has joint state, a fresh chair estimate and a planner,
-//! notices that the planner is gone, faults with the arms at rest, and exits 1 with its report.
+//! notices that the planner is gone (or silent past its plan timeout), faults with the arms
+//! at rest, and exits 1 with its report.
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -17,9 +18,11 @@ use sim::{Sim, SimConfig, SimSetup};
 
 const BIN: &str = env!("CARGO_BIN_EXE_executor");
 
-#[test]
-fn a_planner_that_dies_after_the_request_is_a_fault_at_rest() {
-    let instance = format!("exectest_{}", std::process::id());
+/// Runs the executor against the simulator and a stand-in planner that takes the first
+/// request and then dies (`dies`) or stays subscribed without answering. Returns the
+/// executor's report and how long it took to exit after the request.
+fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Value, Duration) {
+    let instance = format!("exectest_{}_{dies}", std::process::id());
     let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
     let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
     let sim = Sim::new(
@@ -50,7 +53,7 @@ fn a_planner_that_dies_after_the_request_is_a_fault_at_rest() {
             "--goal",
             "fold",
             "--plan-timeout",
-            "5",
+            plan_timeout,
             "--startup-timeout",
             "30",
         ])
@@ -80,17 +83,14 @@ fn a_planner_that_dies_after_the_request_is_a_fault_at_rest() {
     assert_eq!(request.request_id, 1);
     assert_eq!(request.stance(), &[ipc_types::NO_GRASP; 2]);
     assert!(!request.chair.is_stale());
-    // the planner dies without answering
-    planner = None;
-    drop(planner);
+    if dies {
+        planner = None;
+    }
     let t1 = Instant::now();
     let out = child.wait_with_output().unwrap();
     let waited = t1.elapsed();
+    drop(planner);
     assert_eq!(out.status.code(), Some(1), "a fault exits 1");
-    assert!(
-        waited < Duration::from_secs(5),
-        "the planner's absence is noticed: {waited:?}"
-    );
     let r: serde_json::Value = serde_json::from_str(
         String::from_utf8(out.stdout)
             .unwrap()
@@ -101,15 +101,43 @@ fn a_planner_that_dies_after_the_request_is_a_fault_at_rest() {
     .unwrap();
     assert_eq!(r["process"], "executor");
     assert_eq!(r["outcome"], "fault", "{r}");
-    assert_eq!(r["planner_timeouts"], 1, "{r}");
     assert_eq!(r["plans_requested"], 1, "{r}");
+    world.join().unwrap().unwrap();
+    (r, waited)
+}
+
+/// A planner that leaves (its subscription goes; a killed one's is removed by the executor's
+/// dead-node sweeper) is noticed at once: the executor faults at rest with `PlannerLost`
+/// instead of waiting out its plan timeout.
+#[test]
+fn a_planner_that_dies_after_the_request_is_a_fault_at_rest() {
+    let (r, waited) = against_stand_in_planner(true, "20");
+    assert!(
+        waited < Duration::from_secs(5),
+        "the planner's absence is noticed well before the 20 s plan timeout: {waited:?}"
+    );
+    assert_eq!(r["planner_timeouts"], 0, "{r}");
+    let last = r["transitions"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(last["to"], "Fault", "{r}");
+    assert_eq!(last["reason"], "PlannerLost", "{r}");
+}
+
+/// A planner that stays subscribed and never answers (hung) is answered `TimedOut` for it
+/// after the plan timeout: the executor faults at rest.
+#[test]
+fn a_planner_that_never_answers_times_out_and_faults() {
+    let (r, waited) = against_stand_in_planner(false, "1");
+    assert!(
+        waited >= Duration::from_millis(900) && waited < Duration::from_secs(10),
+        "the 1 s plan timeout decides: {waited:?}"
+    );
+    assert_eq!(r["planner_timeouts"], 1, "{r}");
     let last = r["transitions"].as_array().unwrap().last().unwrap().clone();
     assert_eq!(last["to"], "Fault", "{r}");
     assert!(
         last["reason"].as_str().unwrap().starts_with("PlanFailed"),
         "{r}"
     );
-    world.join().unwrap().unwrap();
 }
 
 #[test]

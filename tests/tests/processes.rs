@@ -300,12 +300,11 @@ fn joint_limits() -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The planner killed (SIGKILL) once execution has started, then a slip that needs a replan:
-/// the executor's request goes unanswered, it stops the arms (every joint stays within its
-/// limits and the arms come to rest), reports the fault (exit 1, `executor_failed`), and
-/// nothing panics.
+/// The planner killed (SIGKILL) 1.5 s into execution, while the arms move: the executor's
+/// dead-node sweeper removes the dead planner's ports, the executor reports the planner lost,
+/// stops the arms on their path (every joint stays within its limits and the arms come to
+/// rest), faults with `PlannerLost` (exit 1, `executor_failed`), and nothing panics.
 #[test]
-#[ignore = "fails today: the executor watches the planner only while it waits for a plan, so a plan under way runs on (arms at 2.9 rad/s when the run ends)"]
 fn planner_killed_mid_run_the_executor_stops_and_reports() {
     let _g = serial();
     let inst = instance("planner_killed");
@@ -318,17 +317,14 @@ fn planner_killed_mid_run_the_executor_stops_and_reports() {
             })
         });
         std::thread::sleep(Duration::from_millis(200));
-        let r = msp_run(
-            &inst,
-            &["--goal", &goal, "--fault", "slip@1", "--kill", "planner@0"],
-        );
+        let r = msp_run(&inst, &["--goal", &goal, "--kill", "planner@1.5"]);
         done.store(true, std::sync::atomic::Ordering::SeqCst);
         (watcher.join().expect("watcher"), r)
     });
     assert_eq!(out.status.code(), Some(1), "{}", show(&v));
     assert_eq!(v["success"], false);
     assert_eq!(v["outcome"], "executor_failed", "{}", show(&v));
-    assert_eq!(v["kills"][0], "planner@0");
+    assert_eq!(v["kills"][0], "planner@1.5");
     assert_no_panic(&v);
     let executor = v["processes"]
         .as_array()
@@ -337,6 +333,19 @@ fn planner_killed_mid_run_the_executor_stops_and_reports() {
         .find(|p| p["name"] == "executor")
         .unwrap();
     assert_eq!(executor["exit_code"], 1, "{executor}");
+    let transitions = executor["report"]["transitions"].as_array().unwrap();
+    let stop = transitions
+        .iter()
+        .find(|t| t["to"] == "Stopping")
+        .unwrap_or_else(|| panic!("the arms were stopped: {executor}"));
+    assert_eq!(stop["reason"], "PlannerLost", "{executor}");
+    let last = transitions.last().unwrap();
+    assert_eq!(last["to"], "Fault", "{executor}");
+    assert_eq!(last["reason"], "PlannerLost", "{executor}");
+    assert_eq!(
+        executor["report"]["plans_requested"], 1,
+        "no plan is asked for without a planner: {executor}"
+    );
 
     let limits = joint_limits();
     assert!(
