@@ -1,16 +1,16 @@
-//! `msp demo`: the main job. Until the closed loop (simulator, estimator, executor processes)
-//! exists, it runs the most complete real pipeline there is:
+//! `msp demo`: the main job, end to end.
 //!
 //! 1. load the robot, the chair, the grasps and the scene into the planner's chair domain and,
 //!    for every grasp, both arms and the chair unfolded, half folded and folded, run the
 //!    planner's grasp check (IK from the rest posture, collisions, pre-grasp posture; the same
 //!    check as `msp grasps`, which also draws it) and print its summary: the grasp
-//!    reachability map;
-//! 2. plan the fold (unfolded to folded) and the unfold with A*, from the rest posture;
-//! 3. replay each plan independently through the model (IK residuals, joint limits, collisions
-//!    at fine resolution, chair moved only when held by both hands).
+//!    reachability map (offline, in this process);
+//! 2. run the fold in closed loop across the four processes (`sim`, `estimator`, `planner`,
+//!    `executor`, as `msp run` starts them) with one injected slip, so that the failed grasp,
+//!    the stop, the replan from the fresh chair estimate and the finished fold show
+//!    (`crate::run::demo`), and print `msp run`'s report.
 //!
-//! Exit code 0 only when both plans are found and valid.
+//! Exit code 0 only when the closed-loop fold reaches its goal.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -34,7 +34,7 @@ pub struct DemoArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
-    /// Leave out the reachability map and only plan.
+    /// Leave out the reachability map and only run the closed loop.
     #[arg(long)]
     no_map: bool,
 }
@@ -53,9 +53,9 @@ struct Cell {
 }
 
 #[derive(Serialize)]
-struct DemoJson {
-    fold: crate::plan::PlanJson,
-    unfold: crate::plan::PlanJson,
+struct DemoJson<'a> {
+    /// The closed-loop fold with its injected slip (`msp run`'s report).
+    run: &'a crate::run::RunReport,
     map: Option<MapJson>,
 }
 
@@ -85,70 +85,21 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     if let (Some(m), false) = (&map, args.json) {
         print_map(m);
         println!();
+        println!(
+            "closed loop: fold across the sim, estimator, planner and executor processes, \
+             fault {}",
+            crate::run::demo::DEMO_FAULT
+        );
     }
-    let mut plans = Vec::new();
-    for scenario in [crate::plan::Scenario::Fold, crate::plan::Scenario::Unfold] {
-        let plan_args = crate::plan::PlanArgs {
-            scenario,
-            from: None,
-            to: None,
-            search: crate::plan::SearchArg::Astar,
-            json: args.json,
-            paths: false,
-            validate: true,
-            files: crate::plan::ModelFiles {
-                scene: args.scene.clone(),
-                robot: None,
-                object: None,
-                grasps: None,
-            },
-            densify: 0,
-            angles: 16,
-            samples: 3,
-            release_at_goal: false,
-            eager_paths: false,
-            threads: 1,
-            seed: 1,
-            time_limit_ms: 60_000,
-            render: None,
-            start: crate::plan::StartArgs::default(),
-        };
-        let rep = crate::plan::plan_report(&plan_args)?;
-        if !args.json {
-            println!(
-                "{}:",
-                match scenario {
-                    crate::plan::Scenario::Fold => "fold",
-                    crate::plan::Scenario::Unfold => "unfold",
-                }
-            );
-            crate::plan::print_human(&rep);
-            println!();
-        }
-        plans.push(rep);
-    }
-    let ok = plans.iter().all(crate::plan::succeeded);
-    let unfold = plans.pop();
-    let fold = plans.pop();
-    if let (Some(fold), Some(unfold)) = (fold, unfold) {
-        if args.json {
-            print_json(&DemoJson { fold, unfold, map })?;
-        } else {
-            println!(
-                "fold: {} steps, {} mid-motion regrasp(s); unfold: {} steps, {} mid-motion regrasp(s); both {}",
-                fold.steps.len(),
-                fold.regrasps_mid_motion,
-                unfold.steps.len(),
-                unfold.regrasps_mid_motion,
-                if ok { "planned and validated" } else { "NOT all planned and valid" }
-            );
-        }
-    }
-    Ok(if ok {
-        ExitCode::SUCCESS
+    let Some(run) = crate::run::demo::closed_loop(&args.scene, args.json)? else {
+        return Ok(ExitCode::from(2));
+    };
+    if args.json {
+        print_json(&DemoJson { run: &run, map })?;
     } else {
-        crate::output::no_answer("the fold and the unfold were not both planned and valid")
-    })
+        crate::run::print_human(&run);
+    }
+    Ok(crate::run::exit_code(&run))
 }
 
 /// The planner's grasp check for every grasp, arm and test angle (`msp grasps`).

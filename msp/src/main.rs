@@ -39,7 +39,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run the main job: grasp reachability map, then fold and unfold planned and validated.
+    /// Run the main job: grasp reachability map, then the fold in closed loop across the four
+    /// processes with one injected slip.
     Demo(demo::DemoArgs),
     /// Run a fold or unfold across the four processes (sim, estimator, planner, executor)
     /// and report.

@@ -20,6 +20,7 @@
 
 pub mod binaries;
 pub mod children;
+pub mod demo;
 pub mod monitor;
 
 use std::collections::BTreeMap;
