@@ -1099,7 +1099,13 @@ impl Executor {
             State::Idle | State::Done | State::Replanning | State::Fault => self.hold(),
         }
         if self.pending_request && self.state != State::Fault {
-            if self.state == State::Replanning && !self.settled() {
+            if !self.have_joints {
+                // a request carries the measured state: none has come yet (at start-up)
+                if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles {
+                    self.pending_request = false;
+                    self.transition(State::Fault, Reason::StaleJointState);
+                }
+            } else if self.state == State::Replanning && !self.settled() {
                 // plan from a state at rest: wait for the joints to reach the held command
                 if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles) {
                     self.pending_request = false;

@@ -111,6 +111,10 @@ pub struct NodeReport {
     pub max_lateness_us: f64,
     /// Mean wake-up lateness (us).
     pub mean_lateness_us: f64,
+    /// Mean work of a cycle, from its wake-up to the next wait (us).
+    pub mean_work_us: f64,
+    /// Longest work of a cycle (us).
+    pub max_work_us: f64,
     /// Plan requests sent.
     pub plans_requested: u64,
     /// Plans received (any status).
@@ -212,6 +216,8 @@ pub struct Ports {
     last_state: Option<State>,
     request_sent: Option<(Instant, u64)>,
     planner_subscribed: bool,
+    first_pending: bool,
+    timing: ipc_types::CycleStats,
     /// Plan requests sent.
     pub plans_requested: u64,
     /// Plans received.
@@ -262,6 +268,8 @@ impl Ports {
             last_state: None,
             request_sent: None,
             planner_subscribed: false,
+            first_pending: false,
+            timing: ipc_types::CycleStats::default(),
             plans_requested: 0,
             plans_received: 0,
             planner_timeouts: 0,
@@ -277,11 +285,18 @@ impl Ports {
         let t0 = Instant::now();
         while t0.elapsed() < timeout {
             if newest(&mut self.joints, &mut self.js)? {
+                // the first cycle hands this state to the machine as new
+                self.first_pending = true;
                 return Ok(Some(self.js));
             }
             std::thread::sleep(period);
         }
         Ok(None)
+    }
+
+    /// The loop's timing, reported in the next status messages (their `timing`).
+    pub fn set_timing(&mut self, timing: ipc_types::CycleStats) {
+        self.timing = timing;
     }
 
     /// Whether a planner subscribes to the requests.
@@ -307,7 +322,7 @@ impl Ports {
         status_every: u64,
         plan_timeout: Duration,
     ) -> Result<(), TransportError> {
-        let js = newest(&mut self.joints, &mut self.js)?;
+        let js = newest(&mut self.joints, &mut self.js)? || std::mem::take(&mut self.first_pending);
         if js && cycle > 0 {
             // the gripper joints as commanded (see `Models::gripper_joints`)
             for &i in &self.gripper_joints[..self.n_gripper_joints] {
@@ -361,6 +376,8 @@ impl Ports {
         }
         let state = exec.state();
         if self.last_state != Some(state) || cycle.is_multiple_of(status_every.max(1)) {
+            // the work per cycle is measured by the loop, outside the machine
+            self.out.status.timing = self.timing;
             self.status.send_copy(&self.out.status)?;
             self.last_state = Some(state);
         }
@@ -451,6 +468,8 @@ pub fn run(
         missed: 0,
         max_lateness_us: 0.0,
         mean_lateness_us: 0.0,
+        mean_work_us: 0.0,
+        max_work_us: 0.0,
         plans_requested: 0,
         plans_received: 0,
         planner_timeouts: 0,
@@ -537,6 +556,7 @@ pub fn run(
         }
         let wake = lp.wait();
         lateness_sum += wake.lateness_ns();
+        ports.set_timing(lp.stats().cycle_stats(period.as_secs_f64()));
         ports.cycle(
             &mut exec,
             wake.cycle,
@@ -558,6 +578,8 @@ pub fn run(
     report.missed = stats.missed;
     report.max_lateness_us = stats.max_lateness_ns as f64 / 1e3;
     report.mean_lateness_us = lateness_sum as f64 / stats.cycles.max(1) as f64 / 1e3;
+    report.mean_work_us = stats.total_work_ns as f64 / stats.worked.max(1) as f64 / 1e3;
+    report.max_work_us = stats.max_work_ns as f64 / 1e3;
     report.plans_requested = ports.plans_requested;
     report.plans_received = ports.plans_received;
     report.planner_timeouts = ports.planner_timeouts;

@@ -40,6 +40,31 @@ pub struct LoopStats {
     pub max_lateness_ns: u64,
     /// Sum of wake-up lateness (ns), for the mean.
     pub total_lateness_ns: u64,
+    /// Cycles whose work was measured (every cycle but the one under way).
+    pub worked: u64,
+    /// Shortest work of a cycle, from its wake-up to the next [`FixedRateLoop::wait`] (ns;
+    /// 0 before a cycle was measured).
+    pub min_work_ns: u64,
+    /// Longest work of a cycle (ns).
+    pub max_work_ns: u64,
+    /// Sum of the work of the measured cycles (ns), for the mean.
+    pub total_work_ns: u64,
+    /// Cycles whose work alone took longer than the period.
+    pub work_over_period: u64,
+}
+
+impl LoopStats {
+    /// The work figures as the wire's [`ipc_types::CycleStats`] (seconds), for `period`.
+    pub fn cycle_stats(&self, period: f64) -> ipc_types::CycleStats {
+        ipc_types::CycleStats {
+            period,
+            min: self.min_work_ns as f64 * 1e-9,
+            mean: self.total_work_ns as f64 * 1e-9 / self.worked.max(1) as f64,
+            max: self.max_work_ns as f64 * 1e-9,
+            cycles: self.cycles,
+            overruns: self.work_over_period,
+        }
+    }
 }
 
 /// A loop released at `start + k * period` on its clock.
@@ -48,6 +73,7 @@ pub struct FixedRateLoop<C: Clock> {
     clock: C,
     period_ns: u64,
     next_ns: Option<u64>,
+    woke_ns: Option<u64>,
     stats: LoopStats,
 }
 
@@ -59,6 +85,7 @@ impl<C: Clock> FixedRateLoop<C> {
             clock,
             period_ns: period.as_nanos().max(1) as u64,
             next_ns: None,
+            woke_ns: None,
             stats: LoopStats::default(),
         }
     }
@@ -77,6 +104,21 @@ impl<C: Clock> FixedRateLoop<C> {
     /// and sleeps until the next deadline. Allocation-free.
     pub fn wait(&mut self) -> Wake {
         let now = self.clock.now_ns();
+        if let Some(woke) = self.woke_ns {
+            let work = now.saturating_sub(woke);
+            let st = &mut self.stats;
+            st.min_work_ns = if st.worked == 0 {
+                work
+            } else {
+                st.min_work_ns.min(work)
+            };
+            st.max_work_ns = st.max_work_ns.max(work);
+            st.total_work_ns += work;
+            st.worked += 1;
+            if work > self.period_ns {
+                st.work_over_period += 1;
+            }
+        }
         let mut next = self.next_ns.unwrap_or(now + self.period_ns);
         let mut missed = 0;
         if now > next {
@@ -89,6 +131,7 @@ impl<C: Clock> FixedRateLoop<C> {
         }
         self.clock.sleep_until(next);
         let woke = self.clock.now_ns();
+        self.woke_ns = Some(woke);
         let wake = Wake {
             cycle: self.stats.cycles,
             deadline_ns: next,
@@ -128,5 +171,27 @@ mod tests {
         }
         // deadlines stay on the original grid
         assert!(starts.iter().all(|t| t % 1_000_000 == 0));
+    }
+
+    #[test]
+    fn the_work_of_each_cycle_is_measured_from_its_wake_up_to_the_next_wait() {
+        let clock = VirtualClock::new(0);
+        let mut l = FixedRateLoop::new(clock.clone(), Duration::from_millis(1));
+        let work = [100_000u64, 300_000, 50_000, 1_200_000, 200_000];
+        for w in work {
+            l.wait();
+            clock.advance(w);
+        }
+        l.wait();
+        let s = l.stats();
+        assert_eq!(s.worked, 5);
+        assert_eq!(s.min_work_ns, 50_000);
+        assert_eq!(s.max_work_ns, 1_200_000);
+        assert_eq!(s.total_work_ns, work.iter().sum::<u64>());
+        assert_eq!(s.work_over_period, 1);
+        let c = s.cycle_stats(0.001);
+        assert!((c.mean - 370e-6).abs() < 1e-12);
+        assert!((c.max - 1.2e-3).abs() < 1e-12);
+        assert_eq!(c.overruns, 1);
     }
 }

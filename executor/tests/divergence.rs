@@ -377,6 +377,45 @@ fn a_silent_joint_state_stops_at_once_and_faults() {
     check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
 }
 
+/// A first plan asked for before any joint state came: no request leaves with an empty robot
+/// state (the planner would refuse it); the request waits for the first joint state, and
+/// with none within the joint-state timeout the executor faults. With the joint state, the
+/// request carries it.
+#[test]
+fn no_plan_request_leaves_before_the_first_joint_state() {
+    let cfg = config();
+    let k = u64::from(cfg.monitor.joint_state_timeout_cycles);
+    let (_, folded) = chair_limits();
+    for silent in [true, false] {
+        let mut run = harness(fold_plan(), cfg.clone());
+        run.h.plan_ready = false;
+        if silent {
+            run.h.plant.faults.silent_joints_from = Some(0);
+        }
+        run.h.exec.request_plan(folded);
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        let mut request = None;
+        run_until(&mut run, 2 * k + 5, &mut cmds, &mut recs, |h| {
+            if h.out.request_ready {
+                request = Some(h.out.request);
+            }
+            request.is_some() || h.exec.state() == State::Fault
+        });
+        if silent {
+            assert!(request.is_none(), "a request left without a joint state");
+            let last = *transitions(&recs).last().unwrap();
+            assert_eq!(
+                (last.to, last.reason),
+                (State::Fault, Reason::StaleJointState)
+            );
+            assert!(last.cycle <= k + 1, "faulted at cycle {}", last.cycle);
+        } else {
+            let r = request.expect("the request leaves with the joint state");
+            assert_eq!(r.robot.len(), run.h.plant.joints().len());
+        }
+    }
+}
+
 #[test]
 fn a_stale_chair_estimate_starts_no_chair_step() {
     let cfg = config();

@@ -20,6 +20,7 @@
 
 pub mod binaries;
 pub mod children;
+pub mod demo;
 pub mod monitor;
 
 use std::collections::BTreeMap;
@@ -37,6 +38,10 @@ use serde_json::Value;
 use crate::plan::Scenario;
 use children::{ChildProcess, Finished};
 use monitor::{Monitor, SeenDivergence};
+
+/// SCHED_FIFO priority of the simulated robot: below the executor's 80, so that the
+/// controller's deadline comes first when both are due.
+const SIM_PRIORITY: i32 = 70;
 
 /// How long a process gets to shut down after SIGINT before it is killed.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
@@ -75,6 +80,12 @@ pub struct RunArgs {
     /// Scene file, given to every process.
     #[arg(long, default_value = "assets/scene.toml")]
     pub scene: PathBuf,
+    /// Run the simulated robot and the executor with ordinary scheduling. By default both get
+    /// SCHED_FIFO where the system permits it, as on a robot: the executor's loop at 80 (its
+    /// `--rt`), the simulator (the robot's stand-in, whose joint states the executor needs every
+    /// period) at 70; where it is not permitted, the run goes on and the report says so.
+    #[arg(long)]
+    pub no_rt: bool,
 }
 
 /// A scheduled `--kill`.
@@ -201,6 +212,9 @@ pub struct RunReport {
     pub rejected_messages: BTreeMap<String, u64>,
     /// Process ids.
     pub pids: BTreeMap<String, u32>,
+    /// Real-time scheduling per process: what was applied, or why it was skipped (empty with
+    /// `--no-rt`).
+    pub realtime: BTreeMap<String, String>,
     /// Each process: exit code or signal, and its report line.
     pub processes: Vec<ProcessJson>,
 }
@@ -336,9 +350,13 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
         None => scenario_name(args.scenario).to_string(),
     };
     exec_args.extend(["--goal".to_string(), goal]);
+    if !args.no_rt {
+        exec_args.push("--rt".to_string());
+    }
     let arg_lists = [sim_args, common.to_vec(), common.to_vec(), exec_args];
 
     let mut procs: Vec<ChildProcess> = Vec::new();
+    let mut realtime: BTreeMap<String, String> = BTreeMap::new();
     for ((name, path), a) in binaries::PROCESS_BINARIES
         .iter()
         .zip(&paths)
@@ -346,6 +364,13 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
     {
         let child = children::spawn(name, path, a)
             .with_context(|| format!("starting {}", path.display()))?;
+        if *name == "sim" && !args.no_rt {
+            let said = match children::set_fifo(child.pid(), SIM_PRIORITY) {
+                Ok(()) => format!("SCHED_FIFO {SIM_PRIORITY}"),
+                Err(e) => format!("SCHED_FIFO {SIM_PRIORITY} skipped: {e}"),
+            };
+            realtime.insert("sim".to_string(), said);
+        }
         procs.push(child);
     }
     let pids: BTreeMap<String, u32> = procs.iter().map(|p| (p.name.clone(), p.pid())).collect();
@@ -445,6 +470,7 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
         &monitor,
         &finished,
         pids,
+        realtime,
         &killed,
         end_s,
     ))))
@@ -513,6 +539,7 @@ fn build_report(
     m: &Monitor,
     finished: &[Finished],
     pids: BTreeMap<String, u32>,
+    mut realtime: BTreeMap<String, String>,
     killed: &[String],
     end_s: f64,
 ) -> RunReport {
@@ -656,6 +683,33 @@ fn build_report(
         rejected_tags: count(estimator, "tags_rejected"),
         rejected_messages,
         pids,
+        realtime: {
+            if let Some(e) = executor {
+                let list = |k: &str| {
+                    e.get(k)
+                        .and_then(|v| v.as_array())
+                        .map(|a| {
+                            a.iter()
+                                .filter_map(|x| x.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        })
+                        .unwrap_or_default()
+                };
+                let (applied, warned) = (list("rt_applied"), list("rt_warnings"));
+                if !applied.is_empty() || !warned.is_empty() {
+                    realtime.insert(
+                        "executor".to_string(),
+                        [applied, warned]
+                            .into_iter()
+                            .filter(|x| !x.is_empty())
+                            .collect::<Vec<_>>()
+                            .join("; "),
+                    );
+                }
+            }
+            realtime
+        },
         processes,
     }
 }

@@ -168,6 +168,21 @@ impl Drop for ChildProcess {
     }
 }
 
+/// Puts process `pid` (its main thread, and the threads it creates from then on) under
+/// SCHED_FIFO at `priority`. Fails (with the system's reason) where that is not permitted.
+pub fn set_fifo(pid: u32, priority: i32) -> Result<(), String> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    let pid = libc::pid_t::try_from(pid).map_err(|_| format!("pid {pid} out of range"))?;
+    // SAFETY: a valid sched_param for a process id this launcher started.
+    if unsafe { libc::sched_setscheduler(pid, libc::SCHED_FIFO, &param) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error().to_string())
+    }
+}
+
 /// Starts `path` with `args`: standard input closed, standard output and error collected, and
 /// SIGTERM delivered to it should the launcher die first.
 pub fn spawn(name: &str, path: &Path, args: &[String]) -> std::io::Result<ChildProcess> {
