@@ -19,7 +19,8 @@
 //! * [`closure`]: closed-chain closure error; [`plant`]: an in-process plant and a harness for
 //!   deterministic tests.
 //!
-//! No heap allocation happens in a cycle after [`Executor::new`]. The methods are stated in
+//! No heap allocation happens in a cycle after [`Executor::new`]; in the `executor` process,
+//! what iceoryx2 allocates while publishing comes from the loop thread's pool ([`rt_alloc`]). The methods are stated in
 //! `docs/EXECUTOR.md`; the process shell (IPC, [`node`]) is a thin layer on top.
 
 #![warn(missing_docs)]
@@ -35,6 +36,7 @@ pub mod path;
 pub mod plant;
 pub mod profile;
 pub mod rt;
+pub mod rt_alloc;
 pub mod telemetry;
 pub mod timing;
 

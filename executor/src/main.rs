@@ -23,6 +23,11 @@ use executor::rt::RtConfig;
 use executor::ExecutorConfig;
 use model::scene::Scene;
 
+/// The loop thread's small allocations (iceoryx2's, in its publish path) come from a fixed
+/// pool: see `executor::rt_alloc`.
+#[global_allocator]
+static GLOBAL: executor::rt_alloc::RtPool = executor::rt_alloc::RtPool;
+
 /// The fixed-rate executor over iceoryx2.
 #[derive(Parser, Debug)]
 #[command(name = "executor", version, about)]

@@ -115,6 +115,10 @@ pub struct NodeReport {
     pub mean_work_us: f64,
     /// Longest work of a cycle (us).
     pub max_work_us: f64,
+    /// Small requests of the loop thread served by the block pool ([`crate::rt_alloc`]).
+    pub pool_served: u64,
+    /// Requests of the loop thread the pool could not take (served by the system allocator).
+    pub pool_fallbacks: u64,
     /// Plan requests sent.
     pub plans_requested: u64,
     /// Plans received (any status).
@@ -470,6 +474,8 @@ pub fn run(
         mean_lateness_us: 0.0,
         mean_work_us: 0.0,
         max_work_us: 0.0,
+        pool_served: 0,
+        pool_fallbacks: 0,
         plans_requested: 0,
         plans_received: 0,
         planner_timeouts: 0,
@@ -527,6 +533,10 @@ pub fn run(
 
     // a killed planner's ports stay until someone removes them: do it beside the loop
     let _sweeper = DeadNodeSweeper::spawn(config.sweep_period).map_err(NodeError::Sweeper)?;
+    // iceoryx2's per-sample allocations come from the pool (when `rt_alloc::RtPool` is the
+    // global allocator, as in the `executor` binary)
+    crate::rt_alloc::init();
+    crate::rt_alloc::enter_loop_thread();
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
     let mut started_plan = false;
     let mut lateness_sum = 0u64;
@@ -569,6 +579,7 @@ pub fn run(
             _ => {}
         }
     };
+    crate::rt_alloc::leave_loop_thread();
     drain.stop();
     let stats = lp.stats();
     report.outcome = outcome;
@@ -580,6 +591,9 @@ pub fn run(
     report.mean_lateness_us = lateness_sum as f64 / stats.cycles.max(1) as f64 / 1e3;
     report.mean_work_us = stats.total_work_ns as f64 / stats.worked.max(1) as f64 / 1e3;
     report.max_work_us = stats.max_work_ns as f64 / 1e3;
+    let pool = crate::rt_alloc::pool_stats();
+    report.pool_served = pool.served;
+    report.pool_fallbacks = pool.fallbacks;
     report.plans_requested = ports.plans_requested;
     report.plans_received = ports.plans_received;
     report.planner_timeouts = ports.planner_timeouts;
