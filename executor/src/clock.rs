@@ -27,10 +27,8 @@ fn timespec(ns: u64) -> libc::timespec {
 
 impl Clock for MonotonicClock {
     fn now_ns(&self) -> u64 {
-        let mut ts = timespec(0);
-        // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-        unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-        ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+        // the clock every process's recordings are stamped with (one time axis for all)
+        ipc_types::monotonic_ns()
     }
 
     fn sleep_until(&mut self, deadline_ns: u64) {

@@ -13,7 +13,8 @@
 //!   overruns counted, never a burst; [`rt`]: optional real-time set-up.
 //! * [`machine`]: the cycle and the state machine; [`config`]: every limit and threshold;
 //!   [`limits`]: URDF limits through `model` plus the configured dynamics.
-//! * [`telemetry`]: a lock-free queue out of the loop and the thread that drains it.
+//! * [`telemetry`]: a lock-free queue out of the loop and the thread that drains it;
+//!   [`record`]: the drain's recording of a run (`executor --record`) for the run plots.
 //! * [`node`]: the `executor` process over iceoryx2 (the loop polls its subscribers, never
 //!   waits on IPC; a silent planner is answered `TimedOut` for it).
 //! * [`closure`]: closed-chain closure error; [`plant`]: an in-process plant and a harness for
@@ -34,6 +35,7 @@ pub mod node;
 pub mod path;
 pub mod plant;
 pub mod profile;
+pub mod record;
 pub mod rt;
 pub mod telemetry;
 pub mod timing;

@@ -4,7 +4,12 @@
 //! ```text
 //! executor --instance lab2 --goal fold|unfold|RAD [--scene assets/scene.toml] [--period 0.001]
 //!          [--rt] [--plan-timeout 10] [--startup-timeout 60] [--status-hz 50] [--duration S]
+//!          [--record FILE]
 //! ```
+//!
+//! `--record FILE` writes state changes, step ends, every 10th cycle record and, at the end,
+//! the histogram of wake-up lateness as JSON lines stamped with `CLOCK_MONOTONIC`
+//! ([`executor::record`]; `msp run --render` plots it). The loop does no I/O for it.
 //!
 //! It cleans up what dead nodes left behind, waits for the robot's joint state, a fresh chair
 //! estimate and the planner, asks for a plan to the goal and runs it, replanning on divergence.
@@ -18,7 +23,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Parser;
-use executor::node::{run, Models, NodeConfig, NodeError, Outcome};
+use executor::node::{run_recording, Models, NodeConfig, NodeError, Outcome};
 use executor::rt::RtConfig;
 use executor::ExecutorConfig;
 use model::scene::Scene;
@@ -57,6 +62,11 @@ struct Args {
     /// Stop after this many seconds.
     #[arg(long, allow_hyphen_values = true)]
     duration: Option<f64>,
+    /// Record the run to FILE as JSON lines (state changes, step ends, every 10th cycle, the
+    /// lateness histogram; time on CLOCK_MONOTONIC; format in docs/ARCHITECTURE.md, "Run
+    /// recordings"). Written by the telemetry thread, never by the control loop.
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
 }
 
 fn seconds(flag: &str, v: f64, max: f64) -> Result<Duration, (u8, String)> {
@@ -132,7 +142,7 @@ fn main_inner(args: &Args) -> Result<Outcome, (u8, String)> {
         timer_slack_ns: Some(1),
         cpu_latency_us: None,
     });
-    match run(&models, cfg, &config, rt.as_ref()) {
+    match run_recording(&models, cfg, &config, rt.as_ref(), args.record.as_deref()) {
         Ok(report) => {
             let mut line = serde_json::to_value(&report).map_err(|e| (1, e.to_string()))?;
             line["process"] = "executor".into();
@@ -140,6 +150,7 @@ fn main_inner(args: &Args) -> Result<Outcome, (u8, String)> {
             Ok(report.outcome)
         }
         Err(NodeError::Names(e)) => Err((2, format!("--instance: {e}"))),
+        Err(NodeError::Record(e)) => Err((2, e)),
         Err(e) => Err((1, e.to_string())),
     }
 }

@@ -19,6 +19,7 @@
 //! start-up (the plan into a boxed message, swapped with the executor's), samples are loaned
 //! from shared memory, and nothing is logged inside it (counts are kept and reported).
 
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -38,6 +39,7 @@ use crate::clock::MonotonicClock;
 use crate::closure::ClosureModel;
 use crate::config::{ConfigError, ExecutorConfig};
 use crate::machine::{Executor, Inputs, Outputs, State};
+use crate::record::{CycleGrid, ExecutorRecorder, LatenessHistogram};
 use crate::telemetry::{self, Drain, Record};
 use crate::timing::FixedRateLoop;
 
@@ -122,6 +124,9 @@ pub struct NodeReport {
     pub rt_applied: Vec<String>,
     /// Real-time set-up warnings.
     pub rt_warnings: Vec<String>,
+    /// Why the recording (`--record`) is incomplete, if it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub record_error: Option<String>,
 }
 
 /// Why the executor process stopped with an error.
@@ -139,6 +144,9 @@ pub enum NodeError {
     /// The telemetry thread could not start.
     #[error("telemetry thread: {0}")]
     Telemetry(std::io::Error),
+    /// The recording file could not be created (the message names it).
+    #[error("{0}")]
+    Record(String),
 }
 
 /// The models the executor runs with.
@@ -376,7 +384,29 @@ pub fn run(
     config: &NodeConfig,
     rt: Option<&crate::rt::RtConfig>,
 ) -> Result<NodeReport, NodeError> {
+    run_recording(models, cfg, config, rt, None)
+}
+
+/// [`run`], recording the run to `record` (`executor --record`, see [`crate::record`]): the
+/// drain thread writes the telemetry, the loop only fills the lateness histogram and notes
+/// its deadline grid.
+pub fn run_recording(
+    models: &Models,
+    cfg: ExecutorConfig,
+    config: &NodeConfig,
+    rt: Option<&crate::rt::RtConfig>,
+    record: Option<&Path>,
+) -> Result<NodeReport, NodeError> {
     let names = ServiceNames::new(&config.instance)?;
+    // a recording that cannot be created is refused before any service is opened
+    let mut grid = CycleGrid::new(cfg.period);
+    let recorder = match record {
+        None => None,
+        Some(path) => Some(Arc::new(Mutex::new(
+            ExecutorRecorder::create(path, cfg.period, &grid)
+                .map_err(|e| NodeError::Record(format!("--record {}: {e}", path.display())))?,
+        ))),
+    };
     let (node, cleaned) = process_node::<ipc::Service>("executor")?;
     if cleaned.cleaned > 0 {
         tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
@@ -400,6 +430,7 @@ pub fn run(
         transitions: Vec::new(),
         rt_applied: Vec::new(),
         rt_warnings: Vec::new(),
+        record_error: None,
     };
     let started = Instant::now();
     let Some(first) = ports.first_joint_state(config.startup_timeout, period)? else {
@@ -417,7 +448,13 @@ pub fn run(
     )?;
     let transitions = Arc::new(Mutex::new(Vec::new()));
     let sink = transitions.clone();
+    let record_sink = recorder.clone();
     let drain = Drain::spawn(queue, Duration::from_millis(20), move |r| {
+        if let Some(rec) = &record_sink {
+            if let Ok(mut rec) = rec.lock() {
+                rec.record(&r);
+            }
+        }
         if let Record::Transition(t) = r {
             tracing::info!(
                 "cycle {}: {:?} -> {:?} ({:?})",
@@ -449,6 +486,7 @@ pub fn run(
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
     let mut started_plan = false;
     let mut lateness_sum = 0u64;
+    let mut lateness = LatenessHistogram::default();
     let outcome = loop {
         if node.wait(Duration::ZERO).is_err() {
             break Outcome::Signal;
@@ -475,6 +513,10 @@ pub fn run(
         }
         let wake = lp.wait();
         lateness_sum += wake.lateness_ns();
+        lateness.record(wake.lateness_ns());
+        if recorder.is_some() {
+            grid.on_wake(&wake);
+        }
         ports.cycle(
             &mut exec,
             wake.cycle,
@@ -488,6 +530,16 @@ pub fn run(
         }
     };
     drain.stop();
+    if let Some(rec) = &recorder {
+        let finished = rec
+            .lock()
+            .map_err(|_| "the recorder's lock was poisoned".to_string())
+            .and_then(|mut r| r.finish(&lateness));
+        if let Err(e) = finished {
+            tracing::error!("recording: {e}");
+            report.record_error = Some(e);
+        }
+    }
     let stats = lp.stats();
     report.outcome = outcome;
     report.state = format!("{:?}", exec.state());

@@ -126,6 +126,15 @@ fn bad_flags_exit_2_naming_the_flag() {
             vec!["--goal", "fold", "--scene", "/nonexistent.toml"],
             "--scene",
         ),
+        (
+            vec![
+                "--goal",
+                "fold",
+                "--record",
+                "/nonexistent/dir/executor.jsonl",
+            ],
+            "--record /nonexistent/dir/executor.jsonl",
+        ),
     ] {
         let out = Command::new(BIN)
             .args(["--instance", &format!("execbad_{}", std::process::id())])

@@ -73,6 +73,7 @@
 
 pub mod capacity;
 mod check;
+pub mod clock;
 mod codes;
 pub mod error;
 pub mod layout;
@@ -84,6 +85,7 @@ mod sensing;
 mod status;
 pub mod transport;
 
+pub use clock::{monotonic_ns, monotonic_s};
 pub use error::{Field, MessageError};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use message::{Header, Message, SCHEMA_VERSION};

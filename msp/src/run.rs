@@ -14,6 +14,10 @@
 //! [`binaries`] finds (and with Cargo, builds) the process binaries, [`children`] owns the
 //! processes (none is ever left behind), [`monitor`] follows the status stream.
 //!
+//! With `--render DIR` the simulator and the executor record the run (`--record`), the
+//! launcher records the estimates it receives ([`record`]), and after the run
+//! [`crate::render::run_plots`] draws `joints.png`, `chair.png` and `lateness.png` in DIR.
+//!
 //! Exit codes: 0 the goal was reached, 1 a well-formed run that failed (fault, timeout,
 //! interrupted), 2 bad input (a flag, the scene, a missing binary, a process refusing its
 //! flags).
@@ -21,6 +25,7 @@
 pub mod binaries;
 pub mod children;
 pub mod monitor;
+pub mod record;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -75,6 +80,13 @@ pub struct RunArgs {
     /// Scene file, given to every process.
     #[arg(long, default_value = "assets/scene.toml")]
     pub scene: PathBuf,
+    /// Record the run into DIR (created if missing) and plot it there: joints.png (each
+    /// arm's joint positions and velocities with their URDF limits), chair.png (the chair
+    /// angle planned, estimated and simulated, divergences and replans marked), lateness.png
+    /// (the executor's cycle lateness). The recordings stay beside them (sim.jsonl,
+    /// executor.jsonl, launcher.jsonl).
+    #[arg(long, value_name = "DIR")]
+    pub render: Option<PathBuf>,
 }
 
 /// A scheduled `--kill`.
@@ -203,6 +215,21 @@ pub struct RunReport {
     pub pids: BTreeMap<String, u32>,
     /// Each process: exit code or signal, and its report line.
     pub processes: Vec<ProcessJson>,
+    /// The plots of `--render DIR`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub render: Option<RenderJson>,
+}
+
+/// The plots of `--render DIR` in the report.
+#[derive(Serialize, Debug, Clone)]
+pub struct RenderJson {
+    /// DIR as given.
+    pub dir: String,
+    /// The pictures drawn (paths under DIR).
+    pub files: Vec<String>,
+    /// Why the recording or the plots are incomplete, if they are.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub errors: Vec<String>,
 }
 
 /// One process in the report.
@@ -312,11 +339,34 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
     let instance = args.instance.clone().unwrap_or_else(default_instance);
     let names = ServiceNames::new(&instance).with_context(|| format!("--instance `{instance}`"))?;
     let (start_angle, goal_angle) = scenario_angles(args)?;
+    // a DIR that cannot be made or written is bad input, found before any process starts
+    let t0 = ipc_types::monotonic_s();
+    let launcher_record = match &args.render {
+        None => None,
+        Some(dir) => {
+            std::fs::create_dir_all(dir).with_context(|| {
+                format!("--render {}: cannot create the directory", dir.display())
+            })?;
+            let path = dir.join(record::LAUNCHER_FILE);
+            Some(
+                record::LauncherRecorder::create(&path, t0).with_context(|| {
+                    format!(
+                        "--render {}: cannot write {}",
+                        dir.display(),
+                        path.display()
+                    )
+                })?,
+            )
+        }
+    };
     let paths = binaries::locate(&binaries::PROCESS_BINARIES, binaries::Build::Bins)?;
 
     children::install_signal_flag();
     let start = Instant::now();
     let mut monitor = Monitor::new(&names, start)?;
+    if let Some(r) = launcher_record {
+        monitor.record_to(r);
+    }
 
     let scene = args.scene.display().to_string();
     let common = [
@@ -331,6 +381,11 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
         sim_args.extend(["--fault".to_string(), f.to_string()]);
     }
     let mut exec_args: Vec<String> = common.to_vec();
+    if let Some(dir) = &args.render {
+        let file = |name: &str| dir.join(name).display().to_string();
+        sim_args.extend(["--record".to_string(), file(record::SIM_FILE)]);
+        exec_args.extend(["--record".to_string(), file(record::EXECUTOR_FILE)]);
+    }
     let goal = match args.goal {
         Some(g) => format!("{g}"),
         None => scenario_name(args.scenario).to_string(),
@@ -437,7 +492,8 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
         return Ok(Launch::BadInput(ExitCode::from(2)));
     }
 
-    Ok(Launch::Report(Box::new(build_report(
+    let recorded = monitor.finish_recording();
+    let mut report = build_report(
         args,
         &instance,
         outcome,
@@ -447,7 +503,43 @@ pub fn launch(args: &RunArgs, progress_title: Option<&str>) -> anyhow::Result<La
         pids,
         &killed,
         end_s,
-    ))))
+    );
+    if let Some(dir) = &args.render {
+        report.render = Some(render(args, dir, recorded, &finished));
+    }
+    Ok(Launch::Report(Box::new(report)))
+}
+
+/// Draws the plots of a recorded run into `dir`; what could not be recorded or drawn goes
+/// into the report's `render.errors`, not into the run's outcome.
+fn render(
+    args: &RunArgs,
+    dir: &std::path::Path,
+    launcher: Option<Result<(), String>>,
+    finished: &[Finished],
+) -> RenderJson {
+    let mut errors: Vec<String> = launcher.and_then(Result::err).into_iter().collect();
+    for f in finished {
+        let e = f.report.as_ref().and_then(|r| r.get("record_error"));
+        if let Some(e) = e.and_then(Value::as_str) {
+            errors.push(format!("{}: {e}", f.name));
+        }
+    }
+    let drawn = model::scene::Scene::from_file(&args.scene)
+        .with_context(|| format!("--scene {}", args.scene.display()))
+        .and_then(|scene| crate::render::run_plots::render_run(dir, &scene));
+    let files = match drawn {
+        Ok(files) => files.iter().map(|f| f.display().to_string()).collect(),
+        Err(e) => {
+            errors.push(format!("plots: {}", crate::output::error_message(&e)));
+            Vec::new()
+        }
+    };
+    RenderJson {
+        dir: dir.display().to_string(),
+        files,
+        errors,
+    }
 }
 
 fn progress_bar(json: bool, title: &str) -> ProgressBar {
@@ -657,6 +749,7 @@ fn build_report(
         rejected_messages,
         pids,
         processes,
+        render: None,
     }
 }
 
@@ -755,6 +848,12 @@ pub fn print_human(r: &RunReport) {
     );
     let pids: Vec<String> = r.pids.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!("  processes: {}", pids.join(", "));
+    if let Some(p) = &r.render {
+        println!("  plots in {}: {}", p.dir, p.files.join(", "));
+        for e in &p.errors {
+            println!("  plots: {e}");
+        }
+    }
     for p in &r.processes {
         if p.exit_code != Some(0) || p.panicked.is_some() {
             println!(

@@ -325,3 +325,16 @@ fn nothing_is_drawn_without_a_plan_and_an_unwritable_picture_is_bad_input() {
         stderr(&o)
     );
 }
+
+/// `msp run --render DIR` where DIR cannot be created (a path under a regular file): bad
+/// input naming the flag and the directory, reported before any process starts (the error
+/// is the launcher's own, not a process refusing its flags).
+#[test]
+fn run_render_into_a_directory_that_cannot_be_made_is_bad_input() {
+    let file = write_temp("render_not_a_dir", "a file, not a directory");
+    let dir = file.join("plots");
+    let d = dir.display().to_string();
+    let err = bad_input(&["run", "--goal", "0.6", "--render", &d], &["--render", &d]);
+    assert!(err.contains("cannot create the directory"), "{err}");
+    assert!(!dir.exists());
+}

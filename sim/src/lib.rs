@@ -20,6 +20,7 @@
 pub mod camera;
 pub mod fault;
 pub mod node;
+pub mod record;
 mod world;
 
 pub use camera::CameraConfig;

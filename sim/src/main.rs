@@ -1,10 +1,15 @@
 //! The `sim` process: the simulated PR2, chair and camera behind iceoryx2 services, a thin
-//! shell over [`sim::node::run_on`].
+//! shell over [`sim::node::run_recording`].
 //!
 //! ```text
 //! sim --instance lab2 [--scene assets/scene.toml] [--config sim.toml] [--period 0.001]
 //!     [--duration S] [--seed N] [--angle RAD] [--fault slip@N|bump@S:DEG|block@S[:ARM]]...
+//!     [--record FILE]
 //! ```
+//!
+//! `--record FILE` writes the simulated truth (chair angle, joint positions, velocities and
+//! the commands they follow) as JSON lines every 10 ms, stamped with `CLOCK_MONOTONIC`
+//! ([`sim::record`]; `msp run --render` plots it).
 //!
 //! It cleans up what dead nodes left behind, runs until SIGINT/SIGTERM (or `--duration`
 //! seconds of simulated time), then prints one JSON line on stdout with its counters, the
@@ -17,7 +22,8 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use model::scene::Scene;
-use sim::node::{run_on, NodeConfig, NodeError, NodeReport};
+use sim::node::{run_recording, NodeConfig, NodeError, NodeReport};
+use sim::record::SimRecorder;
 use sim::{Fault, Sim, SimConfig, SimEvent, SimSetup};
 
 /// The simulated PR2, chair and camera behind iceoryx2 services.
@@ -51,6 +57,11 @@ struct Args {
     /// `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]` (an arm stops).
     #[arg(long = "fault", value_name = "FAULT")]
     faults: Vec<Fault>,
+    /// Record the simulated truth to FILE: JSON lines every 10 ms of simulated time (time on
+    /// CLOCK_MONOTONIC, chair angle, joint positions, velocities and commands; format in
+    /// docs/ARCHITECTURE.md, "Run recordings").
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
 }
 
 /// A failure and its exit code.
@@ -201,7 +212,14 @@ fn run(args: &Args) -> Result<(), Failure> {
         args.period,
         args.faults.len()
     );
-    let result = run_on(&mut sim, &node);
+    let mut recorder = match &args.record {
+        None => None,
+        Some(path) => Some(
+            SimRecorder::create(path, &sim, args.period)
+                .map_err(|e| bad_input(format!("--record {}: {e}", path.display())))?,
+        ),
+    };
+    let result = run_recording(&mut sim, &node, recorder.as_mut());
     match result {
         Ok(report) => {
             println!("{}", report_line(&report, &sim));

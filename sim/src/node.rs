@@ -17,6 +17,7 @@ use ipc_types::{
 };
 use thiserror::Error;
 
+use crate::record::SimRecorder;
 use crate::world::Sim;
 
 /// Settings of the `sim` process loop.
@@ -55,6 +56,14 @@ pub enum NodeError {
     /// Opening, publishing or receiving failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// Writing the recording failed.
+    #[error("--record {path}: {source}")]
+    Record {
+        /// The recording's path.
+        path: String,
+        /// What went wrong.
+        source: std::io::Error,
+    },
     /// The period is not a positive number of seconds up to one.
     #[error("period {0} s is outside (0, 1] s")]
     Period(f64),
@@ -92,6 +101,16 @@ pub fn run(mut sim: Sim, config: &NodeConfig) -> Result<NodeReport, NodeError> {
 /// [`run`] on a borrowed world, which the caller reads afterwards (the final chair angle and
 /// the events for the `sim` process's report).
 pub fn run_on(sim: &mut Sim, config: &NodeConfig) -> Result<NodeReport, NodeError> {
+    run_recording(sim, config, None)
+}
+
+/// [`run_on`], writing the world after each step to `record` (`sim --record`), which is
+/// flushed when the loop ends.
+pub fn run_recording(
+    sim: &mut Sim,
+    config: &NodeConfig,
+    mut record: Option<&mut SimRecorder>,
+) -> Result<NodeReport, NodeError> {
     if !(config.period > 0.0 && config.period <= 1.0) {
         return Err(NodeError::Period(config.period));
     }
@@ -138,6 +157,10 @@ pub fn run_on(sim: &mut Sim, config: &NodeConfig) -> Result<NodeReport, NodeErro
         if let Some(frame) = sim.camera_frame() {
             tags.send_copy(&frame)?;
         }
+        if let Some(r) = record.as_deref_mut() {
+            r.after_cycle(report.cycles, sim)
+                .map_err(|e| record_error(r, e))?;
+        }
         report.cycles += 1;
         if config.duration.is_some_and(|d| sim.time() >= d) {
             break;
@@ -152,5 +175,15 @@ pub fn run_on(sim: &mut Sim, config: &NodeConfig) -> Result<NodeReport, NodeErro
             std::thread::sleep(deadline - now);
         }
     }
+    if let Some(r) = record {
+        r.flush().map_err(|e| record_error(r, e))?;
+    }
     Ok(report)
+}
+
+fn record_error(r: &SimRecorder, source: std::io::Error) -> NodeError {
+    NodeError::Record {
+        path: r.path().display().to_string(),
+        source,
+    }
 }

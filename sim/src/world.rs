@@ -404,6 +404,11 @@ impl Sim {
         &self.q
     }
 
+    /// The robot's joint velocities (the model's variable order; rad/s or m/s).
+    pub fn joint_velocities(&self) -> &[f64] {
+        &self.qd
+    }
+
     /// Places the robot at `q` (e.g. a start state), at rest, with its commands at `q`.
     pub fn set_joints(&mut self, q: &[f64]) -> Result<(), SimError> {
         self.setup.robot.check_configuration(q)?;
@@ -411,6 +416,12 @@ impl Sim {
         self.target.copy_from_slice(q);
         self.qd.iter_mut().for_each(|v| *v = 0.0);
         Ok(())
+    }
+
+    /// The joint positions the robot follows (the model's variable order): the last joint
+    /// command clamped to the limits, or where it holds after a command timeout.
+    pub fn targets(&self) -> &[f64] {
+        &self.target
     }
 
     /// The chair's angle (rad).

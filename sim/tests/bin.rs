@@ -103,6 +103,10 @@ fn bad_flags_exit_2_naming_the_flag() {
         (vec!["--angle", "9"], "--angle"),
         (vec!["--scene", "/nonexistent/scene.toml"], "--scene"),
         (vec!["--seed", "x"], "--seed"),
+        (
+            vec!["--record", "/nonexistent/dir/sim.jsonl"],
+            "/nonexistent/dir/sim.jsonl",
+        ),
     ] {
         let out = Command::new(BIN)
             .args(["--instance", &instance("bad")])

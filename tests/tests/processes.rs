@@ -777,3 +777,85 @@ fn bench_ipc_reports_both_transports() {
     assert!(v["iceoryx2_p50_us"].as_f64() <= v["iceoryx2_p99_us"].as_f64());
     assert_eq!(v["round_trips"], 500);
 }
+
+/// Reads a PNG's size and RGB pixels with the `png` crate (not the launcher's code).
+fn decode_png(path: &std::path::Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("PNG pixel data");
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    let px = buf[..info.buffer_size()]
+        .chunks(3)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, px)
+}
+
+/// `msp run --render DIR` on a part fold: the simulator and the executor record the run, the
+/// launcher draws its three plots into DIR and lists them in the report; each decodes at the
+/// size `msp/src/render/run_plots.rs` documents, and the chair plot shows the estimated
+/// angle's colour (the estimates the launcher recorded).
+#[test]
+fn a_rendered_run_draws_its_three_plots() {
+    let _g = serial();
+    let dir = std::env::temp_dir().join(format!("msp_tests_render_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let dir_s = dir.display().to_string();
+    let (out, v) = msp_run(&instance("render"), &["--goal", "0.6", "--render", &dir_s]);
+    assert_success(&out, &v);
+    assert_eq!(v["render"]["dir"], dir_s.as_str(), "{}", show(&v));
+    assert!(v["render"]["errors"].is_null(), "{}", show(&v));
+    let files: Vec<&str> = v["render"]["files"]
+        .as_array()
+        .expect("render.files")
+        .iter()
+        .map(|f| f.as_str().expect("a path"))
+        .collect();
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| {
+            let p = std::path::Path::new(f);
+            assert_eq!(p.parent(), Some(dir.as_path()), "{f}");
+            p.file_name().unwrap().to_string_lossy().into_owned()
+        })
+        .collect();
+    assert_eq!(names, ["joints.png", "chair.png", "lateness.png"]);
+    // two arms of seven joints: 4 panels of 380 x 160 under a 40 px title
+    assert_eq!(decode_png(&dir.join("joints.png")).0, 4 * 380);
+    assert_eq!(decode_png(&dir.join("joints.png")).1, 40 + 7 * 160);
+    let (w, h, chair) = decode_png(&dir.join("chair.png"));
+    assert_eq!((w, h), (1200, 560));
+    let estimated = [240, 130, 0];
+    assert!(
+        chair.iter().filter(|p| **p == estimated).count() > 50,
+        "the estimated angle is drawn"
+    );
+    assert_eq!(
+        {
+            let (w, h, _) = decode_png(&dir.join("lateness.png"));
+            (w, h)
+        },
+        (900, 480)
+    );
+    // the recordings behind them: the simulator's at 100 Hz for the whole run
+    let sim_lines = std::fs::read_to_string(dir.join("sim.jsonl"))
+        .expect("sim.jsonl")
+        .lines()
+        .count();
+    let executed = v["executed_s"].as_f64().expect("executed_s");
+    assert!(
+        sim_lines as f64 >= 90.0 * executed,
+        "{sim_lines} samples for {executed} s"
+    );
+    let exec = std::fs::read_to_string(dir.join("executor.jsonl")).expect("executor.jsonl");
+    assert!(
+        exec.lines()
+            .last()
+            .is_some_and(|l| l.contains("\"lateness\"")),
+        "the histogram closes the executor's recording"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

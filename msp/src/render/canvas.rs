@@ -13,7 +13,7 @@ use anyhow::Context;
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, PixmapPaint, Stroke, Transform};
 
 /// The bundled font: DejaVu Sans, printable ASCII and a few symbols (see `font/LICENSE`).
-const FONT: &[u8] = include_bytes!("font/DejaVuSans-subset.ttf");
+pub(crate) const FONT: &[u8] = include_bytes!("font/DejaVuSans-subset.ttf");
 
 /// An opaque colour, 8 bits per channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -251,20 +251,26 @@ impl Canvas {
                 [c.red(), c.green(), c.blue()]
             })
             .collect();
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), self.width(), self.height());
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Best);
-        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-        let mut w = enc
-            .write_header()
-            .with_context(|| format!("writing {}", path.display()))?;
-        w.write_image_data(&rgb)
-            .and_then(|_| w.finish())
-            .with_context(|| format!("writing {}", path.display()))
+        write_png(path, self.width(), self.height(), &rgb)
     }
+}
+
+/// Writes 8-bit RGB pixels, row by row, as a PNG file (best compression: the pictures are
+/// committed).
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> anyhow::Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Best);
+    enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut w = enc
+        .write_header()
+        .with_context(|| format!("writing {}", path.display()))?;
+    w.write_image_data(rgb)
+        .and_then(|_| w.finish())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 fn push_polygon(pb: &mut PathBuilder, points: &[(f32, f32)]) {

@@ -5,12 +5,14 @@
 //! candidate at some chair angles, green when the planner's checks pass and red otherwise
 //! ([`grasp_map`]). Both draw the robot and the chair from their URDF collision shapes posed
 //! by `model`'s forward kinematics ([`world`]), as shaded polygons from a fixed three-quarter
-//! view ([`scene`]), onto a raster [`canvas`] (tiny-skia, with text from a bundled font). A
-//! plot of an executed run can reuse the canvas and the panel layout below.
+//! view ([`scene`]), onto a raster [`canvas`] (tiny-skia, with text from a bundled font).
+//! `msp run --render DIR` plots the executed run from its recordings ([`run_plots`], with
+//! `plotters` and the same bundled font).
 
 pub mod canvas;
 pub mod grasp_map;
 pub mod plan_strip;
+pub mod run_plots;
 pub mod scene;
 pub mod world;
 

@@ -11,6 +11,8 @@ use ipc_types::{
 };
 use serde::Serialize;
 
+use super::record::LauncherRecorder;
+
 /// A plan the executor started executing.
 #[derive(Debug, Clone, Serialize)]
 pub struct SeenPlan {
@@ -90,6 +92,8 @@ pub struct Monitor {
     pub statuses: u64,
     /// Messages the launcher itself dropped as invalid.
     pub rejected: u64,
+    /// Where the estimates received go (`msp run --render`).
+    recorder: Option<LauncherRecorder>,
 }
 
 impl Monitor {
@@ -123,7 +127,18 @@ impl Monitor {
             waiting_since_s: None,
             statuses: 0,
             rejected: 0,
+            recorder: None,
         })
+    }
+
+    /// Records every estimate received from now on to `recorder`.
+    pub fn record_to(&mut self, recorder: LauncherRecorder) {
+        self.recorder = Some(recorder);
+    }
+
+    /// Ends the recording, if there is one: `Some(Err)` names what could not be written.
+    pub fn finish_recording(&mut self) -> Option<Result<(), String>> {
+        self.recorder.as_mut().map(LauncherRecorder::finish)
     }
 
     fn now_s(&self) -> f64 {
@@ -134,7 +149,12 @@ impl Monitor {
     pub fn poll(&mut self) -> Result<(), TransportError> {
         loop {
             match self.estimate.receive() {
-                Ok(Some(s)) => self.last_estimate = Some(*s.payload()),
+                Ok(Some(s)) => {
+                    if let Some(r) = &mut self.recorder {
+                        r.estimate(s.payload());
+                    }
+                    self.last_estimate = Some(*s.payload());
+                }
                 Ok(None) => break,
                 Err(TransportError::InvalidIncoming { .. }) => self.rejected += 1,
                 Err(e) => return Err(e),
