@@ -40,6 +40,8 @@ pub const LATENESS_PNG: &str = "lateness.png";
 pub const PLANNED: RGBColor = RGBColor(30, 90, 200);
 /// The chair angle as estimated.
 pub const ESTIMATED: RGBColor = RGBColor(240, 130, 0);
+/// An estimate the estimator flagged stale (no measurement accepted recently).
+pub const STALE: RGBColor = RGBColor(150, 150, 150);
 /// The chair angle as simulated (the truth).
 pub const SIMULATED: RGBColor = RGBColor(20, 140, 60);
 /// A divergence (the executor stops).
@@ -92,6 +94,14 @@ struct SimSample {
     q_cmd: Vec<f64>,
 }
 
+/// A chair estimate the launcher received.
+#[derive(Debug, Clone, Copy)]
+struct Estimate {
+    t: f64,
+    angle: f64,
+    stale: bool,
+}
+
 /// A marked moment of the run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {
@@ -110,7 +120,7 @@ pub struct Recording {
     sim: Vec<SimSample>,
     /// (t, expected angle) of the executor's recorded cycles while it had a plan.
     planned: Vec<(f64, f64)>,
-    estimated: Vec<(f64, f64)>,
+    estimated: Vec<Estimate>,
     /// Divergences, replans and faults.
     pub events: Vec<Event>,
     /// (upper bin edges in µs, counts) of the lateness histogram; the period (µs).
@@ -197,8 +207,15 @@ impl Recording {
             );
         }
         for l in launcher {
-            if let LauncherLine::Estimate { t, angle, .. } = l {
-                r.estimated.push((t - t0, angle));
+            if let LauncherLine::Estimate {
+                t, angle, stale, ..
+            } = l
+            {
+                r.estimated.push(Estimate {
+                    t: t - t0,
+                    angle,
+                    stale,
+                });
             }
         }
         let mut replanning = false;
@@ -270,9 +287,14 @@ impl Recording {
     /// The end of the time axis: the last sample of any series (s).
     fn t_end(&self) -> f64 {
         let sim = self.sim.iter().map(|s| s.t);
-        let pts = self.planned.iter().chain(&self.estimated).map(|p| p.0);
+        let pts = self.planned.iter().map(|p| p.0);
+        let est = self.estimated.iter().map(|e| e.t);
         let ev = self.events.iter().map(|e| e.t);
-        sim.chain(pts).chain(ev).fold(0.0_f64, f64::max).max(1e-3)
+        sim.chain(pts)
+            .chain(est)
+            .chain(ev)
+            .fold(0.0_f64, f64::max)
+            .max(1e-3)
     }
 }
 
@@ -356,12 +378,27 @@ pub struct ArmJoints {
     pub joints: Vec<JointInfo>,
 }
 
-/// A line of a chart.
+/// A line of a chart: one or more runs of points (a run is drawn joined, runs apart), or
+/// dots.
 struct Series {
     name: Option<String>,
     color: RGBColor,
     width: u32,
-    points: Vec<(f64, f64)>,
+    runs: Vec<Vec<(f64, f64)>>,
+    dots: bool,
+}
+
+impl Series {
+    /// One joined line.
+    fn line(name: Option<&str>, color: RGBColor, width: u32, points: Vec<(f64, f64)>) -> Series {
+        Series {
+            name: name.map(str::to_string),
+            color,
+            width,
+            runs: vec![points],
+            dots: false,
+        }
+    }
 }
 
 /// A horizontal line across a chart (a limit).
@@ -392,7 +429,7 @@ fn y_range(c: &TimeChart<'_>) -> (f64, f64) {
     let ys = c
         .series
         .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .flat_map(|s| s.runs.iter().flatten().map(|p| p.1))
         .chain(c.levels.iter().map(|l| l.y))
         .filter(|y| y.is_finite());
     let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
@@ -465,14 +502,31 @@ fn draw_time_chart(
     }
     for s in &c.series {
         let style = s.color.stroke_width(s.width);
-        let drawn = chart
-            .draw_series(LineSeries::new(s.points.iter().copied(), style))
+        // a series without points gets no legend entry
+        for (k, run) in s.runs.iter().filter(|r| !r.is_empty()).enumerate() {
+            let drawn = if s.dots {
+                chart.draw_series(
+                    run.iter()
+                        .map(|&p| Circle::new(p, s.width, s.color.filled())),
+                )
+            } else {
+                chart.draw_series(LineSeries::new(run.iter().copied(), style))
+            }
             .map_err(plot_error)?;
-        if let Some(name) = &s.name {
-            let color = s.color;
-            drawn.label(name.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-            });
+            // one legend entry per series
+            if k == 0 {
+                if let Some(name) = &s.name {
+                    let color = s.color;
+                    let entry = drawn.label(name.clone());
+                    if s.dots {
+                        entry.legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+                    } else {
+                        entry.legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                        });
+                    }
+                }
+            }
         }
     }
     if c.legend {
@@ -513,30 +567,48 @@ fn draw_chair(rec: &Recording, path: &Path) -> anyhow::Result<()> {
         .iter()
         .map(|s| (s.t, s.chair_angle.to_degrees()))
         .collect();
+    // fresh estimates as lines, broken where the estimator flagged them stale (drawn as dots)
+    let mut fresh: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut stale = Vec::new();
+    let mut was_stale = true;
+    for e in &rec.estimated {
+        let p = (e.t, e.angle.to_degrees());
+        if e.stale {
+            stale.push(p);
+        } else if was_stale {
+            fresh.push(vec![p]);
+        } else if let Some(run) = fresh.last_mut() {
+            run.push(p);
+        }
+        was_stale = e.stale;
+    }
     let chart = TimeChart {
         title: "chair angle: planned, estimated, simulated".into(),
         title_px: 18,
         y_desc: "chair angle (deg)",
         t_end: rec.t_end(),
         series: vec![
-            Series {
-                name: Some("simulated (truth)".into()),
-                color: SIMULATED,
-                width: 4,
-                points: simulated,
-            },
+            Series::line(Some("simulated (truth)"), SIMULATED, 4, simulated),
             Series {
                 name: Some("estimated".into()),
                 color: ESTIMATED,
                 width: 2,
-                points: deg(&rec.estimated),
+                runs: fresh,
+                dots: false,
             },
             Series {
-                name: Some("planned (executor's expected)".into()),
-                color: PLANNED,
+                name: Some("estimated, flagged stale".into()),
+                color: STALE,
                 width: 2,
-                points: deg(&rec.planned),
+                runs: vec![stale],
+                dots: true,
             },
+            Series::line(
+                Some("planned (executor's expected)"),
+                PLANNED,
+                2,
+                deg(&rec.planned),
+            ),
         ],
         levels: Vec::new(),
         events: &rec.events,
@@ -620,18 +692,8 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                     y_desc: "position",
                     t_end,
                     series: vec![
-                        Series {
-                            name: None,
-                            color: COMMANDED,
-                            width: 3,
-                            points: q_cmd,
-                        },
-                        Series {
-                            name: None,
-                            color: MEASURED,
-                            width: 1,
-                            points: q,
-                        },
+                        Series::line(None, COMMANDED, 3, q_cmd),
+                        Series::line(None, MEASURED, 1, q),
                     ],
                     levels: pos_levels,
                     events: &[],
@@ -658,12 +720,7 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                     title_px: 13,
                     y_desc: "velocity",
                     t_end,
-                    series: vec![Series {
-                        name: None,
-                        color: MEASURED,
-                        width: 1,
-                        points: qd,
-                    }],
+                    series: vec![Series::line(None, MEASURED, 1, qd)],
                     levels: vel_levels,
                     events: &[],
                     legend: false,
@@ -823,11 +880,13 @@ mod tests {
                 t0 + t
             ));
             if k % 3 == 0 {
+                // stale between 1.2 and 1.4 s (no measurement accepted), held at 0.1 rad
+                let stale = (1.2..1.4).contains(&t);
                 launcher.push_str(&format!(
                     "{{\"kind\":\"estimate\",\"t\":{},\"angle\":{},\"angle_std\":0.01,\
-                     \"confidence\":0.9,\"stale\":false}}\n",
+                     \"confidence\":0.9,\"stale\":{stale}}}\n",
                     t0 + t,
-                    angle + 0.02
+                    if stale { 0.1 } else { angle + 0.02 }
                 ));
             }
             exec.push_str(&format!(
@@ -896,6 +955,7 @@ mod tests {
             67,
             "the cut-short last line is left out"
         );
+        assert_eq!(rec.estimated.iter().filter(|e| e.stale).count(), 7);
 
         let files = render_run(&dir, &scene).unwrap();
         let names: Vec<String> = files
@@ -908,6 +968,7 @@ mod tests {
         assert_eq!((w, h), CHAIR_SIZE);
         for (what, c) in [
             ("estimated", ESTIMATED),
+            ("estimated, stale", STALE),
             ("planned", PLANNED),
             ("simulated", SIMULATED),
             ("divergence", DIVERGENCE),
