@@ -327,33 +327,19 @@ pub fn render_run(dir: &Path, scene: &Scene) -> anyhow::Result<Vec<PathBuf>> {
                     let var = &robot.variables()[v];
                     JointInfo {
                         name: var.name.clone(),
-                        lower: var.limits.lower,
-                        upper: var.limits.upper,
-                        velocity: var.limits.velocity,
+                        limits: var.limits,
                     }
                 })
                 .collect(),
         })
         .collect();
-    let files = [
-        (dir.join(JOINTS_PNG), Plot::Joints),
-        (dir.join(CHAIR_PNG), Plot::Chair),
-        (dir.join(LATENESS_PNG), Plot::Lateness),
-    ];
-    for (path, plot) in &files {
-        match plot {
-            Plot::Joints => draw_joints(&rec, &arm_joints, path)?,
-            Plot::Chair => draw_chair(&rec, path)?,
-            Plot::Lateness => draw_lateness(&rec, path)?,
-        }
-    }
-    Ok(files.into_iter().map(|(p, _)| p).collect())
-}
-
-enum Plot {
-    Joints,
-    Chair,
-    Lateness,
+    let joints = dir.join(JOINTS_PNG);
+    draw_joints(&rec, &arm_joints, &joints)?;
+    let chair = dir.join(CHAIR_PNG);
+    draw_chair(&rec, &chair)?;
+    let lateness = dir.join(LATENESS_PNG);
+    draw_lateness(&rec, &lateness)?;
+    Ok(vec![joints, chair, lateness])
 }
 
 /// A joint as the plots need it: its name and URDF limits.
@@ -361,12 +347,9 @@ enum Plot {
 pub struct JointInfo {
     /// Joint (variable) name, as the simulator's header lists it.
     pub name: String,
-    /// Position limits (±inf for a continuous joint: not drawn).
-    pub lower: f64,
-    /// Upper position limit.
-    pub upper: f64,
-    /// Velocity limit (drawn at ±).
-    pub velocity: f64,
+    /// Its URDF limits: position (±inf for a continuous joint: not drawn) and velocity
+    /// (drawn at ±).
+    pub limits: model::JointLimits,
 }
 
 /// An arm and its joints, base to tip.
@@ -677,7 +660,7 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                     None => (Vec::new(), Vec::new(), Vec::new()),
                 };
                 let mut pos_levels = Vec::new();
-                for y in [joint.lower, joint.upper] {
+                for y in [joint.limits.lower, joint.limits.upper] {
                     if y.is_finite() {
                         pos_levels.push(Level {
                             y,
@@ -699,15 +682,16 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                     events: &[],
                     legend: false,
                 };
-                let vel_levels = if joint.velocity.is_finite() && joint.velocity > 0.0 {
+                let vel_levels = if joint.limits.velocity.is_finite() && joint.limits.velocity > 0.0
+                {
                     vec![
                         Level {
-                            y: joint.velocity,
+                            y: joint.limits.velocity,
                             color: LIMIT,
                             dashed: true,
                         },
                         Level {
-                            y: -joint.velocity,
+                            y: -joint.limits.velocity,
                             color: LIMIT,
                             dashed: true,
                         },
