@@ -70,6 +70,8 @@ pub const JOINT_PANEL: (u32, u32) = (380, 160);
 pub const JOINTS_TITLE_PX: u32 = 40;
 
 const FONT_FAMILY: &str = "sans-serif";
+// Text sizes are even: plotters' ab_glyph text places each glyph at `size / 2 + top` rounded
+// toward zero, which for an odd size puts round and flat glyphs on different baselines.
 
 /// Registers the bundled font with plotters (its text goes through `ab_glyph`; no system
 /// font is needed).
@@ -478,7 +480,7 @@ fn draw_time_chart(
                 .draw_series(std::iter::once(Text::new(
                     e.label.clone(),
                     (e.t + x1 * 0.004, y),
-                    (FONT_FAMILY, 13).into_font().color(&e.color),
+                    (FONT_FAMILY, 14).into_font().color(&e.color),
                 )))
                 .map_err(plot_error)?;
         }
@@ -518,7 +520,7 @@ fn draw_time_chart(
             .position(SeriesLabelPosition::LowerRight)
             .background_style(WHITE.mix(0.9))
             .border_style(RGBColor(120, 120, 120))
-            .label_font((FONT_FAMILY, 13))
+            .label_font((FONT_FAMILY, 14))
             .draw()
             .map_err(plot_error)?;
     }
@@ -641,7 +643,7 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                 "joints: measured (blue) and commanded (orange); URDF limits red, \
                  velocity limits dashed",
                 (12, 12),
-                (FONT_FAMILY, 17),
+                (FONT_FAMILY, 18),
             ))
             .map_err(plot_error)?;
         let cells = body.split_evenly((rows as usize, 2 * arms.len().max(1)));
@@ -671,7 +673,7 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                 }
                 let pos = TimeChart {
                     title: format!("{}: {} (rad)", arm.name, joint.name),
-                    title_px: 13,
+                    title_px: 12,
                     y_desc: "position",
                     t_end,
                     series: vec![
@@ -701,7 +703,7 @@ fn draw_joints(rec: &Recording, arms: &[ArmJoints], path: &Path) -> anyhow::Resu
                 };
                 let vel = TimeChart {
                     title: format!("{}: {} (rad/s)", arm.name, joint.name),
-                    title_px: 13,
+                    title_px: 12,
                     y_desc: "velocity",
                     t_end,
                     series: vec![Series::line(None, MEASURED, 1, qd)],
@@ -755,7 +757,7 @@ fn draw_lateness(rec: &Recording, path: &Path) -> anyhow::Result<()> {
             None => format!("executor wake-up lateness, {total} cycles"),
         };
         let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT_FAMILY, 17))
+            .caption(title, (FONT_FAMILY, 18))
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(60)
@@ -777,7 +779,7 @@ fn draw_lateness(rec: &Recording, path: &Path) -> anyhow::Result<()> {
             .x_desc("lateness (us)")
             .y_desc("cycles (log)")
             .label_style((FONT_FAMILY, 10))
-            .axis_desc_style((FONT_FAMILY, 13))
+            .axis_desc_style((FONT_FAMILY, 14))
             .draw()
             .map_err(plot_error)?;
         chart
