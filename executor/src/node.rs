@@ -22,6 +22,7 @@
 //! start-up (the plan into a boxed message, swapped with the executor's), samples are loaned
 //! from shared memory, and nothing is logged inside it (counts are kept and reported).
 
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -41,6 +42,7 @@ use crate::clock::MonotonicClock;
 use crate::closure::ClosureModel;
 use crate::config::{ConfigError, ExecutorConfig};
 use crate::machine::{Executor, Inputs, Outputs, State};
+use crate::record::{CycleGrid, ExecutorRecorder, LatenessHistogram};
 use crate::telemetry::{self, Drain, Record};
 use crate::timing::FixedRateLoop;
 
@@ -137,6 +139,9 @@ pub struct NodeReport {
     pub rt_applied: Vec<String>,
     /// Real-time set-up warnings.
     pub rt_warnings: Vec<String>,
+    /// Why the recording (`--record`) is incomplete, if it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub record_error: Option<String>,
 }
 
 /// Why the executor process stopped with an error.
@@ -157,6 +162,9 @@ pub enum NodeError {
     /// The dead-node sweeper thread could not start.
     #[error("dead-node sweeper thread: {0}")]
     Sweeper(std::io::Error),
+    /// The recording file could not be created (the message names it).
+    #[error("{0}")]
+    Record(String),
 }
 
 /// The models the executor runs with.
@@ -457,7 +465,29 @@ pub fn run(
     config: &NodeConfig,
     rt: Option<&crate::rt::RtConfig>,
 ) -> Result<NodeReport, NodeError> {
+    run_recording(models, cfg, config, rt, None)
+}
+
+/// [`run`], recording the run to `record` (`executor --record`, see [`crate::record`]): the
+/// drain thread writes the telemetry, the loop only fills the lateness histogram and notes
+/// its deadline grid.
+pub fn run_recording(
+    models: &Models,
+    cfg: ExecutorConfig,
+    config: &NodeConfig,
+    rt: Option<&crate::rt::RtConfig>,
+    record: Option<&Path>,
+) -> Result<NodeReport, NodeError> {
     let names = ServiceNames::new(&config.instance)?;
+    // a recording that cannot be created is refused before any service is opened
+    let mut grid = CycleGrid::new(cfg.period);
+    let recorder = match record {
+        None => None,
+        Some(path) => Some(Arc::new(Mutex::new(
+            ExecutorRecorder::create(path, cfg.period, &grid)
+                .map_err(|e| NodeError::Record(format!("--record {}: {e}", path.display())))?,
+        ))),
+    };
     let (node, cleaned) = process_node::<ipc::Service>("executor")?;
     if cleaned.cleaned > 0 {
         tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
@@ -485,6 +515,7 @@ pub fn run(
         transitions: Vec::new(),
         rt_applied: Vec::new(),
         rt_warnings: Vec::new(),
+        record_error: None,
     };
     let started = Instant::now();
     let Some(first) = ports.first_joint_state(config.startup_timeout, period)? else {
@@ -502,7 +533,13 @@ pub fn run(
     )?;
     let transitions = Arc::new(Mutex::new(Vec::new()));
     let sink = transitions.clone();
+    let record_sink = recorder.clone();
     let drain = Drain::spawn(queue, Duration::from_millis(20), move |r| {
+        if let Some(rec) = &record_sink {
+            if let Ok(mut rec) = rec.lock() {
+                rec.record(&r);
+            }
+        }
         if let Record::Transition(t) = r {
             tracing::info!(
                 "cycle {}: {:?} -> {:?} ({:?})",
@@ -540,6 +577,7 @@ pub fn run(
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
     let mut started_plan = false;
     let mut lateness_sum = 0u64;
+    let mut lateness = LatenessHistogram::default();
     let outcome = loop {
         if node.wait(Duration::ZERO).is_err() {
             break Outcome::Signal;
@@ -567,6 +605,10 @@ pub fn run(
         let wake = lp.wait();
         lateness_sum += wake.lateness_ns();
         ports.set_timing(lp.stats().cycle_stats(period.as_secs_f64()));
+        lateness.record(wake.lateness_ns());
+        if recorder.is_some() {
+            grid.on_wake(&wake);
+        }
         ports.cycle(
             &mut exec,
             wake.cycle,
@@ -581,6 +623,16 @@ pub fn run(
     };
     crate::rt_alloc::leave_loop_thread();
     drain.stop();
+    if let Some(rec) = &recorder {
+        let finished = rec
+            .lock()
+            .map_err(|_| "the recorder's lock was poisoned".to_string())
+            .and_then(|mut r| r.finish(&lateness));
+        if let Err(e) = finished {
+            tracing::error!("recording: {e}");
+            report.record_error = Some(e);
+        }
+    }
     let stats = lp.stats();
     report.outcome = outcome;
     report.state = format!("{:?}", exec.state());

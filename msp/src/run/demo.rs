@@ -27,6 +27,7 @@ pub fn closed_loop(scene: &Path, json: bool) -> anyhow::Result<Option<RunReport>
         timeout: 180.0,
         scene: scene.to_path_buf(),
         no_rt: false,
+        render: None,
     };
     Ok(match launch(&args, Some("demo"))? {
         Launch::Report(r) => Some(*r),
