@@ -75,20 +75,7 @@ fn main_inner(args: &Args) -> Result<(), (u8, String)> {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .init();
+    ipc_types::process::init_logging();
     let args = Args::parse();
-    match main_inner(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err((code, message)) => {
-            eprintln!("error: {message}");
-            ExitCode::from(code)
-        }
-    }
+    ipc_types::process::exit_with(main_inner(&args).map(|()| ExitCode::SUCCESS))
 }

@@ -80,6 +80,7 @@ pub mod layout;
 mod message;
 pub mod names;
 mod plan;
+pub mod process;
 mod robot;
 mod sensing;
 mod status;
