@@ -3,7 +3,6 @@
 //! that match the simulated chair, publishes a stale-flagged estimate on its timer when frames
 //! stop, rejects and counts an invalid frame, and stops on SIGTERM with its report line.
 
-use std::io::Read;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -29,7 +28,7 @@ fn newest(sub: &mut MessageSubscriber<ipc::Service, ChairEstimate>) -> Option<Ch
 #[test]
 fn estimates_the_simulated_chair_goes_stale_without_frames_and_reports() {
     let instance = format!("esttest_{}", std::process::id());
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["--instance", &instance, "--tick", "0.05"])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -109,19 +108,7 @@ fn estimates_the_simulated_chair_goes_stale_without_frames_and_reports() {
     let late = newest(&mut est).expect("the timer keeps publishing");
     assert!(late.is_stale() && late.age > 0.5, "{late:?}");
 
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let status = child.wait().unwrap();
-    let mut out = String::new();
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
+    let (status, out) = ipc_types::process::terminate_and_collect(child).unwrap();
     assert_eq!(status.code(), Some(0), "{out}");
     let r: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
     assert_eq!(r["process"], "estimator");

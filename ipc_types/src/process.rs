@@ -28,3 +28,24 @@ pub fn exit_with(result: Result<ExitCode, (u8, String)>) -> ExitCode {
         }
     }
 }
+
+/// Stops a child `msp` process as a supervisor does (SIGTERM, which every process binary
+/// answers with a clean shutdown), waits for it, and returns its exit status and standard
+/// output, whose last line is its JSON report. The child must have been started with its
+/// standard output piped.
+pub fn terminate_and_collect(
+    mut child: std::process::Child,
+) -> std::io::Result<(std::process::ExitStatus, String)> {
+    use std::io::Read;
+    let pid = i32::try_from(child.id())
+        .ok()
+        .and_then(rustix::process::Pid::from_raw)
+        .ok_or_else(|| std::io::Error::other(format!("pid {} out of range", child.id())))?;
+    rustix::process::kill_process(pid, rustix::process::Signal::TERM)?;
+    let mut out = String::new();
+    if let Some(mut stdout) = child.stdout.take() {
+        stdout.read_to_string(&mut out)?;
+    }
+    let status = child.wait()?;
+    Ok((status, out))
+}

@@ -3,7 +3,6 @@
 //! start, reported), and with `InvalidRequest` for a request it cannot plan; it stops on
 //! SIGTERM with its report line.
 
-use std::io::Read;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -65,7 +64,7 @@ fn wait_plan(sub: &mut MessageSubscriber<ipc::Service, Plan>, id: u64) -> Box<Pl
 #[test]
 fn answers_every_request_warm_after_the_first_and_reports() {
     let instance = format!("plantest_{}", std::process::id());
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["--instance", &instance])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -115,19 +114,7 @@ fn answers_every_request_warm_after_the_first_and_reports() {
     assert_eq!(p3.status(), Some(PlanStatus::InvalidRequest));
     assert!(p3.steps().is_empty());
 
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let status = child.wait().unwrap();
-    let mut out = String::new();
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
+    let (status, out) = ipc_types::process::terminate_and_collect(child).unwrap();
     assert_eq!(status.code(), Some(0), "{out}");
     let r: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
     assert_eq!(r["process"], "planner");

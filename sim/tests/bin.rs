@@ -2,7 +2,6 @@
 //! on SIGTERM with its report line, ends by itself after `--duration`, and refuses bad flags
 //! with exit code 2 and a message naming the flag.
 
-use std::io::Read;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -23,7 +22,7 @@ fn report(stdout: &str) -> serde_json::Value {
 #[test]
 fn publishes_joint_state_and_stops_on_sigterm_with_its_report() {
     let inst = instance("sigterm");
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["--instance", &inst, "--period", "0.002"])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -43,19 +42,7 @@ fn publishes_joint_state_and_stops_on_sigterm_with_its_report() {
     }
     let js = got.expect("the sim publishes joint state");
     assert_eq!(js.len(), 19, "every robot variable");
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let status = child.wait().unwrap();
-    let mut out = String::new();
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
+    let (status, out) = ipc_types::process::terminate_and_collect(child).unwrap();
     assert_eq!(status.code(), Some(0), "a clean stop: {out}");
     let r = report(&out);
     assert_eq!(r["process"], "sim");
