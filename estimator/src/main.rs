@@ -12,11 +12,11 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
 
 use clap::Parser;
 use estimator::node::{from_scene, run, NodeConfig, NodeError};
 use estimator::AngleFilter;
+use ipc_types::process::seconds;
 use model::scene::Scene;
 
 /// Chair estimates from tag detections, over iceoryx2.
@@ -38,19 +38,11 @@ struct Args {
     duration: Option<f64>,
 }
 
-fn seconds(flag: &str, v: f64) -> Result<Duration, (u8, String)> {
-    if v.is_finite() && v > 0.0 && v <= 86_400.0 {
-        Ok(Duration::from_secs_f64(v))
-    } else {
-        Err((2, format!("{flag} {v}: must be within (0, 86400] s")))
-    }
-}
-
 fn main_inner(args: &Args) -> Result<(), (u8, String)> {
-    let tick = seconds("--tick", args.tick)?;
+    let tick = seconds("--tick", args.tick, 86_400.0)?;
     let duration = args
         .duration
-        .map(|d| seconds("--duration", d))
+        .map(|d| seconds("--duration", d, 86_400.0))
         .transpose()?;
     let workspace = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let scene_path = model::scene::resolve_path(&args.scene, workspace);

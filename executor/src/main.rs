@@ -26,6 +26,7 @@ use clap::Parser;
 use executor::node::{run_recording, Models, NodeConfig, NodeError, Outcome};
 use executor::rt::RtConfig;
 use executor::ExecutorConfig;
+use ipc_types::process::seconds;
 use model::scene::Scene;
 
 /// The loop thread's small allocations (iceoryx2's, in its publish path) come from a fixed
@@ -73,14 +74,6 @@ struct Args {
     /// recordings"). Written by the telemetry thread, never by the control loop.
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
-}
-
-fn seconds(flag: &str, v: f64, max: f64) -> Result<Duration, (u8, String)> {
-    if v.is_finite() && v > 0.0 && v <= max {
-        Ok(Duration::from_secs_f64(v))
-    } else {
-        Err((2, format!("{flag} {v}: must be within (0, {max}] s")))
-    }
 }
 
 fn main_inner(args: &Args) -> Result<Outcome, (u8, String)> {

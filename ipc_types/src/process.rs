@@ -49,3 +49,13 @@ pub fn terminate_and_collect(
     let status = child.wait()?;
     Ok((status, out))
 }
+
+/// A duration flag checked as every process binary checks one: finite, positive, at most `max`
+/// seconds; otherwise the error (exit code 2) names the flag and the range.
+pub fn seconds(flag: &str, v: f64, max: f64) -> Result<std::time::Duration, (u8, String)> {
+    if v.is_finite() && v > 0.0 && v <= max {
+        Ok(std::time::Duration::from_secs_f64(v))
+    } else {
+        Err((2, format!("{flag} {v}: must be within (0, {max}] s")))
+    }
+}

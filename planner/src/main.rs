@@ -18,6 +18,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Parser;
+use ipc_types::process::seconds;
 use planner::chair::{ChairConfig, ChairSetup, SetupPaths};
 use planner::node::{run, NodeConfig, NodeError, NodeSettings, Planner};
 use planner::{SearchConfig, SearchKind};
@@ -47,19 +48,11 @@ struct Args {
     duration: Option<f64>,
 }
 
-fn seconds(flag: &str, v: f64) -> Result<Duration, (u8, String)> {
-    if v.is_finite() && v > 0.0 && v <= 86_400.0 {
-        Ok(Duration::from_secs_f64(v))
-    } else {
-        Err((2, format!("{flag} {v}: must be within (0, 86400] s")))
-    }
-}
-
 fn main_inner(args: &Args) -> Result<(), (u8, String)> {
-    let time_limit = seconds("--time-limit", args.time_limit)?;
+    let time_limit = seconds("--time-limit", args.time_limit, 86_400.0)?;
     let duration = args
         .duration
-        .map(|d| seconds("--duration", d))
+        .map(|d| seconds("--duration", d, 86_400.0))
         .transpose()?;
     if args.threads == 0 || args.threads > 64 {
         return Err((
