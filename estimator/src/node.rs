@@ -234,7 +234,6 @@ pub fn run(
 
     let mut proc = FrameProcessor::new(estimator, filter, config.camera_pose);
     let mut report = NodeReport::default();
-    let mut failure: Option<NodeError> = None;
     let started = Instant::now();
     // every sample waiting, estimated and answered in order (a frame from a publisher that
     // does not notify is picked up at the next tick); on a tick with nothing received and no
@@ -274,7 +273,7 @@ pub fn run(
         report.lost_messages = frames.lost();
         Ok(())
     };
-    let mut on_event = |id: WaitSetAttachmentId<ipc::Service>| -> Result<bool, NodeError> {
+    let on_event = |id: WaitSetAttachmentId<ipc::Service>| -> Result<bool, NodeError> {
         if id.has_event_from(&frame_guard) {
             drain_notifications(&listener)?;
             pump(&mut proc, &mut report, false)?;
@@ -286,20 +285,7 @@ pub fn run(
         }
         Ok(true)
     };
-    let result = waitset.wait_and_process(|id| match on_event(id) {
-        Ok(true) => CallbackProgression::Continue,
-        Ok(false) => CallbackProgression::Stop,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    match result {
-        Ok(r) => tracing::info!("estimator stops: {r:?}"),
-        Err(e) => return Err(NodeError::WaitSet(format!("{e:?}"))),
-    }
+    let r = ipc_types::process::wait_until_done(&waitset, on_event, NodeError::WaitSet)?;
+    tracing::info!("estimator stops: {r:?}");
     Ok(report)
 }

@@ -114,7 +114,7 @@ pub enum Reason {
     /// A gripper reached no result (holding, closed on nothing, open) within
     /// `gripper.timeout_s` of its command.
     GripperStuck,
-    /// The planner is gone ([`Executor::planner_lost`]): a plan under way is stopped, since no
+    /// The planner is gone ([`Executor::report_planner_lost`]): a plan under way is stopped, as no
     /// divergence could be recovered from, and the executor faults at rest.
     PlannerLost,
 }

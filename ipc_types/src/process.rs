@@ -59,3 +59,27 @@ pub fn seconds(flag: &str, v: f64, max: f64) -> Result<std::time::Duration, (u8,
         Err((2, format!("{flag} {v}: must be within (0, {max}] s")))
     }
 }
+
+/// Runs a process's `WaitSet` until `on_event` says stop (`Ok(false)`) or fails: the first
+/// error of the callback ends the wait and is returned as is; a failure of the wait itself is
+/// `wait_failed(message)`. Returns how the wait ended (a signal, or the callback's stop).
+pub fn wait_until_done<S: iceoryx2::service::Service, E>(
+    waitset: &iceoryx2::waitset::WaitSet<S>,
+    mut on_event: impl FnMut(iceoryx2::waitset::WaitSetAttachmentId<S>) -> Result<bool, E>,
+    wait_failed: impl FnOnce(String) -> E,
+) -> Result<iceoryx2::waitset::WaitSetRunResult, E> {
+    use iceoryx2::prelude::CallbackProgression;
+    let mut failure = None;
+    let result = waitset.wait_and_process(|id| match on_event(id) {
+        Ok(true) => CallbackProgression::Continue,
+        Ok(false) => CallbackProgression::Stop,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    result.map_err(|e| wait_failed(format!("{e:?}")))
+}

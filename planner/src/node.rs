@@ -520,7 +520,6 @@ pub fn run(planner: &mut Planner, config: &NodeConfig) -> Result<NodeReport, Nod
     tracing::info!("planner `{}` waiting for requests", config.instance);
 
     let mut report = NodeReport::default();
-    let mut failure = None;
     let started = Instant::now();
     let mut pump = |report: &mut NodeReport| -> Result<(), NodeError> {
         loop {
@@ -557,34 +556,20 @@ pub fn run(planner: &mut Planner, config: &NodeConfig) -> Result<NodeReport, Nod
         report.lost_messages = requests.lost();
         Ok(())
     };
-    let result = waitset.wait_and_process(|id| {
-        let step = if id.has_event_from(&request_guard) {
-            drain_notifications(&listener)
-                .map_err(NodeError::from)
-                .and_then(|_| pump(&mut report))
+    let on_event = |id: WaitSetAttachmentId<ipc::Service>| -> Result<bool, NodeError> {
+        if id.has_event_from(&request_guard) {
+            drain_notifications(&listener)?;
+            pump(&mut report)?;
         } else if id.has_event_from(&tick_guard) {
             if config.duration.is_some_and(|d| started.elapsed() >= d) {
-                return CallbackProgression::Stop;
+                return Ok(false);
             }
-            pump(&mut report)
-        } else {
-            Ok(())
-        };
-        match step {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
-            }
+            pump(&mut report)?;
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    match result {
-        Ok(r) => tracing::info!("planner stops: {r:?}"),
-        Err(e) => return Err(NodeError::WaitSet(format!("{e:?}"))),
-    }
+        Ok(true)
+    };
+    let r = ipc_types::process::wait_until_done(&waitset, on_event, NodeError::WaitSet)?;
+    tracing::info!("planner stops: {r:?}");
     Ok(report)
 }
 
