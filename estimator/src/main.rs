@@ -55,12 +55,7 @@ fn main_inner(args: &Args) -> Result<(), (u8, String)> {
         duration,
     };
     match run(&est, AngleFilter::default(), &config) {
-        Ok(report) => {
-            let mut line = serde_json::to_value(report).map_err(|e| (1, e.to_string()))?;
-            line["process"] = "estimator".into();
-            println!("{line}");
-            Ok(())
-        }
+        Ok(report) => ipc_types::process::print_report("estimator", &report),
         Err(NodeError::Names(e)) => Err((2, format!("--instance: {e}"))),
         Err(e) => Err((1, e.to_string())),
     }

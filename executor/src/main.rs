@@ -144,9 +144,7 @@ fn main_inner(args: &Args) -> Result<Outcome, (u8, String)> {
     });
     match run_recording(&models, cfg, &config, rt.as_ref(), args.record.as_deref()) {
         Ok(report) => {
-            let mut line = serde_json::to_value(&report).map_err(|e| (1, e.to_string()))?;
-            line["process"] = "executor".into();
-            println!("{line}");
+            ipc_types::process::print_report("executor", &report)?;
             Ok(report.outcome)
         }
         Err(NodeError::Names(e)) => Err((2, format!("--instance: {e}"))),

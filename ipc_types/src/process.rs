@@ -83,3 +83,16 @@ pub fn wait_until_done<S: iceoryx2::service::Service, E>(
     }
     result.map_err(|e| wait_failed(format!("{e:?}")))
 }
+
+/// Prints a process's report as the one JSON line on standard output that the launcher reads
+/// (`msp run`), with `"process": process` added. A report that is not a JSON object, or that
+/// cannot be serialised, is a failure (exit code 1).
+pub fn print_report(process: &str, report: &impl serde::Serialize) -> Result<(), (u8, String)> {
+    let mut line = serde_json::to_value(report).map_err(|e| (1, e.to_string()))?;
+    let Some(fields) = line.as_object_mut() else {
+        return Err((1, format!("the {process} report is not a JSON object")));
+    };
+    fields.insert("process".into(), process.into());
+    println!("{line}");
+    Ok(())
+}

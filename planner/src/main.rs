@@ -84,12 +84,7 @@ fn main_inner(args: &Args) -> Result<(), (u8, String)> {
         duration,
     };
     match run(&mut planner, &config) {
-        Ok(report) => {
-            let mut line = serde_json::to_value(report).map_err(|e| (1, e.to_string()))?;
-            line["process"] = "planner".into();
-            println!("{line}");
-            Ok(())
-        }
+        Ok(report) => ipc_types::process::print_report("planner", &report),
         Err(NodeError::Names(e)) => Err((2, format!("--instance: {e}"))),
         Err(e) => Err((1, e.to_string())),
     }

@@ -169,10 +169,9 @@ fn misses(sim: &Sim) -> serde_json::Value {
         .collect()
 }
 
-fn report_line(report: &NodeReport, sim: &Sim) -> String {
+fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
     let held: Vec<Option<usize>> = sim.held().collect();
     serde_json::json!({
-        "process": "sim",
         "cycles": report.cycles,
         "overruns": report.overruns,
         "rejected": report.rejected,
@@ -183,7 +182,6 @@ fn report_line(report: &NodeReport, sim: &Sim) -> String {
         "events": event_counts(sim.events()),
         "misses": misses(sim),
     })
-    .to_string()
 }
 
 fn run(args: &Args) -> Result<(), Failure> {
@@ -221,10 +219,8 @@ fn run(args: &Args) -> Result<(), Failure> {
     };
     let result = run_recording(&mut sim, &node, recorder.as_mut());
     match result {
-        Ok(report) => {
-            println!("{}", report_line(&report, &sim));
-            Ok(())
-        }
+        Ok(report) => ipc_types::process::print_report("sim", &report_line(&report, &sim))
+            .map_err(|(code, message)| Failure { code, message }),
         Err(NodeError::Names(e)) => Err(bad_input(format!("--instance: {e}"))),
         Err(e) => Err(Failure {
             code: 1,
