@@ -175,6 +175,62 @@ fn a_slip_closes_on_nothing() {
     assert!(sim.held().next().unwrap().is_some(), "{:?}", sim.events());
 }
 
+/// A hand placed where a seat grasp would be on a chair folded 0.15 rad, closing while the
+/// chair is open: nothing attaches, and the `Missed` event names the nearest free grasp with its
+/// distance and angle (the figures computed here from the grasp poses, not by the sim).
+#[test]
+fn a_closing_away_from_every_grasp_is_reported_missed_with_the_nearest_grasp() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    let placed_for = 0.15;
+    let q = at_grasp(&sim, &rest, 1, "seat_front_top_center", placed_for);
+    let s = sim.setup();
+    let (k, _) = s.grasps().find("seat_front_top_center").unwrap();
+    let hand = s.grasp_pose(k, placed_for); // the tool frame, to the IK's tolerance
+    let (nearest, distance, angle) = (0..s.grasps().len())
+        .map(|j| {
+            let p = s.grasp_pose(j, 0.0);
+            let d = (p.translation.vector - hand.translation.vector).norm();
+            (j, d, p.rotation.angle_to(&hand.rotation))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    let cfg = SimConfig::default();
+    assert!(
+        distance > 2.0 * cfg.attach_distance,
+        "the set-up must place the hand out of reach: {distance} m"
+    );
+    run(&mut sim, &q, &[0.09, 0.09], 0.3);
+    run(&mut sim, &q, &[0.09, 0.0], 0.6);
+    assert!(sim.held().all(|h| h.is_none()));
+    let missed: Vec<_> = sim
+        .events()
+        .iter()
+        .filter_map(|e| match *e {
+            SimEvent::Missed {
+                arm,
+                nearest,
+                distance,
+                angle,
+                ..
+            } => Some((arm, nearest, distance, angle)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(missed.len(), 1, "{:?}", sim.events());
+    let (arm, n, d, r) = missed[0];
+    assert_eq!((arm, n), (1, Some(nearest)));
+    assert!((d - distance).abs() < 2e-3, "{d} vs {distance}");
+    assert!((r - angle).abs() < 2e-2, "{r} vs {angle}");
+    assert!(
+        !sim.events()
+            .iter()
+            .any(|e| matches!(e, SimEvent::Attached { .. })),
+        "{:?}",
+        sim.events()
+    );
+}
+
 #[test]
 fn a_bump_moves_the_chair_and_a_block_stops_an_arm() {
     let faults = [

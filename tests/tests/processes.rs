@@ -103,6 +103,15 @@ fn show(v: &Value) -> String {
     serde_json::to_string_pretty(v).unwrap_or_default()
 }
 
+/// The report line of the process `name` in a run report.
+fn report_of<'a>(v: &'a Value, name: &str) -> &'a Value {
+    v["processes"]
+        .as_array()
+        .and_then(|ps| ps.iter().find(|p| p["name"] == name))
+        .map(|p| &p["report"])
+        .unwrap_or_else(|| panic!("no {name} in {}", show(v)))
+}
+
 fn reasons(v: &Value) -> Vec<String> {
     v["replan_reasons"]
         .as_array()
@@ -147,7 +156,9 @@ fn node() -> Node<ipc::Service> {
 }
 
 /// The fold from unfolded to folded, across the four processes: the goal is reached, with
-/// one plan and no replan, the simulated chair within 3° of the goal.
+/// one plan and no replan, the simulated chair within 3° of the goal; no closing missed its
+/// grasp, the executor's loop allocated only from its pool, and real-time scheduling (the
+/// default) is reported per process.
 #[test]
 fn fold_succeeds() {
     let _g = serial();
@@ -155,16 +166,45 @@ fn fold_succeeds() {
     assert_success(&out, &v);
     assert_eq!(v["replans"], 0, "{}", show(&v));
     assert_eq!(v["scenario"], "fold");
+    // every closing found its grasp: the sim saw no miss, and its list of misses is empty
+    let sim = report_of(&v, "sim");
+    assert_eq!(sim["events"]["missed"], 0, "{sim}");
+    assert_eq!(sim["misses"], serde_json::json!([]), "{sim}");
+    // the executor's loop thread took its small allocations from the pool, none beside it
+    let exec = report_of(&v, "executor");
+    assert!(exec["pool_served"].as_u64().unwrap() > 0, "{exec}");
+    assert_eq!(exec["pool_fallbacks"], 0, "{exec}");
+    // real-time scheduling by default: applied where permitted (root here), else the reason
+    let rt = &v["realtime"];
+    let said = |k: &str| {
+        rt[k]
+            .as_str()
+            .unwrap_or_else(|| panic!("realtime.{k}: {rt}"))
+    };
+    assert!(said("sim").starts_with("SCHED_FIFO 70"), "{rt}");
+    assert!(said("executor").contains("SCHED_FIFO"), "{rt}");
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 {
+        assert_eq!(said("sim"), "SCHED_FIFO 70", "{rt}");
+        let applied = exec["rt_applied"].as_array().unwrap();
+        assert!(applied.iter().any(|a| a == "SCHED_FIFO"), "{exec}");
+        assert!(applied.iter().any(|a| a == "mlockall"), "{exec}");
+    }
 }
 
-/// The unfold from folded to unfolded: the goal is reached, no replan.
+/// The unfold from folded to unfolded, with ordinary scheduling (`--no-rt`): the goal is
+/// reached, no replan, and no process asked for real-time scheduling.
 #[test]
 fn unfold_succeeds() {
     let _g = serial();
-    let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold"]);
+    let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold", "--no-rt"]);
     assert_success(&out, &v);
     assert_eq!(v["replans"], 0, "{}", show(&v));
     assert!(v["goal_angle"].as_f64().unwrap() < v["start_angle"].as_f64().unwrap());
+    // `--no-rt`: ordinary scheduling for every process, so nothing to say
+    assert_eq!(v["realtime"], serde_json::json!({}), "{}", show(&v));
+    let exec = report_of(&v, "executor");
+    assert_eq!(exec["rt_applied"], serde_json::json!([]), "{exec}");
 }
 
 /// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
@@ -748,8 +788,9 @@ fn other_user_cannot_open_the_services_or_command() {
     assert_eq!(f.code, Some(0), "{:?}", f.stderr_tail);
 }
 
-/// `msp bench ipc --json`: both transports measured in one run, with the fields BENCHMARKS.md
-/// records (the figures themselves are a benchmark's, not asserted here).
+/// `msp bench ipc --json`: both transports, each spinning and waiting, measured in one run, with
+/// the fields BENCHMARKS.md records (the figures themselves are a benchmark's, not asserted
+/// here).
 #[test]
 fn bench_ipc_reports_both_transports() {
     let _g = serial();
@@ -784,6 +825,27 @@ fn bench_ipc_reports_both_transports() {
         assert!(x > 0.0 && x.is_finite(), "{k} = {x}: {v}");
     }
     assert!(v["iceoryx2_p50_us"].as_f64() <= v["iceoryx2_p99_us"].as_f64());
+    // every variant measured, its percentiles in order; the goal's figures are the spinning
+    // iceoryx2 pair's and the blocking socket's
+    for variant in [
+        "iceoryx2_spin",
+        "iceoryx2_yield",
+        "uds_blocking",
+        "uds_spin",
+    ] {
+        let f = &v[variant];
+        let p: Vec<f64> = ["p50_us", "p99_us", "p999_us", "max_us"]
+            .iter()
+            .map(|k| f[*k].as_f64().unwrap_or(f64::NAN))
+            .collect();
+        assert!(
+            p[0] > 0.0 && p.windows(2).all(|w| w[0] <= w[1]) && p[3].is_finite(),
+            "{variant}: {f}"
+        );
+    }
+    assert_eq!(v["iceoryx2_p99_us"], v["iceoryx2_spin"]["p99_us"]);
+    assert_eq!(v["uds_p99_us"], v["uds_blocking"]["p99_us"]);
+    assert!(v["pinned"].is_boolean(), "{v}");
     assert_eq!(v["round_trips"], 500);
 }
 
