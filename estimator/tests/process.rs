@@ -4,7 +4,6 @@
 //! stop, rejects and counts an invalid frame, and stops on SIGTERM with its report line.
 
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
@@ -28,12 +27,9 @@ fn newest(sub: &mut MessageSubscriber<ipc::Service, ChairEstimate>) -> Option<Ch
 #[test]
 fn estimates_the_simulated_chair_goes_stale_without_frames_and_reports() {
     let instance = format!("esttest_{}", std::process::id());
-    let child = Command::new(BIN)
-        .args(["--instance", &instance, "--tick", "0.05"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let child =
+        ipc_types::process::spawn_reporting(BIN, &["--instance", &instance, "--tick", "0.05"])
+            .unwrap();
 
     let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
     let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
@@ -120,18 +116,11 @@ fn estimates_the_simulated_chair_goes_stale_without_frames_and_reports() {
 
 #[test]
 fn bad_flags_exit_2_naming_the_flag() {
-    for (args, says) in [
-        (vec!["--tick", "0"], "--tick"),
-        (vec!["--duration", "-3"], "--duration"),
-        (vec!["--scene", "/nonexistent.toml"], "--scene"),
-    ] {
-        let out = Command::new(BIN)
-            .args(["--instance", &format!("estbad_{}", std::process::id())])
-            .args(&args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
-    }
+    let cases: &[(&[&str], &str)] = &[
+        (&["--tick", "0"], "--tick"),
+        (&["--duration", "-3"], "--duration"),
+        (&["--scene", "/nonexistent.toml"], "--scene"),
+    ];
+    ipc_types::process::check_flag_errors(BIN, &format!("estbad_{}", std::process::id()), cases)
+        .unwrap_or_else(|e| panic!("{e}"));
 }

@@ -5,7 +5,6 @@
 //! at rest, and exits 1 with its report.
 
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
@@ -46,8 +45,9 @@ fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Valu
     let mut planner = Some(
         MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names).unwrap()).unwrap(),
     );
-    let child = Command::new(BIN)
-        .args([
+    let child = ipc_types::process::spawn_reporting(
+        BIN,
+        &[
             "--instance",
             &instance,
             "--goal",
@@ -56,11 +56,9 @@ fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Valu
             plan_timeout,
             "--startup-timeout",
             "30",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+        ],
+    )
+    .unwrap();
 
     let mut fresh = ChairEstimate::default();
     let p = scene.chair.pose;
@@ -142,20 +140,20 @@ fn a_planner_that_never_answers_times_out_and_faults() {
 
 #[test]
 fn bad_flags_exit_2_naming_the_flag() {
-    for (args, says) in [
-        (vec!["--goal", "sideways"], "--goal"),
-        (vec!["--goal", "9"], "--goal"),
-        (vec!["--goal", "fold", "--period", "0"], "--period"),
+    let cases: &[(&[&str], &str)] = &[
+        (&["--goal", "sideways"], "--goal"),
+        (&["--goal", "9"], "--goal"),
+        (&["--goal", "fold", "--period", "0"], "--period"),
         (
-            vec!["--goal", "fold", "--plan-timeout", "-1"],
+            &["--goal", "fold", "--plan-timeout", "-1"],
             "--plan-timeout",
         ),
         (
-            vec!["--goal", "fold", "--scene", "/nonexistent.toml"],
+            &["--goal", "fold", "--scene", "/nonexistent.toml"],
             "--scene",
         ),
         (
-            vec![
+            &[
                 "--goal",
                 "fold",
                 "--record",
@@ -163,14 +161,7 @@ fn bad_flags_exit_2_naming_the_flag() {
             ],
             "--record /nonexistent/dir/executor.jsonl",
         ),
-    ] {
-        let out = Command::new(BIN)
-            .args(["--instance", &format!("execbad_{}", std::process::id())])
-            .args(&args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
-    }
+    ];
+    ipc_types::process::check_flag_errors(BIN, &format!("execbad_{}", std::process::id()), cases)
+        .unwrap_or_else(|e| panic!("{e}"));
 }

@@ -96,3 +96,57 @@ pub fn print_report(process: &str, report: &impl serde::Serialize) -> Result<(),
     println!("{line}");
     Ok(())
 }
+
+/// Starts a process binary as a supervisor or a test does: standard input closed, standard
+/// output (its JSON report line) on a pipe for [`terminate_and_collect`], its log discarded.
+pub fn spawn_reporting(bin: &str, args: &[&str]) -> std::io::Result<std::process::Child> {
+    std::process::Command::new(bin)
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+}
+
+/// Runs `bin --instance INSTANCE FLAGS...` once per case `(FLAGS, says)` and checks what every
+/// process binary promises for bad input: exit code 2 and an error on standard error that
+/// contains `says` (the flag, or the value, it names). The first case that breaks the promise
+/// is the error, with the process's exit status and standard error.
+pub fn check_flag_errors(
+    bin: &str,
+    instance: &str,
+    cases: &[(&[&str], &str)],
+) -> Result<(), String> {
+    for (flags, says) in cases {
+        let out = std::process::Command::new(bin)
+            .args(["--instance", instance])
+            .args(*flags)
+            .stdin(std::process::Stdio::null())
+            .output()
+            .map_err(|e| format!("{bin} {flags:?}: cannot run: {e}"))?;
+        let err = String::from_utf8_lossy(&out.stderr);
+        if out.status.code() != Some(2) || !err.contains(says) {
+            return Err(format!(
+                "{bin} {flags:?}: exit {:?} (want 2), standard error should name {says:?}: {err}",
+                out.status.code()
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_binary_that_does_not_exit_2_breaks_the_promise() {
+        // `false` exits 1 whatever it is given
+        let e = check_flag_errors("false", "proc_test", &[(&["--period", "0"], "--period")])
+            .unwrap_err();
+        assert!(e.contains("want 2") && e.contains("--period"), "{e}");
+        let e = check_flag_errors("/nonexistent/bin", "proc_test", &[(&[], "x")]).unwrap_err();
+        assert!(e.contains("cannot run"), "{e}");
+        assert!(check_flag_errors("false", "proc_test", &[]).is_ok());
+    }
+}

@@ -22,12 +22,9 @@ fn report(stdout: &str) -> serde_json::Value {
 #[test]
 fn publishes_joint_state_and_stops_on_sigterm_with_its_report() {
     let inst = instance("sigterm");
-    let child = Command::new(BIN)
-        .args(["--instance", &inst, "--period", "0.002"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let child =
+        ipc_types::process::spawn_reporting(BIN, &["--instance", &inst, "--period", "0.002"])
+            .unwrap();
     let names = ServiceNames::new(&inst).unwrap();
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let mut sub =
@@ -82,28 +79,21 @@ fn runs_for_its_duration_with_faults_and_reports() {
 
 #[test]
 fn bad_flags_exit_2_naming_the_flag() {
-    for (args, says) in [
-        (vec!["--period", "0"], "--period"),
-        (vec!["--duration", "-1"], "--duration"),
-        (vec!["--fault", "melt@1"], "--fault"),
-        (vec!["--fault", "block@1:nose"], "--fault"),
-        (vec!["--angle", "9"], "--angle"),
-        (vec!["--scene", "/nonexistent/scene.toml"], "--scene"),
-        (vec!["--seed", "x"], "--seed"),
+    let cases: &[(&[&str], &str)] = &[
+        (&["--period", "0"], "--period"),
+        (&["--duration", "-1"], "--duration"),
+        (&["--fault", "melt@1"], "--fault"),
+        (&["--fault", "block@1:nose"], "--fault"),
+        (&["--angle", "9"], "--angle"),
+        (&["--scene", "/nonexistent/scene.toml"], "--scene"),
+        (&["--seed", "x"], "--seed"),
         (
-            vec!["--record", "/nonexistent/dir/sim.jsonl"],
+            &["--record", "/nonexistent/dir/sim.jsonl"],
             "/nonexistent/dir/sim.jsonl",
         ),
-    ] {
-        let out = Command::new(BIN)
-            .args(["--instance", &instance("bad")])
-            .args(&args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
-    }
+    ];
+    ipc_types::process::check_flag_errors(BIN, &instance("bad"), cases)
+        .unwrap_or_else(|e| panic!("{e}"));
     let out = Command::new(BIN)
         .args(["--instance", "iox2_reserved", "--duration", "0.01"])
         .output()
