@@ -316,6 +316,13 @@ pub fn rrt_connect(
     None
 }
 
+/// Shortens an RRT-Connect path: `cfg.shortcut_passes` random vertex-pair shortcuts (cheap
+/// when the path has many vertices), then one greedy pass that, from each kept vertex, jumps to
+/// the farthest later vertex the motion checker certifies a straight segment to. Every corner
+/// left costs the executor a stop (it passes sharp corners at rest, `docs/EXECUTOR.md`), so the
+/// greedy pass matters more for execution time than for length: it leaves no pair of kept
+/// vertices with a skipped vertex between them whose straight connection is free, which the
+/// random passes alone do not promise.
 fn shortcut(
     path: &mut Vec<Vec<f64>>,
     cfg: &FreePathConfig,
@@ -324,7 +331,7 @@ fn shortcut(
 ) {
     for _ in 0..cfg.shortcut_passes {
         if path.len() < 3 {
-            return;
+            break;
         }
         let i = rng.random_range(0..path.len() - 2);
         let j = rng.random_range(i + 2..path.len());
@@ -332,6 +339,24 @@ fn shortcut(
         if free(&path[i].clone(), &path[j].clone()) {
             path.drain(i + 1..j);
         }
+    }
+    greedy_shortcut(path, free);
+}
+
+/// From the first vertex, the farthest later vertex reachable by a certified straight segment
+/// (tried from the far end; the next vertex is always reachable, its segment being part of the
+/// path), then the same from there. At most n(n-1)/2 checks for n vertices, and after the random
+/// passes n is small.
+fn greedy_shortcut(path: &mut Vec<Vec<f64>>, free: &mut impl FnMut(&[f64], &[f64]) -> bool) {
+    let mut i = 0;
+    while i + 2 < path.len() {
+        let far = (i + 2..path.len())
+            .rev()
+            .find(|&j| free(&path[i], &path[j]));
+        if let Some(j) = far {
+            path.drain(i + 1..j);
+        }
+        i += 1;
     }
 }
 
@@ -385,6 +410,45 @@ mod tests {
         assert_eq!(p.last().unwrap(), &g.to_vec());
         for w in p.windows(2) {
             assert!(segment_free(&w[0], &w[1], 0.02, &mut buf, &mut free));
+        }
+    }
+
+    /// The greedy pass leaves no skippable vertex: a zig-zag in free space becomes one segment,
+    /// and around a wall only the corners the wall forces stay (each kept segment certified).
+    #[test]
+    fn greedy_shortcut_keeps_only_the_corners_a_wall_forces() {
+        let mut open = |_: &[f64], _: &[f64]| true;
+        let mut zigzag: Vec<Vec<f64>> = (0..8)
+            .map(|k| vec![k as f64, if k % 2 == 0 { 0.0 } else { 0.5 }])
+            .collect();
+        greedy_shortcut(&mut zigzag, &mut open);
+        assert_eq!(zigzag, vec![vec![0.0, 0.0], vec![7.0, 0.5]]);
+
+        // a wall at x in [0.4, 0.6] for y < 0.8: from (0, 0) to (1, 0) over the top
+        let mut wall = |q: &[f64]| !(q[0] > 0.4 && q[0] < 0.6 && q[1] < 0.8);
+        let mut seg = |a: &[f64], b: &[f64]| {
+            let mut buf = [0.0; 2];
+            segment_free(a, b, 0.005, &mut buf, &mut wall)
+        };
+        let mut path: Vec<Vec<f64>> = vec![
+            vec![0.0, 0.0],
+            vec![0.1, 0.3],
+            vec![0.3, 0.85],
+            vec![0.5, 0.9],
+            vec![0.7, 0.85],
+            vec![0.9, 0.3],
+            vec![1.0, 0.0],
+        ];
+        greedy_shortcut(&mut path, &mut seg);
+        assert!(path.len() < 7 && path.len() >= 3, "{path:?}");
+        assert_eq!(path.first().unwrap(), &vec![0.0, 0.0]);
+        assert_eq!(path.last().unwrap(), &vec![1.0, 0.0]);
+        for w in path.windows(2) {
+            assert!(seg(&w[0], &w[1]), "{w:?}");
+        }
+        // no kept vertex can be skipped
+        for i in 0..path.len() - 2 {
+            assert!(!seg(&path[i], &path[i + 2]), "{path:?}");
         }
     }
 
