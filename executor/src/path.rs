@@ -126,9 +126,9 @@ enum FreePiece {
     Blend(usize),
 }
 
-/// A stop of a free-arm path in progress.
+/// A stop of a path in progress (free-arm or chair step).
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum FreeStop {
+enum Stop {
     /// Not stopping.
     None,
     /// The stop profile on the parameter of piece `piece`, from step time `t_start` (before
@@ -198,9 +198,147 @@ fn parameter_limits(m1: &Row, m2: &Row, m3: &Row, bounds: &Bounds) -> (f64, f64,
     (v, acc, jerk)
 }
 
+/// The piece whose time span holds `tau`, given the pieces' start times followed by the end of
+/// the last (`t0`; before the first piece the first, past the end the last), searched from
+/// `cursor` (the previous cycle's piece, so a cycle steps at most a few pieces) and left there.
+fn locate(cursor: &mut usize, t0: &[f64], tau: f64) -> usize {
+    let count = t0.len().saturating_sub(1);
+    if *cursor >= count {
+        *cursor = 0;
+    }
+    while *cursor + 1 < count && tau >= t0[*cursor + 1] {
+        *cursor += 1;
+    }
+    while *cursor > 0 && tau < t0[*cursor] {
+        *cursor -= 1;
+    }
+    *cursor
+}
+
 /// Relative margin kept by the corner speeds against the closed-form distances (ruckig's
 /// profiles are checked exactly afterwards; the margin only avoids needless fallbacks).
 const SPEED_MARGIN: f64 = 1e-6;
+
+/// Segments timed one after another, each by a state-to-state profile on its own parameter from
+/// 0 to its length within its own limits `(V, A, J)`, joined at speed with zero parameter
+/// acceleration: the free-arm path's lines between corner blends ([`FreePath`]) and the chair
+/// path's intervals of the chair angle ([`ChairPath`]). Segment `k` runs from join `k` to join
+/// `k + 1` (`0..=m` for `m` segments); a join at speed 0 is a rest. [`feasible_speeds`] and
+/// [`time_joined`] choose the speeds and the profiles for both.
+trait Joined {
+    /// Number of segments.
+    fn segment_count(&self) -> usize;
+    /// Parameter length of segment `k`.
+    fn length(&self, k: usize) -> f64;
+    /// Parameter limits of segment `k`.
+    fn limits(&self, k: usize) -> (f64, f64, f64);
+    /// Parameter speed at join `k`.
+    fn speed(&self, k: usize) -> f64;
+    /// Lowers the speed at join `k` (never raises it).
+    fn set_speed(&mut self, k: usize, c: f64);
+    /// Brings join `k` to rest; whether it was moving.
+    fn rest(&mut self, k: usize) -> bool;
+    /// How far segment `k`'s profile may run before 0 and past its length while staying where
+    /// its limits hold.
+    fn room(&self, k: usize) -> (f64, f64);
+    /// Storage of segment `k`'s profile.
+    fn profile(&mut self, k: usize) -> &mut Profile;
+}
+
+/// Whether segment `k` can change from its start speed to its end speed within its length.
+fn fits<C: Joined>(c: &C, k: usize) -> bool {
+    let (_, a, j) = c.limits(k);
+    velocity_change_distance(c.speed(k), c.speed(k + 1), a, j) <= c.length(k) * (1.0 - SPEED_MARGIN)
+}
+
+/// Lowers join speeds until every segment can change from its start speed to its end speed
+/// within its length ([`velocity_change_distance`]), lowering the higher of the two (the
+/// distance grows with it) to the highest speed the segment reaches from the lower one
+/// (bisection). Sweeps alternate forward (speeds lowered by what can be reached accelerating
+/// from the join before) and backward (by what can be braked from before the join after), so
+/// a slow segment's speed reaches every join it constrains within two sweeps; joins still in
+/// conflict after a bounded number of sweeps rest (speed 0), which can only help.
+fn feasible_speeds<C: Joined>(c: &mut C) {
+    let m = c.segment_count();
+    for sweep in 0..16 {
+        let mut changed = false;
+        for i in 0..m {
+            let k = if sweep % 2 == 0 { i } else { m - 1 - i };
+            if fits(c, k) {
+                continue;
+            }
+            changed = true;
+            let (lo, hi) = if c.speed(k) <= c.speed(k + 1) {
+                (k, k + 1)
+            } else {
+                (k + 1, k)
+            };
+            let (vmax, a, j) = c.limits(k);
+            let (v0, len) = (c.speed(lo), c.length(k) * (1.0 - 2.0 * SPEED_MARGIN));
+            // bisect the highest speed reachable from v0 within the segment
+            let (mut ok, mut bad) = (v0, c.speed(hi).min(vmax));
+            for _ in 0..60 {
+                let mid = 0.5 * (ok + bad);
+                if velocity_change_distance(v0, mid, a, j) <= len {
+                    ok = mid;
+                } else {
+                    bad = mid;
+                }
+            }
+            c.set_speed(hi, ok);
+        }
+        if !changed {
+            return;
+        }
+    }
+    while let Some(k) = (0..m).find(|&k| !fits(c, k)) {
+        c.rest(k);
+        c.rest(k + 1);
+    }
+}
+
+/// Times every segment from its start speed to its end speed; the first segment whose profile
+/// would leave the part of its parameter where its limits hold (position outside
+/// `[-room.0, length + room.1]`, checked exactly with [`Profile::extrema`]), if any.
+fn segment_profiles<C: Joined>(c: &mut C, gen: &mut Generator) -> Result<Option<usize>, PathError> {
+    for k in 0..c.segment_count() {
+        let (len, lim, room) = (c.length(k), c.limits(k), c.room(k));
+        let ends = (c.speed(k), c.speed(k + 1));
+        let profile = c.profile(k);
+        match gen.state_to_state(len, ends, lim, profile) {
+            Ok(_) => {
+                let (lo, hi) = profile.extrema();
+                let slack = 1e-12 * len.max(1.0);
+                if lo < -room.0 - slack || hi > len + room.1 + slack {
+                    return Ok(Some(k));
+                }
+            }
+            Err(e) if ends == (0.0, 0.0) => return Err(e.into()),
+            Err(_) => return Ok(Some(k)),
+        }
+    }
+    Ok(None)
+}
+
+/// Join speeds every segment can reach ([`feasible_speeds`]), then the segments' profiles; a
+/// segment ruckig cannot time inside its room brings its joins to rest and the speeds are
+/// chosen again (each round rests at least one more join, and all at rest always works).
+fn time_joined<C: Joined>(c: &mut C, gen: &mut Generator) -> Result<(), PathError> {
+    loop {
+        feasible_speeds(c);
+        match segment_profiles(c, gen)? {
+            None => return Ok(()),
+            Some(k) => {
+                let rested = c.rest(k) | c.rest(k + 1);
+                if !rested {
+                    return Err(PathError::Profile(ProfileError(
+                        "a rest-to-rest segment left its room",
+                    )));
+                }
+            }
+        }
+    }
+}
 
 /// The timed free-arm path of one step.
 pub struct FreePath {
@@ -224,7 +362,7 @@ pub struct FreePath {
     t0: Vec<f64>,
     piece: usize,
     total: f64,
-    stop: FreeStop,
+    stop: Stop,
     stop_profile: Profile,
     carry: bool,
     carried: f64,
@@ -267,7 +405,7 @@ impl FreePath {
             t0: Vec::with_capacity(2 * cap + 1),
             piece: 0,
             total: 0.0,
-            stop: FreeStop::None,
+            stop: Stop::None,
             stop_profile: Profile::default(),
             carry: false,
             carried: 0.0,
@@ -313,25 +451,10 @@ impl FreePath {
         self.segments_from_vertices(bounds);
         let m = self.lens.len();
         self.blend_corners(bounds, blend_dev);
-        self.feasible_speeds();
+        feasible_speeds(self);
         self.keep_blends_that_pay(gen);
-        // corner speeds that every line can join, then the line profiles; a line ruckig
-        // cannot time without leaving its chord brings its corners to rest, and the speeds are
-        // chosen again (each round rests at least one more corner, and all at rest always works)
-        loop {
-            self.feasible_speeds();
-            match self.line_profiles(gen)? {
-                None => break,
-                Some(k) => {
-                    let rested = self.rest_corner(k) | self.rest_corner(k + 1);
-                    if !rested {
-                        return Err(PathError::Profile(ProfileError(
-                            "a rest-to-rest line left its chord",
-                        )));
-                    }
-                }
-            }
-        }
+        // corner speeds that every line can join, then the line profiles, each on its chord
+        time_joined(self, gen)?;
         self.pieces.clear();
         self.t0.clear();
         let mut t = 0.0;
@@ -352,7 +475,7 @@ impl FreePath {
         self.deviation = offset + eps.min(budget) + BLEND_DEVIATION * blended;
         self.piece = 0;
         self.total = t;
-        self.stop = FreeStop::None;
+        self.stop = Stop::None;
         Ok(self.total)
     }
 
@@ -531,85 +654,12 @@ impl FreePath {
         (self.lens[k] - self.half[k] - self.half[k + 1]).max(0.0)
     }
 
-    /// Lowers corner speeds until every line can change from its start speed to its end speed
-    /// within its length ([`velocity_change_distance`]), lowering the higher of the two (the
-    /// distance grows with it); corners still in conflict after a bounded number of sweeps
-    /// rest (speed 0, no blend), which can only lengthen their neighbours' lines.
-    fn feasible_speeds(&mut self) {
-        let m = self.lens.len();
-        let fits = |s: &Self, k: usize| {
-            let (_, a, j) = s.lims[k];
-            velocity_change_distance(s.speed[k], s.speed[k + 1], a, j)
-                <= s.line_len(k) * (1.0 - SPEED_MARGIN)
-        };
-        for _ in 0..16 {
-            let mut changed = false;
-            for k in 0..m {
-                if fits(self, k) {
-                    continue;
-                }
-                changed = true;
-                let (lo, hi) = if self.speed[k] <= self.speed[k + 1] {
-                    (k, k + 1)
-                } else {
-                    (k + 1, k)
-                };
-                let (vmax, a, j) = self.lims[k];
-                let (v0, len) = (
-                    self.speed[lo],
-                    self.line_len(k) * (1.0 - 2.0 * SPEED_MARGIN),
-                );
-                // bisect the highest speed reachable from v0 within the line
-                let (mut ok, mut bad) = (v0, self.speed[hi].min(vmax));
-                for _ in 0..60 {
-                    let mid = 0.5 * (ok + bad);
-                    if velocity_change_distance(v0, mid, a, j) <= len {
-                        ok = mid;
-                    } else {
-                        bad = mid;
-                    }
-                }
-                self.speed[hi] = ok;
-            }
-            if !changed {
-                return;
-            }
-        }
-        while let Some(k) = (0..m).find(|&k| !fits(self, k)) {
-            self.rest_corner(k);
-            self.rest_corner(k + 1);
-        }
-    }
-
     /// Brings vertex `k` to rest (no blend); whether it was moving.
     fn rest_corner(&mut self, k: usize) -> bool {
         let moving = self.speed[k] > 0.0;
         self.speed[k] = 0.0;
         self.half[k] = 0.0;
         moving
-    }
-
-    /// Times every line from its start speed to its end speed; the first line whose profile
-    /// would leave its chord (position outside `[-d_k, len + d_k+1]`, the part of the chord
-    /// it may use), if any.
-    fn line_profiles(&mut self, gen: &mut Generator) -> Result<Option<usize>, PathError> {
-        for k in 0..self.lens.len() {
-            let len = self.line_len(k);
-            let ends = (self.speed[k], self.speed[k + 1]);
-            let profile = &mut self.profiles[k];
-            match gen.state_to_state(len, ends, self.lims[k], profile) {
-                Ok(_) => {
-                    let (lo, hi) = profile.extrema();
-                    let slack = 1e-12 * len.max(1.0);
-                    if lo < -self.half[k] - slack || hi > len + self.half[k + 1] + slack {
-                        return Ok(Some(k));
-                    }
-                }
-                Err(e) if ends == (0.0, 0.0) => return Err(e.into()),
-                Err(_) => return Ok(Some(k)),
-            }
-        }
-        Ok(None)
     }
 
     /// Duration of the prepared path (s).
@@ -636,17 +686,7 @@ impl FreePath {
 
     /// The piece at step time `tau` and its parameter state.
     fn sample_at(&mut self, tau: f64) -> (usize, Sample) {
-        let count = self.pieces.len();
-        if self.piece >= count {
-            self.piece = 0;
-        }
-        while self.piece + 1 < count && tau >= self.t0[self.piece + 1] {
-            self.piece += 1;
-        }
-        while self.piece > 0 && tau < self.t0[self.piece] {
-            self.piece -= 1;
-        }
-        let i = self.piece;
+        let i = locate(&mut self.piece, &self.t0, tau);
         let t = tau - self.t0[i];
         let s = match self.pieces[i] {
             FreePiece::Line(k) => self.profiles[k].at(t),
@@ -720,13 +760,13 @@ impl FreePath {
             return true;
         }
         match self.stop {
-            FreeStop::Along { piece, t_start } if tau >= t_start => {
+            Stop::Along { piece, t_start } if tau >= t_start => {
                 let t = tau - t_start;
                 let s = self.stop_profile.at(t);
                 self.write(piece, s, q, v, a);
                 return t >= self.stop_profile.duration();
             }
-            FreeStop::Until { t_end } if tau >= t_end => {
+            Stop::Until { t_end } if tau >= t_end => {
                 let (piece, s) = self.sample_at(t_end);
                 self.write(piece, s, q, v, a);
                 return true;
@@ -757,14 +797,14 @@ impl FreePath {
     /// parameter ends within the blend's half-length past it, on the next chord (the blend's
     /// speed was chosen so).
     pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
-        if self.lens.is_empty() || self.stop != FreeStop::None || tau >= self.total {
+        if self.lens.is_empty() || self.stop != Stop::None || tau >= self.total {
             return Ok(());
         }
         let (piece, s) = self.sample_at(tau);
         match self.pieces[piece] {
             FreePiece::Blend(k) => {
                 gen.stop(s.p, s.v, s.a, self.blend_lims[k], &mut self.stop_profile)?;
-                self.stop = FreeStop::Along {
+                self.stop = Stop::Along {
                     piece,
                     t_start: tau,
                 };
@@ -775,19 +815,19 @@ impl FreePath {
                 let slack = 1e-12 * self.lens[k].max(1.0);
                 if lo >= -self.half[k] - slack && hi <= self.line_len(k) + self.half[k + 1] + slack
                 {
-                    self.stop = FreeStop::Along {
+                    self.stop = Stop::Along {
                         piece,
                         t_start: tau,
                     };
                 } else if self.speed[k + 1] > 0.0 {
                     let c = self.speed[k + 1];
                     gen.stop(0.0, c, 0.0, self.blend_lims[k + 1], &mut self.stop_profile)?;
-                    self.stop = FreeStop::Along {
+                    self.stop = Stop::Along {
                         piece: piece + 1,
                         t_start: self.t0[piece + 1],
                     };
                 } else {
-                    self.stop = FreeStop::Until {
+                    self.stop = Stop::Until {
                         t_end: self.t0[piece + 1],
                     };
                 }
@@ -797,21 +837,70 @@ impl FreePath {
     }
 }
 
+/// The lines of a free-arm path between their corner blends (a blend's half-length on either
+/// side is still on the line's chord).
+impl Joined for FreePath {
+    fn segment_count(&self) -> usize {
+        self.lens.len()
+    }
+    fn length(&self, k: usize) -> f64 {
+        self.line_len(k)
+    }
+    fn limits(&self, k: usize) -> (f64, f64, f64) {
+        self.lims[k]
+    }
+    fn speed(&self, k: usize) -> f64 {
+        self.speed[k]
+    }
+    fn set_speed(&mut self, k: usize, c: f64) {
+        self.speed[k] = c;
+    }
+    fn rest(&mut self, k: usize) -> bool {
+        self.rest_corner(k)
+    }
+    fn room(&self, k: usize) -> (f64, f64) {
+        (self.half[k], self.half[k + 1])
+    }
+    fn profile(&mut self, k: usize) -> &mut Profile {
+        &mut self.profiles[k]
+    }
+}
+
 fn row0() -> Row {
     [0.0; MAX_PLANNED_JOINTS]
 }
 
-/// One piece of a chair step: a natural cubic spline through knots `k0..=k1`, timed rest to
-/// rest on its own stretch of the chair angle.
+/// One piece of a chair step: a natural cubic spline through knots `k0..=k1`. The arms rest at
+/// its ends: where one spline hands over to the next, the joints' slopes in the chair angle
+/// change.
 #[derive(Clone, Copy, Debug, Default)]
 struct Piece {
     k0: usize,
     k1: usize,
     /// Index in `ChairPath::m` of knot `k0`'s second derivatives.
     m0: usize,
+}
+
+/// One timed segment of a chair step: a stretch of one knot interval of the chair angle, with
+/// the chair-angle limits of its own derivative bounds.
+#[derive(Clone, Copy, Debug, Default)]
+struct Segment {
+    /// Chair angle (from the step's first row, in the direction of motion) where it starts.
+    u0: f64,
+    /// Its length in the chair angle.
+    len: f64,
+    /// The piece (spline) it lies on.
+    piece: usize,
+    /// Chair-angle limits `(V, A, J)` that keep every joint within its limits on it.
     lim: (f64, f64, f64),
-    /// Start time of the piece in the step (s).
-    t0: f64,
+}
+
+/// A stop begun at a join of a chair step at the join's speed: its limits (the smallest of
+/// those of every segment it may reach) and how far past the join it may run.
+#[derive(Clone, Copy, Debug, Default)]
+struct JoinStop {
+    lim: (f64, f64, f64),
+    reach: f64,
 }
 
 /// Per-joint bounds of one fitted piece: `|q_u|`, `|q_uu|`, `|q_uuu|`, and the bound on its
@@ -823,6 +912,44 @@ struct Fit {
     deviation: f64,
 }
 
+impl Fit {
+    fn new() -> Self {
+        Fit {
+            m1: row0(),
+            m2: row0(),
+            m3: row0(),
+            deviation: 0.0,
+        }
+    }
+}
+
+/// Raises `fit`'s derivative bounds to those of the cubic on one knot interval (width `h`,
+/// values `yi`, `yj`, second derivatives `mi`, `mj`).
+/// Exact: `q_uuu` is constant, `q_uu = (1 - B) mi + B mj` linear, and `q_u` quadratic with its
+/// extremum where `q_uu = 0`.
+fn cubic_bounds(h: f64, (yi, yj): (&Row, &Row), (mi, mj): (&Row, &Row), n: usize, fit: &mut Fit) {
+    for j in 0..n {
+        let (mi, mj) = (mi[j], mj[j]);
+        let slope = (yj[j] - yi[j]) / h;
+        // q_u(B) = s + h/6 (-(3(1-B)^2 - 1) mi + (3B^2 - 1) mj)
+        let d1 = |b: f64| {
+            let a = 1.0 - b;
+            slope + h / 6.0 * (-(3.0 * a * a - 1.0) * mi + (3.0 * b * b - 1.0) * mj)
+        };
+        let mut peak = d1(0.0).abs().max(d1(1.0).abs());
+        if (mi - mj).abs() > 0.0 {
+            let b = mi / (mi - mj);
+            if (0.0..=1.0).contains(&b) {
+                peak = peak.max(d1(b).abs());
+            }
+        }
+        fit.m1[j] = fit.m1[j].max(peak);
+        // q_uu = (1 - B) mi + B mj: largest at an end
+        fit.m2[j] = fit.m2[j].max(mi.abs()).max(mj.abs());
+        fit.m3[j] = fit.m3[j].max((mj - mi).abs() / h);
+    }
+}
+
 /// The timed closed-chain path of one chair step.
 pub struct ChairPath {
     n: usize,
@@ -831,13 +958,24 @@ pub struct ChairPath {
     m: Vec<Row>,
     cp: Vec<f64>,
     pieces: Vec<Piece>,
+    segs: Vec<Segment>,
+    /// The finest segments of the piece being timed (scratch).
+    atoms: Vec<Segment>,
+    /// Chair-angle speed at each join (the start of each segment, then the end): 0 at the ends
+    /// of the pieces.
+    speed: Vec<f64>,
+    /// A stop begun at each join.
+    join_stops: Vec<JoinStop>,
+    /// The profile of each segment.
     profiles: Vec<Profile>,
+    /// Start time of each segment, then the end of the last.
+    t0: Vec<f64>,
     dir: f64,
     theta0: f64,
     total: f64,
     stop_profile: Profile,
-    stop: Option<(usize, f64)>,
-    piece: usize,
+    stop: Stop,
+    seg: usize,
     interval: usize,
     /// Largest distance of the spline from the rows' polyline, bounded at preparation.
     deviation: f64,
@@ -848,6 +986,7 @@ impl std::fmt::Debug for ChairPath {
         f.debug_struct("ChairPath")
             .field("knots", &self.u.len())
             .field("pieces", &self.pieces.len())
+            .field("segments", &self.segs.len())
             .field("duration", &self.total)
             .finish_non_exhaustive()
     }
@@ -867,10 +1006,52 @@ struct SplineAt {
     d2: Row,
 }
 
+/// The segments of one piece of a chair step, joined at speed (the piece's ends at rest).
+struct PieceTiming<'a> {
+    segs: &'a [Segment],
+    speed: &'a mut [f64],
+    profiles: &'a mut [Profile],
+}
+
+impl Joined for PieceTiming<'_> {
+    fn segment_count(&self) -> usize {
+        self.segs.len()
+    }
+    fn length(&self, k: usize) -> f64 {
+        self.segs[k].len
+    }
+    fn limits(&self, k: usize) -> (f64, f64, f64) {
+        self.segs[k].lim
+    }
+    fn speed(&self, k: usize) -> f64 {
+        self.speed[k]
+    }
+    fn set_speed(&mut self, k: usize, c: f64) {
+        self.speed[k] = c;
+    }
+    fn rest(&mut self, k: usize) -> bool {
+        let moving = self.speed[k] > 0.0;
+        self.speed[k] = 0.0;
+        moving
+    }
+    /// None: the bounds behind a segment's limits hold on its own stretch only.
+    fn room(&self, _k: usize) -> (f64, f64) {
+        (0.0, 0.0)
+    }
+    fn profile(&mut self, k: usize) -> &mut Profile {
+        &mut self.profiles[k]
+    }
+}
+
+fn min_limits(a: (f64, f64, f64), b: (f64, f64, f64)) -> (f64, f64, f64) {
+    (a.0.min(b.0), a.1.min(b.1), a.2.min(b.2))
+}
+
 impl ChairPath {
     /// Storage for the longest path a plan can carry (allocated here, once).
     pub fn new() -> Self {
         let cap = MAX_PLAN_POINTS + 1;
+        let segs = cap;
         ChairPath {
             n: 0,
             u: Vec::with_capacity(cap),
@@ -879,13 +1060,18 @@ impl ChairPath {
             m: Vec::with_capacity(2 * cap),
             cp: Vec::with_capacity(cap),
             pieces: Vec::with_capacity(cap),
-            profiles: vec![Profile::default(); cap],
+            segs: Vec::with_capacity(segs),
+            atoms: Vec::with_capacity(segs),
+            speed: Vec::with_capacity(segs + 1),
+            join_stops: Vec::with_capacity(segs + 1),
+            profiles: vec![Profile::default(); segs],
+            t0: Vec::with_capacity(segs + 1),
             dir: 1.0,
             theta0: 0.0,
             total: 0.0,
             stop_profile: Profile::default(),
-            stop: None,
-            piece: 0,
+            stop: Stop::None,
+            seg: 0,
             interval: 0,
             deviation: 0.0,
         }
@@ -897,8 +1083,12 @@ impl ChairPath {
     ///
     /// The rows are covered greedily by as few natural splines as possible, each the longest
     /// run of knots from the previous one's end whose spline stays inside the joint limits and
-    /// the tube (a run of two knots is a straight line, inside both whenever its ends are), and
-    /// each piece is timed rest to rest: the arms stop only where one spline ends.
+    /// the tube (a run of two knots is a straight line, inside both whenever its ends are). The
+    /// arms rest where one spline ends; in between, each knot interval is cut into
+    /// segments of one or more knot intervals, each with its own chair-angle limits from its
+    /// own derivative bounds, joined at speed (zero chair-angle acceleration at each join). A join's speed is
+    /// at most what lets a stop begun there end inside the piece within the limits of every
+    /// segment it reaches.
     pub fn prepare(
         &mut self,
         start: &Row,
@@ -943,9 +1133,11 @@ impl ChairPath {
         }
         self.m.clear();
         self.pieces.clear();
+        self.segs.clear();
+        self.speed.clear();
+        self.join_stops.clear();
         self.deviation = 0.0;
         let mut a = 0;
-        let mut t = 0.0;
         while a < k - 1 {
             let off = self.m.len();
             // gallop then bisect for the farthest end whose spline is valid (each accepted
@@ -982,30 +1174,128 @@ impl ChairPath {
             let fit = self.fit(a, good, off, bounds, tube)?;
             self.m.truncate(off + good - a + 1);
             self.deviation = self.deviation.max(fit.deviation);
-            let lim = parameter_limits(&fit.m1, &fit.m2, &fit.m3, bounds);
-            let idx = self.pieces.len();
-            let d = gen.rest_to_rest(
-                self.u[good] - self.u[a],
-                lim.0,
-                lim.1,
-                lim.2,
-                &mut self.profiles[idx],
-            )?;
             self.pieces.push(Piece {
                 k0: a,
                 k1: good,
                 m0: off,
-                lim,
-                t0: t,
             });
-            t += d;
+            self.time_piece(bounds, gen)?;
             a = good;
         }
+        self.t0.clear();
+        let mut t = 0.0;
+        for s in 0..self.segs.len() {
+            self.t0.push(t);
+            t += self.profiles[s].duration();
+        }
+        self.t0.push(t);
         self.total = t;
-        self.stop = None;
-        self.piece = 0;
+        self.stop = Stop::None;
+        self.seg = 0;
         self.interval = 0;
         Ok(t)
+    }
+
+    /// Times the last piece: each knot interval (an "atom") gets the limits of its own exact
+    /// derivative bounds; runs of `g` atoms are joined into one segment with the smallest of
+    /// their limits, for a few `g` from 1 to all of them (the whole piece rest to rest, the
+    /// former method), and the fastest is kept. Short segments follow the limits closely but
+    /// change speed slowly (each starts and ends at zero chair-angle acceleration), long ones
+    /// the other way round.
+    fn time_piece(&mut self, bounds: &Bounds, gen: &mut Generator) -> Result<(), PathError> {
+        let p = self.pieces.len() - 1;
+        let pc = self.pieces[p];
+        self.atoms.clear();
+        for i in pc.k0..pc.k1 {
+            let h = self.u[i + 1] - self.u[i];
+            let (mi, mj) = (&self.m[pc.m0 + i - pc.k0], &self.m[pc.m0 + i + 1 - pc.k0]);
+            let mut fit = Fit::new();
+            cubic_bounds(h, (&self.y[i], &self.y[i + 1]), (mi, mj), self.n, &mut fit);
+            self.atoms.push(Segment {
+                u0: self.u[i],
+                len: h,
+                piece: p,
+                lim: parameter_limits(&fit.m1, &fit.m2, &fit.m3, bounds),
+            });
+        }
+        let s0 = self.segs.len();
+        let count = self.atoms.len();
+        let (mut best, mut best_t) = (count, f64::INFINITY);
+        let mut g = 1;
+        loop {
+            let t = self.time_grouped(s0, g, gen)?;
+            if t < best_t {
+                (best, best_t) = (g, t);
+            }
+            if g >= count {
+                break;
+            }
+            g = (g * 3 / 2).max(g + 1).min(count);
+        }
+        self.time_grouped(s0, best, gen)?;
+        Ok(())
+    }
+
+    /// The last piece's segments from `s0` on as runs of `g` atoms, timed; their duration.
+    fn time_grouped(&mut self, s0: usize, g: usize, gen: &mut Generator) -> Result<f64, PathError> {
+        self.segs.truncate(s0);
+        for run in self.atoms.chunks(g) {
+            let (first, last) = (run[0], run[run.len() - 1]);
+            let lim = run.iter().fold(first.lim, |l, a| min_limits(l, a.lim));
+            self.segs.push(Segment {
+                u0: first.u0,
+                len: last.u0 + last.len - first.u0,
+                piece: first.piece,
+                lim,
+            });
+        }
+        self.join_speeds(s0);
+        let s1 = self.segs.len();
+        let mut view = PieceTiming {
+            segs: &self.segs[s0..],
+            speed: &mut self.speed[s0..],
+            profiles: &mut self.profiles[s0..s1],
+        };
+        time_joined(&mut view, gen)?;
+        Ok(self.profiles[s0..s1].iter().map(Profile::duration).sum())
+    }
+
+    /// Starting speeds of the joins, lowered afterwards until every segment fits
+    /// ([`time_joined`]): 0 at the ends of the pieces; inside a piece, the lower of the two
+    /// segments' velocity limits and of the highest speed from which a stop ends inside the
+    /// piece within the limits of every segment it reaches (the smallest of those, over as
+    /// many segments as give the highest such speed; [`stop_speed`]). For the last piece,
+    /// whose segments start at `s0`.
+    fn join_speeds(&mut self, s0: usize) {
+        let count = self.segs.len();
+        self.speed.truncate(s0);
+        self.join_stops.truncate(s0);
+        for k in s0..=count {
+            let mut c = 0.0;
+            let mut best = JoinStop::default();
+            if k > s0 && k < count {
+                let mut lim = self.segs[k].lim;
+                for r in k..count {
+                    if self.segs[r].piece != self.segs[k].piece {
+                        break;
+                    }
+                    lim = min_limits(lim, self.segs[r].lim);
+                    if lim.0 <= c {
+                        // no further reach can give more than the lowest velocity limit
+                        break;
+                    }
+                    let reach = self.segs[r].u0 + self.segs[r].len - self.segs[k].u0;
+                    let s = lim.0.min(stop_speed(reach, lim.1, lim.2)) * (1.0 - SPEED_MARGIN);
+                    if s > c {
+                        c = s;
+                        best = JoinStop { lim, reach };
+                    }
+                }
+                c = c.min(self.segs[k - 1].lim.0);
+            }
+            self.speed.push(c);
+            self.join_stops.push(best);
+        }
     }
 
     /// Fits the natural spline through knots `a..=b` into `m[off..]` and bounds it; an error if
@@ -1020,36 +1310,17 @@ impl ChairPath {
     ) -> Result<Fit, PathError> {
         let n = self.n;
         self.solve_natural_spline(a, b, off);
-        let mut fit = Fit {
-            m1: [0.0; MAX_PLANNED_JOINTS],
-            m2: [0.0; MAX_PLANNED_JOINTS],
-            m3: [0.0; MAX_PLANNED_JOINTS],
-            deviation: 0.0,
-        };
-        let (m1, m2, m3) = (&mut fit.m1, &mut fit.m2, &mut fit.m3);
+        let mut fit = Fit::new();
         for i in a..b {
             let h = self.u[i + 1] - self.u[i];
             let mut dev2 = 0.0;
             let (mrow_i, mrow_j) = (&self.m[off + i - a], &self.m[off + i + 1 - a]);
+            let (yrow_i, yrow_j) = (&self.y[i], &self.y[i + 1]);
+            cubic_bounds(h, (yrow_i, yrow_j), (mrow_i, mrow_j), n, &mut fit);
             for j in 0..n {
                 let (mi, mj) = (mrow_i[j], mrow_j[j]);
-                let (yi, yj) = (self.y[i][j], self.y[i + 1][j]);
-                m2[j] = m2[j].max(mi.abs()).max(mj.abs());
-                m3[j] = m3[j].max((mj - mi).abs() / h);
-                // q'(B) with B = t/h in [0, 1]: s + h/6 (-(3(1-B)^2 - 1) mi + (3B^2 - 1) mj)
+                let (yi, yj) = (yrow_i[j], yrow_j[j]);
                 let slope = (yj - yi) / h;
-                let d1 = |b: f64| {
-                    let a = 1.0 - b;
-                    slope + h / 6.0 * (-(3.0 * a * a - 1.0) * mi + (3.0 * b * b - 1.0) * mj)
-                };
-                let mut peak = d1(0.0).abs().max(d1(1.0).abs());
-                if (mi - mj).abs() > 0.0 {
-                    let b = mi / (mi - mj);
-                    if (0.0..=1.0).contains(&b) {
-                        peak = peak.max(d1(b).abs());
-                    }
-                }
-                m1[j] = m1[j].max(peak);
                 // |spline - chord| = |(A^3 - A) mi + (B^3 - B) mj| h^2 / 6 <= 0.3849 (|mi| + |mj|) h^2 / 6
                 let e = 0.384_900_179_459_750_5 * (mi.abs() + mj.abs()) * h * h / 6.0;
                 dev2 += e * e;
@@ -1095,7 +1366,6 @@ impl ChairPath {
         }
         Ok(fit)
     }
-
     /// Natural cubic spline second derivatives at knots `a..=b`, into `m[off..=off + b - a]`
     /// (Thomas algorithm; the matrix is the same for every joint, so its forward sweep is done
     /// once).
@@ -1170,10 +1440,14 @@ impl ChairPath {
         out
     }
 
-    fn write(&mut self, piece: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) -> f64 {
-        let pc = self.pieces[piece];
-        let u = (self.u[pc.k0] + s.p).clamp(self.u[pc.k0], self.u[pc.k1]);
-        let sp = self.spline(piece, u);
+    /// Writes the joints at chair-angle state `s` of segment `seg` (a stop may run past the
+    /// segment's end: the spline is evaluated wherever the angle is, inside the segment's piece);
+    /// returns the chair angle.
+    fn write(&mut self, seg: usize, s: Sample, q: &mut Row, v: &mut Row, a: &mut Row) -> f64 {
+        let sg = self.segs[seg];
+        let pc = self.pieces[sg.piece];
+        let u = (sg.u0 + s.p).clamp(self.u[pc.k0], self.u[pc.k1]);
+        let sp = self.spline(sg.piece, u);
         for j in 0..self.n {
             q[j] = sp.q[j];
             v[j] = sp.d1[j] * s.v;
@@ -1192,24 +1466,28 @@ impl ChairPath {
         self.pieces.len()
     }
 
+    /// Number of timed segments (each with its own chair-angle limits).
+    pub fn segments(&self) -> usize {
+        self.segs.len()
+    }
+
+    /// Number of joins inside the pieces where the arms come to rest anyway (the speeds did not
+    /// allow passing them).
+    pub fn rests(&self) -> usize {
+        (1..self.segs.len())
+            .filter(|&k| self.segs[k].piece == self.segs[k - 1].piece && self.speed[k] <= 0.0)
+            .count()
+    }
+
     /// Bound on the distance of the executed joints from the rows' polyline (rad).
     pub fn deviation(&self) -> f64 {
         self.deviation
     }
 
+    /// The segment at step time `tau` and its chair-angle state.
     fn sample_at(&mut self, tau: f64) -> (usize, Sample) {
-        let count = self.pieces.len();
-        if self.piece >= count {
-            self.piece = 0;
-        }
-        while self.piece + 1 < count && tau >= self.pieces[self.piece + 1].t0 {
-            self.piece += 1;
-        }
-        while self.piece > 0 && tau < self.pieces[self.piece].t0 {
-            self.piece -= 1;
-        }
-        let i = self.piece;
-        (i, self.profiles[i].at(tau - self.pieces[i].t0))
+        let i = locate(&mut self.seg, &self.t0, tau);
+        (i, self.profiles[i].at(tau - self.t0[i]))
     }
 
     /// The setpoint at time `tau` since the step started (or since the stop began), and the
@@ -1222,31 +1500,66 @@ impl ChairPath {
         a: &mut Row,
         theta: &mut f64,
     ) -> bool {
-        if let Some((piece, t_start)) = self.stop {
-            let t = tau - t_start;
-            let s = self.stop_profile.at(t);
-            *theta = self.write(piece, s, q, v, a);
-            return t >= self.stop_profile.duration();
+        match self.stop {
+            Stop::Along { piece, t_start } if tau >= t_start => {
+                let t = tau - t_start;
+                let s = self.stop_profile.at(t);
+                *theta = self.write(piece, s, q, v, a);
+                return t >= self.stop_profile.duration();
+            }
+            Stop::Until { t_end } if tau >= t_end => {
+                let (seg, s) = self.sample_at(t_end);
+                *theta = self.write(seg, s, q, v, a);
+                return true;
+            }
+            _ => {}
         }
-        let (piece, s) = self.sample_at(tau);
-        *theta = self.write(piece, s, q, v, a);
+        let (seg, s) = self.sample_at(tau);
+        *theta = self.write(seg, s, q, v, a);
         tau >= self.total
     }
 
-    /// Starts a jerk-limited stop on the chair angle from the state at `tau`.
+    /// Starts a jerk-limited stop on the chair angle from the state at `tau`. The time-optimal
+    /// stop within the current segment's limits is taken if it ends inside the segment (checked
+    /// exactly); otherwise the plan is followed to the segment's end and the stop begins at the
+    /// join there, within the limits of every segment it can reach (the join's speed was
+    /// chosen so that it ends inside the piece); where the join is at rest, the plan is followed
+    /// to it.
     pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
-        if self.stop.is_some() || tau >= self.total {
+        if self.segs.is_empty() || self.stop != Stop::None || tau >= self.total {
             return Ok(());
         }
-        let (piece, s) = self.sample_at(tau);
-        gen.stop(
-            s.p,
-            s.v,
-            s.a,
-            self.pieces[piece].lim,
-            &mut self.stop_profile,
-        )?;
-        self.stop = Some((piece, tau));
+        let (k, s) = self.sample_at(tau);
+        let sg = self.segs[k];
+        gen.stop(s.p, s.v, s.a, sg.lim, &mut self.stop_profile)?;
+        let (lo, hi) = self.stop_profile.extrema();
+        let slack = 1e-12 * sg.len.max(1.0);
+        if lo >= -slack && hi <= sg.len + slack {
+            self.stop = Stop::Along {
+                piece: k,
+                t_start: tau,
+            };
+            return Ok(());
+        }
+        let c = self.speed[k + 1];
+        if c > 0.0 {
+            let js = self.join_stops[k + 1];
+            gen.stop(0.0, c, 0.0, js.lim, &mut self.stop_profile)?;
+            let (lo, hi) = self.stop_profile.extrema();
+            if lo >= -slack && hi <= js.reach + slack {
+                self.stop = Stop::Along {
+                    piece: k + 1,
+                    t_start: self.t0[k + 1],
+                };
+                return Ok(());
+            }
+        }
+        // (not expected: the closed form chose the join's speed) the plan to its next rest
+        let mut r = k + 1;
+        while self.speed[r] > 0.0 {
+            r += 1;
+        }
+        self.stop = Stop::Until { t_end: self.t0[r] };
         Ok(())
     }
 }
@@ -1393,11 +1706,43 @@ mod tests {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// A path the checks below can sample: a free-arm or a chair step.
+    trait Sampled {
+        fn begin_stop_at(&mut self, t: f64, gen: &mut Generator);
+        fn sample(&mut self, t: f64, q: &mut Row, v: &mut Row, a: &mut Row) -> bool;
+        fn bound(&self) -> f64;
+    }
+
+    impl Sampled for FreePath {
+        fn begin_stop_at(&mut self, t: f64, gen: &mut Generator) {
+            self.begin_stop(t, gen).unwrap();
+        }
+        fn sample(&mut self, t: f64, q: &mut Row, v: &mut Row, a: &mut Row) -> bool {
+            self.eval(t, q, v, a)
+        }
+        fn bound(&self) -> f64 {
+            self.deviation()
+        }
+    }
+
+    impl Sampled for ChairPath {
+        fn begin_stop_at(&mut self, t: f64, gen: &mut Generator) {
+            self.begin_stop(t, gen).unwrap();
+        }
+        fn sample(&mut self, t: f64, q: &mut Row, v: &mut Row, a: &mut Row) -> bool {
+            let mut theta = 0.0;
+            self.eval(t, q, v, a, &mut theta)
+        }
+        fn bound(&self) -> f64 {
+            self.deviation()
+        }
+    }
+
     /// Samples `path` every `dt` from `t0` (optionally starting a stop at `stop_at`) until it
-    /// reports done; checks limits (values and finite differences, 1e-9 relative) and the tube
+    /// reports done; checks positions, limits (values and finite differences, 1e-9 relative) and the tube
     /// at every sample; returns the last sample time and state.
     fn run_checked(
-        path: &mut FreePath,
+        path: &mut impl Sampled,
         gen: &mut Generator,
         rows: &[[f64; PLAN_ROW_LEN]],
         b: &Bounds,
@@ -1412,10 +1757,15 @@ mod tests {
         loop {
             let t = k as f64 * dt;
             if stop_at.is_some_and(|s| (t - s).abs() < 0.5 * dt) {
-                path.begin_stop(t, gen).unwrap();
+                path.begin_stop_at(t, gen);
             }
-            let done = path.eval(t, &mut q, &mut v, &mut a);
+            let done = path.sample(t, &mut q, &mut v, &mut a);
             for j in 0..2 {
+                assert!(
+                    q[j] >= b.lower[j] && q[j] <= b.upper[j],
+                    "t {t}: joint {j} at {}",
+                    q[j]
+                );
                 assert!(
                     !over(v[j], b.velocity[j]),
                     "t {t}: joint {j} velocity {}",
@@ -1442,7 +1792,7 @@ mod tests {
             let d = polyline_distance(rows, &q);
             assert!(d <= tol * (1.0 + 1e-9), "t {t}: {d} rad from the polyline");
             assert!(
-                d <= path.deviation() * (1.0 + 1e-9) + 1e-12,
+                d <= path.bound() * (1.0 + 1e-9) + 1e-12,
                 "t {t}: {d} above the bound"
             );
             if done {
@@ -1451,6 +1801,53 @@ mod tests {
             (pq, pv, pa) = (q, v, a);
             k += 1;
             assert!(k < 100_000, "the path never ended");
+        }
+    }
+
+    /// Runs a prepared path of duration `d` to its end (checked as [`run_checked`]): it ends
+    /// within one sample of `d`, at the last row, at rest.
+    fn run_to_the_end(
+        path: &mut impl Sampled,
+        gen: &mut Generator,
+        rows: &[[f64; PLAN_ROW_LEN]],
+        b: &Bounds,
+        tol: f64,
+        d: f64,
+    ) {
+        let (t, q, v) = run_checked(path, gen, rows, b, tol, None);
+        assert!(
+            (t - d).abs() <= 1e-3 + 1e-9,
+            "ended at {t} s, parameterised {d} s"
+        );
+        let end = rows.last().unwrap();
+        assert!((q[0] - end[0]).abs() < 1e-9 && (q[1] - end[1]).abs() < 1e-9);
+        assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12);
+    }
+
+    /// A stop begun every 7 ms of a path of duration `d` (prepared anew by `prepare` each
+    /// time; checked as [`run_checked`] and then by `after`) ends at rest, no later than the
+    /// motion would have.
+    fn stop_everywhere<P: Sampled>(
+        path: &mut P,
+        (rows, b, tol, d): (&[[f64; PLAN_ROW_LEN]], &Bounds, f64, f64),
+        mut prepare: impl FnMut(&mut P, &mut Generator),
+        after: impl Fn(&P),
+    ) {
+        let mut gen = Generator::new();
+        let mut at = 0.0;
+        while at < d {
+            prepare(path, &mut gen);
+            let (t, _, v) = run_checked(path, &mut gen, rows, b, tol, Some(at));
+            assert!(
+                v[0].abs() < 1e-9 && v[1].abs() < 1e-9,
+                "stop at {at}: still moving"
+            );
+            assert!(
+                t <= d + 1e-3,
+                "stop at {at} ended at {t}, after the motion's {d}"
+            );
+            after(path);
+            at += 7e-3;
         }
     }
 
@@ -1475,14 +1872,7 @@ mod tests {
         // (8 % here: the blends turn at constant speed with half the acceleration and a third
         // of the jerk kept for a stop on them)
         assert!(d < 0.95 * rest, "blended {d} s against {rest} s at rest");
-        let (t, q, v) = run_checked(&mut path, &mut gen, &rows, &b, tol, None);
-        assert!(
-            (t - d).abs() <= 1e-3 + 1e-9,
-            "ended at {t} s, parameterised {d} s"
-        );
-        let end = rows.last().unwrap();
-        assert!((q[0] - end[0]).abs() < 1e-9 && (q[1] - end[1]).abs() < 1e-9);
-        assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12);
+        run_to_the_end(&mut path, &mut gen, &rows, &b, tol, d);
     }
 
     #[test]
@@ -1495,21 +1885,14 @@ mod tests {
             .prepare(&start, &rows, &b, tol, &mut gen, false)
             .unwrap();
         // every 7 ms: on lines and on blends, accelerating, cruising and braking
-        let mut at = 0.0;
-        while at < d {
-            path.prepare(&start, &rows, &b, tol, &mut gen, false)
-                .unwrap();
-            let (t, _, v) = run_checked(&mut path, &mut gen, &rows, &b, tol, Some(at));
-            assert!(
-                v[0].abs() < 1e-9 && v[1].abs() < 1e-9,
-                "stop at {at}: still moving"
-            );
-            assert!(
-                t <= d + 1e-3,
-                "stop at {at} ended at {t}, after the motion's {d}"
-            );
-            at += 7e-3;
-        }
+        stop_everywhere(
+            &mut path,
+            (&rows, &b, tol, d),
+            |p, g| {
+                p.prepare(&start, &rows, &b, tol, g, false).unwrap();
+            },
+            |_| {},
+        );
     }
 
     #[test]
@@ -1531,5 +1914,120 @@ mod tests {
         // costs more time than it saves
         assert_eq!((path.segments(), path.blends()), (2, 0));
         run_checked(&mut path, &mut gen, &rows, &b, 0.01, None);
+    }
+
+    /// Rows of a chair step whose middle is steep: joint 0 follows `0.15 tanh((u - 0.5) / 0.15)`
+    /// of the chair angle `u` (slope 1 at the middle, almost flat at the ends), joint 1 moves
+    /// steadily; 21 rows over one radian, the chair angle in column 2.
+    fn steep_middle_rows() -> Vec<[f64; PLAN_ROW_LEN]> {
+        (0..=20)
+            .map(|i| {
+                let u = 0.05 * i as f64;
+                let mut r = [0.0; PLAN_ROW_LEN];
+                r[0] = 0.15 * ((u - 0.5) / 0.15).tanh();
+                r[1] = 0.2 * u;
+                r[2] = u;
+                r
+            })
+            .collect()
+    }
+
+    /// The former timing of the same pieces: one rest-to-rest profile per piece with the limits
+    /// of its worst derivative bounds.
+    fn one_limit_per_piece(
+        path: &mut ChairPath,
+        b: &Bounds,
+        tube: f64,
+        gen: &mut Generator,
+    ) -> f64 {
+        let mut total = 0.0;
+        let mut scratch = Profile::default();
+        for p in 0..path.pieces() {
+            let Piece { k0, k1, .. } = path.pieces[p];
+            let off = path.m.len();
+            let fit = path.fit(k0, k1, off, b, tube).unwrap();
+            let (v, a, j) = parameter_limits(&fit.m1, &fit.m2, &fit.m3, b);
+            total += gen
+                .rest_to_rest(path.u[k1] - path.u[k0], v, a, j, &mut scratch)
+                .unwrap();
+        }
+        total
+    }
+
+    /// The invariant behind the chair step's limits, checked on the chair angle itself: every
+    /// segment's profile stays on its own stretch within its own limits, and a stop in
+    /// progress is at every point within the limits of the segment the angle is in (1e-9
+    /// relative).
+    fn check_chair_parameter(path: &ChairPath) {
+        let within = |s: Sample, (v, a, j): (f64, f64, f64)| {
+            s.v.abs() <= v * (1.0 + 1e-9)
+                && s.a.abs() <= a * (1.0 + 1e-9)
+                && s.j.abs() <= j * (1.0 + 1e-9)
+        };
+        for (k, sg) in path.segs.iter().enumerate() {
+            let p = &path.profiles[k];
+            for i in 0..=200 {
+                let s = p.at(p.duration() * i as f64 / 200.0);
+                assert!(
+                    s.p >= -1e-12 && s.p <= sg.len + 1e-12,
+                    "segment {k} left at {}",
+                    s.p
+                );
+                assert!(within(s, sg.lim), "segment {k}: {s:?} outside {:?}", sg.lim);
+            }
+        }
+        if let Stop::Along { piece, .. } = path.stop {
+            let p = &path.stop_profile;
+            for i in 0..=400 {
+                let s = p.at(p.duration() * i as f64 / 400.0);
+                let u = path.segs[piece].u0 + s.p;
+                let k = path.segs.iter().rposition(|sg| sg.u0 <= u + 1e-12).unwrap();
+                let sg = path.segs[k];
+                assert_eq!(sg.piece, path.segs[piece].piece, "the stop left its piece");
+                assert!(
+                    u <= sg.u0 + sg.len + 1e-12,
+                    "the stop ran past the step's end"
+                );
+                // at a join, the angle (never going back) moves on into the later segment
+                let lim = sg.lim;
+                assert!(within(s, lim), "stop in segment {k}: {s:?} outside {lim:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_chair_step_with_a_steep_middle_is_faster_than_one_limit_and_stays_within_limits() {
+        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        let start = row_of(&rows[0], 2);
+        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        assert_eq!(path.pieces(), 1, "one spline covers the rows");
+        assert!(path.segments() > 1, "timed as one segment");
+        assert!(path.rests() < path.segments() - 1, "every join at rest");
+        // the slow middle bounds the whole piece in the former timing
+        let former = one_limit_per_piece(&mut path, &b, tube, &mut gen);
+        assert!(d < 0.8 * former, "{d} s against {former} s with one limit");
+        check_chair_parameter(&path);
+        run_to_the_end(&mut path, &mut gen, &rows, &b, tube, d);
+    }
+
+    #[test]
+    fn a_stop_anywhere_on_a_chair_step_joined_at_speed_stays_on_it_within_limits_and_ends_at_rest()
+    {
+        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        let start = row_of(&rows[0], 2);
+        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        // every 7 ms: in every segment, accelerating, cruising and braking, and across joins
+        stop_everywhere(
+            &mut path,
+            (&rows, &b, tube, d),
+            |p, g| {
+                p.prepare(&start, &rows, &b, tube, g).unwrap();
+            },
+            check_chair_parameter,
+        );
     }
 }
