@@ -9,10 +9,16 @@
 //!   corners are passed at rest, so velocity and acceleration are continuous.
 //! * [`ChairPath`] (chair steps): the arm joints as natural cubic splines (C²) of the chair
 //!   angle through the closed-chain rows, as few as cover the rows with each inside the joint
-//!   limits and the tube (checked at preparation); one rest-to-rest profile on the chair angle
-//!   per spline, with limits that bound every joint's velocity, acceleration and jerk through
-//!   the spline's derivatives (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`,
-//!   `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`).
+//!   limits and the tube (checked at preparation). Each spline is timed as segments of the
+//!   chair angle (runs of knot intervals), each with its own chair-angle limits that bound
+//!   every joint's velocity, acceleration and jerk through the spline's exact derivative
+//!   bounds on that segment (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`,
+//!   `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`), joined at speed with zero chair-angle
+//!   acceleration; the arms rest where one spline hands over to the next.
+//!
+//! Both kinds of path join their segments at speed through one piece of code (`Joined`: join
+//! speeds lowered until every segment fits, then one state-to-state profile per segment, each
+//! checked exactly to stay where its limits hold).
 //!
 //! Both stop on the same parameter (a jerk-limited stop computed online from the current
 //! state), so a stop keeps the arms on the path (and on the closed chain while the chair is
