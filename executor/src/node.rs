@@ -117,10 +117,12 @@ pub struct NodeReport {
     pub mean_work_us: f64,
     /// Longest work of a cycle (us).
     pub max_work_us: f64,
-    /// Small requests of the loop thread served by the block pool ([`crate::rt_alloc`]).
+    /// Requests of the loop thread served by the block pools ([`crate::rt_alloc`]).
     pub pool_served: u64,
-    /// Requests of the loop thread the pool could not take (served by the system allocator).
+    /// Requests of the loop thread no pool could take (served by the system allocator).
     pub pool_fallbacks: u64,
+    /// The largest of those requests (bytes; 0 without one).
+    pub pool_largest_fallback: u64,
     /// Plan requests sent.
     pub plans_requested: u64,
     /// Plans received (any status).
@@ -506,6 +508,7 @@ pub fn run_recording(
         max_work_us: 0.0,
         pool_served: 0,
         pool_fallbacks: 0,
+        pool_largest_fallback: 0,
         plans_requested: 0,
         plans_received: 0,
         planner_timeouts: 0,
@@ -646,6 +649,7 @@ pub fn run_recording(
     let pool = crate::rt_alloc::pool_stats();
     report.pool_served = pool.served;
     report.pool_fallbacks = pool.fallbacks;
+    report.pool_largest_fallback = pool.largest_fallback;
     report.plans_requested = ports.plans_requested;
     report.plans_received = ports.plans_received;
     report.planner_timeouts = ports.planner_timeouts;

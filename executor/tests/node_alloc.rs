@@ -3,7 +3,8 @@
 //! nothing. It runs against the simulator's and the planner's process loops (threads of this
 //! test, over real iceoryx2 services), through the first plan's hand-over, a grasp that closes
 //! on nothing (the simulator's injected slip), the stop, the back-off, the plan request and the
-//! second plan's hand-over, up to the end of the new plan's first step. Counting is per thread
+//! second plan's hand-over, up to the end of the new plan's first step, with the planner
+//! coming up after the loop has started (its connection is made inside a cycle). Counting is per thread
 //! (`alloc_count`): the simulator and the planner threads allocate as they like; this thread's
 //! work between cycles (publishing the chair estimate, as the estimator process would) is not
 //! counted.
@@ -26,6 +27,9 @@ use planner::SearchConfig;
 // the executor binary's allocator; it counts what it hands to the system allocator
 #[global_allocator]
 static GLOBAL: executor::rt_alloc::RtPool = executor::rt_alloc::RtPool;
+
+/// How long after the executor's loop the planner starts.
+const PLANNER_LATE: Duration = Duration::from_secs(1);
 
 #[test]
 fn the_process_cycle_allocates_nothing_through_plans_a_failed_grasp_and_a_replan() {
@@ -68,8 +72,13 @@ fn the_process_cycle_allocates_nothing_through_plans_a_failed_grasp_and_a_replan
         tick: Duration::from_millis(50),
         duration: Some(Duration::from_secs(60)),
     };
-    let planner_thread =
-        std::thread::spawn(move || planner::node::run(&mut planner, &planner_cfg).map(|_| ()));
+    // started a second after the loop, as a planner process that comes up after the executor:
+    // the executor's subscribers meet its publisher inside a counted cycle (iceoryx2 sets the
+    // connection up there, 480 bytes, from the loop thread's large-block pool)
+    let planner_thread = std::thread::spawn(move || {
+        std::thread::sleep(PLANNER_LATE);
+        planner::node::run(&mut planner, &planner_cfg).map(|_| ())
+    });
 
     // the executor process's parts, as `executor::node::run` assembles them
     let models = Models::from_scene(&scene).unwrap();
