@@ -1,10 +1,26 @@
 //! `msp bench replan`: how long a replan takes, from the plan request to the plan message,
-//! cold (a planner just built, its caches empty) and warm (the planner process's domain and
-//! caches kept from earlier requests, as in a run).
+//! cold (a planner just built, its caches empty) and warm (the planner process's domain,
+//! caches and kept plans from earlier requests, as in a run: per round, a planner that
+//! answered the fold from the rest posture, then every request of the round in turn).
 //!
-//! The requests are the replans a run makes: one from the start of every step of the fold
-//! (the stance, the arm joints and the chair angle where that step begins, e.g. after a grasp
-//! that slipped), each to the folded chair. Each goes through the planner process's own code:
+//! The requests are the replans a run makes, in four sets, each to the folded chair:
+//!
+//! * `exact`: one from the exact start of every step of the fold (the stance, the arm joints
+//!   and the chair angle where that step begins);
+//! * `slip`: one per grasp step, from where a grasp that closed on nothing leaves the arm when
+//!   the executor asks for the replan: it reopens the gripper and backs the arm off along the
+//!   step's own path to where the step began (`docs/EXECUTOR.md`, `GraspEmpty`), so the
+//!   request is the step's start with the gripper holding nothing, every joint off by a
+//!   deterministic tracking error of up to 2 mrad and the chair angle by an estimate error of
+//!   up to 0.3 deg;
+//! * `perturbed`: the start of every step with the same errors (where other divergences stop
+//!   the executor);
+//! * `at_grasp`: one per grasp step from the end of its approach (the arm still at the grasp
+//!   pose, holding nothing) with the same errors. The planner refuses these (cold and warm
+//!   alike): the open fingers at the grasp pose touch the link, which a free gripper may not;
+//!   the set is counted, not timed, to show it.
+//!
+//! Each goes through the planner process's own code:
 //! the wire `PlanRequest` is converted by `planner::node`, answered by
 //! `planner::node::Planner::answer` into a wire `Plan`. The time measured is from the request
 //! to the written plan message, in process: the iceoryx2 transport adds microseconds
@@ -18,7 +34,8 @@ use anyhow::{bail, Context};
 use clap::Args;
 use ipc_types::{Message, Plan as WirePlan, PlanRequest, PlanStatus, StepKind};
 use planner::chair::{ChairConfig, ChairSetup, SetupPaths};
-use planner::node::{request_to_wire, NodeSettings, Planner, StartRequest};
+use planner::node::{request_to_wire, Answer, NodeSettings, Planner, StartRequest};
+use planner::validate::{validate_chair_plan, ValidationConfig};
 use planner::{Attachment, SearchConfig, SearchKind, Stance, WorldState};
 use serde::Serialize;
 
@@ -39,27 +56,73 @@ pub struct BenchReplanArgs {
     json: bool,
 }
 
+/// Figures of one set of requests, cold and warm side by side.
+#[derive(Serialize)]
+struct SetFigures {
+    /// Requests per round.
+    requests: usize,
+    /// Warm answers that joined a kept plan (over all rounds).
+    warm_reused: usize,
+    /// Warm answers that searched (over all rounds).
+    warm_searched: usize,
+    /// Answers with a plan, cold and warm (over all rounds).
+    cold_ok: usize,
+    warm_ok: usize,
+    /// Medians and largest (ms), over the answers with a plan.
+    cold_p50_ms: f64,
+    warm_p50_ms: f64,
+    warm_max_ms: f64,
+    /// warm_p50 / cold_p50 (goal <= 0.2).
+    warm_over_cold: f64,
+    /// Medians of the warm answers that joined a kept plan and of those that searched (ms).
+    warm_reused_p50_ms: f64,
+    warm_searched_p50_ms: f64,
+    /// Plans of the first round that the independent validator (`planner::validate`) passed,
+    /// cold and warm, and its first complaint about a warm plan it rejected (if one was).
+    cold_valid: usize,
+    warm_valid: usize,
+    warm_invalid_first: Option<String>,
+}
+
 #[derive(Serialize)]
 struct ReplanFigures {
-    /// Warm replans (a run's replans are answered warm): median and largest (ms).
+    /// The set the top-level figures are for (`slip`: the replan the issue names).
+    set: &'static str,
+    /// Warm replans of that set: median and largest (ms).
     replan_p50_ms: f64,
     replan_max_ms: f64,
-    /// Each request answered by a planner just built (caches empty), median (ms).
+    /// That set's requests answered by a planner just built (caches empty), median (ms).
     cold_p50_ms: f64,
-    /// Each request answered by a planner that answered the fold and the others before, median
-    /// (ms).
+    /// That set's requests answered by the planner that answered the fold and every request
+    /// before, median (ms).
     warm_p50_ms: f64,
     /// warm_p50 / cold_p50 (goal <= 0.2).
     warm_over_cold: f64,
+    /// Every set.
+    exact: SetFigures,
+    slip: SetFigures,
+    perturbed: SetFigures,
+    at_grasp: SetFigures,
     /// Building the planner (models, collision world, allowed-collision matrix), median (ms):
     /// not part of the cold figure.
     build_p50_ms: f64,
-    /// Requests per round (one per step of the fold).
-    requests: usize,
+    /// The largest tracking error put on a joint (rad) and estimate error on the chair angle
+    /// (rad) of the slip and perturbed sets.
+    joint_error_rad: f64,
+    chair_error_rad: f64,
+    /// The reuse's chair angle tolerance (rad) and how far it can move any chair point (its
+    /// times the chair joint's motion bound, mm).
+    reuse_angle_tolerance_rad: f64,
+    reuse_angle_displacement_mm: f64,
     rounds: usize,
     /// What is timed.
     measured: &'static str,
 }
+
+/// Largest tracking error of a joint in the slip and perturbed sets (rad).
+const JOINT_ERROR: f64 = 2e-3;
+/// Largest estimate error of the chair angle in those sets (rad): 0.3 deg.
+const CHAIR_ERROR: f64 = 0.3 * std::f64::consts::PI / 180.0;
 
 fn planner(setup: &ChairSetup) -> anyhow::Result<Planner> {
     let search = SearchConfig {
@@ -76,24 +139,31 @@ fn planner(setup: &ChairSetup) -> anyhow::Result<Planner> {
     .context("building the planner")
 }
 
-/// Answers `req`, checks it is a plan, returns the time (ms).
-fn timed(p: &mut Planner, req: &PlanRequest, out: &mut WirePlan) -> anyhow::Result<f64> {
+/// Answers `req`: the answer and the time (ms).
+fn timed(p: &mut Planner, req: &PlanRequest, out: &mut WirePlan) -> (Answer, f64) {
     let t = Instant::now();
     let a = p.answer(req, out);
-    let ms = t.elapsed().as_secs_f64() * 1e3;
-    if out.status() != Some(PlanStatus::Ok) {
-        bail!(
-            "request {} answered {} ({})",
-            req.request_id,
-            a.status,
-            a.reason.unwrap_or_default()
-        );
-    }
-    Ok(ms)
+    (a, t.elapsed().as_secs_f64() * 1e3)
 }
 
-/// The replan requests: one from the start of every step of `plan`.
-fn step_requests(
+/// A deterministic error in [-1, 1] for request `k`, variable `i` (a fixed irrational
+/// pattern, so that every run and every round sees the same requests).
+fn error(k: usize, i: usize) -> f64 {
+    ((k as f64 + 1.0) * 12.9898 + (i as f64 + 1.0) * 78.233).sin()
+}
+
+/// Which rows a request of a set starts from.
+#[derive(Clone, Copy, PartialEq)]
+enum Set {
+    Exact,
+    Slip,
+    Perturbed,
+    AtGrasp,
+}
+
+/// The requests of `set`, from the steps of `plan` (see the module docs).
+fn requests(
+    set: Set,
     plan: &WirePlan,
     p: &Planner,
     joints: &[f64],
@@ -104,22 +174,36 @@ fn step_requests(
     let mut stance = Stance::all_free(shape.grippers)?;
     let mut out = Vec::new();
     for (k, step) in plan.steps().iter().enumerate() {
-        let first = plan
-            .step_rows(k)
-            .and_then(|mut rows| rows.next())
-            .context("a step without rows")?;
-        let r = StartRequest {
-            request_id: 100 + k as u64,
-            start: WorldState {
-                stance,
-                object: vec![first[n]],
-                robot: first[..n].to_vec(),
-            },
-            goal,
-            chair_pose: p.domain().setup().chair_pose,
-        };
-        out.push(request_to_wire(&r, shape, joints, 0.0)?);
-        match step.kind() {
+        let mut rows = plan.step_rows(k).context("a step without rows")?;
+        let row = match set {
+            Set::Exact | Set::Perturbed | Set::Slip => rows.next(),
+            Set::AtGrasp => rows.last(),
+        }
+        .context("a step without rows")?;
+        let kind = step.kind();
+        let grasp_only = matches!(set, Set::Slip | Set::AtGrasp);
+        if !grasp_only || kind == Some(StepKind::Grasp) {
+            let mut robot = row[..n].to_vec();
+            let mut angle = row[n];
+            if set != Set::Exact {
+                for (i, q) in robot.iter_mut().enumerate() {
+                    *q += JOINT_ERROR * error(k, i);
+                }
+                angle += CHAIR_ERROR * error(k, n);
+            }
+            let r = StartRequest {
+                request_id: 100 + k as u64,
+                start: WorldState {
+                    stance,
+                    object: vec![angle],
+                    robot,
+                },
+                goal,
+                chair_pose: p.domain().setup().chair_pose,
+            };
+            out.push(request_to_wire(&r, shape, joints, 0.0)?);
+        }
+        match kind {
             Some(StepKind::Grasp) => {
                 stance = stance.with(step.arm as usize, Attachment::Holding(step.grasp))?;
             }
@@ -130,6 +214,62 @@ fn step_requests(
         }
     }
     Ok(out)
+}
+
+/// Timings of one set.
+#[derive(Default)]
+struct Times {
+    cold: Vec<f64>,
+    warm: Vec<f64>,
+    reused: Vec<f64>,
+    searched: Vec<f64>,
+    cold_ok: usize,
+    warm_ok: usize,
+    cold_valid: usize,
+    warm_valid: usize,
+    warm_invalid_first: Option<String>,
+    build: Vec<f64>,
+}
+
+impl Times {
+    fn figures(mut self, requests: usize) -> SetFigures {
+        let warm_max_ms = self.warm.iter().copied().fold(0.0, f64::max);
+        let (cold_p50, _) = percentiles(&mut self.cold);
+        let (warm_p50, _) = percentiles(&mut self.warm);
+        let (reused_p50, _) = percentiles(&mut self.reused);
+        let (searched_p50, _) = percentiles(&mut self.searched);
+        SetFigures {
+            requests,
+            warm_reused: self.reused.len(),
+            warm_searched: self.searched.len(),
+            cold_ok: self.cold_ok,
+            warm_ok: self.warm_ok,
+            cold_p50_ms: cold_p50,
+            warm_p50_ms: warm_p50,
+            warm_max_ms,
+            warm_over_cold: warm_p50 / cold_p50,
+            warm_reused_p50_ms: reused_p50,
+            warm_searched_p50_ms: searched_p50,
+            cold_valid: self.cold_valid,
+            warm_valid: self.warm_valid,
+            warm_invalid_first: self.warm_invalid_first,
+        }
+    }
+}
+
+/// Replays the plan `p` answered last to `req` through the independent validator: `None`
+/// when it passes, else its first complaint.
+fn validate(p: &Planner, req: &PlanRequest, goal: f64) -> anyhow::Result<Option<String>> {
+    let plan = p.last_plan().context("an answer with a plan keeps it")?;
+    let setup = p.domain().setup();
+    let mut holding: [Option<String>; planner::chair::ARMS] = Default::default();
+    for (slot, &g) in holding.iter_mut().zip(req.stance()) {
+        if g != ipc_types::NO_GRASP {
+            *slot = setup.grasps.get(g as usize).map(|x| x.name.clone());
+        }
+    }
+    let report = validate_chair_plan(plan, setup, holding, goal, &ValidationConfig::default())?;
+    Ok((!report.valid).then(|| report.errors.first().cloned().unwrap_or_default()))
 }
 
 /// Runs `msp bench replan`.
@@ -166,47 +306,121 @@ pub fn run_bench_replan(args: &BenchReplanArgs) -> anyhow::Result<ExitCode> {
         chair_pose: setup.chair_pose,
     };
     let first = request_to_wire(&start, warm.shape(), &rest, 0.0)?;
-    timed(&mut warm, &first, &mut out)?;
-    let requests = step_requests(&out, &warm, &rest, folded)?;
-
-    let (mut cold, mut hot, mut build) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..args.rounds {
-        for req in &requests {
-            let t = Instant::now();
-            let mut fresh = planner(&setup)?;
-            build.push(t.elapsed().as_secs_f64() * 1e3);
-            cold.push(timed(&mut fresh, req, &mut out)?);
-            hot.push(timed(&mut warm, req, &mut out)?);
+    let (a, _) = timed(&mut warm, &first, &mut out);
+    if out.status() != Some(PlanStatus::Ok) {
+        bail!(
+            "the fold was answered {} ({})",
+            a.status,
+            a.reason.unwrap_or_default()
+        );
+    }
+    let sets = [Set::Exact, Set::Slip, Set::Perturbed, Set::AtGrasp]
+        .map(|set| requests(set, &out, &warm, &rest, folded));
+    let [exact, slip, perturbed, at_grasp] = sets;
+    let sets = [exact?, slip?, perturbed?, at_grasp?];
+    let mut times: [Times; 4] = Default::default();
+    for round in 0..args.rounds {
+        // every round is a run of its own: a planner that answered the fold first (so that a
+        // plan searched for one round's request is not reused by the next round's same one)
+        if round > 0 {
+            warm = planner(&setup)?;
+            timed(&mut warm, &first, &mut out);
+        }
+        for (reqs, t) in sets.iter().zip(&mut times) {
+            for req in reqs {
+                let b = Instant::now();
+                let mut fresh = planner(&setup)?;
+                t.build.push(b.elapsed().as_secs_f64() * 1e3);
+                let (_, ms) = timed(&mut fresh, req, &mut out);
+                if out.status() == Some(PlanStatus::Ok) {
+                    t.cold_ok += 1;
+                    t.cold.push(ms);
+                    if round == 0 {
+                        t.cold_valid += usize::from(validate(&fresh, req, folded)?.is_none());
+                    }
+                }
+                let (a, ms) = timed(&mut warm, req, &mut out);
+                if out.status() == Some(PlanStatus::Ok) {
+                    t.warm_ok += 1;
+                    t.warm.push(ms);
+                    if round == 0 {
+                        match validate(&warm, req, folded)? {
+                            None => t.warm_valid += 1,
+                            Some(e) => {
+                                t.warm_invalid_first.get_or_insert(e);
+                            }
+                        }
+                    }
+                    if a.reused.plan_reused {
+                        t.reused.push(ms);
+                    } else {
+                        t.searched.push(ms);
+                    }
+                } else if !args.json {
+                    eprintln!(
+                        "request {} answered {}: {}",
+                        req.request_id,
+                        a.status,
+                        a.reason.unwrap_or_default()
+                    );
+                }
+            }
         }
     }
-    let replan_max_ms = hot.iter().copied().fold(0.0, f64::max);
-    let (cold_p50, _) = percentiles(&mut cold);
-    let (warm_p50, _) = percentiles(&mut hot);
+    let mut build: Vec<f64> = times.iter().flat_map(|t| t.build.iter().copied()).collect();
     let (build_p50, _) = percentiles(&mut build);
+    let [te, ts, tp, ta] = times;
+    let (exact, slip, perturbed, at_grasp) = (
+        te.figures(sets[0].len()),
+        ts.figures(sets[1].len()),
+        tp.figures(sets[2].len()),
+        ta.figures(sets[3].len()),
+    );
+    let tol = NodeSettings::default().reuse_angle_tolerance_rad;
+    let chair_bound = warm.domain().chair_point_bound();
     let fig = ReplanFigures {
-        replan_p50_ms: warm_p50,
-        replan_max_ms,
-        cold_p50_ms: cold_p50,
-        warm_p50_ms: warm_p50,
-        warm_over_cold: warm_p50 / cold_p50,
+        set: "slip",
+        replan_p50_ms: slip.warm_p50_ms,
+        replan_max_ms: slip.warm_max_ms,
+        cold_p50_ms: slip.cold_p50_ms,
+        warm_p50_ms: slip.warm_p50_ms,
+        warm_over_cold: slip.warm_over_cold,
+        exact,
+        slip,
+        perturbed,
+        at_grasp,
         build_p50_ms: build_p50,
-        requests: requests.len(),
+        joint_error_rad: JOINT_ERROR,
+        chair_error_rad: CHAIR_ERROR,
+        reuse_angle_tolerance_rad: tol,
+        reuse_angle_displacement_mm: tol * chair_bound * 1e3,
         rounds: args.rounds,
         measured: "PlanRequest to the written Plan message, in process (planner::node)",
     };
     if args.json {
         print_json(&fig)?;
     } else {
-        println!(
-            "replan (warm) p50 {:.1} ms, max {:.1} ms; cold p50 {:.1} ms (build {:.0} ms apart); warm/cold {:.2}; {} requests x {} rounds",
-            fig.replan_p50_ms,
-            fig.replan_max_ms,
-            fig.cold_p50_ms,
-            fig.build_p50_ms,
-            fig.warm_over_cold,
-            fig.requests,
-            fig.rounds
-        );
+        for (name, f) in [
+            ("exact", &fig.exact),
+            ("slip", &fig.slip),
+            ("perturbed", &fig.perturbed),
+            ("at_grasp", &fig.at_grasp),
+        ] {
+            println!(
+                "{name:>9}: warm p50 {:.1} ms (max {:.1}), cold p50 {:.1} ms, warm/cold {:.2}; {} reused, {} searched; ok cold {} warm {} of {} requests x {} rounds",
+                f.warm_p50_ms,
+                f.warm_max_ms,
+                f.cold_p50_ms,
+                f.warm_over_cold,
+                f.warm_reused,
+                f.warm_searched,
+                f.cold_ok,
+                f.warm_ok,
+                f.requests,
+                fig.rounds
+            );
+        }
+        println!("build p50 {:.0} ms (not counted)", fig.build_p50_ms);
     }
     Ok(ExitCode::SUCCESS)
 }

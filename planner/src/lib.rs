@@ -20,7 +20,8 @@
 //!   [`domains::cart`], the paper's 1-D robot-and-cart world, which proves the core generic;
 //!   each names its own steps;
 //! * [`node`], the `planner` process: the wire request as a start state, the domain kept
-//!   alive between requests (warm start), the loop on a `WaitSet`;
+//!   alive between requests (warm start), the loop on a `WaitSet`; [`reuse`], the plans it
+//!   answered kept and joined by a replan whose start lies on one (retrieve and repair);
 //! * [`validate`], an independent replay of a chair plan through `model` (it shares no
 //!   planner code: its own collision pairs, its own motion resolution, its own interpolation).
 //!
@@ -34,6 +35,7 @@ pub mod domains;
 pub mod motion;
 pub mod node;
 pub mod plan;
+pub mod reuse;
 pub mod search;
 pub mod stance;
 pub mod state;

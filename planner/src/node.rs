@@ -10,9 +10,12 @@
 //!   the planner's start state and goal ([`StartRequest`]).
 //! * [`Planner`]: the chair domain built once (models, collision world and its allowed-
 //!   collision matrix, IK solvers) with its caches (grasp IK, pre-grasps, closed-chain sweeps)
-//!   kept from one request to the next: a replan after a failed grasp reuses them (warm start),
-//!   and each [`Answer`] says how much. The pose-dependent caches are dropped only when the
-//!   chair's estimated base pose moved beyond [`NodeSettings`]' tolerance.
+//!   kept from one request to the next, and the last plans it answered ([`crate::reuse`]): a
+//!   replan whose start lies on a kept plan (after a failed grasp, for example) is answered
+//!   by a certified connection and the rest of that plan without searching, any other with
+//!   a search that reuses the caches (warm start); each [`Answer`] says how much. The
+//!   pose-dependent caches and the kept plans are dropped only when the chair's estimated base
+//!   pose moved beyond [`NodeSettings`]' tolerance.
 //! * [`run`]: the process loop, asleep on a `WaitSet` until a request comes.
 
 use std::time::{Duration, Instant};
@@ -29,6 +32,9 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::chair::{ChairConfig, ChairDomain, ChairError, ChairSetup};
+use crate::domain::{Counters, Domain};
+use crate::plan::Plan;
+use crate::reuse::{JoinTolerances, PlanMemory, Retrieved};
 use crate::search::{Failure, SearchConfig};
 use crate::stance::{Attachment, GraspId, Stance};
 use crate::state::WorldState;
@@ -45,6 +51,23 @@ pub struct NodeSettings {
     /// A start chair angle this far outside the joint range (rad), estimation noise at a
     /// limit, is taken as the limit; farther is an invalid request.
     pub angle_clamp_rad: f64,
+    /// Plans kept for reuse ([`crate::reuse`]; 0 turns reuse off).
+    pub reuse_plans: usize,
+    /// Largest difference (rad) between a request's chair angle and the angle of a kept
+    /// plan's state for the request to join that plan there (the one place of this
+    /// tolerance). The answered plan states the kept angle as its start. At 0.2 deg no point
+    /// of the chair is farther than 2.35 mm from where the kept steps were certified
+    /// ([`ChairDomain::chair_point_bound`]: 0.672 m/rad on the project's chair), less than
+    /// the 3 mm margin those steps keep from every pair they check, so at the request's angle
+    /// they still keep 0.65 mm; [`Planner::new`] refuses a tolerance that would use up the
+    /// margin. (The executor takes the chair as moved only beyond 0.08 rad.)
+    pub reuse_angle_tolerance_rad: f64,
+    /// Largest joint-space distance (Euclidean over the arm's joints, rad) of an arm that
+    /// holds the chair from where a remembered state has it, for a request to join there (the
+    /// arm is then moved onto that state by a certified `move_arm` step). 5 mrad: the
+    /// executor's own `start_tolerance`, within which it takes a plan's first row as where
+    /// the arms are.
+    pub reuse_hold_tolerance_rad: f64,
 }
 
 impl Default for NodeSettings {
@@ -53,6 +76,9 @@ impl Default for NodeSettings {
             pose_tolerance_m: 0.01,
             pose_tolerance_rad: 1f64.to_radians(),
             angle_clamp_rad: 2f64.to_radians(),
+            reuse_plans: 4,
+            reuse_angle_tolerance_rad: 0.2f64.to_radians(),
+            reuse_hold_tolerance_rad: 0.005,
         }
     }
 }
@@ -270,6 +296,18 @@ pub struct Reuse {
     /// Whether the domain was kept (false: the chair moved and its caches were dropped, or
     /// this is the first request).
     pub domain_kept: bool,
+    /// Plans the planner kept for reuse when the request came ([`crate::reuse`]).
+    pub stored_plans: u32,
+    /// Whether the answer joined a kept plan (no search ran).
+    pub plan_reused: bool,
+    /// Steps of the answer taken from the kept plan (the joined step counted).
+    pub steps_reused: u32,
+    /// The kept plan's step joined, if one was.
+    pub joined_step: Option<u32>,
+    /// The row of that step joined (0: its start; more: where a grasp's approach begins).
+    pub joined_row: Option<u32>,
+    /// `move_arm` steps added to reach the join.
+    pub connection_steps: u32,
 }
 
 /// How one request was answered (a line of the process's report).
@@ -299,6 +337,12 @@ pub struct Planner {
     shape: RequestShape,
     /// The chair base pose the domain's caches are for.
     chair_pose: Isometry3<f64>,
+    /// Generation of the domain's collision world (incremented when its chair is moved).
+    world: u64,
+    /// The plans answered, for reuse.
+    memory: PlanMemory,
+    /// The plan of the last answer with one (searched or reused).
+    last: Option<Plan>,
     requests: u64,
 }
 
@@ -332,6 +376,17 @@ impl Planner {
         let chair_pose = setup.chair_pose;
         let lower = setup.chair.variables()[0].limits;
         let domain = ChairDomain::new(setup, chair, lower.lower)?;
+        let shift = settings.reuse_angle_tolerance_rad * domain.chair_point_bound();
+        let margin = domain.options().free_path.motion.margin;
+        if !(settings.reuse_angle_tolerance_rad >= 0.0 && shift < margin) {
+            return Err(ChairError::BadOption(format!(
+                "reuse_angle_tolerance_rad {} moves chair points up to {:.2} mm, not less than \
+                 the {:.1} mm margin the kept plans were certified with",
+                settings.reuse_angle_tolerance_rad,
+                shift * 1e3,
+                margin * 1e3
+            )));
+        }
         let joint_ids = (0..crate::chair::ARMS)
             .filter_map(|a| domain.arm_chain(a))
             .flat_map(|c| c.variable_indices().iter().copied())
@@ -349,6 +404,9 @@ impl Planner {
             settings,
             shape,
             chair_pose,
+            world: 0,
+            memory: PlanMemory::new(settings.reuse_plans),
+            last: None,
             requests: 0,
         })
     }
@@ -361,6 +419,17 @@ impl Planner {
     /// The domain (for tools and tests).
     pub fn domain(&self) -> &ChairDomain {
         &self.domain
+    }
+
+    /// The plan of the last answer that carried one, searched or reused (for tools and tests,
+    /// e.g. to validate what was sent).
+    pub fn last_plan(&self) -> Option<&Plan> {
+        self.last.as_ref()
+    }
+
+    /// Plans kept for reuse.
+    pub fn stored_plans(&self) -> usize {
+        self.memory.len()
     }
 
     /// Answers `req` into `out` (a loaned sample or a boxed plan): the plan, or a status.
@@ -378,6 +447,7 @@ impl Planner {
             reused: Reuse::default(),
             reason: None,
         };
+        self.last = None;
         let status = match request_from_wire(req, &self.shape) {
             Err(e) => {
                 answer.reason = Some(e.to_string());
@@ -386,40 +456,24 @@ impl Planner {
             Ok(r) => {
                 answer.reused.domain_kept = !self.move_chair(&r.chair_pose) && !first;
                 self.domain.set_goal(r.goal);
-                let outcome = crate::search::plan(&mut self.domain, r.start, &self.search);
-                let c = outcome.stats.counters;
-                answer.reused.ik_cache_hits = c.ik_cache_hits;
-                answer.reused.ik_calls = c.ik_calls;
-                answer.reused.intersections_reused = outcome.stats.intersections_reused;
-                match &outcome.result {
-                    Ok(plan) => {
-                        match write_wire(plan, &self.domain.setup().robot, req.request_id, out) {
-                            Ok(()) => {
-                                answer.steps = plan.steps.len();
-                                answer.points = plan.steps.iter().map(|s| s.path.len()).sum();
-                                PlanStatus::Ok
-                            }
-                            Err(e @ WireError::TooLarge { .. }) => {
-                                answer.reason = Some(e.to_string());
-                                PlanStatus::TooLarge
-                            }
-                            Err(e) => {
-                                tracing::error!("plan {} has no wire form: {e}", req.request_id);
-                                answer.reason = Some(e.to_string());
-                                PlanStatus::Infeasible
-                            }
+                answer.reused.stored_plans = self.memory.len() as u32;
+                match self.retrieve(&r.start) {
+                    Some((found, c)) => {
+                        let reused = &mut answer.reused;
+                        reused.ik_cache_hits = c.ik_cache_hits;
+                        reused.ik_calls = c.ik_calls;
+                        reused.plan_reused = true;
+                        reused.steps_reused = found.steps_reused as u32;
+                        reused.joined_step = Some(found.joined_step as u32);
+                        reused.joined_row = Some(found.joined_row as u32);
+                        reused.connection_steps = found.connection_steps as u32;
+                        let status = self.write(&found.plan, req.request_id, out, &mut answer);
+                        if status == PlanStatus::Ok {
+                            self.last = Some(found.plan);
                         }
+                        status
                     }
-                    Err(f) => {
-                        answer.reason = Some(f.to_string());
-                        match f {
-                            Failure::InvalidRequest(_) => PlanStatus::InvalidRequest,
-                            Failure::TimeLimit(_) => PlanStatus::TimedOut,
-                            Failure::Unreachable(_)
-                            | Failure::Exhausted(_)
-                            | Failure::ExpansionLimit(_) => PlanStatus::Infeasible,
-                        }
-                    }
+                    None => self.search(r.start, req.request_id, out, &mut answer),
                 }
             }
         };
@@ -434,8 +488,103 @@ impl Planner {
         answer
     }
 
+    /// A kept plan joined from `start` (see [`crate::reuse`]), with the work it took; `None`
+    /// when reuse is off, no plan is kept, the start fails the domain's request checks (the
+    /// search then says why) or no join connects.
+    fn retrieve(&mut self, start: &WorldState) -> Option<(Retrieved, Counters)> {
+        if self.memory.is_empty() {
+            return None;
+        }
+        let mut counters = Counters::default();
+        let deadline = self
+            .search
+            .time_limit
+            .and_then(|t| Instant::now().checked_add(t));
+        self.domain.set_deadline(deadline);
+        // the checks a searched request passes first (limits, shape, start collision, goal)
+        self.domain.check_request(start, &mut counters).ok()?;
+        let tol = JoinTolerances {
+            angle_rad: self.settings.reuse_angle_tolerance_rad,
+            hold_rad: self.settings.reuse_hold_tolerance_rad,
+        };
+        let goal = self.domain.goal();
+        let found = self.memory.retrieve(
+            &mut self.domain,
+            start,
+            goal,
+            self.world,
+            tol,
+            &mut counters,
+        )?;
+        Some((found, counters))
+    }
+
+    /// Searches from `start`, writes the plan or the failure's status, and keeps a plan found.
+    fn search(
+        &mut self,
+        start: WorldState,
+        request_id: u64,
+        out: &mut ipc_types::Plan,
+        answer: &mut Answer,
+    ) -> PlanStatus {
+        let stance = start.stance;
+        let outcome = crate::search::plan(&mut self.domain, start, &self.search);
+        let c = outcome.stats.counters;
+        answer.reused.ik_cache_hits = c.ik_cache_hits;
+        answer.reused.ik_calls = c.ik_calls;
+        answer.reused.intersections_reused = outcome.stats.intersections_reused;
+        match outcome.result {
+            Ok(plan) => {
+                let status = self.write(&plan, request_id, out, answer);
+                if status == PlanStatus::Ok {
+                    let goal = self.domain.goal();
+                    self.memory.remember(goal, self.world, stance, plan.clone());
+                    self.last = Some(plan);
+                }
+                status
+            }
+            Err(f) => {
+                answer.reason = Some(f.to_string());
+                match f {
+                    Failure::InvalidRequest(_) => PlanStatus::InvalidRequest,
+                    Failure::TimeLimit(_) => PlanStatus::TimedOut,
+                    Failure::Unreachable(_)
+                    | Failure::Exhausted(_)
+                    | Failure::ExpansionLimit(_) => PlanStatus::Infeasible,
+                }
+            }
+        }
+    }
+
+    /// Writes `plan` as the wire answer to `request_id`; the status to send.
+    fn write(
+        &self,
+        plan: &Plan,
+        request_id: u64,
+        out: &mut ipc_types::Plan,
+        answer: &mut Answer,
+    ) -> PlanStatus {
+        match write_wire(plan, &self.domain.setup().robot, request_id, out) {
+            Ok(()) => {
+                answer.steps = plan.steps.len();
+                answer.points = plan.steps.iter().map(|s| s.path.len()).sum();
+                PlanStatus::Ok
+            }
+            Err(e @ WireError::TooLarge { .. }) => {
+                answer.reason = Some(e.to_string());
+                PlanStatus::TooLarge
+            }
+            Err(e) => {
+                tracing::error!("plan {request_id} has no wire form: {e}");
+                answer.reason = Some(e.to_string());
+                PlanStatus::Infeasible
+            }
+        }
+    }
+
     /// Moves the domain's chair when the estimate is beyond the tolerance; returns whether it
-    /// did (its pose-dependent caches are then gone).
+    /// did (its pose-dependent caches are then gone, and so are the plans kept for reuse,
+    /// certified against the old pose).
     fn move_chair(&mut self, pose: &Isometry3<f64>) -> bool {
         let d = (pose.translation.vector - self.chair_pose.translation.vector).norm();
         let a = pose.rotation.angle_to(&self.chair_pose.rotation);
@@ -449,6 +598,8 @@ impl Planner {
         );
         self.domain.set_chair_pose(*pose);
         self.chair_pose = *pose;
+        self.world += 1;
+        self.memory.clear();
         true
     }
 }
@@ -472,6 +623,8 @@ pub struct NodeReport {
     pub answered: u64,
     /// Answers with a plan.
     pub plans_found: u64,
+    /// Answers that joined a kept plan instead of searching ([`Reuse::plan_reused`]).
+    pub plans_reused: u64,
     /// Messages dropped because they failed validation.
     pub rejected_messages: u64,
     /// Messages lost (gaps in the sequence numbers).
@@ -532,16 +685,25 @@ pub fn run(planner: &mut Planner, config: &NodeConfig) -> Result<NodeReport, Nod
                         Ok(())
                     })?;
                     if let Some(a) = answer {
+                        let how = match a.reused.joined_step {
+                            Some(k) => format!(
+                                "kept plan joined at step {k} row {}: {} steps reused, {} connecting",
+                                a.reused.joined_row.unwrap_or(0),
+                                a.reused.steps_reused,
+                                a.reused.connection_steps
+                            ),
+                            None => format!("searched; {} IK cache hits", a.reused.ik_cache_hits),
+                        };
                         tracing::info!(
-                            "request {}: {} in {:.1} ms ({} steps; {} IK cache hits)",
+                            "request {}: {} in {:.1} ms ({} steps; {how})",
                             a.request_id,
                             a.status,
                             a.plan_ms,
                             a.steps,
-                            a.reused.ik_cache_hits
                         );
                         report.answered += 1;
                         report.plans_found += u64::from(a.status == "ok");
+                        report.plans_reused += u64::from(a.reused.plan_reused);
                         report.requests.push(a);
                     }
                 }

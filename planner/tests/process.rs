@@ -127,6 +127,12 @@ fn answers_every_request_warm_after_the_first_and_reports() {
         reqs[1]["reused"]["ik_cache_hits"].as_u64().unwrap() > 0,
         "the second request reuses the first one's IK: {r}"
     );
+    // the same start again: the kept plan is joined at its first step, whole
+    assert_eq!(reqs[0]["reused"]["plan_reused"], false, "{r}");
+    assert_eq!(reqs[1]["reused"]["plan_reused"], true, "{r}");
+    assert_eq!(reqs[1]["reused"]["joined_step"], 0, "{r}");
+    assert_eq!(reqs[1]["reused"]["steps_reused"], reqs[0]["steps"], "{r}");
+    assert_eq!(r["plans_reused"], 1, "{r}");
     assert!(
         reqs[1]["reused"]["ik_calls"].as_u64().unwrap()
             < reqs[0]["reused"]["ik_calls"].as_u64().unwrap(),

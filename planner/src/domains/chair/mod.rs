@@ -290,6 +290,48 @@ impl ChairDomain {
         self.opts.free_path.motion.max_step
     }
 
+    /// How far any point of the chair can move per radian of the chair angle (m/rad): for
+    /// every chair link, the sum over the joints between it and the chair's root that the
+    /// angle drives (a mimic by its multiplier) of the joint's reach
+    /// (`model::motion::MotionBound`); the largest over the links. Links on separate branches
+    /// (the seat and the leg frame both hang from the back) are not summed, so this is
+    /// tighter than the bound per variable the motion checks use.
+    pub fn chair_point_bound(&self) -> f64 {
+        let chair = &self.setup.chair;
+        let bound = model::motion::MotionBound::new(chair);
+        let joints = chair.joints();
+        let gain = |k: usize| -> f64 {
+            let j = &joints[k];
+            let driven = match (j.variable, j.mimic) {
+                (Some(0), _) => Some(1.0),
+                (None, Some(m)) => (joints[m.leader.0].variable == Some(0)).then_some(m.multiplier),
+                _ => None,
+            };
+            driven.map_or(0.0, |m| {
+                if j.kind == model::JointKind::Prismatic {
+                    m.abs()
+                } else {
+                    bound.reach(k) * m.abs()
+                }
+            })
+        };
+        let mut best = 0.0f64;
+        for link in 0..chair.links().len() {
+            let mut at = LinkId(link);
+            let mut sum = 0.0;
+            // walk up to the root (a tree: one parent joint per link, at most one per joint)
+            for _ in 0..joints.len() {
+                let Some(k) = joints.iter().position(|j| j.child == at) else {
+                    break;
+                };
+                sum += gain(k);
+                at = joints[k].parent;
+            }
+            best = best.max(sum);
+        }
+        best
+    }
+
     /// The goal angle.
     pub fn goal(&self) -> f64 {
         self.goal

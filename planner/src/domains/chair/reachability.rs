@@ -158,12 +158,20 @@ impl ChairDomain {
 
     /// The grasp the arm's tool frame is at (it has just released it), if any.
     fn grasp_at(&self, arm: usize, q: &[f64], theta: f64) -> Option<GraspId> {
-        let tool = self.arms.arms[arm].chain.fk(q);
-        (0..self.setup.grasps.len() as GraspId).find(|&g| {
-            self.grasp_target(g, theta, 0.0).is_some_and(|t| {
-                (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
-                    && t.rotation.angle_to(&tool.rotation) < 1e-2
-            })
+        (0..self.setup.grasps.len() as GraspId).find(|&g| self.tool_at_grasp(arm, q, g, theta))
+    }
+
+    /// Whether arm `arm` at joints `q` has its tool frame at grasp `g`'s pose at chair angle
+    /// `theta` (within 2 mm and 0.01 rad): where a grasp step ends, and where a retreat that
+    /// may touch the grasp's link starts.
+    pub(crate) fn tool_at_grasp(&self, arm: usize, q: &[f64], g: GraspId, theta: f64) -> bool {
+        let Some(a) = self.arms.arms.get(arm) else {
+            return false;
+        };
+        let tool = a.chain.fk(q);
+        self.grasp_target(g, theta, 0.0).is_some_and(|t| {
+            (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
+                && t.rotation.angle_to(&tool.rotation) < 1e-2
         })
     }
 

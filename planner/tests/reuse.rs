@@ -1,0 +1,376 @@
+//! Plan reuse across requests (`planner::reuse` through `planner::node::Planner`): a kept
+//! plan is joined from a start on it and from the start a slipped grasp leaves, and the
+//! answer passes the independent validator; it is not joined when the chair moved beyond the
+//! pose tolerance, when the goal differs, or when the connection collides; the counters say
+//! what was reused.
+
+use std::path::PathBuf;
+
+use ipc_types::Message;
+use nalgebra::{Isometry3, Translation3};
+use planner::chair::{ChairConfig, ChairSetup, SetupPaths, ARM_DOF, ROBOT_DOF};
+use planner::node::{request_to_wire, Answer, NodeSettings, Planner, StartRequest};
+use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
+use planner::{Attachment, Plan, PlanStep, SearchConfig, Stance, StepKind, WorldState};
+
+fn setup() -> ChairSetup {
+    ChairSetup::load(&SetupPaths {
+        scene: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scene.toml"),
+        ..SetupPaths::default()
+    })
+    .expect("the project's assets load")
+}
+
+fn planner(s: &ChairSetup) -> Planner {
+    Planner::new(
+        s.clone(),
+        ChairConfig::default(),
+        SearchConfig::default(),
+        NodeSettings::default(),
+    )
+    .unwrap()
+}
+
+fn folded(s: &ChairSetup) -> f64 {
+    s.chair.variables()[0].limits.upper
+}
+
+/// Sends `start` (stance, chair angle, arm joints) to `p` for `goal` with the chair at
+/// `pose`: the answer and the plan sent, if any.
+fn ask(
+    p: &mut Planner,
+    id: u64,
+    start: WorldState,
+    goal: f64,
+    pose: Isometry3<f64>,
+) -> (Answer, Option<Plan>) {
+    let r = StartRequest {
+        request_id: id,
+        start,
+        goal,
+        chair_pose: pose,
+    };
+    let joints = p.domain().setup().base_configuration();
+    let wire = request_to_wire(&r, p.shape(), &joints, 0.0).unwrap();
+    let mut out = ipc_types::Plan::new_boxed();
+    let a = p.answer(&wire, &mut out);
+    (a, p.last_plan().cloned())
+}
+
+/// The fold from the rest posture, answered by a search (and kept).
+fn fold(p: &mut Planner, s: &ChairSetup) -> Plan {
+    let start = p.domain().start_at_rest(0.0);
+    let (a, plan) = ask(p, 1, start, folded(s), s.chair_pose);
+    assert_eq!(a.status, "ok", "{a:?}");
+    assert!(!a.reused.plan_reused);
+    assert_eq!(p.stored_plans(), 1);
+    plan.unwrap()
+}
+
+/// The stance before each step of `plan`, from all free.
+fn stances(plan: &Plan) -> Vec<Stance> {
+    let mut s = Stance::free::<2>();
+    let mut out = Vec::new();
+    for step in &plan.steps {
+        out.push(s);
+        match step.kind {
+            StepKind::Grasp => {
+                s = s
+                    .with(
+                        step.gripper.unwrap(),
+                        Attachment::Holding(step.grasp_id.unwrap()),
+                    )
+                    .unwrap()
+            }
+            StepKind::Release => s = s.with(step.gripper.unwrap(), Attachment::Free).unwrap(),
+            _ => {}
+        }
+    }
+    out
+}
+
+fn state_at(step: &PlanStep, row: usize, stance: Stance) -> WorldState {
+    let r = &step.path[row];
+    WorldState {
+        stance,
+        object: vec![r[ROBOT_DOF]],
+        robot: r[..ROBOT_DOF].to_vec(),
+    }
+}
+
+fn held_names(s: &ChairSetup, stance: &Stance) -> [Option<String>; 2] {
+    [0, 1].map(|g| {
+        stance
+            .get(g)
+            .grasp()
+            .map(|id| s.grasps[id as usize].name.clone())
+    })
+}
+
+fn validate(s: &ChairSetup, plan: &Plan, stance: &Stance) -> ValidationReport {
+    validate_chair_plan(
+        plan,
+        s,
+        held_names(s, stance),
+        folded(s),
+        &ValidationConfig::default(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_start_on_the_kept_plan_joins_it_and_the_answer_is_valid() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    for (k, step) in fold.steps.iter().enumerate() {
+        let start = state_at(step, 0, st[k]);
+        let (a, plan) = ask(
+            &mut p,
+            10 + k as u64,
+            start.clone(),
+            folded(&s),
+            s.chair_pose,
+        );
+        assert_eq!(a.status, "ok", "{a:?}");
+        let r = a.reused;
+        assert!(r.plan_reused, "step {k}: {r:?}");
+        assert!(r.domain_kept);
+        assert_eq!(r.stored_plans, 1, "a reused answer is not kept again");
+        assert_eq!(r.joined_step, Some(k as u32));
+        assert_eq!(r.joined_row, Some(0));
+        assert_eq!(r.connection_steps, 0);
+        assert_eq!(r.steps_reused as usize, fold.steps.len() - k);
+        assert_eq!(r.ik_calls, 0, "{r:?}");
+        let plan = plan.unwrap();
+        assert_eq!(plan.steps[..], fold.steps[k..], "the kept steps, unchanged");
+        assert_eq!(plan.start_robot, start.robot);
+        let v = validate(&s, &plan, &st[k]);
+        assert!(v.valid, "step {k}: {:?}", v.errors);
+    }
+    assert_eq!(p.stored_plans(), 1);
+}
+
+#[test]
+fn a_slipped_grasp_joins_the_kept_grasp_step_and_the_answer_is_valid() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    let tol = NodeSettings::default().reuse_angle_tolerance_rad;
+    let mut slips = 0;
+    for (k, step) in fold.steps.iter().enumerate() {
+        if step.kind != StepKind::Grasp {
+            continue;
+        }
+        // where the executor asks after a grasp closed on nothing: backed off along the
+        // step's path to its start, the grasping arm off by a tracking error, the chair
+        // estimate off by less than the tolerance
+        let a_ = step.gripper.unwrap();
+        let mut start = state_at(step, 0, st[k]);
+        for (i, q) in start.robot[a_ * ARM_DOF..(a_ + 1) * ARM_DOF]
+            .iter_mut()
+            .enumerate()
+        {
+            *q += 2e-3 * if i % 2 == 0 { 1.0 } else { -1.0 };
+        }
+        let lower = s.chair.variables()[0].limits.lower;
+        start.object[0] = (start.object[0] + 0.6 * tol).max(lower);
+        let (a, plan) = ask(
+            &mut p,
+            20 + k as u64,
+            start.clone(),
+            folded(&s),
+            s.chair_pose,
+        );
+        assert_eq!(a.status, "ok", "{a:?}");
+        assert!(a.reused.plan_reused, "step {k}: {:?}", a.reused);
+        assert_eq!(a.reused.joined_step, Some(k as u32));
+        // the grasping arm's connection is inside the grasp step: no step added
+        assert_eq!(a.reused.connection_steps, 0);
+        let plan = plan.unwrap();
+        assert_eq!(plan.steps.len(), fold.steps.len() - k);
+        assert_eq!(plan.steps[0].kind, StepKind::Grasp);
+        assert_eq!(plan.steps[0].path[0][..ROBOT_DOF], start.robot[..]);
+        assert_eq!(plan.steps[1..], fold.steps[k + 1..]);
+        // the plan states the kept angle
+        assert_eq!(plan.start_object[0], step.path[0][ROBOT_DOF]);
+        assert!((plan.start_object[0] - start.object[0]).abs() <= tol);
+        let v = validate(&s, &plan, &st[k]);
+        assert!(v.valid, "step {k}: {:?}", v.errors);
+        slips += 1;
+    }
+    assert!(slips >= 2, "the fold has at least two grasps");
+}
+
+#[test]
+fn a_holding_arm_off_its_kept_posture_is_moved_onto_it_by_a_certified_step() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    // the second grasp: the first arm holds the back, the other one grasps the seat
+    let k = fold
+        .steps
+        .iter()
+        .enumerate()
+        .position(|(i, x)| x.kind == StepKind::Grasp && st[i].holding_count() == 1)
+        .unwrap();
+    let holder = st[k].held().next().unwrap().0;
+    let mut start = state_at(&fold.steps[k], 0, st[k]);
+    start.robot[holder * ARM_DOF + 6] += 1e-3; // the wrist roll: the tool turns about its axis
+    let (a, plan) = ask(&mut p, 30, start.clone(), folded(&s), s.chair_pose);
+    assert!(a.reused.plan_reused, "{:?}", a.reused);
+    assert_eq!(a.reused.connection_steps, 1);
+    let plan = plan.unwrap();
+    assert_eq!(plan.steps[0].kind, StepKind::MoveArm);
+    assert_eq!(plan.steps[0].gripper, Some(holder));
+    assert_eq!(plan.steps[1..], fold.steps[k..]);
+    let v = validate(&s, &plan, &st[k]);
+    assert!(v.valid, "{:?}", v.errors);
+
+    // beyond the hold tolerance it is searched for instead
+    let mut far = start;
+    far.robot[holder * ARM_DOF + 6] += 2.0 * NodeSettings::default().reuse_hold_tolerance_rad;
+    let (a, _) = ask(&mut p, 31, far, folded(&s), s.chair_pose);
+    assert!(!a.reused.plan_reused, "{:?}", a.reused);
+}
+
+#[test]
+fn a_moved_chair_a_new_goal_or_a_far_angle_is_searched_for() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    let start = state_at(&fold.steps[1], 0, st[1]);
+    let settings = NodeSettings::default();
+
+    // a new goal: the kept plan reaches another angle
+    let (a, plan) = ask(&mut p, 40, start.clone(), 1.2, s.chair_pose);
+    assert_eq!(a.status, "ok", "{a:?}");
+    assert!(!a.reused.plan_reused, "{:?}", a.reused);
+    assert_eq!(a.reused.joined_step, None);
+    assert!((plan.unwrap().steps.last().unwrap().object_to[0] - 1.2).abs() < 1e-6);
+    assert_eq!(p.stored_plans(), 2, "the plan searched for is kept too");
+
+    // the chair angle beyond the tolerance
+    let mut off = start.clone();
+    off.object[0] += 1.5 * settings.reuse_angle_tolerance_rad;
+    let (a, _) = ask(&mut p, 41, off, folded(&s), s.chair_pose);
+    assert_eq!(a.status, "ok", "{a:?}");
+    assert!(!a.reused.plan_reused, "{:?}", a.reused);
+
+    // the chair moved within the pose tolerance: the same world, the plan is joined
+    let near = Translation3::new(0.5 * settings.pose_tolerance_m, 0.0, 0.0) * s.chair_pose;
+    let (a, _) = ask(&mut p, 42, start.clone(), folded(&s), near);
+    assert!(a.reused.plan_reused, "{:?}", a.reused);
+
+    // beyond it: the world changed, every kept plan is dropped
+    let stored = p.stored_plans();
+    assert!(stored >= 2);
+    let moved = Translation3::new(2.0 * settings.pose_tolerance_m, 0.0, 0.0) * s.chair_pose;
+    let (a, _) = ask(&mut p, 43, start, folded(&s), moved);
+    assert!(!a.reused.domain_kept);
+    assert_eq!(a.reused.stored_plans, 0, "{:?}", a.reused);
+    assert!(!a.reused.plan_reused);
+}
+
+#[test]
+fn a_start_the_search_refuses_is_refused_by_reuse_too() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    // the arm still at the grasp pose with its gripper holding nothing: the open fingers
+    // touch the link, which a free gripper may not (the executor backs off before it asks)
+    let k = fold
+        .steps
+        .iter()
+        .position(|x| x.kind == StepKind::Grasp)
+        .unwrap();
+    let step = &fold.steps[k];
+    let start = state_at(step, step.path.len() - 1, st[k]);
+    let (a, _) = ask(&mut p, 50, start.clone(), folded(&s), s.chair_pose);
+    assert_eq!(a.status, "invalid_request", "{a:?}");
+    assert!(!a.reused.plan_reused);
+    let mut cold = planner(&s);
+    let (c, _) = ask(&mut cold, 50, start, folded(&s), s.chair_pose);
+    assert_eq!(c.status, "invalid_request");
+    assert_eq!(c.reason, a.reason);
+}
+
+#[test]
+fn a_connection_that_collides_is_not_made_and_the_start_is_searched_for() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    // the second grasp's stance (one arm holds the back), its free arm where every straight
+    // line to the kept grasp step's rows collides (found by sampling postures around the
+    // step's start and checking each line with the validator, as below)
+    let k = 1;
+    let step = &fold.steps[k];
+    assert_eq!(step.kind, StepKind::Grasp);
+    let arm = step.gripper.unwrap();
+    let mut start = state_at(step, 0, st[k]);
+    start.robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&[
+        0.6850860226432838,
+        -0.2518851145039882,
+        -1.142250514570392,
+        -1.2990700498058638,
+        -0.626598652883728,
+        -0.44344931766240014,
+        -0.9927053244842435,
+    ]);
+    // the independent validator: a straight move from the start to any row of the kept
+    // grasp step (where a connection would end) collides
+    let theta = start.object[0];
+    for j in 0..step.path.len() - 1 {
+        let mut rows = vec![[start.robot.clone(), vec![theta]].concat()];
+        let to = &step.path[j];
+        for t in 1..=40 {
+            let f = t as f64 / 40.0;
+            let mut r = rows[0].clone();
+            for c in arm * ARM_DOF..(arm + 1) * ARM_DOF {
+                r[c] += f * (to[c] - r[c]);
+            }
+            rows.push(r);
+        }
+        let one = Plan {
+            start_robot: start.robot.clone(),
+            start_object: vec![theta],
+            steps: vec![PlanStep::new(
+                StepKind::MoveArm,
+                Some((arm, fold.grippers[arm].clone())),
+                None,
+                vec![theta],
+                vec![theta],
+                rows,
+            )],
+            ..fold.clone()
+        };
+        let v = validate_chair_plan(
+            &one,
+            &s,
+            held_names(&s, &st[k]),
+            theta,
+            &ValidationConfig::default(),
+        )
+        .unwrap();
+        assert!(!v.valid, "row {j}: the straight move is clear");
+        assert!(
+            v.errors.iter().any(|e| e.contains("collision")),
+            "row {j}: {:?}",
+            v.errors
+        );
+    }
+    let (a, plan) = ask(&mut p, 60, start.clone(), folded(&s), s.chair_pose);
+    assert_eq!(a.status, "ok", "{a:?}");
+    assert!(!a.reused.plan_reused, "{:?}", a.reused);
+    assert_eq!((a.reused.joined_step, a.reused.steps_reused), (None, 0));
+    assert!(a.reused.ik_calls > 0, "a search ran: {:?}", a.reused);
+    assert_eq!(p.stored_plans(), 2);
+    let v = validate(&s, &plan.unwrap(), &st[k]);
+    assert!(v.valid, "{:?}", v.errors);
+}
