@@ -54,6 +54,33 @@ fn bench_plan_reports_both_searches_and_the_step_count() {
 }
 
 #[test]
+fn bench_replan_reports_each_set_cold_and_warm_with_its_reuse() {
+    let v = bench(&["bench", "replan", "--rounds", "1", "--json"]);
+    assert_eq!(v["set"], "slip");
+    for key in [
+        "replan_p50_ms",
+        "replan_max_ms",
+        "cold_p50_ms",
+        "warm_p50_ms",
+    ] {
+        assert!(number(&v, key) > 0.0, "{key}: {v}");
+    }
+    assert_eq!(v["warm_p50_ms"], v["slip"]["warm_p50_ms"]);
+    // a slip replan starts on the plan the warm planner answered: it joins it
+    let slip = &v["slip"];
+    assert_eq!(slip["requests"], 3, "{v}");
+    assert_eq!(slip["warm_reused"], 3, "{v}");
+    assert_eq!(v["exact"]["warm_reused"], v["exact"]["requests"], "{v}");
+    // reused answers pass the validator wherever the searched ones do
+    for set in ["exact", "slip", "perturbed"] {
+        assert_eq!(v[set]["warm_valid"], v[set]["cold_valid"], "{set}: {v}");
+    }
+    assert_eq!(v["exact"]["warm_valid"], 6, "{v}");
+    assert_eq!(v["at_grasp"]["cold_ok"], 0, "{v}");
+    assert!(number(&v, "reuse_angle_displacement_mm") < 3.0, "{v}");
+}
+
+#[test]
 fn bench_executor_reports_compute_allocations_lateness_and_the_fold_ratio() {
     let v = bench(&[
         "bench",
