@@ -35,7 +35,7 @@
 use std::collections::VecDeque;
 
 use crate::chair::{ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
-use crate::domain::Counters;
+use crate::domain::{Counters, Domain};
 use crate::motion::densify_into;
 use crate::plan::{Plan, PlanStep, StepKind};
 use crate::stance::{Attachment, Stance};
@@ -171,7 +171,8 @@ impl PlanMemory {
         tol: JoinTolerances,
         counters: &mut Counters,
     ) -> Option<Retrieved> {
-        if start.robot.len() != ROBOT_DOF || start.object.len() != 1 {
+        // a start at the goal needs no plan of its own (the search answers it at once)
+        if start.robot.len() != ROBOT_DOF || start.object.len() != 1 || domain.is_goal(start) {
             return None;
         }
         let theta = start.object[0];

@@ -150,6 +150,17 @@ fn a_start_on_the_kept_plan_joins_it_and_the_answer_is_valid() {
         assert!(v.valid, "step {k}: {:?}", v.errors);
     }
     assert_eq!(p.stored_plans(), 1);
+    // at the goal already: answered as a search answers it, not from the kept chair move
+    let last = fold.steps.last().unwrap();
+    let mut end = stances(&fold).pop().unwrap();
+    if let (StepKind::Grasp, Some(g), Some(id)) = (last.kind, last.gripper, last.grasp_id) {
+        end = end.with(g, Attachment::Holding(id)).unwrap();
+    }
+    let at_goal = state_at(last, last.path.len() - 1, end);
+    let (a, _) = ask(&mut p, 19, at_goal.clone(), folded(&s), s.chair_pose);
+    assert!(!a.reused.plan_reused, "{:?}", a.reused);
+    let (c, _) = ask(&mut planner(&s), 19, at_goal, folded(&s), s.chair_pose);
+    assert_eq!((a.status, a.steps), (c.status, c.steps));
 }
 
 #[test]
