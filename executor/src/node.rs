@@ -117,6 +117,8 @@ pub struct NodeReport {
     pub mean_work_us: f64,
     /// Longest work of a cycle (us).
     pub max_work_us: f64,
+    /// The cycle whose work was the longest (its number, as the transitions count cycles).
+    pub max_work_cycle: u64,
     /// Requests of the loop thread served by the block pools ([`crate::rt_alloc`]).
     pub pool_served: u64,
     /// Requests of the loop thread no pool could take (served by the system allocator).
@@ -141,6 +143,9 @@ pub struct NodeReport {
     pub rt_applied: Vec<String>,
     /// Real-time set-up warnings.
     pub rt_warnings: Vec<String>,
+    /// Whether a planner was subscribed when the loop started, so that the plan subscriber was
+    /// connected before the first cycle ([`Ports::connect_before_loop`]).
+    pub planner_connected_before_loop: bool,
     /// Why the recording (`--record`) is incomplete, if it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub record_error: Option<String>,
@@ -306,6 +311,29 @@ impl Ports {
             std::thread::sleep(period);
         }
         Ok(None)
+    }
+
+    /// Before the loop: waits (polling at `period`) up to `timeout` for a planner to subscribe
+    /// to the requests, then connects every subscriber to its publishers now
+    /// ([`MessageSubscriber::update_connections`]), so that no cycle maps a peer's memory (with
+    /// `mlockall(MCL_FUTURE)` the planner's plan segment took the first cycle 12-14 ms to map
+    /// and lock). Returns whether the planner was there; a peer that appears later (a planner
+    /// restarted) is still connected in the cycle that first meets it.
+    pub fn connect_before_loop(
+        &mut self,
+        timeout: Duration,
+        period: Duration,
+    ) -> Result<bool, NodeError> {
+        let t0 = Instant::now();
+        while !self.planner_present() && t0.elapsed() < timeout {
+            std::thread::sleep(period);
+        }
+        // the planner creates its plan publisher before it subscribes to the requests
+        self.joints.update_connections()?;
+        self.grippers.update_connections()?;
+        self.chair.update_connections()?;
+        self.plans.update_connections()?;
+        Ok(self.planner_present())
     }
 
     /// The loop's timing, reported in the next status messages (their `timing`).
@@ -506,6 +534,7 @@ pub fn run_recording(
         mean_lateness_us: 0.0,
         mean_work_us: 0.0,
         max_work_us: 0.0,
+        max_work_cycle: 0,
         pool_served: 0,
         pool_fallbacks: 0,
         pool_largest_fallback: 0,
@@ -518,6 +547,7 @@ pub fn run_recording(
         transitions: Vec::new(),
         rt_applied: Vec::new(),
         rt_warnings: Vec::new(),
+        planner_connected_before_loop: false,
         record_error: None,
     };
     let started = Instant::now();
@@ -576,6 +606,12 @@ pub fn run_recording(
     // iceoryx2's per-sample allocations come from the pool (when `rt_alloc::RtPool` is the
     // global allocator, as in the `executor` binary)
     crate::rt_alloc::init();
+    // connected after `mlockall`, so the peers' segments are locked here, not in a cycle
+    let remaining = config.startup_timeout.saturating_sub(started.elapsed());
+    report.planner_connected_before_loop = ports.connect_before_loop(remaining, period)?;
+    if !report.planner_connected_before_loop {
+        tracing::warn!("start-up: no planner subscribed yet; the loop starts anyway");
+    }
     crate::rt_alloc::enter_loop_thread();
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
     let mut started_plan = false;
@@ -646,6 +682,7 @@ pub fn run_recording(
     report.mean_lateness_us = lateness_sum as f64 / stats.cycles.max(1) as f64 / 1e3;
     report.mean_work_us = stats.total_work_ns as f64 / stats.worked.max(1) as f64 / 1e3;
     report.max_work_us = stats.max_work_ns as f64 / 1e3;
+    report.max_work_cycle = stats.max_work_cycle;
     let pool = crate::rt_alloc::pool_stats();
     report.pool_served = pool.served;
     report.pool_fallbacks = pool.fallbacks;

@@ -47,6 +47,9 @@ pub struct LoopStats {
     pub min_work_ns: u64,
     /// Longest work of a cycle (ns).
     pub max_work_ns: u64,
+    /// The cycle (0-based, as [`Wake::cycle`] counts) whose work was the longest: to find in a
+    /// run's log what that cycle did.
+    pub max_work_cycle: u64,
     /// Sum of the work of the measured cycles (ns), for the mean.
     pub total_work_ns: u64,
     /// Cycles whose work alone took longer than the period.
@@ -112,7 +115,11 @@ impl<C: Clock> FixedRateLoop<C> {
             } else {
                 st.min_work_ns.min(work)
             };
-            st.max_work_ns = st.max_work_ns.max(work);
+            if work > st.max_work_ns {
+                st.max_work_ns = work;
+                // the cycle that is ending: the one the last wake-up released
+                st.max_work_cycle = st.cycles.saturating_sub(1);
+            }
             st.total_work_ns += work;
             st.worked += 1;
             if work > self.period_ns {
@@ -187,6 +194,7 @@ mod tests {
         assert_eq!(s.worked, 5);
         assert_eq!(s.min_work_ns, 50_000);
         assert_eq!(s.max_work_ns, 1_200_000);
+        assert_eq!(s.max_work_cycle, 3, "the fourth cycle worked longest");
         assert_eq!(s.total_work_ns, work.iter().sum::<u64>());
         assert_eq!(s.work_over_period, 1);
         let c = s.cycle_stats(0.001);

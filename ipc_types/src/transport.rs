@@ -31,6 +31,7 @@ use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError}
 use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::port::update_connections::{ConnectionFailure, UpdateConnections};
 use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::{CallbackProgression, Node};
 use iceoryx2::sample::Sample;
@@ -97,6 +98,9 @@ pub enum TransportError {
     /// Receiving failed.
     #[error("receive sample: {0:?}")]
     Receive(#[from] ReceiveError),
+    /// Connecting a port to its peers failed.
+    #[error("connect to peers: {0:?}")]
+    Connect(#[from] ConnectionFailure),
     /// Listing nodes or creating this process's node failed.
     #[error("iceoryx2 node: {0}")]
     Node(String),
@@ -307,6 +311,14 @@ impl<S: Service, T: Message> MessageSubscriber<S, T> {
             rejected: 0,
             lost: 0,
         })
+    }
+
+    /// Connects to every publisher of the service now, mapping their data segments, instead of
+    /// in the next [`Self::receive`]: a real-time loop calls it before its first cycle (with
+    /// `mlockall(MCL_FUTURE)` a mapping is populated and locked when it is made, milliseconds
+    /// for a plan service's segment).
+    pub fn update_connections(&self) -> Result<(), TransportError> {
+        Ok(self.subscriber.update_connections()?)
     }
 
     /// The next message: `Ok(None)` when none is waiting, `Err(InvalidIncoming)` for a message

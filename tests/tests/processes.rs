@@ -174,6 +174,8 @@ fn fold_succeeds() {
     let exec = report_of(&v, "executor");
     assert!(exec["pool_served"].as_u64().unwrap() > 0, "{exec}");
     assert_eq!(exec["pool_fallbacks"], 0, "{exec}");
+    // the planner (started before the executor) was connected before the loop's first cycle
+    assert_eq!(exec["planner_connected_before_loop"], true, "{exec}");
     // real-time scheduling by default: applied where permitted (root here), else the reason
     let rt = &v["realtime"];
     let said = |k: &str| {
