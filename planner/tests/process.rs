@@ -4,7 +4,6 @@
 //! SIGTERM with its report line.
 
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
@@ -64,12 +63,7 @@ fn wait_plan(sub: &mut MessageSubscriber<ipc::Service, Plan>, id: u64) -> Box<Pl
 #[test]
 fn answers_every_request_warm_after_the_first_and_reports() {
     let instance = format!("plantest_{}", std::process::id());
-    let child = Command::new(BIN)
-        .args(["--instance", &instance])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let child = ipc_types::process::spawn_reporting(BIN, &["--instance", &instance]).unwrap();
     let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
     let setup = ChairSetup::load(&SetupPaths {
         scene: assets.join("scene.toml"),
@@ -147,19 +141,12 @@ fn answers_every_request_warm_after_the_first_and_reports() {
 
 #[test]
 fn bad_flags_exit_2_naming_the_flag() {
-    for (args, says) in [
-        (vec!["--time-limit", "0"], "--time-limit"),
-        (vec!["--threads", "0"], "--threads"),
-        (vec!["--search", "dfs"], "--search"),
-        (vec!["--scene", "/nonexistent.toml"], "--scene"),
-    ] {
-        let out = Command::new(BIN)
-            .args(["--instance", &format!("planbad_{}", std::process::id())])
-            .args(&args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
-    }
+    let cases: &[(&[&str], &str)] = &[
+        (&["--time-limit", "0"], "--time-limit"),
+        (&["--threads", "0"], "--threads"),
+        (&["--search", "dfs"], "--search"),
+        (&["--scene", "/nonexistent.toml"], "--scene"),
+    ];
+    ipc_types::process::check_flag_errors(BIN, &format!("planbad_{}", std::process::id()), cases)
+        .unwrap_or_else(|e| panic!("{e}"));
 }
