@@ -38,7 +38,7 @@ use crate::chair::{ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::{Counters, Domain};
 use crate::motion::densify_into;
 use crate::plan::{Plan, PlanStep, StepKind};
-use crate::stance::{Attachment, Stance};
+use crate::stance::{Attachment, GraspId, Stance};
 use crate::state::WorldState;
 
 /// Joins tried (cheapest connection first) before a request is searched for instead.
@@ -280,6 +280,33 @@ fn segment_rows(from: &[f64], a: usize, to: &[f64], resolution: f64) -> Vec<Vec<
         .collect()
 }
 
+/// The rows (`cur` first, densified at the domain's resolution) of arm `a` moving in a straight
+/// joint line from `cur` to `target`'s values for it, the rest of `cur` (chair angle last) held,
+/// if the domain's motion check certifies that segment in `stance` (`extra`: one more
+/// gripper-link contact allowed, as for a retreat); `None` when it does not.
+fn certified_move(
+    domain: &mut ChairDomain,
+    stance: Stance,
+    cur: &[f64],
+    a: usize,
+    target: &[f64],
+    extra: Option<(usize, GraspId)>,
+    counters: &mut Counters,
+) -> Option<Vec<Vec<f64>>> {
+    let base = WorldState {
+        stance,
+        object: vec![cur[ROBOT_DOF]],
+        robot: cur[..ROBOT_DOF].to_vec(),
+    };
+    if !domain.arm_segment_free(&base, a, arm(cur, a), arm(target, a), extra, counters) {
+        return None;
+    }
+    let resolution = domain.options().free_path.resolution;
+    let mut rows = vec![cur.to_vec()];
+    rows.extend(segment_rows(cur, a, target, resolution));
+    Some(rows)
+}
+
 /// Connects `start` to row `j` of step `k` of `plan` (see the module docs), or `None`.
 fn connect(
     domain: &mut ChairDomain,
@@ -293,7 +320,6 @@ fn connect(
     let target = step.path.get(j)?;
     let theta = target[ROBOT_DOF];
     let stance = start.stance;
-    let resolution = domain.options().free_path.resolution;
     // the arm that takes the joined grasp moves inside the grasp step
     let grasping = match step.kind {
         StepKind::Grasp => step.gripper,
@@ -313,17 +339,7 @@ fn connect(
         if arm(&cur, a) == arm(target, a) {
             continue;
         }
-        let base = WorldState {
-            stance,
-            object: vec![theta],
-            robot: cur[..ROBOT_DOF].to_vec(),
-        };
-        let (qa, qb) = (arm(&cur, a).to_vec(), arm(target, a).to_vec());
-        if !domain.arm_segment_free(&base, a, &qa, &qb, None, counters) {
-            return None;
-        }
-        let mut rows = vec![cur.clone()];
-        rows.extend(segment_rows(&cur, a, target, resolution));
+        let rows = certified_move(domain, stance, &cur, a, target, None, counters)?;
         cur = rows.last()?.clone();
         if domain
             .collides(&cur[..ROBOT_DOF], theta, &stance, None, counters)
@@ -339,26 +355,16 @@ fn connect(
     joined.object_from = vec![theta];
     joined.path = match grasping {
         Some(a) if arm(&cur, a) != arm(target, a) => {
-            let base = WorldState {
-                stance,
-                object: vec![theta],
-                robot: cur[..ROBOT_DOF].to_vec(),
-            };
-            let (qa, qb) = (arm(&cur, a).to_vec(), arm(target, a).to_vec());
-            let free = domain.arm_segment_free(&base, a, &qa, &qb, None, counters)
-                || (approach_row(step) == Some(j)
-                    && step.grasp_id.is_some_and(|g| {
-                        // a retreat from the grasp pose the arm is at (a grasp that closed on
-                        // nothing), allowed to touch the grasp's link as the search's own
-                        // retreat is
-                        domain.tool_at_grasp(a, &qa, g, theta)
-                            && domain.arm_segment_free(&base, a, &qa, &qb, Some((a, g)), counters)
-                    }));
-            if !free {
-                return None;
-            }
-            let mut rows = vec![cur.clone()];
-            rows.extend(segment_rows(&cur, a, target, resolution));
+            let mut rows = certified_move(domain, stance, &cur, a, target, None, counters)
+                .or_else(|| {
+                    // a retreat from the grasp pose the arm is at (a grasp that closed on
+                    // nothing), allowed to touch the grasp's link as the search's own retreat is
+                    let g = step.grasp_id.filter(|&g| {
+                        approach_row(step) == Some(j)
+                            && domain.tool_at_grasp(a, arm(&cur, a), g, theta)
+                    })?;
+                    certified_move(domain, stance, &cur, a, target, Some((a, g)), counters)
+                })?;
             rows.extend(step.path[j + 1..].iter().cloned());
             rows
         }
