@@ -72,11 +72,16 @@ pub struct ExecutorConfig {
     pub dynamics: JointDynamics,
     /// Per-joint overrides, by the joint's name in the robot model.
     pub dynamics_overrides: Vec<(String, JointDynamics)>,
-    /// Radius of the tube around each free-arm step's polyline (joint space, Euclidean, rad)
-    /// the executed joint vector stays in.
+    /// Radius of the tube around each step's polyline (joint space, Euclidean, rad) the
+    /// executed joint vector stays in. The planner certifies the polyline with every pair at
+    /// least its margin apart (3 mm), and a deviation of `d` rad moves no point of the two PR2
+    /// arms more than 2.62 m/rad times `d` (`model::motion::MotionBound`): the default,
+    /// 1.1 mrad (2.9 mm), is what that margin covers (`docs/EXECUTOR.md`, "The tube and the
+    /// certificate"; `msp/tests/tube_certificate.rs` checks the two defaults together).
     pub path_tolerance: f64,
     /// Largest distance (joint space, Euclidean) between the joints at hand-over and a new
-    /// plan's first row; a plan farther away is rejected.
+    /// plan's first row; a plan farther away is rejected. A replan request waits until the
+    /// measured joints are within half of it of the held command (a new plan starts from them).
     pub start_tolerance: f64,
     /// Gripper handling.
     pub gripper: GripperConfig,
@@ -99,8 +104,8 @@ impl Default for ExecutorConfig {
                 jerk: 60.0,
             },
             dynamics_overrides: Vec::new(),
-            path_tolerance: 0.01,
-            start_tolerance: 0.005,
+            path_tolerance: 0.0011,
+            start_tolerance: 0.0004,
             gripper: GripperConfig {
                 open: 0.085,
                 closed: 0.0,

@@ -730,13 +730,23 @@ impl Executor {
                     let (first, count) = self.step_rows(self.step);
                     let start = self.current_planned();
                     let rows = &self.plan.points[first..first + count];
-                    match self.chair.prepare(
-                        &start,
-                        rows,
-                        &self.bounds,
-                        self.cfg.path_tolerance - self.cfg.start_tolerance,
-                        &mut self.gen,
-                    ) {
+                    // the spline starts at the command: the polyline from there is within the
+                    // start's own offset from the rows' (0 between the steps of a plan), and
+                    // the spline gets what that leaves of the tube, less a rounding margin
+                    let n = self.bounds.n;
+                    let offset = rows.first().map_or(0.0, |r| {
+                        r[..n]
+                            .iter()
+                            .zip(&start[..n])
+                            .map(|(a, b)| (a - b) * (a - b))
+                            .sum::<f64>()
+                            .sqrt()
+                    });
+                    let tube = self.cfg.path_tolerance * (1.0 - 1e-6) - offset;
+                    match self
+                        .chair
+                        .prepare(&start, rows, &self.bounds, tube, &mut self.gen)
+                    {
                         Ok(d) => {
                             self.planned_s = tau + d;
                             self.phase = Phase::Chair { t0: tau };
@@ -973,12 +983,15 @@ impl Executor {
         }
     }
 
-    /// Whether the measured joints (fresh this cycle) are at the held command.
+    /// Whether the measured joints (fresh this cycle) are at the held command: within half the
+    /// start tolerance (joint space, Euclidean), so that the new plan, which starts from the
+    /// measured joints the request carries, starts within `start_tolerance` of the command it
+    /// is handed over at (and the tube its first step keeps is the one the planner certified).
     fn settled(&self) -> bool {
-        self.joints_age == 0
-            && (0..self.n_robot).all(|i| {
-                (self.joints.positions[i] - self.cmd_q[i]).abs() <= self.cfg.monitor.tracking_error
-            })
+        let d2: f64 = (0..self.n_robot)
+            .map(|i| (self.joints.positions[i] - self.cmd_q[i]).powi(2))
+            .sum();
+        self.joints_age == 0 && d2.sqrt() <= 0.5 * self.cfg.start_tolerance
     }
 
     fn make_request(&mut self, out: &mut Outputs) {

@@ -887,6 +887,12 @@ struct Piece {
     m0: usize,
 }
 
+/// Shortest stretch of the parameter (rad) a segment of a spline piece is timed over: runs of
+/// knot intervals shorter than this barely change speed (each starts and ends at zero
+/// acceleration), so they are not tried (preparation time: each run length tried is one
+/// profile per segment).
+const MIN_SEGMENT_LENGTH: f64 = 0.03;
+
 /// One timed segment of a chair step: a stretch of one knot interval of the chair angle, with
 /// the chair-angle limits of its own derivative bounds.
 #[derive(Clone, Copy, Debug, Default)]
@@ -1226,17 +1232,23 @@ impl ChairPath {
         }
         let s0 = self.segs.len();
         let count = self.atoms.len();
-        let (mut best, mut best_t) = (count, f64::INFINITY);
-        let mut g = 1;
-        loop {
+        // the whole piece rest to rest first (the former method), then runs from the shortest
+        // worth timing up, until two in a row are no faster than the best (the time is about
+        // unimodal in the run length: short runs cannot change speed, long ones take the worst
+        // limits of many intervals)
+        let mut best = count;
+        let mut best_t = self.time_grouped(s0, count, gen)?;
+        let mean = self.atoms.iter().map(|a| a.len).sum::<f64>() / count as f64;
+        let mut g = ((MIN_SEGMENT_LENGTH / mean).ceil() as usize).clamp(1, count);
+        let mut worse = 0;
+        while g < count && worse < 2 {
             let t = self.time_grouped(s0, g, gen)?;
             if t < best_t {
-                (best, best_t) = (g, t);
+                (best, best_t, worse) = (g, t, 0);
+            } else {
+                worse += 1;
             }
-            if g >= count {
-                break;
-            }
-            g = (g * 3 / 2).max(g + 1).min(count);
+            g = (g * 3 / 2).max(g + 1);
         }
         self.time_grouped(s0, best, gen)?;
         Ok(())

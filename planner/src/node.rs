@@ -64,9 +64,9 @@ pub struct NodeSettings {
     pub reuse_angle_tolerance_rad: f64,
     /// Largest joint-space distance (Euclidean over the arm's joints, rad) of an arm that
     /// holds the chair from where a remembered state has it, for a request to join there (the
-    /// arm is then moved onto that state by a certified `move_arm` step). 5 mrad: the
-    /// executor's own `start_tolerance`, within which it takes a plan's first row as where
-    /// the arms are.
+    /// arm is then moved onto that state by a certified `move_arm` step). 5 mrad, which was the
+    /// executor's `start_tolerance` when it was chosen (now 0.4 mrad); the two no longer need to
+    /// agree, since the connection starts at the request's own joints.
     pub reuse_hold_tolerance_rad: f64,
 }
 

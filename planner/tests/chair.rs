@@ -342,3 +342,76 @@ fn release_at_goal_backs_both_grippers_off_and_validates() {
     }
     assert_eq!(counts[0], counts[1]);
 }
+
+/// The closed-chain steps of a found plan carry the denser executed rows: no two consecutive
+/// rows more than `row_step` apart in the chair angle, the search's grid points among them
+/// (every `chain_step`), the step ends where the next step starts, and the rows' joint path is
+/// smooth enough that its second differences stay small (the inserted rows follow the grid's
+/// self-motion; seeded by the row before, they drifted and kinked at the grid points). The
+/// plan, inserted rows included, passes the independent validator.
+#[test]
+fn chair_steps_carry_dense_rows_between_the_grid_points() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let opts = ChairConfig::default();
+    let out = run_with(
+        &s,
+        opts.clone(),
+        open,
+        folded,
+        SearchKind::AStar,
+        SearchConfig::default().seed,
+    );
+    let p = out.plan().unwrap();
+    check_valid(&s, p, folded);
+    let angle = |r: &Vec<f64>| r[r.len() - 1];
+    let mut chair_steps = 0;
+    for (k, st) in p.steps.iter().enumerate() {
+        if st.kind != StepKind::MoveObject {
+            continue;
+        }
+        chair_steps += 1;
+        let rows = &st.path;
+        let span = (angle(&rows[rows.len() - 1]) - angle(&rows[0])).abs();
+        // at least as many rows as row_step asks for, and none farther apart than it
+        assert!(
+            rows.len() as f64 >= span / opts.row_step,
+            "{} rows",
+            rows.len()
+        );
+        for w in rows.windows(2) {
+            assert!((angle(&w[1]) - angle(&w[0])).abs() <= opts.row_step + 1e-9);
+        }
+        // the grid points (multiples of chain_step from the start) are rows
+        let t0 = angle(&rows[0]);
+        let on_grid = rows
+            .iter()
+            .filter(|r| {
+                let f = (angle(r) - t0).abs() / opts.chain_step;
+                (f - f.round()).abs() < 1e-6
+            })
+            .count();
+        assert!(on_grid as f64 >= (span / opts.chain_step).floor());
+        // smooth: the largest second difference per joint, against the largest first one
+        let joints = rows[0].len() - 1;
+        let (mut d1, mut d2) = (0.0f64, 0.0f64);
+        for w in rows.windows(3) {
+            let (a, b, c) = (&w[0][..joints], &w[1][..joints], &w[2][..joints]);
+            for ((x, y), z) in a.iter().zip(b).zip(c) {
+                d1 = d1.max((y - x).abs());
+                d2 = d2.max((z - 2.0 * y + x).abs());
+            }
+        }
+        // 0.03-0.04 in the fold; 0.15-0.19 with every inserted row seeded by the row before
+        assert!(d2 < 0.1 * d1, "second differences {d2} against first {d1}");
+        // continuity with the neighbouring steps
+        if let Some(next) = p.steps.get(k + 1) {
+            assert_eq!(
+                next.path[0][..joints],
+                rows[rows.len() - 1][..joints],
+                "step {k} ends where the next starts"
+            );
+        }
+    }
+    assert_eq!(chair_steps, 2);
+}

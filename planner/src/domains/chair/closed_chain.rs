@@ -92,7 +92,7 @@ impl ChairDomain {
         row.push(theta);
         // The motion from the previous point (both arms and the chair move together) is
         // certified here only without lazy checks; otherwise once the step lies on a plan
-        // ([`Self::certify_chain_path`]).
+        // ([`Self::dense_chain_path`], which certifies the executed rows either way).
         if !self.opts.lazy_paths {
             let mut from_row = prev[..ROBOT_DOF].to_vec();
             from_row.push(prev_theta);
@@ -124,38 +124,108 @@ impl ChairDomain {
         }
     }
 
-    /// The lazy check of a closed-chain step that lies on a plan: certifies the motion between
-    /// every two consecutive rows of `path` (which starts at `from`). When a segment fails, the
-    /// sweep it came from is cut there, so that no other move through that point is proposed
-    /// again, and `false` is returned.
-    pub(crate) fn certify_chain_path(
+    /// The rows a closed-chain step of a found plan is executed along: the grid rows of `path`
+    /// (which starts at `from`) with rows inserted so that no two consecutive rows are more
+    /// than [`super::ChairConfig::row_step`] apart in the chair angle, each solved like a grid
+    /// point (IK for both arms, the jump limit, a collision check) but seeded at the same
+    /// fraction of the chord between its two grid rows,
+    /// and the motion between every two consecutive rows certified. The grid row after an
+    /// inserted one must be within the jump limit of it too. When a row or a motion fails,
+    /// the sweep the step came from is cut at the grid row after it, so that no other move
+    /// through it is proposed again, and `None` is returned.
+    pub(crate) fn dense_chain_path(
         &mut self,
         from: &WorldState,
         path: &[Vec<f64>],
         counters: &mut Counters,
-    ) -> bool {
+    ) -> Option<Vec<Vec<f64>>> {
+        let mut rows: Vec<Vec<f64>> = path.first().cloned().into_iter().collect();
         for i in 1..path.len() {
-            if let Err(why) = self.chain_motion(&from.stance, &path[i - 1], &path[i], counters) {
-                let theta0 = from.object[0];
-                let key = SweepKey {
-                    stance: from.stance,
-                    start: angle_key(theta0),
-                    up: path[i][ROBOT_DOF] > theta0,
-                    robot: q_hash(&from.robot),
-                };
-                // rows 1..=k of the path are the sweep's grid points 1..=k (the last row is the
-                // target, which is not a grid point unless it falls on one)
-                if let Some(sweep) = self.sweeps.get_mut(&key) {
-                    if i <= sweep.rows.len() && sweep.rows[i - 1] == path[i] {
-                        sweep.rows.truncate(i - 1);
-                        sweep.failed = Some((i, why));
+            let (t0, t1) = (path[i - 1][ROBOT_DOF], path[i][ROBOT_DOF]);
+            let m = ((t1 - t0).abs() / self.opts.row_step - 1e-9)
+                .ceil()
+                .max(1.0) as usize;
+            for k in 1..=m {
+                let prev = rows[rows.len() - 1].clone();
+                let next = if k == m {
+                    for arm in 0..ARMS {
+                        let jump = (arm * ARM_DOF..(arm + 1) * ARM_DOF)
+                            .map(|j| (path[i][j] - prev[j]).abs())
+                            .fold(0.0, f64::max);
+                        if jump > self.opts.max_jump {
+                            let why = match from.stance.get(arm).grasp() {
+                                Some(grasp) => Why::Jumps {
+                                    arm,
+                                    grasp,
+                                    jump: centi(jump),
+                                    angle: centi(t1),
+                                },
+                                None => Why::ArmHoldsNothing { arm },
+                            };
+                            return self.cut_sweep(from, path, i, why);
+                        }
                     }
+                    path[i].clone()
+                } else {
+                    // seeded on the chord between the two grid rows, so that the arms' self
+                    // motion (7 joints for a 6-d grasp) follows the grid rows' and the joint
+                    // path stays smooth (seeded by the row before, it drifts and kinks at the
+                    // next grid row)
+                    let f = k as f64 / m as f64;
+                    let theta = t0 + (t1 - t0) * f;
+                    // Catmull-Rom through the neighbouring grid rows (C1 across them)
+                    let (pa, pb) = (&path[i - 1], &path[i]);
+                    let p0 = if i >= 2 { &path[i - 2] } else { pa };
+                    let p3 = path.get(i + 1).unwrap_or(pb);
+                    let (f2, f3) = (f * f, f * f * f);
+                    let seed: Vec<f64> = (0..ROBOT_DOF)
+                        .map(|j| {
+                            0.5 * (2.0 * pa[j]
+                                + (pb[j] - p0[j]) * f
+                                + (2.0 * p0[j] - 5.0 * pa[j] + 4.0 * pb[j] - p3[j]) * f2
+                                + (3.0 * pa[j] - p0[j] - 3.0 * pb[j] + p3[j]) * f3)
+                        })
+                        .collect();
+                    match self.chain_point(&from.stance, &seed, prev[ROBOT_DOF], theta, counters) {
+                        Ok(r) => r,
+                        Err(why) => return self.cut_sweep(from, path, i, why),
+                    }
+                };
+                if let Err(why) = self.chain_motion(&from.stance, &prev, &next, counters) {
+                    return self.cut_sweep(from, path, i, why);
                 }
-                self.note_failure(why);
-                return false;
+                rows.push(next);
             }
         }
-        true
+        Some(rows)
+    }
+
+    /// Cuts the sweep that closed-chain `path` (from `from`) came from at its grid row `i`, and
+    /// logs `why`; `None`, for the caller to return.
+    fn cut_sweep(
+        &mut self,
+        from: &WorldState,
+        path: &[Vec<f64>],
+        i: usize,
+        why: Why,
+    ) -> Option<Vec<Vec<f64>>> {
+        let theta0 = from.object[0];
+        let key = SweepKey {
+            stance: from.stance,
+            start: angle_key(theta0),
+            up: path[i][ROBOT_DOF] > theta0,
+            robot: q_hash(&from.robot),
+        };
+        // rows 1..=k of the path are the sweep's grid points 1..=k (the last row is the target,
+        // which is not a grid point unless it falls on one)
+        if let Some(sweep) = self.sweeps.get_mut(&key) {
+            if i <= sweep.rows.len() && sweep.rows[i - 1] == path[i] {
+                sweep.rows.truncate(i - 1);
+                sweep.failed = Some((i, why));
+            }
+        }
+        self.note_failure(why);
+        None
     }
 
     /// Whether the straight segment between two closed-chain rows (14 arm values and the chair

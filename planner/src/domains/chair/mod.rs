@@ -148,11 +148,14 @@ impl ChairDomain {
         if opts.angles < 2
             || opts.chain_step.is_nan()
             || opts.chain_step <= 0.0
+            || opts.row_step.is_nan()
+            || opts.row_step <= 0.0
             || opts.max_jump.is_nan()
             || opts.max_jump <= 0.0
         {
             return Err(ChairError::BadOption(
-                "need at least 2 angles, a positive chain step and a positive jump limit".into(),
+                "need at least 2 angles, positive chain and row steps and a positive jump limit"
+                    .into(),
             ));
         }
         if setup.arms.len() != ARMS
@@ -790,11 +793,18 @@ impl Domain for ChairDomain {
         step: &mut PlanStep,
         counters: &mut Counters,
     ) -> bool {
+        if step.kind == StepKind::MoveObject {
+            // the executed rows: the grid rows with rows inserted, every motion certified
+            return match self.dense_chain_path(from, &step.path, counters) {
+                Some(rows) => {
+                    step.path = rows;
+                    true
+                }
+                None => false,
+            };
+        }
         if !self.opts.lazy_paths {
             return true;
-        }
-        if step.kind == StepKind::MoveObject {
-            return self.certify_chain_path(from, &step.path, counters);
         }
         if step.kind != StepKind::Grasp {
             return true;

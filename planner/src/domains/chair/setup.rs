@@ -213,8 +213,14 @@ impl ChairSetup {
 pub struct ChairConfig {
     /// Number of candidate chair angles spread over the joint range (the goal is added).
     pub angles: usize,
-    /// Chair-angle step of the closed-chain interpolation (rad).
+    /// Chair-angle step of the closed-chain interpolation the search explores (rad).
     pub chain_step: f64,
+    /// Largest chair-angle step between two rows of a closed-chain step of a found plan (rad):
+    /// the search's grid rows with IK-solved rows inserted between them, every motion between
+    /// two rows certified. Fine enough (0.0125 rad) that the executor's spline through the
+    /// rows stays within its 1.1 mrad tube of the rows' polyline (through the 0.05 rad grid
+    /// rows alone it needed 3.6 mrad; `docs/EXECUTOR.md`, "The tube and the certificate").
+    pub row_step: f64,
     /// Largest change of any arm joint between consecutive closed-chain points (rad).
     pub max_jump: f64,
     /// Pre-grasp distance, backed off along the tool frame's x axis (m).
@@ -244,6 +250,7 @@ impl Default for ChairConfig {
         ChairConfig {
             angles: 16,
             chain_step: 0.05,
+            row_step: 0.0125,
             max_jump: 0.35,
             approach: 0.08,
             free_path: FreePathConfig::default(),
