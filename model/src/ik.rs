@@ -47,6 +47,11 @@ pub struct IkConfig {
     /// When the seed attempt fails: how many more solutions to look for after the first one,
     /// keeping the one nearest the seed.
     pub extra_solutions: usize,
+    /// Distance kept from each limit of a joint that has limits (rad or m): solutions lie in
+    /// `[lower + limit_margin, upper - limit_margin]` (the middle of the range if it is
+    /// narrower than twice the margin). A planner whose rows are smoothed by the executor
+    /// keeps the smoothing room off the limits this way.
+    pub limit_margin: f64,
 }
 
 impl Default for IkConfig {
@@ -60,6 +65,7 @@ impl Default for IkConfig {
             damping: 1e-6,
             max_step: 0.6,
             extra_solutions: 1,
+            limit_margin: 0.0,
         }
     }
 }
@@ -184,13 +190,29 @@ impl IkSolver {
             .sqrt()
     }
 
+    /// The limits solutions keep to, per chain variable: the chain's, each moved inwards by
+    /// [`IkConfig::limit_margin`] (to the middle where the range is narrower than that).
+    fn limits(&self) -> [(f64, f64); MAX_CHAIN_DOF] {
+        let m = self.config.limit_margin;
+        let mut out = [(0.0, 0.0); MAX_CHAIN_DOF];
+        for (o, l) in out.iter_mut().zip(self.chain.limits()) {
+            *o = if l.upper - l.lower > 2.0 * m {
+                (l.lower + m, l.upper - m)
+            } else {
+                let mid = 0.5 * (l.lower + l.upper);
+                (mid, mid)
+            };
+        }
+        out
+    }
+
     /// One damped least-squares descent from `q` (updated in place).
     fn descend(&self, target: &Isometry3<f64>, q: &mut [f64]) -> Attempt {
         let n = self.chain.dof();
         let cfg = &self.config;
         let w = cfg.orientation_weight;
         let mut cols = [Vector6::zeros(); MAX_CHAIN_DOF];
-        let limits = self.chain.limits();
+        let limits = self.limits();
         let continuous = self.chain.continuous();
         let mut best_e = f64::INFINITY;
         let mut since_best = 0usize;
@@ -242,8 +264,8 @@ impl IkSolver {
                 for i in 0..n {
                     dq[i] = if blocked[i] { 0.0 } else { cols[i].dot(&y) };
                     if !continuous[i]
-                        && ((q[i] <= limits[i].lower && dq[i] < 0.0)
-                            || (q[i] >= limits[i].upper && dq[i] > 0.0))
+                        && ((q[i] <= limits[i].0 && dq[i] < 0.0)
+                            || (q[i] >= limits[i].1 && dq[i] > 0.0))
                     {
                         blocked[i] = true;
                         newly_blocked = true;
@@ -271,7 +293,7 @@ impl IkSolver {
                 q[i] = if continuous[i] {
                     v
                 } else {
-                    v.clamp(limits[i].lower, limits[i].upper)
+                    v.clamp(limits[i].0, limits[i].1)
                 };
             }
         }
@@ -333,13 +355,13 @@ impl IkSolver {
                 return Err(IkError::OutOfReach { distance, reach });
             }
         }
-        let limits = self.chain.limits();
+        let limits = self.limits();
         let mut seed_clamped = [0.0; MAX_CHAIN_DOF];
         for i in 0..n {
             seed_clamped[i] = if self.chain.continuous()[i] {
                 seed[i]
             } else {
-                seed[i].clamp(limits[i].lower, limits[i].upper)
+                seed[i].clamp(limits[i].0, limits[i].1)
             };
         }
         let seed = &seed_clamped[..n];

@@ -261,3 +261,58 @@ fn rigid_bodies_and_the_joints_between_them() {
         m.link_id("r_wrist_roll_link").unwrap()
     );
 }
+
+/// With a limit margin every solution keeps it, also for targets whose own configuration
+/// (the one they were made from) has a joint on a limit: the solver finds another posture
+/// inside, and without the margin the same targets give solutions on the limit.
+#[test]
+fn ik_keeps_its_limit_margin() {
+    let m = reference();
+    let chain = m.chain("torso_lift_link", "r_gripper_tool_frame").unwrap();
+    let margin = 0.02;
+    let solver = IkSolver::new(
+        chain.clone(),
+        IkConfig {
+            limit_margin: margin,
+            ..IkConfig::default()
+        },
+    );
+    let plain = IkSolver::new(chain.clone(), IkConfig::default());
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut solved, mut plain_on_limit) = (0, 0);
+    for k in 0..100 {
+        let mut q = random_chain_q(&chain, &mut rng);
+        // put one limited joint on a limit
+        let limited: Vec<usize> = (0..chain.dof())
+            .filter(|&i| !chain.continuous()[i])
+            .collect();
+        let i = limited[k % limited.len()];
+        let l = chain.limits()[i];
+        q[i] = if k % 2 == 0 { l.lower } else { l.upper };
+        let target = chain.fk(&q);
+        if let Ok(sol) = solver.solve(&target, &q, &mut rng) {
+            solved += 1;
+            for &j in &limited {
+                let l = chain.limits()[j];
+                assert!(
+                    sol.q[j] >= l.lower + margin - 1e-12 && sol.q[j] <= l.upper - margin + 1e-12,
+                    "joint {j} at {} within {margin} of [{}, {}]",
+                    sol.q[j],
+                    l.lower,
+                    l.upper
+                );
+            }
+        }
+        let p = plain.solve(&target, &q, &mut rng).unwrap();
+        let on = limited.iter().any(|&j| {
+            let l = chain.limits()[j];
+            p.q[j] - l.lower < margin || l.upper - p.q[j] < margin
+        });
+        plain_on_limit += usize::from(on);
+    }
+    assert!(solved >= 80, "{solved}/100 solved with the margin");
+    assert!(
+        plain_on_limit >= 50,
+        "{plain_on_limit}/100 plain solutions near a limit"
+    );
+}

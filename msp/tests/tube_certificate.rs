@@ -2,15 +2,16 @@
 //! row polyline with each checked pair at least its margin apart, and a joint-space deviation
 //! of `d` rad from that polyline moves no point of the arms more than `reach * d`, where
 //! `reach` is the Euclidean norm of the arms' per-variable motion bounds (Cauchy-Schwarz on
-//! `sum_j w_j |dq_j|`). So the default tube times that reach must not exceed the margin, and
-//! the start tolerance must leave the chair splines part of the tube. The two defaults live in
+//! `sum_j w_j |dq_j|`). So the default tube times that reach must not exceed the margin, the
+//! start tolerance must leave the chair splines part of the tube, and the planner's IK keeps
+//! its rows at least a tube's width inside the joint limits. The two defaults live in
 //! different crates (and processes); this is where they meet.
 
 use std::path::PathBuf;
 
 use executor::ExecutorConfig;
 use model::motion::MotionBound;
-use planner::chair::{ChairSetup, SetupPaths};
+use planner::chair::{ChairConfig, ChairSetup, SetupPaths};
 use planner::motion::MotionCheck;
 
 fn setup() -> ChairSetup {
@@ -48,4 +49,6 @@ fn the_default_tube_is_inside_the_planners_margin() {
         cfg.path_tolerance * reach
     );
     assert!(cfg.start_tolerance < 0.5 * cfg.path_tolerance);
+    // rows kept this far inside the joint limits: any path within the tube stays inside them
+    assert!(ChairConfig::default().ik_limit_margin >= cfg.path_tolerance);
 }

@@ -50,6 +50,7 @@ impl Arm {
             chain.clone(),
             IkConfig {
                 max_restarts: opts.ik_restarts,
+                limit_margin: opts.ik_limit_margin,
                 ..IkConfig::default()
             },
         );
@@ -58,6 +59,7 @@ impl Arm {
             IkConfig {
                 max_restarts: 0,
                 max_iterations: 40,
+                limit_margin: opts.ik_limit_margin,
                 ..IkConfig::default()
             },
         );

@@ -150,6 +150,8 @@ impl ChairDomain {
             || opts.chain_step <= 0.0
             || opts.row_step.is_nan()
             || opts.row_step <= 0.0
+            || opts.ik_limit_margin.is_nan()
+            || opts.ik_limit_margin < 0.0
             || opts.max_jump.is_nan()
             || opts.max_jump <= 0.0
         {

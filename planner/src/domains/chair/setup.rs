@@ -231,6 +231,12 @@ pub struct ChairConfig {
     pub ik_solutions: usize,
     /// Random restarts of IK when sampling a grasp.
     pub ik_restarts: usize,
+    /// Distance every IK solution keeps from the arm joints' limits (rad;
+    /// `IkConfig::limit_margin`). At least the executor's tube (1.1 mrad): every row then keeps
+    /// it, so does their polyline, and any path within the tube of it stays inside the limits.
+    /// Without it, rows that sat on a limit made the executor's spline overshoot it and stop
+    /// on either side (three stops in the fold's second chair step). 2 mrad.
+    pub ik_limit_margin: f64,
     /// Require every gripper to have released at the goal.
     pub release_at_goal: bool,
     /// Samples for the always-in-contact part of the allowed-collision matrix (the other pairs
@@ -256,6 +262,7 @@ impl Default for ChairConfig {
             free_path: FreePathConfig::default(),
             ik_solutions: 2,
             ik_restarts: 8,
+            ik_limit_margin: 0.002,
             release_at_goal: false,
             acm_samples: 1000,
             lazy_paths: true,
