@@ -37,13 +37,36 @@ pub struct Sweep {
 }
 
 impl ChairDomain {
-    /// Solve one closed-chain point at `theta`, seeded by `prev` (14 arm values). Returns the
-    /// row (14 arm values and the angle) or why it failed.
+    /// Solve one closed-chain point at `theta`, seeded by `prev` (14 arm values, the previous
+    /// point at `prev_theta`). Returns the row (14 arm values and the angle) or why it failed.
     fn chain_point(
         &mut self,
         stance: &Stance,
         prev: &[f64],
         prev_theta: f64,
+        theta: f64,
+        counters: &mut Counters,
+    ) -> Result<Vec<f64>, Why> {
+        let row = self.chain_row(stance, prev, theta, counters)?;
+        // The motion from the previous point (both arms and the chair move together) is
+        // certified here only without lazy checks; otherwise once the step lies on a plan
+        // ([`Self::dense_chain_path`], which certifies the executed rows either way).
+        if !self.opts.lazy_paths {
+            let mut from_row = prev[..ROBOT_DOF].to_vec();
+            from_row.push(prev_theta);
+            self.chain_motion(stance, &from_row, &row, counters)?;
+        }
+        Ok(row)
+    }
+
+    /// The closed-chain row at `theta`: IK for both arms seeded by `seed` (14 arm values), no
+    /// joint more than the jump limit from the seed (a larger change is a flip of the arm's
+    /// branch, which the chair, held in both hands, does not allow), and the world state free
+    /// of collisions. No motion is certified here.
+    fn chain_row(
+        &mut self,
+        stance: &Stance,
+        seed: &[f64],
         theta: f64,
         counters: &mut Counters,
     ) -> Result<Vec<f64>, Why> {
@@ -53,7 +76,7 @@ impl ChairDomain {
             let Some(g) = stance.get(arm).grasp() else {
                 return Err(Why::ArmHoldsNothing { arm });
             };
-            let seed = &prev[arm * ARM_DOF..(arm + 1) * ARM_DOF];
+            let seed = &seed[arm * ARM_DOF..(arm + 1) * ARM_DOF];
             let target = self
                 .grasp_target(g, theta, 0.0)
                 .ok_or(Why::NoTarget { grasp: g })?;
@@ -90,14 +113,6 @@ impl ChairDomain {
             });
         }
         row.push(theta);
-        // The motion from the previous point (both arms and the chair move together) is
-        // certified here only without lazy checks; otherwise once the step lies on a plan
-        // ([`Self::dense_chain_path`], which certifies the executed rows either way).
-        if !self.opts.lazy_paths {
-            let mut from_row = prev[..ROBOT_DOF].to_vec();
-            from_row.push(prev_theta);
-            self.chain_motion(stance, &from_row, &row, counters)?;
-        }
         Ok(row)
     }
 
@@ -127,10 +142,10 @@ impl ChairDomain {
     /// The rows a closed-chain step of a found plan is executed along: the grid rows of `path`
     /// (which starts at `from`) with rows inserted so that no two consecutive rows are more
     /// than [`super::ChairConfig::row_step`] apart in the chair angle, each solved like a grid
-    /// point (IK for both arms, the jump limit, a collision check) but seeded at the same
-    /// fraction of the chord between its two grid rows,
-    /// and the motion between every two consecutive rows certified. The grid row after an
-    /// inserted one must be within the jump limit of it too. When a row or a motion fails,
+    /// point (IK for both arms, the jump limit, a collision check) but seeded at its fraction
+    /// of a Catmull-Rom curve through the neighbouring grid rows, and the motion between every
+    /// two consecutive rows certified. The grid row after an inserted one must be within the
+    /// jump limit of it too. When a row or a motion fails,
     /// the sweep the step came from is cut at the grid row after it, so that no other move
     /// through it is proposed again, and `None` is returned.
     pub(crate) fn dense_chain_path(
@@ -167,13 +182,13 @@ impl ChairDomain {
                     }
                     path[i].clone()
                 } else {
-                    // seeded on the chord between the two grid rows, so that the arms' self
-                    // motion (7 joints for a 6-d grasp) follows the grid rows' and the joint
-                    // path stays smooth (seeded by the row before, it drifts and kinks at the
-                    // next grid row)
+                    // seeded on a Catmull-Rom curve through the neighbouring grid rows (C1
+                    // across them), so that the arms' self-motion (7 joints for a 6-d grasp)
+                    // follows the grid rows' and the joint path stays smooth: seeded by the
+                    // row before, it drifts and kinks at the next grid row; seeded on the
+                    // chord, it kinks at every grid row
                     let f = k as f64 / m as f64;
                     let theta = t0 + (t1 - t0) * f;
-                    // Catmull-Rom through the neighbouring grid rows (C1 across them)
                     let (pa, pb) = (&path[i - 1], &path[i]);
                     let p0 = if i >= 2 { &path[i - 2] } else { pa };
                     let p3 = path.get(i + 1).unwrap_or(pb);
@@ -186,7 +201,7 @@ impl ChairDomain {
                                 + (3.0 * pa[j] - p0[j] - 3.0 * pb[j] + p3[j]) * f3)
                         })
                         .collect();
-                    match self.chain_point(&from.stance, &seed, prev[ROBOT_DOF], theta, counters) {
+                    match self.chain_row(&from.stance, &seed, theta, counters) {
                         Ok(r) => r,
                         Err(why) => return self.cut_sweep(from, path, i, why),
                     }

@@ -232,8 +232,9 @@ pub struct ChairConfig {
     /// Random restarts of IK when sampling a grasp.
     pub ik_restarts: usize,
     /// Distance every IK solution keeps from the arm joints' limits (rad;
-    /// `IkConfig::limit_margin`). At least the executor's tube (1.1 mrad): every row then keeps
-    /// it, so does their polyline, and any path within the tube of it stays inside the limits.
+    /// `IkConfig::limit_margin`). At least the executor's tube (1.1 mrad): every IK-solved row
+    /// (grasp states, closed-chain rows) then keeps it, so does a closed-chain step's polyline,
+    /// and any path within the tube of it stays inside the limits.
     /// Without it, rows that sat on a limit made the executor's spline overshoot it and stop
     /// on either side (three stops in the fold's second chair step). 2 mrad.
     pub ik_limit_margin: f64,
