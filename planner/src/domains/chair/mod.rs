@@ -156,7 +156,8 @@ impl ChairDomain {
             || opts.max_jump <= 0.0
         {
             return Err(ChairError::BadOption(
-                "need at least 2 angles, positive chain and row steps and a positive jump limit"
+                "need at least 2 angles, positive chain and row steps, a positive jump limit \
+                 and a non-negative IK limit margin"
                     .into(),
             ));
         }
