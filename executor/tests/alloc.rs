@@ -20,7 +20,10 @@ fn no_cycle_allocates_through_steps_a_stop_and_a_new_plan() {
     assert_eq!(executor::alloc_count::allocations() - before, 1);
     drop(b);
     let mut run = harness(fold_plan(), config());
-    run.h.plant.faults.chair_bump = Some((3000, 0.15));
+    // knocked while the left arm is still in its transfer to the back's pre-grasp (clear of
+    // the chair: a bump into its open fingers at the grasp would be a start in collision,
+    // which the planner refuses)
+    run.h.plant.faults.chair_bump = Some((1500, 0.15));
     let mut recs = Vec::new();
     let (mut cycles, mut during) = (0u64, 0u64);
     let mut answered = false;

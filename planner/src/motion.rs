@@ -2,7 +2,8 @@
 //! resolution ([`intervals`], [`lerp_into`], [`densify_into`]), segment checks at a stated
 //! resolution ([`segment_free`]) and certified by conservative advancement
 //! ([`segment_certified`]), and RRT-Connect when a straight segment is blocked
-//! ([`rrt_connect`]). It knows nothing of robots: a domain supplies the checks as closures.
+//! ([`rrt_connect`]; the fastest to execute of several runs: [`rrt_connect_best`]). It knows
+//! nothing of robots: a domain supplies the checks as closures.
 //! (The validator does not use it: it interpolates and steps at its own resolution.)
 //!
 //! The motion guarantee: along a straight joint-space segment no point of any link moves
@@ -14,7 +15,7 @@
 //! of motion bound; so every state on the segment, not only the checked ones, keeps every
 //! pair at least `margin` apart.
 
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// How motions are certified collision-free between checked states (every motion: free-arm
@@ -108,8 +109,17 @@ pub struct FreePathConfig {
     pub rrt_step: f64,
     /// RRT-Connect iterations before giving up.
     pub rrt_max_iterations: usize,
-    /// Shortcutting passes over an RRT path.
+    /// Random vertex-pair shortcuts over an RRT path before the greedy pass (which always
+    /// runs). None by default: on the fold the greedy pass alone gave paths as fast to
+    /// execute or faster (15.87 s against 16.24 s with 40 random passes, one candidate) at less
+    /// planning time (`BENCHMARKS.md`).
     pub shortcut_passes: usize,
+    /// RRT-Connect runs per blocked segment, each from its own seed; the path with the lowest
+    /// [`path_time_cost`] is kept ([`rrt_connect_best`]). At least 1. Each run costs planning
+    /// time (about 6 ms per run on the fold's transfers), and only the segments of the plan found are planned
+    /// (two in the fold): 3 runs took the fold's execution from 15.87 to 14.86 s for 27 ms
+    /// more planning, and more runs found no faster path there (`BENCHMARKS.md`).
+    pub candidates: usize,
     /// How every motion is certified between checked states.
     pub motion: MotionCheck,
 }
@@ -120,7 +130,8 @@ impl Default for FreePathConfig {
             resolution: 0.02,
             rrt_step: 0.3,
             rrt_max_iterations: 1500,
-            shortcut_passes: 40,
+            shortcut_passes: 0,
+            candidates: 3,
             motion: MotionCheck::default(),
         }
     }
@@ -253,6 +264,58 @@ fn extend(
     }
 }
 
+/// The executor's time for a free path, up to a constant factor: the sum over its segments of
+/// the square root of the segment's largest joint change. The executor passes the sharp
+/// corners of a free path at rest (`docs/EXECUTOR.md`), and an acceleration-limited
+/// rest-to-rest move of `x` takes `2 sqrt(x / a)`, its slowest joint the one that moves most;
+/// on the fold's free paths the segments are short enough that the velocity limits rarely
+/// cap them (keeping the cheapest of 1, 2 and 3 runs, the fold executed in 15.87, 15.22 and
+/// 14.86 s; `BENCHMARKS.md`). It needs no limits, so the planner keeps none of the
+/// executor's.
+pub fn path_time_cost(path: &[Vec<f64>]) -> f64 {
+    path.windows(2)
+        .map(|w| {
+            w[0].iter()
+                .zip(&w[1])
+                .map(|(a, b)| (b - a).abs())
+                .fold(0.0, f64::max)
+                .sqrt()
+        })
+        .sum()
+}
+
+/// [`rrt_connect`] `cfg.candidates` times, candidate `i` seeded with `seed ^ i * 0x9E37...`
+/// (candidate 0 with `seed` itself), keeping the path with the lowest [`path_time_cost`]
+/// (the first of equal ones). `None` only when every run fails; `stop()` ends the runs early
+/// and the best path found so far is kept.
+#[allow(clippy::too_many_arguments)]
+pub fn rrt_connect_best(
+    start: &[f64],
+    goal: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    cfg: &FreePathConfig,
+    seed: u64,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
+    stop: &impl Fn() -> bool,
+) -> Option<Vec<Vec<f64>>> {
+    let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
+    for i in 0..cfg.candidates.max(1) {
+        if i > 0 && stop() {
+            break;
+        }
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        if let Some(path) = rrt_connect(start, goal, lower, upper, cfg, &mut rng, free, stop) {
+            let cost = path_time_cost(&path);
+            if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                best = Some((cost, path));
+            }
+        }
+    }
+    best.map(|(_, path)| path)
+}
+
 /// RRT-Connect from `start` to `goal` (both assumed free) within the box `lower..upper`;
 /// `free(a, b)` says whether the straight segment from `a` to `b` is free (the motion checker),
 /// and `stop()` whether to give up now (a deadline). Returns the waypoints (start and goal
@@ -316,8 +379,8 @@ pub fn rrt_connect(
     None
 }
 
-/// Shortens an RRT-Connect path: `cfg.shortcut_passes` random vertex-pair shortcuts (cheap
-/// when the path has many vertices), then one greedy pass that, from each kept vertex, jumps to
+/// Shortens an RRT-Connect path: `cfg.shortcut_passes` random vertex-pair shortcuts (none by
+/// default), then one greedy pass that, from each kept vertex, jumps to
 /// the farthest later vertex the motion checker certifies a straight segment to. Every corner
 /// left costs the executor a stop (it passes sharp corners at rest, `docs/EXECUTOR.md`), so the
 /// greedy pass matters more for execution time than for length: it leaves no pair of kept
@@ -345,8 +408,8 @@ fn shortcut(
 
 /// From the first vertex, the farthest later vertex reachable by a certified straight segment
 /// (tried from the far end; the next vertex is always reachable, its segment being part of the
-/// path), then the same from there. At most n(n-1)/2 checks for n vertices, and after the random
-/// passes n is small.
+/// path), then the same from there. At most n(n-1)/2 checks for n vertices; an RRT-Connect path
+/// of 0.3 rad steps across an arm's workspace has tens of vertices.
 fn greedy_shortcut(path: &mut Vec<Vec<f64>>, free: &mut impl FnMut(&[f64], &[f64]) -> bool) {
     let mut i = 0;
     while i + 2 < path.len() {
@@ -363,7 +426,6 @@ fn greedy_shortcut(path: &mut Vec<Vec<f64>>, free: &mut impl FnMut(&[f64], &[f64
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
 
     #[test]
     fn bisection_checks_every_point() {
@@ -411,6 +473,69 @@ mod tests {
         for w in p.windows(2) {
             assert!(segment_free(&w[0], &w[1], 0.02, &mut buf, &mut free));
         }
+    }
+
+    /// The best of several runs is the run whose path the cost ranks first: candidate 0 is the
+    /// single run from the same seed, and no candidate, rerun on its own, is cheaper.
+    #[test]
+    fn rrt_connect_best_keeps_the_cheapest_candidate() {
+        let mut free = |q: &[f64]| !(q[0] > 0.4 && q[0] < 0.6 && q[1] < 0.8);
+        let mut seg = |a: &[f64], b: &[f64]| {
+            let mut buf = [0.0; 2];
+            segment_free(a, b, 0.02, &mut buf, &mut free)
+        };
+        let (s, g) = ([0.0, 0.0], [1.0, 0.0]);
+        let (lo, hi) = ([0.0, 0.0], [1.0, 1.0]);
+        let one = FreePathConfig {
+            resolution: 0.02,
+            candidates: 1,
+            ..FreePathConfig::default()
+        };
+        let single = |i: u64, seg: &mut dyn FnMut(&[f64], &[f64]) -> bool| {
+            let mut rng = ChaCha8Rng::seed_from_u64(7 ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            rrt_connect(
+                &s,
+                &g,
+                &lo,
+                &hi,
+                &one,
+                &mut rng,
+                &mut |a: &[f64], b: &[f64]| seg(a, b),
+                &|| false,
+            )
+            .unwrap()
+        };
+        let costs: Vec<f64> = (0..6)
+            .map(|i| path_time_cost(&single(i, &mut seg)))
+            .collect();
+        assert!(
+            costs.iter().any(|c| (c - costs[0]).abs() > 1e-9),
+            "the seeds should give different paths: {costs:?}"
+        );
+        let first = rrt_connect_best(&s, &g, &lo, &hi, &one, 7, &mut seg, &|| false).unwrap();
+        assert_eq!(first, single(0, &mut seg));
+        let six = FreePathConfig {
+            candidates: 6,
+            ..one
+        };
+        let best = rrt_connect_best(&s, &g, &lo, &hi, &six, 7, &mut seg, &|| false).unwrap();
+        let min = costs.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(
+            (path_time_cost(&best) - min).abs() < 1e-12,
+            "{} vs {costs:?}",
+            path_time_cost(&best)
+        );
+        for w in best.windows(2) {
+            assert!(seg(&w[0], &w[1]));
+        }
+    }
+
+    /// The cost of a path is the sum over its segments of the root of the largest joint change.
+    #[test]
+    fn path_time_cost_sums_the_roots_of_the_largest_changes() {
+        let p = vec![vec![0.0, 0.0], vec![0.25, -0.04], vec![0.25, 0.96]];
+        assert!((path_time_cost(&p) - (0.5 + 1.0)).abs() < 1e-12);
+        assert_eq!(path_time_cost(&p[..1]), 0.0);
     }
 
     /// The greedy pass leaves no skippable vertex: a zig-zag in free space becomes one segment,

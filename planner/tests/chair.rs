@@ -415,3 +415,41 @@ fn chair_steps_carry_dense_rows_between_the_grid_points() {
     }
     assert_eq!(chair_steps, 2);
 }
+
+/// Options the domain cannot plan with are refused by name, not planned with.
+#[test]
+fn bad_options_are_refused_with_a_reason() {
+    use planner::chair::ChairError;
+    use planner::motion::FreePathConfig;
+    let s = setup();
+    let bad = [
+        ChairConfig {
+            ik_limit_margin: -0.001,
+            ..ChairConfig::default()
+        },
+        ChairConfig {
+            row_step: f64::NAN,
+            ..ChairConfig::default()
+        },
+        ChairConfig {
+            free_path: FreePathConfig {
+                candidates: 0,
+                ..FreePathConfig::default()
+            },
+            ..ChairConfig::default()
+        },
+    ];
+    for opts in bad {
+        match ChairDomain::new(s.clone(), opts, 1.5) {
+            Err(ChairError::BadOption(why)) => {
+                assert!(
+                    why.contains("IK limit margin") && why.contains("RRT candidate"),
+                    "{why}"
+                )
+            }
+            Err(e) => panic!("refused for another reason: {e}"),
+            Ok(_) => panic!("accepted bad options"),
+        }
+    }
+    assert!(ChairDomain::new(s, ChairConfig::default(), 1.5).is_ok());
+}

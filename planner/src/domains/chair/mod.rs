@@ -154,10 +154,11 @@ impl ChairDomain {
             || opts.ik_limit_margin < 0.0
             || opts.max_jump.is_nan()
             || opts.max_jump <= 0.0
+            || opts.free_path.candidates == 0
         {
             return Err(ChairError::BadOption(
-                "need at least 2 angles, positive chain and row steps, a positive jump limit \
-                 and a non-negative IK limit margin"
+                "need at least 2 angles, positive chain and row steps, a positive jump limit, \
+                 a non-negative IK limit margin and at least one RRT candidate"
                     .into(),
             ));
         }

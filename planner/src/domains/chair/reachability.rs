@@ -5,13 +5,11 @@
 
 use model::collision::Part;
 use nalgebra::Isometry3;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
-use crate::motion::{densify_into, rrt_connect, segment_certified_at};
+use crate::motion::{densify_into, rrt_connect_best, segment_certified_at};
 use crate::stance::{GraspId, Stance};
 use crate::state::WorldState;
 use crate::store::Sample;
@@ -242,7 +240,7 @@ impl ChairDomain {
             waypoints.push((q_pre.clone(), None));
         } else {
             counters.rrt_calls += 1;
-            let mut rng = ChaCha8Rng::seed_from_u64(q_hash(&transfer_from) ^ q_hash(&q_pre));
+            let seed = q_hash(&transfer_from) ^ q_hash(&q_pre);
             let lower = self.arms.arms[arm].lower.clone();
             let upper = self.arms.arms[arm].upper.clone();
             let cfg = self.opts.free_path;
@@ -252,13 +250,13 @@ impl ChairDomain {
             let mut free = |a: &[f64], b: &[f64]| {
                 self.arm_segment_free(&base, arm, a, b, None, &mut rrt_counters)
             };
-            let path = rrt_connect(
+            let path = rrt_connect_best(
                 &transfer_from,
                 &q_pre,
                 &lower,
                 &upper,
                 &cfg,
-                &mut rng,
+                seed,
                 &mut free,
                 &|| deadline.is_some_and(|d| std::time::Instant::now() >= d),
             );
