@@ -119,6 +119,9 @@ pub struct BenchPlanJson {
     pub motion_bound_mm: f64,
     /// The clearance every state along a certified motion keeps (mm).
     pub motion_margin_mm: f64,
+    /// RRT-Connect runs per blocked free-arm transfer of the plan, the fastest to execute kept
+    /// (`FreePathConfig::candidates`): the A* figures include them.
+    pub rrt_candidates: usize,
     /// The scaling table (with `--scaling`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub scaling: Vec<ScalingRow>,
@@ -290,6 +293,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         pairs_checked: probe.collision_world().checked_pair_count(),
         motion_bound_mm: probe.motion_bound() * 1e3,
         motion_margin_mm: opts.free_path.motion.margin * 1e3,
+        rrt_candidates: opts.free_path.candidates,
         scaling,
     };
     if args.json {

@@ -51,6 +51,11 @@ fn bench_plan_reports_both_searches_and_the_step_count() {
     assert!(number(&v, "bfs_median_ms") > 0.0);
     assert_eq!(v["steps"], v["bfs_steps"]);
     assert_eq!(v["steps"], 6);
+    // the planner's own default, reported with the times it explains
+    assert_eq!(
+        v["rrt_candidates"],
+        planner::motion::FreePathConfig::default().candidates
+    );
 }
 
 #[test]
