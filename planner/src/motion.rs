@@ -116,9 +116,10 @@ pub struct FreePathConfig {
     pub shortcut_passes: usize,
     /// RRT-Connect runs per blocked segment, each from its own seed; the path with the lowest
     /// [`path_time_cost`] is kept ([`rrt_connect_best`]). At least 1. Each run costs planning
-    /// time (about 6 ms per run on the fold's transfers), and only the segments of the plan found are planned
-    /// (two in the fold): 3 runs took the fold's execution from 15.87 to 14.86 s for 27 ms
-    /// more planning, and more runs found no faster path there (`BENCHMARKS.md`).
+    /// time (about 6 ms on each of the fold's transfers), and the chair domain plans only the
+    /// transfers of the plan found (two in the fold): 3 runs took the fold's execution from
+    /// 15.87 to 14.86 s for about 25 ms more planning, and more runs found no faster path there
+    /// (`BENCHMARKS.md`).
     pub candidates: usize,
     /// How every motion is certified between checked states.
     pub motion: MotionCheck,
