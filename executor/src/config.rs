@@ -46,8 +46,15 @@ pub struct MonitorConfig {
     pub tracking_error: f64,
     /// Consecutive cycles above [`Self::tracking_error`] that make a divergence.
     pub tracking_cycles: u32,
-    /// Largest |estimated - expected| chair angle (rad).
+    /// Largest distance of the chair estimate from the angles the plan commanded over the last
+    /// [`Self::chair_lag_s`] (rad).
     pub chair_error: f64,
+    /// How far behind the command a chair that follows it may be seen (s): the camera's frame
+    /// interval, the estimator's filtering and the plant's own lag. A fresh estimate is judged
+    /// by its distance from the range of the chair angles commanded over this window, so a
+    /// chair moving as commanded but seen late is not a divergence; a chair that does not move
+    /// with the command (knocked, or slipping out of a grasp) leaves the range.
+    pub chair_lag_s: f64,
     /// Consecutive cycles (with a fresh estimate) above [`Self::chair_error`] that make a
     /// divergence.
     pub chair_cycles: u32,
@@ -119,6 +126,7 @@ impl Default for ExecutorConfig {
                 tracking_error: 0.05,
                 tracking_cycles: 5,
                 chair_error: 0.08,
+                chair_lag_s: 0.1,
                 chair_cycles: 3,
                 joint_state_timeout_cycles: 10,
                 chair_max_age_s: 0.2,
@@ -141,6 +149,16 @@ pub enum ConfigError {
         name: &'static str,
         /// Its value.
         value: f64,
+    },
+    /// A value outside the range it must be in.
+    #[error("config `{name}` must be within {range}, it is {value}")]
+    OutOfRange {
+        /// The field.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        range: &'static str,
     },
     /// A count that must be at least 1 is 0.
     #[error("config `{0}` must be at least 1")]
@@ -229,6 +247,13 @@ impl ExecutorConfig {
         positive("monitor.tracking_error", m.tracking_error)?;
         positive("monitor.chair_error", m.chair_error)?;
         positive("monitor.chair_max_age_s", m.chair_max_age_s)?;
+        if !(m.chair_lag_s.is_finite() && (0.0..=1.0).contains(&m.chair_lag_s)) {
+            return Err(ConfigError::OutOfRange {
+                name: "monitor.chair_lag_s",
+                value: m.chair_lag_s,
+                range: "0..=1 s",
+            });
+        }
         for (name, n) in [
             ("monitor.tracking_cycles", m.tracking_cycles),
             ("monitor.chair_cycles", m.chair_cycles),
@@ -252,5 +277,38 @@ impl ExecutorConfig {
     /// The period in seconds.
     pub fn dt(&self) -> f64 {
         self.period.as_secs_f64()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The defaults validate; a threshold that cannot be used is refused by name.
+    #[test]
+    fn bad_monitor_values_are_refused_by_name() {
+        assert_eq!(ExecutorConfig::default().validate(), Ok(()));
+        for lag in [f64::NAN, -0.01, 1.5, f64::INFINITY] {
+            let mut c = ExecutorConfig::default();
+            c.monitor.chair_lag_s = lag;
+            match c.validate() {
+                Err(e @ ConfigError::OutOfRange { name, .. }) => {
+                    assert_eq!(name, "monitor.chair_lag_s");
+                    assert!(e.to_string().contains("monitor.chair_lag_s"), "{e}");
+                }
+                other => panic!("chair_lag_s {lag}: {other:?}"),
+            }
+        }
+        let mut c = ExecutorConfig::default();
+        c.monitor.chair_lag_s = 0.0;
+        assert_eq!(c.validate(), Ok(()), "no lag window is allowed");
+        c.monitor.chair_error = 0.0;
+        assert!(matches!(
+            c.validate(),
+            Err(ConfigError::NotPositive {
+                name: "monitor.chair_error",
+                ..
+            })
+        ));
     }
 }

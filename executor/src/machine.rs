@@ -229,6 +229,12 @@ pub struct Executor {
     prev_q: [f64; MAX_JOINTS],
     chair_cmd: f64,
     prev_chair_cmd: f64,
+    /// The chair angles commanded over the last `monitor.chair_lag_s` (a ring, one per cycle,
+    /// allocated at start-up; `chair_hist_len` of them filled, the next written at
+    /// `chair_hist_at`).
+    chair_hist: Vec<f64>,
+    chair_hist_at: usize,
+    chair_hist_len: usize,
     grip: [GripperSetpoint; MAX_GRIPPERS],
     held: [Option<u32>; MAX_GRIPPERS],
     joints: JointState,
@@ -292,6 +298,8 @@ impl Executor {
         if initial.len() != limits.len() {
             return Err(ConfigError::TooManyJoints(initial.len()));
         }
+        // one entry per cycle of the lag window (the current command is compared besides)
+        let chair_hist = vec![0.0; (cfg.monitor.chair_lag_s / cfg.dt()).ceil() as usize];
         let mut cmd_q = [0.0; MAX_JOINTS];
         cmd_q[..initial.len()].copy_from_slice(initial);
         let open = GripperSetpoint {
@@ -331,6 +339,9 @@ impl Executor {
             prev_q: cmd_q,
             chair_cmd: 0.0,
             prev_chair_cmd: 0.0,
+            chair_hist,
+            chair_hist_at: 0,
+            chair_hist_len: 0,
             grip: [open; MAX_GRIPPERS],
             held: [None; MAX_GRIPPERS],
             joints: JointState::default(),
@@ -444,6 +455,17 @@ impl Executor {
         }));
     }
 
+    /// Keeps the last cycle's chair command in the lag window (the oldest falls out).
+    fn remember_chair_cmd(&mut self) {
+        let cap = self.chair_hist.len();
+        if cap == 0 {
+            return;
+        }
+        self.chair_hist[self.chair_hist_at] = self.prev_chair_cmd;
+        self.chair_hist_at = (self.chair_hist_at + 1) % cap;
+        self.chair_hist_len = (self.chair_hist_len + 1).min(cap);
+    }
+
     fn chair_fresh(&self) -> bool {
         let Some(rx) = self.chair_rx_cycle else {
             return false;
@@ -519,6 +541,9 @@ impl Executor {
             }
         }
         self.chair_cmd = self.plan.steps()[0].chair_from;
+        // a new plan starts from the chair as estimated: the angles commanded before it are
+        // not what the chair is expected to lag behind
+        self.chair_hist_len = 0;
     }
 
     fn handle_plan(&mut self, slot: &mut Box<Plan>) {
@@ -1040,10 +1065,18 @@ impl Executor {
             self.diverge(Reason::TrackingError, tau);
             return;
         }
-        // chair: the estimate against the angle the plan expects (the commanded angle)
+        // chair: the estimate against the angles the plan commanded over the lag window (a
+        // chair that follows the command is seen late by the camera, the estimator and the
+        // plant; at rest the window is one angle)
         self.chair_error = 0.0;
         if self.chair_fresh() {
-            let e = (self.chair_est.angle - self.prev_chair_cmd).abs();
+            let (mut lo, mut hi) = (self.prev_chair_cmd, self.prev_chair_cmd);
+            for &c in &self.chair_hist[..self.chair_hist_len] {
+                lo = lo.min(c);
+                hi = hi.max(c);
+            }
+            let a = self.chair_est.angle;
+            let e = (lo - a).max(a - hi).max(0.0);
             self.chair_error = e;
             self.chair_count = if e > m.chair_error {
                 self.chair_count + 1
@@ -1081,6 +1114,7 @@ impl Executor {
         });
         self.prev_q = self.cmd_q;
         self.prev_chair_cmd = self.chair_cmd;
+        self.remember_chair_cmd();
         if let Some(slot) = plan {
             self.handle_plan(slot);
         }

@@ -50,7 +50,14 @@ pub struct PlantConfig {
     pub estimate_every: u64,
     /// Range searched around the previous chair angle for the one that closes the chain (rad).
     pub chair_search: f64,
+    /// Cycles by which each chair estimate is late: it reports the angle the chair had that
+    /// many cycles before (the camera's and the estimator's latency; at most
+    /// [`MAX_ESTIMATE_LATENCY`]).
+    pub estimate_latency: usize,
 }
+
+/// The largest [`PlantConfig::estimate_latency`] (cycles).
+pub const MAX_ESTIMATE_LATENCY: usize = 255;
 
 impl Default for PlantConfig {
     fn default() -> Self {
@@ -60,6 +67,7 @@ impl Default for PlantConfig {
             grasp_capture: 0.02,
             estimate_every: 33,
             chair_search: 0.02,
+            estimate_latency: 0,
         }
     }
 }
@@ -87,6 +95,9 @@ pub struct Plant {
     gs: GripperState,
     est: ChairEstimate,
     fresh_estimate: bool,
+    /// The chair angle of the last cycles (a ring; the newest at `past_at`).
+    past_chair: [f64; MAX_ESTIMATE_LATENCY + 1],
+    past_at: usize,
 }
 
 impl Plant {
@@ -130,6 +141,8 @@ impl Plant {
             gs: GripperState::default(),
             est: ChairEstimate::default(),
             fresh_estimate: false,
+            past_chair: [chair0; MAX_ESTIMATE_LATENCY + 1],
+            past_at: 0,
         }
     }
 
@@ -171,13 +184,18 @@ impl Plant {
         self.gs.header.stamp = stamp;
         self.gs.count = self.ng as u32;
         self.gs.grippers[..self.ng].copy_from_slice(&self.readings[..self.ng]);
+        let ring = MAX_ESTIMATE_LATENCY + 1;
+        self.past_at = (self.past_at + 1) % ring;
+        self.past_chair[self.past_at] = self.chair;
+        let late = self.cfg.estimate_latency.min(MAX_ESTIMATE_LATENCY);
+        let seen = self.past_chair[(self.past_at + ring - late) % ring];
         self.fresh_estimate = self.cycle.is_multiple_of(self.cfg.estimate_every.max(1));
         if self.fresh_estimate {
             self.seq_estimate += 1;
             let e = &mut self.est;
             e.header.stamp = stamp;
             e.header.sequence = self.seq_estimate;
-            e.angle = self.chair;
+            e.angle = seen;
             e.angle_rate = 0.0;
             e.age = 0.0;
             e.confidence = 1.0;

@@ -6,6 +6,8 @@
 mod common;
 
 use common::*;
+use executor::plant::PlantConfig;
+use executor::telemetry::Record;
 use executor::{Reason, State};
 use ipc_types::{PlanRequest, StepKind, NO_GRASP};
 
@@ -485,7 +487,8 @@ fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
     });
     run.h.plant.faults.chair_slips_from = Some(0);
     // independently: the last estimate seen (while younger than the configured age) against
-    // the chair command of the cycle before
+    // the range of the chair commands of the last chair_lag_s of cycles
+    let window = ((cfg.monitor.chair_lag_s / cfg.dt()).ceil() as usize).max(1);
     let mut last_est: Option<(f64, usize)> = None;
     let mut k1 = None;
     for _ in 0..20_000 {
@@ -493,13 +496,9 @@ fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
         if let Some(e) = run.h.plant.inputs().chair {
             last_est = Some((e.angle, k));
         }
-        let prev_cmd = recs.iter().rev().find_map(|r| match r {
-            executor::Record::Cycle(c) => Some(c.chair_angle),
-            _ => None,
-        });
-        if let (Some((a, at)), Some(p), None) = (last_est, prev_cmd, k1) {
+        if let (Some((a, at)), None) = (last_est, k1) {
             let fresh = (k - at) as f64 * cfg.dt() <= cfg.monitor.chair_max_age_s;
-            if fresh && (a - p).abs() > cfg.monitor.chair_error {
+            if fresh && chair_window_error(&recs, window, a) > cfg.monitor.chair_error {
                 k1 = Some(k as u64);
             }
         }
@@ -527,4 +526,82 @@ fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
     }
     check_request(&run, &r, expect);
     assert!((r.chair.angle - run.h.plant.chair_angle()).abs() < 1e-9);
+}
+
+/// The distance of chair angle `a` from the range of the chair commands of the last `window`
+/// cycles (the telemetry's cycle records), 0 inside it.
+fn chair_window_error(recs: &[executor::Record], window: usize, a: f64) -> f64 {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for c in recs
+        .iter()
+        .rev()
+        .filter_map(|r| match r {
+            executor::Record::Cycle(c) => Some(c.chair_angle),
+            _ => None,
+        })
+        .take(window)
+    {
+        lo = lo.min(c);
+        hi = hi.max(c);
+    }
+    (lo - a).max(a - hi).max(0.0)
+}
+
+/// The whole fold with every chair estimate late by `latency` cycles and a tight chair
+/// threshold; the run's outcome, and the largest distance of an estimate from the chair command
+/// of the cycle before it (what a monitor without the lag window would have judged).
+fn fold_with_late_estimates(latency: usize) -> (State, Vec<Record>, f64) {
+    let mut cfg = config();
+    cfg.monitor.chair_error = 0.03;
+    let plant = PlantConfig {
+        estimate_latency: latency,
+        ..PlantConfig::default()
+    };
+    let mut run = harness_with(fold_plan(), cfg, plant);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let mut worst = 0.0f64;
+    for _ in 0..60_000 {
+        if let Some(e) = run.h.plant.inputs().chair {
+            let prev = recs.iter().rev().find_map(|r| match r {
+                executor::Record::Cycle(c) => Some(c.chair_angle),
+                _ => None,
+            });
+            if let Some(p) = prev {
+                worst = worst.max((e.angle - p).abs());
+            }
+        }
+        let w = run.h.step();
+        cmds.push(record(&run.h, w.cycle));
+        drain(&run.queue, &mut recs);
+        let s = run.h.exec.state();
+        if s == State::Done || s == State::Fault || s == State::Stopping {
+            return (s, recs, worst);
+        }
+    }
+    (run.h.exec.state(), recs, worst)
+}
+
+/// A chair seen late while it follows the command is not a divergence: every estimate 80 ms
+/// late (inside the 100 ms `chair_lag_s`) and a 0.03 rad threshold, the fold completes, though
+/// the late estimates were farther than the threshold from the command of their cycle.
+#[test]
+fn a_chair_seen_late_while_it_follows_is_not_a_divergence() {
+    assert!(config().monitor.chair_lag_s >= 0.08);
+    let (state, recs, worst) = fold_with_late_estimates(80);
+    let t = transitions(&recs);
+    assert_eq!(state, State::Done, "{t:#?}");
+    assert!(t.iter().all(|x| x.reason != Reason::ChairNotFollowing));
+    assert!(
+        worst > 0.03,
+        "the lag should show against the command: {worst}"
+    );
+}
+
+/// The window is a bound, not a blindfold: estimates 200 ms late (twice `chair_lag_s`) with
+/// the same threshold are a chair that does not follow.
+#[test]
+fn a_chair_seen_later_than_the_lag_window_does_not_follow() {
+    let (state, recs, _) = fold_with_late_estimates(200);
+    assert_eq!(state, State::Stopping);
+    assert_eq!(divergence(&recs).reason, Reason::ChairNotFollowing);
 }

@@ -453,3 +453,65 @@ fn bad_options_are_refused_with_a_reason() {
     }
     assert!(ChairDomain::new(s, ChairConfig::default(), 1.5).is_ok());
 }
+
+/// The largest third difference of any arm joint over the rows of a plan's closed-chain steps
+/// (rad per row³), with the number of chair steps.
+fn chair_third_differences(p: &Plan) -> (f64, usize) {
+    let mut d3 = 0.0f64;
+    let mut steps = 0;
+    for st in p.steps.iter().filter(|s| s.kind == StepKind::MoveObject) {
+        steps += 1;
+        let joints = st.path[0].len() - 1;
+        for w in st.path.windows(4) {
+            let (a, b, c, d) = (
+                &w[0][..joints],
+                &w[1][..joints],
+                &w[2][..joints],
+                &w[3][..joints],
+            );
+            for (((a, b), c), d) in a.iter().zip(b).zip(c).zip(d) {
+                d3 = d3.max((d - 3.0 * c + 3.0 * b - a).abs());
+            }
+        }
+    }
+    (d3, steps)
+}
+
+/// Smoothing the closed-chain rows (each re-solved from the mean of its neighbours) takes out
+/// the arms' self-motion kinks where grid rows and inserted rows meet, which the executor's
+/// spline would follow with large third derivatives (and so slowly): the largest third
+/// difference of the rows falls against the same plan without smoothing, and the smoothed plan
+/// passes the independent validator.
+#[test]
+fn smoothing_takes_the_kinks_out_of_the_chair_rows() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let plan = |row_smoothing: usize| {
+        run_with(
+            &s,
+            ChairConfig {
+                row_smoothing,
+                ..ChairConfig::default()
+            },
+            open,
+            folded,
+            SearchKind::AStar,
+            SearchConfig::default().seed,
+        )
+        .plan()
+        .cloned()
+        .unwrap()
+    };
+    let (rough, smooth) = (plan(0), plan(ChairConfig::default().row_smoothing));
+    check_valid(&s, &smooth, folded);
+    let ((d_rough, n_rough), (d_smooth, n_smooth)) = (
+        chair_third_differences(&rough),
+        chair_third_differences(&smooth),
+    );
+    assert_eq!((n_rough, n_smooth), (2, 2));
+    eprintln!("third differences: {d_rough:e} unsmoothed, {d_smooth:e} smoothed");
+    assert!(
+        d_smooth < 0.5 * d_rough,
+        "third differences {d_smooth} smoothed against {d_rough}"
+    );
+}

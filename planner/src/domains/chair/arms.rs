@@ -29,6 +29,11 @@ pub(crate) struct Arm {
     pub(crate) chain: Chain,
     pub(crate) sample_ik: IkSolver,
     pub(crate) track_ik: IkSolver,
+    /// `track_ik` converged to a tight tolerance, for the rows a found plan's closed-chain
+    /// steps are executed along: a row left at the search's tolerance carries up to 1e-4 rad
+    /// of error in a random direction, which the executor's spline through the 0.0125 rad rows
+    /// turns into third derivatives of hundreds of rad/rad³.
+    pub(crate) row_ik: IkSolver,
     /// Shoulder position in the chains' base frame (for a cheap reach test).
     pub(crate) shoulder: Vector3<f64>,
     pub(crate) lower: Vec<f64>,
@@ -63,6 +68,17 @@ impl Arm {
                 ..IkConfig::default()
             },
         );
+        let row_ik = IkSolver::new(
+            chain.clone(),
+            IkConfig {
+                max_restarts: 0,
+                max_iterations: 40,
+                position_tolerance: 1e-9,
+                orientation_tolerance: 1e-8,
+                limit_margin: opts.ik_limit_margin,
+                ..IkConfig::default()
+            },
+        );
         let shoulder = (base_pose.inverse() * robot.link_pose(q_full, spec.shoulder())?)
             .translation
             .vector;
@@ -85,6 +101,7 @@ impl Arm {
             chain,
             sample_ik,
             track_ik,
+            row_ik,
             shoulder,
             lower,
             upper,

@@ -47,7 +47,7 @@ impl ChairDomain {
         theta: f64,
         counters: &mut Counters,
     ) -> Result<Vec<f64>, Why> {
-        let row = self.chain_row(stance, prev, theta, counters)?;
+        let row = self.chain_row(stance, prev, theta, false, counters)?;
         // The motion from the previous point (both arms and the chair move together) is
         // certified here only without lazy checks; otherwise once the step lies on a plan
         // ([`Self::dense_chain_path`], which certifies the executed rows either way).
@@ -68,6 +68,7 @@ impl ChairDomain {
         stance: &Stance,
         seed: &[f64],
         theta: f64,
+        fine: bool,
         counters: &mut Counters,
     ) -> Result<Vec<f64>, Why> {
         let mut row = Vec::with_capacity(ROBOT_DOF + 1);
@@ -82,8 +83,8 @@ impl ChairDomain {
                 .ok_or(Why::NoTarget { grasp: g })?;
             counters.ik_calls += 1;
             let a = &self.arms.arms[arm];
-            let sol = a
-                .track_ik
+            let ik = if fine { &a.row_ik } else { &a.track_ik };
+            let sol = ik
                 .solve(&target, seed, &mut rng)
                 .map_err(|_| Why::LosesGrasp {
                     arm,
@@ -142,10 +143,11 @@ impl ChairDomain {
     /// The rows a closed-chain step of a found plan is executed along: the grid rows of `path`
     /// (which starts at `from`) with rows inserted so that no two consecutive rows are more
     /// than [`super::ChairConfig::row_step`] apart in the chair angle, each solved like a grid
-    /// point (IK for both arms, the jump limit, a collision check) but seeded at its fraction
-    /// of a Catmull-Rom curve through the neighbouring grid rows, and the motion between every
-    /// two consecutive rows certified. The grid row after an inserted one must be within the
-    /// jump limit of it too. When a row or a motion fails,
+    /// point (IK for both arms, to the tight tolerance of `row_ik`, the jump limit, a collision
+    /// check) but seeded at its fraction of a Catmull-Rom curve through the neighbouring grid
+    /// rows; then every row but the ends smoothed ([`Self::smooth_rows`]), and the motion
+    /// between every two consecutive rows certified. The grid row after an inserted one must be
+    /// within the jump limit of it too. When a row or a motion fails,
     /// the sweep the step came from is cut at the grid row after it, so that no other move
     /// through it is proposed again, and `None` is returned.
     pub(crate) fn dense_chain_path(
@@ -155,6 +157,8 @@ impl ChairDomain {
         counters: &mut Counters,
     ) -> Option<Vec<Vec<f64>>> {
         let mut rows: Vec<Vec<f64>> = path.first().cloned().into_iter().collect();
+        // the grid row each row leads to (where a failure cuts the sweep)
+        let mut grid_of: Vec<usize> = vec![0];
         for i in 1..path.len() {
             let (t0, t1) = (path[i - 1][ROBOT_DOF], path[i][ROBOT_DOF]);
             let m = ((t1 - t0).abs() / self.opts.row_step - 1e-9)
@@ -201,18 +205,50 @@ impl ChairDomain {
                                 + (3.0 * pa[j] - p0[j] - 3.0 * pb[j] + p3[j]) * f3)
                         })
                         .collect();
-                    match self.chain_row(&from.stance, &seed, theta, counters) {
+                    match self.chain_row(&from.stance, &seed, theta, true, counters) {
                         Ok(r) => r,
                         Err(why) => return self.cut_sweep(from, path, i, why),
                     }
                 };
-                if let Err(why) = self.chain_motion(&from.stance, &prev, &next, counters) {
-                    return self.cut_sweep(from, path, i, why);
-                }
                 rows.push(next);
+                grid_of.push(i);
+            }
+        }
+        self.smooth_rows(&from.stance, &mut rows, counters);
+        for r in 1..rows.len() {
+            let (prev, next) = (&rows[r - 1], &rows[r]);
+            if let Err(why) = self.chain_motion(&from.stance, prev, next, counters) {
+                return self.cut_sweep(from, path, grid_of[r], why);
             }
         }
         Some(rows)
+    }
+
+    /// Smooths the arms' self-motion along closed-chain rows: `ChairConfig::row_smoothing`
+    /// passes in which every row but the first and the last (the step's start and end states)
+    /// is solved again (tight IK, jump limit, collision check) from the mean of its two
+    /// neighbours of the pass before. The IK puts the mean back on the grasp constraint, so a
+    /// pass halves a kink that repeats every 4 rows (the grid rows, solved from the grid row
+    /// before, against the rows between, seeded on the curve through them) and keeps what the
+    /// closed chain itself bends. A row whose new solution fails a check keeps its old one.
+    fn smooth_rows(&mut self, stance: &Stance, rows: &mut [Vec<f64>], counters: &mut Counters) {
+        let n = rows.len();
+        if n < 3 {
+            return;
+        }
+        let mut before: Vec<Vec<f64>> = rows.to_vec();
+        for _ in 0..self.opts.row_smoothing {
+            before.clone_from_slice(rows);
+            for r in 1..n - 1 {
+                let seed: Vec<f64> = (0..ROBOT_DOF)
+                    .map(|j| 0.5 * (before[r - 1][j] + before[r + 1][j]))
+                    .collect();
+                let theta = before[r][ROBOT_DOF];
+                if let Ok(row) = self.chain_row(stance, &seed, theta, true, counters) {
+                    rows[r] = row;
+                }
+            }
+        }
     }
 
     /// Cuts the sweep that closed-chain `path` (from `from`) came from at its grid row `i`, and

@@ -221,6 +221,9 @@ pub struct ChairConfig {
     /// rows stays within its 1.1 mrad tube of the rows' polyline (through the 0.05 rad grid
     /// rows alone it needed 3.6 mrad; `docs/EXECUTOR.md`, "The tube and the certificate").
     pub row_step: f64,
+    /// Smoothing passes over the rows of a found plan's closed-chain steps (each row but the
+    /// ends solved again from the mean of its neighbours; see `dense_chain_path`).
+    pub row_smoothing: usize,
     /// Largest change of any arm joint between consecutive closed-chain points (rad).
     pub max_jump: f64,
     /// Pre-grasp distance, backed off along the tool frame's x axis (m).
@@ -258,6 +261,7 @@ impl Default for ChairConfig {
             angles: 16,
             chain_step: 0.05,
             row_step: 0.0125,
+            row_smoothing: 2,
             max_jump: 0.35,
             approach: 0.08,
             free_path: FreePathConfig::default(),
