@@ -7,7 +7,7 @@
 //!   jerk-limited profile on its arc length, with limits `limit_j / |u_j|` for its unit
 //!   direction `u`. The joints move on the straight segment, so they never leave the tube;
 //!   corners are passed at rest, so velocity and acceleration are continuous.
-//! * [`ChairPath`] (chair steps): the arm joints as natural cubic splines (C²) of the chair
+//! * [`ChairPath`] (chair steps): the arm joints as not-a-knot cubic splines (C²) of the chair
 //!   angle through the closed-chain rows, as few as cover the rows with each inside the joint
 //!   limits and the tube (checked at preparation). Each spline is timed as segments of the
 //!   chair angle (runs of knot intervals), each with its own chair-angle limits that bound
@@ -876,7 +876,7 @@ fn row0() -> Row {
     [0.0; MAX_PLANNED_JOINTS]
 }
 
-/// One piece of a chair step: a natural cubic spline through knots `k0..=k1`. The arms rest at
+/// One piece of a chair step: a not-a-knot cubic spline through knots `k0..=k1`. The arms rest at
 /// its ends: where one spline hands over to the next, the joints' slopes in the chair angle
 /// change.
 #[derive(Clone, Copy, Debug, Default)]
@@ -1093,7 +1093,7 @@ impl ChairPath {
     /// at column `bounds.n`), starting the arms at `start`; the spline may deviate from the rows'
     /// polyline by at most `tube`. Returns the duration. Allocation-free.
     ///
-    /// The rows are covered greedily by as few natural splines as possible, each the longest
+    /// The rows are covered greedily by as few splines as possible, each the longest
     /// run of knots from the previous one's end whose spline stays inside the joint limits and
     /// the tube (a run of two knots is a straight line, inside both whenever its ends are). The
     /// arms rest where one spline ends; in between, each knot interval is cut into
@@ -1316,7 +1316,7 @@ impl ChairPath {
         }
     }
 
-    /// Fits the natural spline through knots `a..=b` into `m[off..]` and bounds it; an error if
+    /// Fits the spline ([`Self::solve_spline`]) through knots `a..=b` into `m[off..]` and bounds it; an error if
     /// it leaves a joint's limits or the tube.
     fn fit(
         &mut self,
@@ -1327,7 +1327,7 @@ impl ChairPath {
         tube: f64,
     ) -> Result<Fit, PathError> {
         let n = self.n;
-        self.solve_natural_spline(a, b, off);
+        self.solve_spline(a, b, off);
         let mut fit = Fit::new();
         for i in a..b {
             let h = self.u[i + 1] - self.u[i];
@@ -1384,10 +1384,15 @@ impl ChairPath {
         }
         Ok(fit)
     }
-    /// Natural cubic spline second derivatives at knots `a..=b`, into `m[off..=off + b - a]`
-    /// (Thomas algorithm; the matrix is the same for every joint, so its forward sweep is done
-    /// once).
-    fn solve_natural_spline(&mut self, a: usize, b: usize, off: usize) {
+    /// Not-a-knot cubic spline second derivatives at knots `a..=b`, into
+    /// `m[off..=off + b - a]`: the third derivative is continuous across the second and the
+    /// last but one knots (the first and last intervals continue their neighbours' cubics), so
+    /// the ends carry the rows' own curvature instead of a forced `q_uu = 0` (the natural
+    /// condition, which puts a jump of the whole end curvature into the first interval's third
+    /// derivative). With three knots, one parabola (`q_uuu = 0`); with two, the straight line.
+    /// Thomas algorithm; the matrix is the same for every joint, so its forward sweep is done
+    /// once.
+    fn solve_spline(&mut self, a: usize, b: usize, off: usize) {
         let k = b - a + 1;
         let n = self.n;
         self.m.truncate(off);
@@ -1399,29 +1404,63 @@ impl ChairPath {
         }
         let (u, y) = (&self.u[a..=b], &self.y[a..=b]);
         let m = &mut self.m[off..off + k];
+        let h = |i: usize| u[i + 1] - u[i];
         // interior equations i = 1..k-2:
-        // h[i-1] m[i-1] + 2 (h[i-1] + h[i]) m[i] + h[i] m[i+1] = 6 (s[i] - s[i-1])
-        // forward sweep: cp[i] = h[i] / denom[i], the rhs is reduced in m
+        // h[i-1] m[i-1] + 2 (h[i-1] + h[i]) m[i] + h[i] m[i+1] = 6 (s[i] - s[i-1]),
+        // with the end values substituted:
+        // not-a-knot  m[0] = ((h0 + h1) m[1] - h0 m[2]) / h1 (and its mirror at the far end),
+        // parabola    m[0] = m[1] = m[2] (three knots)
+        // forward sweep: cp[i] = upper[i] / denom[i], the rhs is reduced in m
+        let parabola = k == 3;
         for i in 1..k - 1 {
-            let h0 = u[i] - u[i - 1];
-            let h1 = u[i + 1] - u[i];
-            let lower = if i > 1 { h0 } else { 0.0 };
-            let denom = 2.0 * (h0 + h1) - lower * self.cp[i - 1];
-            self.cp[i] = h1 / denom;
+            let (h0, h1) = (h(i - 1), h(i));
+            let (mut lower, mut diag, mut upper) = (h0, 2.0 * (h0 + h1), h1);
+            if i == 1 {
+                if parabola {
+                    diag += h0;
+                } else {
+                    diag += h0 * (h0 + h1) / h1;
+                    upper -= h0 * h0 / h1;
+                }
+                lower = 0.0;
+            }
+            if i == k - 2 {
+                if parabola {
+                    diag += h1;
+                } else {
+                    diag += h1 * (h0 + h1) / h0;
+                    lower -= h1 * h1 / h0;
+                }
+                upper = 0.0;
+            }
+            let denom = diag - lower * self.cp[i - 1];
+            self.cp[i] = upper / denom;
             for j in 0..n {
                 let rhs = 6.0 * ((y[i + 1][j] - y[i][j]) / h1 - (y[i][j] - y[i - 1][j]) / h0);
                 let prev = if i > 1 { m[i - 1][j] } else { 0.0 };
                 m[i][j] = (rhs - lower * prev) / denom;
             }
         }
-        // back substitution (m[k-1] = 0 by the natural end condition)
-        for i in (1..k - 1).rev() {
-            if i < k - 2 {
-                let c = self.cp[i];
-                let next = m[i + 1];
-                for (mij, nj) in m[i][..n].iter_mut().zip(&next[..n]) {
-                    *mij -= c * nj;
-                }
+        // back substitution
+        for i in (1..k - 2).rev() {
+            let c = self.cp[i];
+            let next = m[i + 1];
+            for (mij, nj) in m[i][..n].iter_mut().zip(&next[..n]) {
+                *mij -= c * nj;
+            }
+        }
+        // the end values
+        let (h0, h1) = (h(0), h(1));
+        let (g0, g1) = (h(k - 3), h(k - 2));
+        if parabola {
+            (m[0], m[2]) = (m[1], m[1]);
+        } else {
+            let (r1, r2, s1, s2) = (m[1], m[2], m[k - 2], m[k - 3]);
+            for ((x, a), b) in m[0][..n].iter_mut().zip(&r1[..n]).zip(&r2[..n]) {
+                *x = ((h0 + h1) * a - h0 * b) / h1;
+            }
+            for ((x, a), b) in m[k - 1][..n].iter_mut().zip(&s1[..n]).zip(&s2[..n]) {
+                *x = ((g0 + g1) * a - g1 * b) / g0;
             }
         }
     }
@@ -1620,7 +1659,7 @@ mod tests {
         let mut gen = Generator::new();
         let mut path = ChairPath::new();
         let start = row_of(&rows[0], 2);
-        // the single natural spline through all rows overshoots joint 0's upper limit
+        // the single spline through all rows overshoots joint 0's upper limit
         path.prepare(&start, &rows, &b, 0.01, &mut gen).unwrap();
         assert!(path.pieces() > 1, "one spline cannot stay at the limit");
         assert!(path.pieces() < rows.len() - 1, "{} pieces", path.pieces());
@@ -1660,13 +1699,65 @@ mod tests {
         assert!((theta - end[2]).abs() < 1e-9);
         assert!(v[0].abs() < 1e-9 && v[1].abs() < 1e-9);
         assert!((k as f64 * dt - path.duration()).abs() <= dt);
-        // and one natural spline through every row would indeed leave joint 0's limit
+        // and one spline through every row would indeed leave joint 0's limit
         let last = path.u.len() - 1;
         let off = path.m.len();
         assert!(matches!(
             path.fit(0, last, off, &b, 0.01),
             Err(PathError::LeavesLimits { joint: 0 })
         ));
+    }
+
+    /// The end condition: rows on a cubic of the chair angle (unevenly spaced) give back that
+    /// cubic's second derivatives at every knot, the ends included, where the natural condition
+    /// would have forced them to 0; three rows give one parabola.
+    #[test]
+    fn the_spline_keeps_the_rows_curvature_at_its_ends() {
+        let cubic = |x: f64| 0.4 - 0.7 * x + 1.3 * x * x - 2.1 * x * x * x;
+        let cubic_uu = |x: f64| 2.6 - 12.6 * x;
+        let xs = [0.0, 0.03, 0.05, 0.1, 0.12, 0.2, 0.23, 0.3];
+        let mut path = ChairPath::new();
+        path.n = 2;
+        for &x in &xs {
+            let mut q = row0();
+            q[0] = cubic(x);
+            q[1] = 0.5 * x;
+            path.u.push(x);
+            path.y.push(q);
+        }
+        let k = xs.len();
+        path.solve_spline(0, k - 1, 0);
+        for (i, &x) in xs.iter().enumerate() {
+            assert!(
+                (path.m[i][0] - cubic_uu(x)).abs() < 1e-9,
+                "knot {i}: {} against {}",
+                path.m[i][0],
+                cubic_uu(x)
+            );
+            assert!(path.m[i][1].abs() < 1e-9, "a straight joint stays straight");
+        }
+        // a sub-run, stored at an offset, is a spline of its own knots
+        path.solve_spline(2, 6, 3);
+        for (i, &x) in xs.iter().enumerate().take(7).skip(2) {
+            assert!((path.m[3 + i - 2][0] - cubic_uu(x)).abs() < 1e-9);
+        }
+        // three knots: the parabola through them (a constant second derivative)
+        let (x0, x1, x2) = (xs[0], xs[1], xs[3]);
+        path.u.clear();
+        path.y.clear();
+        for x in [x0, x1, x2] {
+            let mut q = row0();
+            q[0] = cubic(x);
+            path.u.push(x);
+            path.y.push(q);
+        }
+        path.solve_spline(0, 2, 0);
+        let s01 = (cubic(x1) - cubic(x0)) / (x1 - x0);
+        let s12 = (cubic(x2) - cubic(x1)) / (x2 - x1);
+        let curvature = 2.0 * (s12 - s01) / (x2 - x0);
+        for i in 0..3 {
+            assert!((path.m[i][0] - curvature).abs() < 1e-9, "{}", path.m[i][0]);
+        }
     }
 
     #[test]
