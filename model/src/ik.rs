@@ -386,12 +386,7 @@ impl IkSolver {
                 best_r = a.orientation_error;
             }
             if a.converged {
-                // Wrap continuous joints to the turn nearest the seed.
-                for i in 0..n {
-                    if self.chain.continuous()[i] {
-                        q[i] = seed[i] + wrap_angle(q[i] - seed[i]);
-                    }
-                }
+                self.chain.nearest_turns(&mut q[..n], seed);
                 let d = self.distance(&q[..n], seed);
                 if found.as_ref().is_none_or(|f| d < f.3) {
                     found = Some((q, a.position_error, a.orientation_error, d));

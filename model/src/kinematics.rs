@@ -291,6 +291,17 @@ impl Chain {
         &self.continuous
     }
 
+    /// Puts each continuous joint of `q` on the turn nearest its value in `reference` (the
+    /// same link poses: a continuous joint's value is an angle, and a move between the two
+    /// then turns it the short way, at most half a turn).
+    pub fn nearest_turns(&self, q: &mut [f64], reference: &[f64]) {
+        for ((v, &r), &c) in q.iter_mut().zip(reference).zip(&self.continuous) {
+            if c {
+                *v = r + crate::math::wrap_angle(*v - r);
+            }
+        }
+    }
+
     /// Chain variables drawn uniformly within the limits (continuous joints over one turn),
     /// written into `out` (at least [`dof`](Self::dof) long).
     pub fn random_configuration_into(&self, rng: &mut impl rand::Rng, out: &mut [f64]) {
@@ -442,6 +453,37 @@ mod tests {
     fn pr2() -> RobotModel {
         RobotModel::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/pr2.urdf"))
             .unwrap()
+    }
+
+    /// `nearest_turns` moves only the continuous joints (the forearm and wrist rolls), by whole
+    /// turns, to within half a turn of the reference, and keeps the tool pose.
+    #[test]
+    fn nearest_turns_moves_continuous_joints_by_whole_turns_only() {
+        let m = pr2();
+        let chain = m.chain("torso_lift_link", "r_gripper_tool_frame").unwrap();
+        let tau = std::f64::consts::TAU;
+        let reference = [0.1, 0.2, -0.3, -1.0, -3.5, -1.0, -3.6];
+        let mut q = [0.2, 0.1, -0.4, -1.1, -3.5 + 2.5, -0.9, 0.7];
+        let before = q;
+        chain.nearest_turns(&mut q, &reference);
+        let mut moved = 0;
+        for i in 0..q.len() {
+            let d = q[i] - before[i];
+            if chain.continuous()[i] {
+                assert!((q[i] - reference[i]).abs() <= std::f64::consts::PI + 1e-12);
+                let turns = d / tau;
+                assert!((turns - turns.round()).abs() < 1e-12, "joint {i} by {d}");
+                moved += usize::from(d != 0.0);
+            } else {
+                assert_eq!(d, 0.0, "joint {i} is not continuous");
+            }
+        }
+        // the wrist roll 0.7 is 4.3 rad from -3.6: one turn down
+        assert_eq!(moved, 1);
+        assert!((q[6] - (0.7 - tau)).abs() < 1e-12);
+        let (a, b) = (chain.fk(&before), chain.fk(&q));
+        assert!((a.translation.vector - b.translation.vector).norm() < 1e-12);
+        assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
     }
 
     /// The PR2 arm's wrist point is the wrist flex origin (where forearm roll, wrist flex and

@@ -515,3 +515,49 @@ fn smoothing_takes_the_kinks_out_of_the_chair_rows() {
         "third differences {d_smooth} smoothed against {d_rough}"
     );
 }
+
+/// A grasp step turns each continuous joint (the forearm and wrist rolls) the short way: the
+/// grasp's IK solutions come from the rest posture's seed, and a solution a whole turn from
+/// where the arm is would send the wrist round up to one and a half turns (4.3 rad in the
+/// fold's second right-arm grasp before the solutions were put on the arm's nearest turn). Fold
+/// and unfold, every grasp step: each continuous joint ends within half a turn of where it
+/// started, and the plans pass the independent validator.
+#[test]
+fn grasp_steps_turn_continuous_joints_the_short_way() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    for (from, to) in [(open, folded), (folded, open)] {
+        let out = run(&s, from, to, SearchKind::AStar);
+        let p = out.plan().expect("the scenario plans");
+        check_valid(&s, p, to);
+        let continuous: Vec<usize> = p
+            .robot_joints
+            .iter()
+            .enumerate()
+            .filter(|(_, name)| {
+                s.robot
+                    .joint_by_name(name)
+                    .is_ok_and(|j| j.kind == model::JointKind::Continuous)
+            })
+            .map(|(i, _)| i)
+            .collect();
+        assert!(continuous.len() >= 4, "the PR2's arms have 4 roll joints");
+        let mut grasps = 0;
+        for (k, st) in p.steps.iter().enumerate() {
+            if st.kind != StepKind::Grasp {
+                continue;
+            }
+            grasps += 1;
+            let (first, last) = (&st.path[0], &st.path[st.path.len() - 1]);
+            for &j in &continuous {
+                let turn = (last[j] - first[j]).abs();
+                assert!(
+                    turn <= std::f64::consts::PI + 1e-9,
+                    "{from} -> {to}, step {k}: {} turns {turn} rad",
+                    p.robot_joints[j]
+                );
+            }
+        }
+        assert!(grasps >= 2, "{from} -> {to}: {grasps} grasp steps");
+    }
+}

@@ -105,8 +105,12 @@ impl ChairDomain {
                                 };
                                 for q in &answer.sols {
                                     let mut robot = s.robot.clone();
-                                    robot[j.arm * ARM_DOF..(j.arm + 1) * ARM_DOF]
-                                        .copy_from_slice(q);
+                                    let (a0, a1) = (j.arm * ARM_DOF, (j.arm + 1) * ARM_DOF);
+                                    robot[a0..a1].copy_from_slice(q);
+                                    // the turn nearest the arm's own (as on demand)
+                                    arms[j.arm]
+                                        .chain
+                                        .nearest_turns(&mut robot[a0..a1], &s.robot[a0..a1]);
                                     for (i, a) in arms.iter().enumerate().take(ARMS) {
                                         a.chain.insert(
                                             &robot[i * ARM_DOF..(i + 1) * ARM_DOF],

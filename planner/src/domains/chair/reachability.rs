@@ -130,12 +130,19 @@ impl ChairDomain {
         }
         let sols = self.grasp_ik(arm, g, theta, counters);
         let mut kept = 0;
+        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         for q in sols {
             if kept >= max {
                 break;
             }
             let mut robot = from.robot.clone();
-            robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
+            robot[a0..a1].copy_from_slice(&q);
+            // The solutions are cached from the rest posture's seed; each continuous joint
+            // (forearm and wrist roll) goes on the turn nearest where the arm is, so the
+            // transfer turns it the short way (the same grasp, up to a whole turn less travel).
+            self.arms.arms[arm]
+                .chain
+                .nearest_turns(&mut robot[a0..a1], &from.robot[a0..a1]);
             if let Some((a, b)) = self.collides(&robot, theta, to, None, counters) {
                 self.note_failure(Why::GraspCollides {
                     arm,
@@ -241,8 +248,17 @@ impl ChairDomain {
         } else {
             counters.rrt_calls += 1;
             let seed = q_hash(&transfer_from) ^ q_hash(&q_pre);
-            let lower = self.arms.arms[arm].lower.clone();
-            let upper = self.arms.arms[arm].upper.clone();
+            let a = &self.arms.arms[arm];
+            let (mut lower, mut upper) = (a.lower.clone(), a.upper.clone());
+            // a continuous joint is sampled over the turn centred between the two ends (both
+            // on the turn nearest the arm's start, so at most half a turn apart)
+            for (i, &c) in a.chain.continuous().iter().enumerate() {
+                if c {
+                    let mid = 0.5 * (transfer_from[i] + q_pre[i]);
+                    lower[i] = mid - std::f64::consts::PI;
+                    upper[i] = mid + std::f64::consts::PI;
+                }
+            }
             let cfg = self.opts.free_path;
             let base = from.clone();
             let mut rrt_counters = Counters::default();
