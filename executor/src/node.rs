@@ -139,6 +139,9 @@ pub struct NodeReport {
     pub telemetry_dropped: u64,
     /// Every state change with its reason.
     pub transitions: Vec<TransitionLine>,
+    /// How long without a joint state stops the robot (s): `monitor.joint_state_timeout_cycles`
+    /// cycles of the period (a `StaleJointState` divergence).
+    pub joint_state_timeout_s: f64,
     /// Real-time set-up applied, and what was skipped.
     pub rt_applied: Vec<String>,
     /// Real-time set-up warnings.
@@ -545,6 +548,8 @@ pub fn run_recording(
         lost_messages: 0,
         telemetry_dropped: 0,
         transitions: Vec::new(),
+        joint_state_timeout_s: f64::from(cfg.monitor.joint_state_timeout_cycles)
+            * period.as_secs_f64(),
         rt_applied: Vec::new(),
         rt_warnings: Vec::new(),
         planner_connected_before_loop: false,

@@ -176,6 +176,7 @@ fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
         "overruns": report.overruns,
         "rejected": report.rejected,
         "skipped": report.skipped,
+        "max_publish_gap_us": report.max_publish_gap_us,
         "sim_time_s": sim.time(),
         "chair_angle": sim.chair_angle(),
         "held": held,

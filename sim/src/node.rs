@@ -42,6 +42,10 @@ pub struct NodeReport {
     pub rejected: u64,
     /// Commands skipped because a newer one was queued behind them.
     pub skipped: u64,
+    /// Longest wall-clock time between two consecutive joint-state publications (us): how
+    /// long the simulated robot went silent at worst (this process descheduled, or its host
+    /// stalled), which a subscriber's joint-state timeout is judged against.
+    pub max_publish_gap_us: u64,
 }
 
 /// Why the process loop stopped with an error.
@@ -135,6 +139,7 @@ pub fn run_recording(
     let mut report = NodeReport::default();
     let start = Instant::now();
     let mut deadline = start;
+    let mut last_publish: Option<Instant> = None;
     // `wait(0)` returns at once; it fails only when SIGINT or SIGTERM arrived.
     while node.wait(Duration::ZERO).is_ok() {
         if let Some(cmd) = newest(&mut joint_cmd, &mut report)? {
@@ -152,6 +157,12 @@ pub fn run_recording(
         sim.step(config.period);
         let js = sim.joint_state();
         joint_state.send_copy(&js)?;
+        let sent = Instant::now();
+        if let Some(t) = last_publish {
+            let gap = u64::try_from((sent - t).as_micros()).unwrap_or(u64::MAX);
+            report.max_publish_gap_us = report.max_publish_gap_us.max(gap);
+        }
+        last_publish = Some(sent);
         let gs = sim.gripper_state();
         gripper_state.send_copy(&gs)?;
         if let Some(frame) = sim.camera_frame() {

@@ -121,6 +121,43 @@ fn reasons(v: &Value) -> Vec<String> {
         .collect()
 }
 
+/// Asserts that the run made no replan, but for stops the executor had to make because the
+/// simulated robot went silent: a `stale_joint_state` replan is the executor's right answer to
+/// a joint-state stream that stopped for its timeout, and on a shared 2-core machine the
+/// simulator's process is sometimes descheduled that long (a clean-clone CI run saw the
+/// executor's wake-ups up to 20-36 ms late and one such stop in each of the fold and the
+/// unfold). Such a replan passes only when the simulator itself measured a gap between two
+/// joint-state publications of at least the executor's timeout less one period; any other
+/// reason, or a stale stop without that gap, fails.
+fn assert_no_replan_but_a_silent_sim(v: &Value) {
+    let why = reasons(v);
+    if why.is_empty() {
+        assert_eq!(v["replans"], 0, "{}", show(v));
+        return;
+    }
+    let gap_s = report_of(v, "sim")["max_publish_gap_us"]
+        .as_u64()
+        .expect("the sim reports its longest publication gap") as f64
+        * 1e-6;
+    let exec = report_of(v, "executor");
+    let timeout_s = exec["joint_state_timeout_s"]
+        .as_f64()
+        .expect("the executor reports its joint-state timeout");
+    let period_s = v["cycle"]["period_us"].as_f64().expect("cycle.period_us") * 1e-6;
+    assert!(
+        why.iter().all(|r| r == "stale_joint_state") && gap_s >= timeout_s - period_s,
+        "replans {why:?}; the sim's longest silence {gap_s} s against the executor's \
+         timeout {timeout_s} s: {}",
+        show(v)
+    );
+    eprintln!(
+        "the sim went silent for {:.1} ms (timeout {:.1} ms): {} replan(s) {why:?}",
+        gap_s * 1e3,
+        timeout_s * 1e3,
+        why.len()
+    );
+}
+
 /// Asserts a successful run: exit 0, the executor done, the simulated chair at the goal.
 fn assert_success(out: &Output, v: &Value) {
     assert!(
@@ -156,7 +193,8 @@ fn node() -> Node<ipc::Service> {
 }
 
 /// The fold from unfolded to folded, across the four processes: the goal is reached, with
-/// one plan and no replan, the simulated chair within 3° of the goal; no closing missed its
+/// one plan and no replan (but for a stop the simulator's silence forced:
+/// [`assert_no_replan_but_a_silent_sim`]), the simulated chair within 3° of the goal; no closing missed its
 /// grasp, the executor's loop allocated only from its pool, and real-time scheduling (the
 /// default) is reported per process.
 #[test]
@@ -164,7 +202,7 @@ fn fold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("fold"), &["--scenario", "fold"]);
     assert_success(&out, &v);
-    assert_eq!(v["replans"], 0, "{}", show(&v));
+    assert_no_replan_but_a_silent_sim(&v);
     assert_eq!(v["scenario"], "fold");
     // every closing found its grasp: the sim saw no miss, and its list of misses is empty
     let sim = report_of(&v, "sim");
@@ -195,13 +233,13 @@ fn fold_succeeds() {
 }
 
 /// The unfold from folded to unfolded, with ordinary scheduling (`--no-rt`): the goal is
-/// reached, no replan, and no process asked for real-time scheduling.
+/// reached, no replan (as in the fold), and no process asked for real-time scheduling.
 #[test]
 fn unfold_succeeds() {
     let _g = serial();
     let (out, v) = msp_run(&instance("unfold"), &["--scenario", "unfold", "--no-rt"]);
     assert_success(&out, &v);
-    assert_eq!(v["replans"], 0, "{}", show(&v));
+    assert_no_replan_but_a_silent_sim(&v);
     assert!(v["goal_angle"].as_f64().unwrap() < v["start_angle"].as_f64().unwrap());
     // `--no-rt`: ordinary scheduling for every process, so nothing to say
     assert_eq!(v["realtime"], serde_json::json!({}), "{}", show(&v));
@@ -248,7 +286,11 @@ fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Ve
 /// The chair knocked by 20° while the robot reaches for it: the executor sees the chair
 /// estimate disagree with the plan, stops, and replans **from the fresh estimate** (the
 /// second plan request carries a chair angle near the bumped one, not the planned one), then
-/// reaches the goal.
+/// reaches the goal. The knock comes 0.7 s into the run, while the left arm is still near its
+/// rest posture: since the grasps turn the wrist the short way, the first reach is fast enough
+/// that at 1.0 s (the time used before) the seat, knocked 20°, could land on the left forearm,
+/// a start state in collision that the planner refuses (a knock into the arm is not handled:
+/// the executor faults).
 #[test]
 fn bump_replans_from_the_fresh_estimate() {
     let _g = serial();
@@ -263,7 +305,7 @@ fn bump_replans_from_the_fresh_estimate() {
         });
         // Give the watcher its subscription before the first request goes out.
         std::thread::sleep(Duration::from_millis(200));
-        let r = msp_run(&inst, &["--fault", &format!("bump@1.0:{bump_deg}")]);
+        let r = msp_run(&inst, &["--fault", &format!("bump@0.7:{bump_deg}")]);
         done.store(true, std::sync::atomic::Ordering::SeqCst);
         (watcher.join().expect("watcher"), r)
     });
