@@ -1316,8 +1316,8 @@ impl ChairPath {
         }
     }
 
-    /// Fits the spline ([`Self::solve_spline`]) through knots `a..=b` into `m[off..]` and bounds it; an error if
-    /// it leaves a joint's limits or the tube.
+    /// Fits the spline ([`Self::solve_spline`]) through knots `a..=b` into `m[off..]` and
+    /// bounds it; an error if it leaves a joint's limits or the tube.
     fn fit(
         &mut self,
         a: usize,
@@ -1414,24 +1414,24 @@ impl ChairPath {
         let parabola = k == 3;
         for i in 1..k - 1 {
             let (h0, h1) = (h(i - 1), h(i));
+            // the end value substituted into the row next to it: what it adds to the diagonal
+            // and to the coefficient of the row's other neighbour (`near` the end interval,
+            // `far` the one after it)
+            let end = |near: f64, far: f64| {
+                if parabola {
+                    (near, 0.0)
+                } else {
+                    (near * (near + far) / far, -near * near / far)
+                }
+            };
             let (mut lower, mut diag, mut upper) = (h0, 2.0 * (h0 + h1), h1);
             if i == 1 {
-                if parabola {
-                    diag += h0;
-                } else {
-                    diag += h0 * (h0 + h1) / h1;
-                    upper -= h0 * h0 / h1;
-                }
-                lower = 0.0;
+                let (d, o) = end(h0, h1);
+                (diag, upper, lower) = (diag + d, upper + o, 0.0);
             }
             if i == k - 2 {
-                if parabola {
-                    diag += h1;
-                } else {
-                    diag += h1 * (h0 + h1) / h0;
-                    lower -= h1 * h1 / h0;
-                }
-                upper = 0.0;
+                let (d, o) = end(h1, h0);
+                (diag, lower, upper) = (diag + d, lower + o, 0.0);
             }
             let denom = diag - lower * self.cp[i - 1];
             self.cp[i] = upper / denom;

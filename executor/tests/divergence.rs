@@ -528,19 +528,19 @@ fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
     assert!((r.chair.angle - run.h.plant.chair_angle()).abs() < 1e-9);
 }
 
+/// The chair commands of the telemetry's cycle records, the newest first.
+fn chair_commands(recs: &[executor::Record]) -> impl Iterator<Item = f64> + '_ {
+    recs.iter().rev().filter_map(|r| match r {
+        executor::Record::Cycle(c) => Some(c.chair_angle),
+        _ => None,
+    })
+}
+
 /// The distance of chair angle `a` from the range of the chair commands of the last `window`
 /// cycles (the telemetry's cycle records), 0 inside it.
 fn chair_window_error(recs: &[executor::Record], window: usize, a: f64) -> f64 {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for c in recs
-        .iter()
-        .rev()
-        .filter_map(|r| match r {
-            executor::Record::Cycle(c) => Some(c.chair_angle),
-            _ => None,
-        })
-        .take(window)
-    {
+    for c in chair_commands(recs).take(window) {
         lo = lo.min(c);
         hi = hi.max(c);
     }
@@ -562,11 +562,7 @@ fn fold_with_late_estimates(latency: usize) -> (State, Vec<Record>, f64) {
     let mut worst = 0.0f64;
     for _ in 0..60_000 {
         if let Some(e) = run.h.plant.inputs().chair {
-            let prev = recs.iter().rev().find_map(|r| match r {
-                executor::Record::Cycle(c) => Some(c.chair_angle),
-                _ => None,
-            });
-            if let Some(p) = prev {
+            if let Some(p) = chair_commands(&recs).next() {
                 worst = worst.max((e.angle - p).abs());
             }
         }

@@ -130,20 +130,23 @@ fn reasons(v: &Value) -> Vec<String> {
 /// joint-state publications of at least the executor's timeout less one period; any other
 /// reason, or a stale stop without that gap, fails.
 fn assert_no_replan_but_a_silent_sim(v: &Value) {
-    let why = reasons(v);
-    if why.is_empty() {
-        assert_eq!(v["replans"], 0, "{}", show(v));
-        return;
-    }
+    // both figures are read on every run, so that a report without them fails here and not
+    // only on the day a stop needs them
     let gap_s = report_of(v, "sim")["max_publish_gap_us"]
         .as_u64()
         .expect("the sim reports its longest publication gap") as f64
         * 1e-6;
+    assert!(gap_s > 0.0, "a run publishes more than one joint state");
     let exec = report_of(v, "executor");
     let timeout_s = exec["joint_state_timeout_s"]
         .as_f64()
         .expect("the executor reports its joint-state timeout");
     let period_s = v["cycle"]["period_us"].as_f64().expect("cycle.period_us") * 1e-6;
+    let why = reasons(v);
+    if why.is_empty() {
+        assert_eq!(v["replans"], 0, "{}", show(v));
+        return;
+    }
     assert!(
         why.iter().all(|r| r == "stale_joint_state") && gap_s >= timeout_s - period_s,
         "replans {why:?}; the sim's longest silence {gap_s} s against the executor's \

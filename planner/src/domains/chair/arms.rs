@@ -13,7 +13,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::{angle_key, q_hash, ChairConfig, ChairError, ChairSetup, ARMS};
+use super::{angle_key, q_hash, ChairConfig, ChairError, ChairSetup, ARMS, ARM_DOF};
 use crate::domain::Counters;
 use crate::stance::GraspId;
 
@@ -107,6 +107,20 @@ impl Arm {
             upper,
         })
     }
+}
+
+/// The robot state `robot` with arm `arm` at the grasp IK solution `q`, each continuous joint
+/// (forearm and wrist roll) on the turn nearest where the arm is: the solutions are cached from
+/// the rest posture's seed, and the transfer then turns each such joint the short way (the same
+/// grasp, up to a whole turn less travel).
+pub(crate) fn with_grasp_solution(arms: &[Arm], robot: &[f64], arm: usize, q: &[f64]) -> Vec<f64> {
+    let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+    let mut out = robot.to_vec();
+    out[a0..a1].copy_from_slice(q);
+    arms[arm]
+        .chain
+        .nearest_turns(&mut out[a0..a1], &robot[a0..a1]);
+    out
 }
 
 /// Seed of the random stream of one grasp IK (arm, grasp, quantised angle).

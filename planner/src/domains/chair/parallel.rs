@@ -13,7 +13,7 @@
 use model::collision::Allowances;
 use nalgebra::Isometry3;
 
-use super::arms::{ik_seed_key, solve_grasp_ik};
+use super::arms::{ik_seed_key, solve_grasp_ik, with_grasp_solution};
 use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF};
 use crate::domain::{Action, Candidate, Counters};
@@ -104,13 +104,7 @@ impl ChairDomain {
                                     (None, None) => Vec::new(),
                                 };
                                 for q in &answer.sols {
-                                    let mut robot = s.robot.clone();
-                                    let (a0, a1) = (j.arm * ARM_DOF, (j.arm + 1) * ARM_DOF);
-                                    robot[a0..a1].copy_from_slice(q);
-                                    // the turn nearest the arm's own (as on demand)
-                                    arms[j.arm]
-                                        .chain
-                                        .nearest_turns(&mut robot[a0..a1], &s.robot[a0..a1]);
+                                    let robot = with_grasp_solution(arms, &s.robot, j.arm, q);
                                     for (i, a) in arms.iter().enumerate().take(ARMS) {
                                         a.chain.insert(
                                             &robot[i * ARM_DOF..(i + 1) * ARM_DOF],

@@ -6,6 +6,7 @@
 use model::collision::Part;
 use nalgebra::Isometry3;
 
+use super::arms::with_grasp_solution;
 use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
@@ -130,19 +131,11 @@ impl ChairDomain {
         }
         let sols = self.grasp_ik(arm, g, theta, counters);
         let mut kept = 0;
-        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         for q in sols {
             if kept >= max {
                 break;
             }
-            let mut robot = from.robot.clone();
-            robot[a0..a1].copy_from_slice(&q);
-            // The solutions are cached from the rest posture's seed; each continuous joint
-            // (forearm and wrist roll) goes on the turn nearest where the arm is, so the
-            // transfer turns it the short way (the same grasp, up to a whole turn less travel).
-            self.arms.arms[arm]
-                .chain
-                .nearest_turns(&mut robot[a0..a1], &from.robot[a0..a1]);
+            let robot = with_grasp_solution(&self.arms.arms, &from.robot, arm, &q);
             if let Some((a, b)) = self.collides(&robot, theta, to, None, counters) {
                 self.note_failure(Why::GraspCollides {
                     arm,
