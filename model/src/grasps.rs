@@ -7,6 +7,8 @@
 //! # optional
 //! [defaults]
 //! finger_links_allowed = true   # finger links may touch the grasped link while holding it
+//! half_turn_symmetric = true    # the grasps hold the same way turned half a turn about x
+//!                               # (default false)
 //!
 //! [[grasp]]
 //! id = "back_top_center"        # unique, non-empty
@@ -14,6 +16,7 @@
 //! xyz = [0.0, 0.0, 0.85]        # tool-frame position in the link frame (m)
 //! rpy = [1.5707963267948966, 1.5707963267948966, 0.0]   # URDF roll, pitch, yaw (rad)
 //! description = "top bar from above"                     # optional
+//! half_turn_symmetric = false   # optional, overrides the default for this grasp
 //! ```
 //!
 //! Each grasp is the pose of the gripper's tool frame (the arm's `tip` in the scene) in the frame of
@@ -149,6 +152,13 @@ pub struct Grasp {
     pub pose: Isometry3<f64>,
     /// Free-text description (empty when the file gives none).
     pub description: String,
+    /// Whether the tool frame turned half a turn about its approach axis (x) holds the object
+    /// the same way: a two-finger gripper symmetric under that turn (the PR2's) around a
+    /// feature symmetric under it (a round tube, which runs along tool z, reversed). Then
+    /// [`turned_pose`](Self::turned_pose) is this grasp too, and a planner may take whichever
+    /// of the two the arm reaches with less motion. From the file's `half_turn_symmetric`
+    /// (per grasp, or the `[defaults]`; false when neither says).
+    pub half_turn_symmetric: bool,
 }
 
 impl Grasp {
@@ -161,6 +171,26 @@ impl Grasp {
     pub fn closing(&self) -> Vector3<f64> {
         self.pose.rotation * Vector3::y()
     }
+
+    /// The pose turned half a turn about the tool frame's x axis (the approach): the fingers
+    /// swapped, the approach the same.
+    pub fn turned_pose(&self) -> Isometry3<f64> {
+        self.pose * half_turn_about_x()
+    }
+
+    /// The tool-frame poses (link frame) that hold the object this way: the pose, and its
+    /// [`turned_pose`](Self::turned_pose) when the grasp is half-turn symmetric.
+    pub fn poses(&self) -> impl Iterator<Item = Isometry3<f64>> + '_ {
+        std::iter::once(self.pose).chain(self.half_turn_symmetric.then(|| self.turned_pose()))
+    }
+}
+
+/// Half a turn about the tool frame's x axis.
+fn half_turn_about_x() -> Isometry3<f64> {
+    Isometry3::from_parts(
+        nalgebra::Translation3::identity(),
+        nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    )
 }
 
 /// Set-wide settings from the optional `[defaults]` table.
@@ -169,12 +199,15 @@ pub struct GraspDefaults {
     /// Whether the finger links may touch the grasped link while it is held (collision
     /// checkers should then skip finger-vs-grasped-link pairs). Defaults to `true`.
     pub finger_links_allowed: bool,
+    /// [`Grasp::half_turn_symmetric`] for the grasps that do not say. Defaults to `false`.
+    pub half_turn_symmetric: bool,
 }
 
 impl Default for GraspDefaults {
     fn default() -> Self {
         Self {
             finger_links_allowed: true,
+            half_turn_symmetric: false,
         }
     }
 }
@@ -203,6 +236,8 @@ struct RawFile {
 struct RawDefaults {
     #[serde(default = "default_true")]
     finger_links_allowed: bool,
+    #[serde(default)]
+    half_turn_symmetric: bool,
 }
 
 fn default_true() -> bool {
@@ -218,6 +253,8 @@ struct RawGrasp {
     rpy: Vec<f64>,
     #[serde(default)]
     description: String,
+    #[serde(default)]
+    half_turn_symmetric: Option<bool>,
 }
 
 /// Checks a 3-vector field of grasp `id`: three finite numbers within `range`.
@@ -282,6 +319,13 @@ impl GraspSet {
                 path: path.to_owned(),
             });
         }
+        let defaults = raw
+            .defaults
+            .map(|d| GraspDefaults {
+                finger_links_allowed: d.finger_links_allowed,
+                half_turn_symmetric: d.half_turn_symmetric,
+            })
+            .unwrap_or_default();
         let mut seen = HashSet::new();
         let mut grasps = Vec::with_capacity(raw.grasp.len());
         for g in raw.grasp {
@@ -312,14 +356,11 @@ impl GraspSet {
                 id: g.id,
                 link: g.link,
                 description: g.description,
+                half_turn_symmetric: g
+                    .half_turn_symmetric
+                    .unwrap_or(defaults.half_turn_symmetric),
             });
         }
-        let defaults = raw
-            .defaults
-            .map(|d| GraspDefaults {
-                finger_links_allowed: d.finger_links_allowed,
-            })
-            .unwrap_or_default();
         Ok(Self { grasps, defaults })
     }
 
@@ -412,6 +453,7 @@ impl GraspSet {
                                 a.id,
                                 b.id
                             ),
+                            half_turn_symmetric: a.half_turn_symmetric,
                         });
                     }
                 }
@@ -557,6 +599,32 @@ mod tests {
         );
         let set = GraspSet::from_toml_str(&text).unwrap();
         assert!(!set.defaults().finger_links_allowed);
+        assert!(!set.defaults().half_turn_symmetric);
+        assert!(!set.get(0).unwrap().half_turn_symmetric);
+        assert_eq!(set.get(0).unwrap().poses().count(), 1);
+    }
+
+    /// `half_turn_symmetric` comes from the defaults unless a grasp says otherwise; the turned
+    /// pose keeps the position and the approach and reverses the closing direction.
+    #[test]
+    fn half_turn_symmetry_is_read_per_grasp_over_the_defaults() {
+        let text = format!(
+            "[defaults]\nhalf_turn_symmetric = true\n{}{}half_turn_symmetric = false\n",
+            one("a", "l", "[0.1, 0.2, 0.3]", "[0.3, -0.2, 1.0]"),
+            one("b", "l", "[0, 0, 0]", "[0, 0, 0]")
+        );
+        let set = GraspSet::from_toml_str(&text).unwrap();
+        let (a, b) = (set.get(0).unwrap(), set.get(1).unwrap());
+        assert!(a.half_turn_symmetric && !b.half_turn_symmetric);
+        assert_eq!(b.poses().count(), 1);
+        let poses: Vec<_> = a.poses().collect();
+        assert_eq!(poses.len(), 2);
+        let t = a.turned_pose();
+        assert_eq!(poses[1], t);
+        assert!((t.translation.vector - a.pose.translation.vector).norm() < 1e-15);
+        assert!((t.rotation * Vector3::x() - a.approach()).norm() < 1e-12);
+        assert!((t.rotation * Vector3::y() + a.closing()).norm() < 1e-12);
+        assert!((a.pose.rotation.angle_to(&t.rotation) - std::f64::consts::PI).abs() < 1e-9);
     }
 
     #[test]

@@ -302,6 +302,30 @@ impl Chain {
         }
     }
 
+    /// The chain variable that turns the tip about its own x axis, if there is one: the last
+    /// moving joint, continuous and revolute, driven one to one by a variable that drives no
+    /// other joint, whose axis runs along the tip's x axis through the tip's origin (the PR2's
+    /// wrist roll, for its gripper tool frame). Changing that variable by `a` rotates the tip
+    /// by `a` about its x axis and moves nothing else, at every configuration: the joint is the
+    /// last one, so its axis is fixed in the tip frame. Read from the model, not assumed.
+    pub fn tip_roll(&self) -> Option<usize> {
+        let last = self.segments.last()?;
+        let var = last.var;
+        if last.prismatic
+            || !self.continuous.get(var).copied().unwrap_or(false)
+            || (last.multiplier.abs() - 1.0).abs() > 1e-12
+            || self.segments.iter().filter(|s| s.var == var).count() != 1
+        {
+            return None;
+        }
+        // the axis in the tip frame and its distance from the tip origin, fixed by `tail`
+        let tail_inv = self.tail.inverse();
+        let axis = tail_inv.rotation * last.axis.into_inner();
+        let origin = tail_inv.translation.vector;
+        let off_axis = origin - axis * axis.dot(&origin);
+        (axis.cross(&Vector3::x()).norm() < 1e-9 && off_axis.norm() < 1e-9).then_some(var)
+    }
+
     /// Chain variables drawn uniformly within the limits (continuous joints over one turn),
     /// written into `out` (at least [`dof`](Self::dof) long).
     pub fn random_configuration_into(&self, rng: &mut impl rand::Rng, out: &mut [f64]) {
@@ -484,6 +508,42 @@ mod tests {
         let (a, b) = (chain.fk(&before), chain.fk(&q));
         assert!((a.translation.vector - b.translation.vector).norm() < 1e-12);
         assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+    }
+
+    /// The PR2's wrist roll turns the gripper tool frame about its own x axis (the approach):
+    /// a half turn of it is the tool frame rotated by pi about x, at any configuration. Chains
+    /// that end elsewhere have no such joint.
+    #[test]
+    fn the_wrist_roll_turns_the_tool_frame_about_its_approach_axis() {
+        let m = pr2();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for p in ["l", "r"] {
+            let chain = m
+                .chain("torso_lift_link", &format!("{p}_gripper_tool_frame"))
+                .unwrap();
+            assert_eq!(chain.tip_roll(), Some(6));
+            let half = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+            for _ in 0..100 {
+                let q = chain.random_configuration(&mut rng);
+                let mut turned = q.clone();
+                turned[6] += std::f64::consts::PI;
+                let (a, b) = (chain.fk(&q) * half, chain.fk(&turned));
+                assert!((a.translation.vector - b.translation.vector).norm() < 1e-12);
+                assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+            }
+        }
+        // chains that end at a limited joint: the wrist flex, the upper arm roll, a finger
+        for tip in [
+            "r_wrist_flex_link",
+            "r_upper_arm_link",
+            "r_gripper_l_finger_link",
+        ] {
+            assert_eq!(
+                m.chain("torso_lift_link", tip).unwrap().tip_roll(),
+                None,
+                "{tip}"
+            );
+        }
     }
 
     /// The PR2 arm's wrist point is the wrist flex origin (where forearm roll, wrist flex and

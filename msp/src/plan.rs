@@ -364,10 +364,12 @@ pub fn start_state(
     for (arm, g) in held.iter().enumerate() {
         let Some(g) = *g else { continue };
         let name = &setup.grasps[g as usize].name;
+        let q_arm = &robot[arm * ARM_DOF..(arm + 1) * ARM_DOF];
+        // either form of a half-turn-symmetric grasp holds it
         let target = domain
-            .grasp_target(g, chair, 0.0)
+            .grasp_target_near(g, chair, 0.0, arm, q_arm)
             .with_context(|| format!("grasp `{name}` has no pose"))?;
-        let tool = chains[arm].fk(&robot[arm * ARM_DOF..(arm + 1) * ARM_DOF]);
+        let tool = chains[arm].fk(q_arm);
         let dp = (tool.translation.vector - target.translation.vector).norm();
         let da = tool.rotation.angle_to(&target.rotation);
         if dp > tol.position_tolerance || da > tol.orientation_tolerance {

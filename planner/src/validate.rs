@@ -4,7 +4,8 @@
 //!
 //! Checked, for every row of every step: row width and finite values; robot joint limits and
 //! the chair's joint range; for every gripper holding a grasp, the IK residual (tool frame
-//! against the grasp pose at the row's chair angle); continuity between rows and steps; the
+//! against the grasp pose at the row's chair angle; for a half-turn-symmetric grasp, against
+//! the form the gripper took it in, which it keeps while it holds it); continuity between rows and steps; the
 //! chair angle changing only in `move_object` steps, and then only while the two grippers hold
 //! two links joined by a moving joint; grasps taken by free grippers and released by holding
 //! ones; and the motion guarantee between rows: every segment between two rows is subdivided so
@@ -26,7 +27,7 @@ use model::LinkId;
 use nalgebra::Isometry3;
 use serde::Serialize;
 
-use crate::chair::{ChairSetup, ARMS};
+use crate::chair::{ChairGrasp, ChairSetup, ARMS};
 use crate::plan::{Plan, StepKind};
 
 /// Tolerances of the validator.
@@ -127,31 +128,42 @@ struct Replay<'a> {
 }
 
 impl Replay<'_> {
-    fn grasp(&self, name: &str) -> Option<(LinkId, Isometry3<f64>)> {
+    fn grasp(&self, name: &str) -> Option<(LinkId, &ChairGrasp)> {
         let g = self.setup.grasps.iter().find(|g| g.name == name)?;
-        Some((self.setup.chair.link_id(&g.link).ok()?, g.pose))
+        Some((self.setup.chair.link_id(&g.link).ok()?, g))
     }
 
-    /// Tool frame (torso frame) and grasp target (torso frame) residuals.
+    /// Tool frame (torso frame) against grasp target (torso frame): position and orientation
+    /// residuals, and which form of the grasp (`ChairGrasp::poses`) they are against: `form`,
+    /// or with `None` the form of the smallest orientation residual.
     fn residual(
         &self,
         arm: usize,
         grasp: &str,
         theta: f64,
         robot_row: &[f64],
-    ) -> Option<(f64, f64)> {
-        let (link, pose) = self.grasp(grasp)?;
+        form: Option<usize>,
+    ) -> Option<(f64, f64, usize)> {
+        let (link, g) = self.grasp(grasp)?;
         let link_pose = self.setup.chair.link_pose(&[theta], link).ok()?;
-        let target = self.base_poses[arm].inverse() * self.setup.chair_pose * link_pose * pose;
         let chain = self.arms[arm].chain();
         let mut q = vec![0.0; chain.dof()];
         let full = self.full(robot_row);
         chain.extract(&full, &mut q);
         let tool = chain.fk(&q);
-        Some((
-            (tool.translation.vector - target.translation.vector).norm(),
-            tool.rotation.angle_to(&target.rotation),
-        ))
+        g.poses()
+            .enumerate()
+            .filter(|(k, _)| form.is_none_or(|f| f == *k))
+            .map(|(k, pose)| {
+                let target =
+                    self.base_poses[arm].inverse() * self.setup.chair_pose * link_pose * pose;
+                (
+                    (tool.translation.vector - target.translation.vector).norm(),
+                    tool.rotation.angle_to(&target.rotation),
+                    k,
+                )
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
     fn full(&self, robot_row: &[f64]) -> Vec<f64> {
@@ -279,6 +291,8 @@ impl Replay<'_> {
         let width = nr + plan.object_joints.len();
         let limits = self.setup.chair.variables()[0].limits;
         let mut holding = start_holding;
+        // the form of each held grasp, fixed at the first row that holds it
+        let mut form: [Option<usize>; ARMS] = [None, None];
         let mut last_released: [Option<String>; ARMS] = [None, None];
         let mut prev_row: Option<Vec<f64>> = {
             let mut r = plan.start_robot.clone();
@@ -310,6 +324,7 @@ impl Replay<'_> {
                         }
                         // the gripper opens at the first row, then its arm backs off
                         last_released[a] = holding[a].take();
+                        form[a] = None;
                     }
                 }
                 StepKind::MoveObject => {
@@ -357,8 +372,9 @@ impl Replay<'_> {
                 // held grasps
                 for (a, held) in holding.iter().enumerate() {
                     if let Some(g) = held {
-                        match self.residual(a, g, theta, &row[..nr]) {
-                            Some((p, o)) => {
+                        match self.residual(a, g, theta, &row[..nr], form[a]) {
+                            Some((p, o, f)) => {
+                                form[a] = Some(f);
                                 rep.max_position_residual = rep.max_position_residual.max(p);
                                 rep.max_orientation_residual = rep.max_orientation_residual.max(o);
                                 if p > self.cfg.position_tolerance
@@ -424,11 +440,14 @@ impl Replay<'_> {
                 if let (Some(a), Some(g)) = (arm, &step.grasp) {
                     if let Some(row) = step.path.last() {
                         if row.len() == width {
-                            match self.residual(a, g, row[nr], &row[..nr]) {
-                                Some((p, o))
+                            match self.residual(a, g, row[nr], &row[..nr], None) {
+                                Some((p, o, f))
                                     if p <= self.cfg.position_tolerance
-                                        && o <= self.cfg.orientation_tolerance => {}
-                                Some((p, o)) => rep.error(format!(
+                                        && o <= self.cfg.orientation_tolerance =>
+                                {
+                                    form[a] = Some(f);
+                                }
+                                Some((p, o, _)) => rep.error(format!(
                                     "step {si}: grasp {g} not reached ({p:.2e} m, {o:.2e} rad)"
                                 )),
                                 None => rep.error(format!("step {si}: unknown grasp {g}")),
@@ -500,8 +519,8 @@ impl Replay<'_> {
                     None
                 };
                 for g in [approached, released.as_deref()].into_iter().flatten() {
-                    if let (Some((l, _)), Some((pos, _))) =
-                        (self.grasp(g), self.residual(arm, g, theta, &p[..nr]))
+                    if let (Some((l, _)), Some((pos, _, _))) =
+                        (self.grasp(g), self.residual(arm, g, theta, &p[..nr], None))
                     {
                         if pos < self.cfg.approach_zone {
                             self.arms[arm].allow_hand_contact(l, &mut allow);

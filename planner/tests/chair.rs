@@ -561,3 +561,100 @@ fn grasp_steps_turn_continuous_joints_the_short_way() {
         assert!(grasps >= 2, "{from} -> {to}: {grasps} grasp steps");
     }
 }
+
+/// The largest wrist roll turn of any grasp step of `p` (rad).
+fn largest_grasp_wrist_turn(p: &Plan) -> f64 {
+    let rolls: Vec<usize> = p
+        .robot_joints
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.ends_with("_wrist_roll_joint"))
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(rolls.len(), 2, "both PR2 wrist rolls are planned");
+    p.steps
+        .iter()
+        .filter(|st| st.kind == StepKind::Grasp)
+        .flat_map(|st| {
+            let (first, last) = (&st.path[0], &st.path[st.path.len() - 1]);
+            rolls.iter().map(move |&j| (last[j] - first[j]).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The grasp file declares its tube grasps half-turn symmetric (the PR2 gripper turned half a
+/// turn about its approach axis holds a round tube the same way), so each grasp step takes the
+/// form its wrist roll turns less to: at most a quarter turn, fold and unfold, and the plans
+/// pass the independent validator, which holds each grasp to the form it was taken in. With
+/// the symmetry taken out of the setup, the fold's second grasp turns the right wrist roll
+/// 2.9 rad, as before the grasp file said so.
+#[test]
+fn symmetric_grasps_take_the_form_the_wrist_turns_less_to() {
+    let s = setup();
+    assert!(s.grasps.iter().all(|g| g.turned.is_some()));
+    let (open, folded) = limits(&s);
+    for (from, to) in [(open, folded), (folded, open)] {
+        let out = run(&s, from, to, SearchKind::AStar);
+        let p = out.plan().expect("the scenario plans");
+        check_valid(&s, p, to);
+        let turn = largest_grasp_wrist_turn(p);
+        assert!(
+            turn <= std::f64::consts::FRAC_PI_2 + 1e-9,
+            "{from} -> {to}: a wrist roll turns {turn} rad"
+        );
+    }
+    let mut plain = s.clone();
+    for g in &mut plain.grasps {
+        g.turned = None;
+    }
+    let out = run(&plain, open, folded, SearchKind::AStar);
+    let p = out.plan().expect("the fold plans with one form per grasp");
+    check_valid(&plain, p, folded);
+    let turn = largest_grasp_wrist_turn(p);
+    assert!(
+        turn > 2.5,
+        "one form per grasp: the largest wrist turn is {turn} rad"
+    );
+}
+
+/// A held grasp keeps its form: rows of the fold's first chair step that turn the right wrist
+/// roll half a turn part way (the other form of the same grasp, which a hand holding the tube
+/// cannot reach without letting go) are refused as a slip, though each such row, alone, holds
+/// the grasp in its other form.
+#[test]
+fn the_validator_refuses_a_grasp_that_changes_form_while_held() {
+    let s = setup();
+    let (open, folded) = limits(&s);
+    let out = run(&s, open, folded, SearchKind::AStar);
+    let mut p = out.plan().expect("the fold plans").clone();
+    check_valid(&s, &p, folded);
+    let roll = p
+        .robot_joints
+        .iter()
+        .position(|n| n == "r_wrist_roll_joint")
+        .expect("the right wrist roll is planned");
+    let chair_step = p
+        .steps
+        .iter()
+        .position(|st| st.kind == StepKind::MoveObject)
+        .expect("the fold moves the chair");
+    // from the middle row of the chair step to the end of the plan
+    let rows = p.steps[chair_step].path.len();
+    for (si, st) in p.steps.iter_mut().enumerate().skip(chair_step) {
+        let from = if si == chair_step { rows / 2 } else { 0 };
+        for row in st.path.iter_mut().skip(from) {
+            row[roll] += std::f64::consts::PI;
+        }
+    }
+    let rep =
+        validate_chair_plan(&p, &s, [None, None], folded, &ValidationConfig::default()).unwrap();
+    assert!(!rep.valid);
+    assert!(
+        rep.errors.iter().any(
+            |e| e.contains(&format!("step {chair_step} row {}", rows / 2))
+                && e.contains("slips off")
+        ),
+        "{:#?}",
+        rep.errors
+    );
+}

@@ -1,6 +1,6 @@
 //! The simulated world: the robot's joints and grippers, the chair, and the camera.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
@@ -277,6 +277,24 @@ impl SimSetup {
     ) -> Isometry3<f64> {
         self.chair.link_poses_into(&[angle], scratch);
         self.chair_pose * scratch[self.grasp_links[grasp].0] * self.grasps.as_slice()[grasp].pose
+    }
+
+    /// The angle (rad) between the tool frame's orientation `tool` and grasp `grasp`'s at
+    /// chair `angle`: for a half-turn-symmetric grasp, the nearer of its two forms (either
+    /// holds the chair). Position is the same for both forms.
+    fn grasp_rotation_error(
+        &self,
+        grasp: usize,
+        angle: f64,
+        tool: &UnitQuaternion<f64>,
+        scratch: &mut [Isometry3<f64>],
+    ) -> f64 {
+        self.chair.link_poses_into(&[angle], scratch);
+        let link = self.chair_pose * scratch[self.grasp_links[grasp].0];
+        self.grasps.as_slice()[grasp]
+            .poses()
+            .map(|p| (link * p).rotation.angle_to(tool))
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -685,7 +703,12 @@ impl Sim {
                 .setup
                 .grasp_pose_with(k, self.angle, &mut self.chair_poses);
             let d = (pose.translation.vector - tool.translation.vector).norm();
-            let r = pose.rotation.angle_to(&tool.rotation);
+            let r = self.setup.grasp_rotation_error(
+                k,
+                self.angle,
+                &tool.rotation,
+                &mut self.chair_poses,
+            );
             if d <= self.config.attach_distance
                 && r <= self.config.attach_angle
                 && best.is_none_or(|(_, bd)| d < bd)
@@ -708,7 +731,13 @@ impl Sim {
                 .grasp_pose_with(k, self.angle, &mut self.chair_poses);
             let d = (pose.translation.vector - tool.translation.vector).norm();
             if best.is_none_or(|(_, bd, _)| d < bd) {
-                best = Some((k, d, pose.rotation.angle_to(&tool.rotation)));
+                let r = self.setup.grasp_rotation_error(
+                    k,
+                    self.angle,
+                    &tool.rotation,
+                    &mut self.chair_poses,
+                );
+                best = Some((k, d, r));
             }
         }
         best

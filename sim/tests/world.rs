@@ -62,7 +62,13 @@ fn run(sim: &mut Sim, q: &[f64], open: &[f64], seconds: f64) {
 fn at_grasp(sim: &Sim, q: &[f64], arm: usize, grasp: &str, angle: f64) -> Vec<f64> {
     let s = sim.setup();
     let (k, _) = s.grasps().find(grasp).expect("grasp exists");
-    let target = s.grasp_pose(k, angle);
+    at_pose(sim, q, arm, &s.grasp_pose(k, angle))
+}
+
+/// The robot joint vector with `arm`'s tool frame at `target` (robot frame), by IK seeded
+/// from `q`.
+fn at_pose(sim: &Sim, q: &[f64], arm: usize, target: &nalgebra::Isometry3<f64>) -> Vec<f64> {
+    let s = sim.setup();
     let robot = s.robot();
     let a = &s.arms()[arm];
     let base = robot
@@ -73,7 +79,7 @@ fn at_grasp(sim: &Sim, q: &[f64], arm: usize, grasp: &str, angle: f64) -> Vec<f6
     a.chain().extract(q, &mut seed);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let sol = solver
-        .solve(&(base.inverse() * target), &seed, &mut rng)
+        .solve(&(base.inverse() * *target), &seed, &mut rng)
         .expect("grasp reachable");
     let mut out = q.to_vec();
     a.chain().insert(&sol.q, &mut out);
@@ -153,6 +159,47 @@ fn a_gripper_closing_at_a_grasp_attaches_and_two_held_links_move_the_chair() {
         angle,
         "one held link cannot move the chair"
     );
+}
+
+/// The grasp file declares its tube grasps half-turn symmetric: a hand turned half a turn
+/// about its approach axis at a grasp takes it as well, a hand turned a quarter turn does not
+/// (it is outside the attach angle of both forms) and is reported missed.
+#[test]
+fn a_half_turn_symmetric_grasp_attaches_in_either_form() {
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    let turn = |a: f64| {
+        Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), a),
+        )
+    };
+    let s = setup();
+    let (k, g) = s
+        .grasps()
+        .find("seat_front_top_center")
+        .expect("grasp exists");
+    assert!(g.half_turn_symmetric, "the project's grasp file says so");
+    let pose = s.grasp_pose(k, 0.0);
+    for (a, attaches) in [
+        (std::f64::consts::PI, true),
+        (std::f64::consts::FRAC_PI_2, false),
+    ] {
+        let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+        let rest = sim.joints().to_vec();
+        let q = at_pose(&sim, &rest, 1, &(pose * turn(a)));
+        run(&mut sim, &q, &[0.09, 0.09], 0.3);
+        run(&mut sim, &q, &[0.09, 0.0], 0.5);
+        let held = sim.held().nth(1).unwrap();
+        if attaches {
+            assert_eq!(held, Some(k), "turned {a} rad: {:?}", sim.events());
+        } else {
+            assert_eq!(held, None, "turned {a} rad");
+            assert!(sim
+                .events()
+                .iter()
+                .any(|e| matches!(e, SimEvent::Missed { arm: 1, .. })));
+        }
+    }
 }
 
 #[test]

@@ -38,6 +38,10 @@ pub(crate) struct Arm {
     pub(crate) shoulder: Vector3<f64>,
     pub(crate) lower: Vec<f64>,
     pub(crate) upper: Vec<f64>,
+    /// The chain variable that turns the tool frame about its approach axis
+    /// ([`Chain::tip_roll`]): a half turn of it takes a half-turn-symmetric grasp's solution
+    /// to the grasp's other form.
+    pub(crate) tip_roll: Option<usize>,
 }
 
 impl Arm {
@@ -96,8 +100,10 @@ impl Arm {
             .zip(chain.continuous())
             .map(|(l, &c)| bound(l.upper, c, std::f64::consts::PI))
             .collect();
+        let tip_roll = chain.tip_roll();
         Ok(Arm {
             spec: spec.clone(),
+            tip_roll,
             chain,
             sample_ik,
             track_ik,
@@ -109,18 +115,43 @@ impl Arm {
     }
 }
 
-/// The robot state `robot` with arm `arm` at the grasp IK solution `q`, each continuous joint
-/// (forearm and wrist roll) on the turn nearest where the arm is: the solutions are cached from
-/// the rest posture's seed, and the transfer then turns each such joint the short way (the same
-/// grasp, up to a whole turn less travel).
-pub(crate) fn with_grasp_solution(arms: &[Arm], robot: &[f64], arm: usize, q: &[f64]) -> Vec<f64> {
+/// The robot states that put arm `arm` of `robot` at the grasp IK solution `q`, the one the
+/// arm reaches with less motion first. Each continuous joint (forearm and wrist roll) is on
+/// the turn nearest where the arm is: the solutions are cached from the rest posture's seed,
+/// and the transfer then turns each such joint the short way (the same grasp, up to a whole
+/// turn less travel). For a half-turn-symmetric grasp (`half_turn`) on an arm whose last
+/// joint turns the tool about its approach axis, the solution with that joint half a turn
+/// further holds the grasp too (its other form, the fingers swapped): the two differ in that
+/// joint alone, and the one it turns less to comes first (at most a quarter turn). The caller
+/// takes the first that is free of collisions.
+pub(crate) fn grasp_solutions(
+    arms: &[Arm],
+    robot: &[f64],
+    arm: usize,
+    q: &[f64],
+    half_turn: bool,
+) -> Vec<Vec<f64>> {
     let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
-    let mut out = robot.to_vec();
-    out[a0..a1].copy_from_slice(q);
-    arms[arm]
-        .chain
-        .nearest_turns(&mut out[a0..a1], &robot[a0..a1]);
-    out
+    let a = &arms[arm];
+    let place = |q: &[f64]| {
+        let mut out = robot.to_vec();
+        out[a0..a1].copy_from_slice(q);
+        a.chain.nearest_turns(&mut out[a0..a1], &robot[a0..a1]);
+        out
+    };
+    let first = place(q);
+    let Some(k) = a.tip_roll.filter(|_| half_turn) else {
+        return vec![first];
+    };
+    let mut turned = q.to_vec();
+    turned[k] += std::f64::consts::PI;
+    let second = place(&turned);
+    let roll = |x: &[f64]| (x[a0 + k] - robot[a0 + k]).abs();
+    if roll(&second) < roll(&first) {
+        vec![second, first]
+    } else {
+        vec![first, second]
+    }
 }
 
 /// Seed of the random stream of one grasp IK (arm, grasp, quantised angle).

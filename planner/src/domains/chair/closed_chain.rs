@@ -78,8 +78,9 @@ impl ChairDomain {
                 return Err(Why::ArmHoldsNothing { arm });
             };
             let seed = &seed[arm * ARM_DOF..(arm + 1) * ARM_DOF];
+            // the form of the grasp the arm holds (the seed is where it holds it)
             let target = self
-                .grasp_target(g, theta, 0.0)
+                .grasp_target_near(g, theta, 0.0, arm, seed)
                 .ok_or(Why::NoTarget { grasp: g })?;
             counters.ik_calls += 1;
             let a = &self.arms.arms[arm];

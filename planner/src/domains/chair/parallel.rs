@@ -13,7 +13,7 @@
 use model::collision::Allowances;
 use nalgebra::Isometry3;
 
-use super::arms::{ik_seed_key, solve_grasp_ik, with_grasp_solution};
+use super::arms::{grasp_solutions, ik_seed_key, solve_grasp_ik};
 use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF};
 use crate::domain::{Action, Candidate, Counters};
@@ -26,6 +26,8 @@ struct Job {
     target: Option<Isometry3<f64>>,
     cached: Option<Vec<Vec<f64>>>,
     allow: Allowances,
+    /// Whether the grasp has a second form (half-turn symmetric).
+    half_turn: bool,
 }
 
 struct Done {
@@ -61,6 +63,7 @@ impl ChairDomain {
                 target: self.grasp_target(grasp, theta, 0.0),
                 cached: self.arms.cached_ik(gripper, grasp, theta).cloned(),
                 allow,
+                half_turn: self.grasp_half_turn(grasp),
             });
         }
         if jobs.len() < 4 {
@@ -104,21 +107,26 @@ impl ChairDomain {
                                     (None, None) => Vec::new(),
                                 };
                                 for q in &answer.sols {
-                                    let robot = with_grasp_solution(arms, &s.robot, j.arm, q);
-                                    for (i, a) in arms.iter().enumerate().take(ARMS) {
-                                        a.chain.insert(
-                                            &robot[i * ARM_DOF..(i + 1) * ARM_DOF],
-                                            &mut q_full,
-                                        );
-                                    }
-                                    answer.collision_queries += 1;
-                                    if let Ok(None) = world.first_collision(
-                                        &mut scratch,
-                                        &q_full,
-                                        &[theta],
-                                        &j.allow,
-                                    ) {
-                                        answer.samples.push(robot);
+                                    // the first form of the solution free of collisions
+                                    for robot in
+                                        grasp_solutions(arms, &s.robot, j.arm, q, j.half_turn)
+                                    {
+                                        for (i, a) in arms.iter().enumerate().take(ARMS) {
+                                            a.chain.insert(
+                                                &robot[i * ARM_DOF..(i + 1) * ARM_DOF],
+                                                &mut q_full,
+                                            );
+                                        }
+                                        answer.collision_queries += 1;
+                                        if let Ok(None) = world.first_collision(
+                                            &mut scratch,
+                                            &q_full,
+                                            &[theta],
+                                            &j.allow,
+                                        ) {
+                                            answer.samples.push(robot);
+                                            break;
+                                        }
                                     }
                                 }
                                 answer

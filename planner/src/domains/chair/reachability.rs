@@ -6,7 +6,7 @@
 use model::collision::Part;
 use nalgebra::Isometry3;
 
-use super::arms::with_grasp_solution;
+use super::arms::grasp_solutions;
 use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
@@ -29,6 +29,40 @@ impl ChairDomain {
         let link = self.grasp_link(g)?;
         self.arms
             .target(&self.setup.chair, link, &grasp.pose, theta, back)
+    }
+
+    /// [`grasp_target`](Self::grasp_target) in the form arm `arm` at joints `q` holds (or
+    /// approaches) it: for a half-turn-symmetric grasp, of its two forms the one whose
+    /// orientation is nearer the arm's tool frame. A held grasp keeps its form (the hand
+    /// cannot turn about the tube it holds), so the closed-chain rows and the pre-grasp follow
+    /// the form the grasp step took.
+    pub fn grasp_target_near(
+        &self,
+        g: GraspId,
+        theta: f64,
+        back: f64,
+        arm: usize,
+        q: &[f64],
+    ) -> Option<Isometry3<f64>> {
+        let grasp = self.setup.grasps.get(g as usize)?;
+        let link = self.grasp_link(g)?;
+        let tool = self.arms.arms.get(arm)?.chain.fk(q).rotation;
+        grasp
+            .poses()
+            .filter_map(|p| self.arms.target(&self.setup.chair, link, &p, theta, back))
+            .min_by(|a, b| {
+                a.rotation
+                    .angle_to(&tool)
+                    .total_cmp(&b.rotation.angle_to(&tool))
+            })
+    }
+
+    /// Whether grasp `g` has a second form (half-turn symmetric).
+    pub(crate) fn grasp_half_turn(&self, g: GraspId) -> bool {
+        self.setup
+            .grasps
+            .get(g as usize)
+            .is_some_and(|x| x.turned.is_some())
     }
 
     /// The counted collision query of a world state: the first colliding pair, if any.
@@ -99,7 +133,7 @@ impl ChairDomain {
         q_grasp: &[f64],
         counters: &mut Counters,
     ) -> Option<Vec<f64>> {
-        let target = self.grasp_target(g, theta, self.opts.approach);
+        let target = self.grasp_target_near(g, theta, self.opts.approach, arm, q_grasp);
         self.arms.pregrasp(arm, g, theta, target, q_grasp, counters)
     }
 
@@ -130,21 +164,35 @@ impl ChairDomain {
             return;
         }
         let sols = self.grasp_ik(arm, g, theta, counters);
+        let half_turn = self.grasp_half_turn(g);
         let mut kept = 0;
         for q in sols {
             if kept >= max {
                 break;
             }
-            let robot = with_grasp_solution(&self.arms.arms, &from.robot, arm, &q);
-            if let Some((a, b)) = self.collides(&robot, theta, to, None, counters) {
-                self.note_failure(Why::GraspCollides {
-                    arm,
-                    grasp: g,
-                    angle: centi(theta),
-                    parts: (a, b),
-                });
-                continue;
+            // the first form of the solution that is free of collisions
+            let mut free = None;
+            let mut contact = None;
+            for robot in grasp_solutions(&self.arms.arms, &from.robot, arm, &q, half_turn) {
+                match self.collides(&robot, theta, to, None, counters) {
+                    None => {
+                        free = Some(robot);
+                        break;
+                    }
+                    Some(parts) => contact = contact.or(Some(parts)),
+                }
             }
+            let Some(robot) = free else {
+                if let Some(parts) = contact {
+                    self.note_failure(Why::GraspCollides {
+                        arm,
+                        grasp: g,
+                        angle: centi(theta),
+                        parts,
+                    });
+                }
+                continue;
+            };
             counters.samples_drawn += 1;
             out.push(Sample {
                 object: vec![theta],
@@ -167,10 +215,11 @@ impl ChairDomain {
             return false;
         };
         let tool = a.chain.fk(q);
-        self.grasp_target(g, theta, 0.0).is_some_and(|t| {
-            (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
-                && t.rotation.angle_to(&tool.rotation) < 1e-2
-        })
+        self.grasp_target_near(g, theta, 0.0, arm, q)
+            .is_some_and(|t| {
+                (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
+                    && t.rotation.angle_to(&tool.rotation) < 1e-2
+            })
     }
 
     /// The path of a grasp step (with `check_transfer`, fully checked; without, the transfer

@@ -65,6 +65,17 @@ pub struct ChairGrasp {
     pub link: String,
     /// The gripper tool frame's pose in that link's frame.
     pub pose: Isometry3<f64>,
+    /// For a half-turn-symmetric grasp (`model::grasps::Grasp::half_turn_symmetric`), its
+    /// other form: `pose` turned half a turn about the approach axis, which holds the chair
+    /// the same way.
+    pub turned: Option<Isometry3<f64>>,
+}
+
+impl ChairGrasp {
+    /// The tool-frame poses (link frame) that hold this grasp: `pose`, then `turned`.
+    pub fn poses(&self) -> impl Iterator<Item = Isometry3<f64>> + '_ {
+        std::iter::once(self.pose).chain(self.turned)
+    }
 }
 
 /// Everything the chair domain is built from: models, where things are, grasps.
@@ -192,6 +203,7 @@ impl ChairSetup {
                 name: g.id.clone(),
                 link: g.link.clone(),
                 pose: g.pose,
+                turned: g.half_turn_symmetric.then(|| g.turned_pose()),
             })
             .collect();
         Ok(ChairSetup {
