@@ -426,14 +426,18 @@ impl ChairDomain {
             return '?';
         };
         let mut any_free = false;
+        let half_turn = self.grasp_half_turn(g);
+        // every form of every solution, as the sampler tries them
         for q in sols {
-            let mut robot = start.robot.clone();
-            robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
-            if self
-                .collides(&robot, theta, &to, None, &mut counters)
-                .is_none()
-            {
+            for mut robot in grasp_solutions(&self.arms.arms, &start.robot, arm, &q, half_turn) {
+                if self
+                    .collides(&robot, theta, &to, None, &mut counters)
+                    .is_some()
+                {
+                    continue;
+                }
                 any_free = true;
+                let q = robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].to_vec();
                 if let Some(p) = self.pregrasp(arm, g, theta, &q, &mut counters) {
                     robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&p);
                     if self
@@ -455,7 +459,8 @@ impl ChairDomain {
 
 impl ChairDomain {
     /// For diagnostics: the colliding pairs of each IK solution of an arm holding a grasp at a
-    /// chair angle (the other arm at rest); empty when IK finds no solution.
+    /// chair angle (the other arm at rest), each form of a half-turn-symmetric grasp in the
+    /// order the sampler tries them; empty when IK finds no solution.
     pub fn grasp_contacts(&mut self, arm: usize, g: GraspId, theta: f64) -> Vec<Vec<String>> {
         let mut counters = Counters::default();
         let sols = self.grasp_ik(arm, g, theta, &mut counters);
@@ -466,11 +471,12 @@ impl ChairDomain {
         else {
             return Vec::new();
         };
+        let half_turn = self.grasp_half_turn(g);
         let mut out = Vec::new();
         for q in sols {
-            let mut robot = start.robot.clone();
-            robot[arm * ARM_DOF..(arm + 1) * ARM_DOF].copy_from_slice(&q);
-            out.push(self.collision.contacts(&robot, theta, &stance));
+            for robot in grasp_solutions(&self.arms.arms, &start.robot, arm, &q, half_turn) {
+                out.push(self.collision.contacts(&robot, theta, &stance));
+            }
         }
         out
     }
