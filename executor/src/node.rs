@@ -9,9 +9,9 @@
 //! Telemetry leaves the loop through the lock-free queue and a drain thread logs it.
 //!
 //! Start-up: it holds the measured joints until the first joint state came, a fresh chair
-//! estimate came and the planner subscribed to the requests; then it asks for a plan to the
-//! goal. A planner that leaves the request service (a killed one is removed from it by the
-//! [`DeadNodeSweeper`] beside the loop) is reported lost to the machine at any time: a plan
+//! estimate came and a planner is there (subscribed to the requests and publishing plans,
+//! [`Ports::planner_present`]); then it asks for a plan to the goal. A planner that leaves (a
+//! killed one's ports are removed by the [`DeadNodeSweeper`] beside the loop) is reported lost to the machine at any time: a plan
 //! under way is stopped on its path and the machine faults at rest
 //! ([`Executor::report_planner_lost`]). A planner that stays but does not answer within
 //! [`NodeConfig::plan_timeout`] (hung) is answered for it with `TimedOut`: the machine faults,
@@ -223,6 +223,7 @@ pub struct Ports {
     grippers: MessageSubscriber<ipc::Service, GripperState>,
     chair: MessageSubscriber<ipc::Service, ChairEstimate>,
     plans: MessageSubscriber<ipc::Service, Plan>,
+    plan_service: PortFactory<ipc::Service, Plan, ()>,
     joint_cmd: MessagePublisher<ipc::Service, JointCommand>,
     gripper_cmd: MessagePublisher<ipc::Service, GripperCommand>,
     requests: MessagePublisher<ipc::Service, PlanRequest>,
@@ -267,11 +268,13 @@ impl Ports {
         let n_gripper_joints = gripper_joints.len().min(gj.len());
         gj[..n_gripper_joints].copy_from_slice(&gripper_joints[..n_gripper_joints]);
         let request_service = open_service::<_, PlanRequest>(node, names)?;
+        let plan_service = open_service::<_, Plan>(node, names)?;
         Ok(Ports {
             joints: MessageSubscriber::new(&open_service::<_, JointState>(node, names)?)?,
             grippers: MessageSubscriber::new(&open_service::<_, GripperState>(node, names)?)?,
             chair: MessageSubscriber::new(&open_service::<_, ChairEstimate>(node, names)?)?,
-            plans: MessageSubscriber::new(&open_service::<_, Plan>(node, names)?)?,
+            plans: MessageSubscriber::new(&plan_service)?,
+            plan_service,
             joint_cmd: MessagePublisher::new(&open_service::<_, JointCommand>(node, names)?)?,
             gripper_cmd: MessagePublisher::new(&open_service::<_, GripperCommand>(node, names)?)?,
             requests: MessagePublisher::with_notifier(
@@ -316,8 +319,8 @@ impl Ports {
         Ok(None)
     }
 
-    /// Before the loop: waits (polling at `period`) up to `timeout` for a planner to subscribe
-    /// to the requests, then connects every subscriber to its publishers now
+    /// Before the loop: waits (polling at `period`) up to `timeout` for a planner
+    /// ([`Ports::planner_present`]), then connects every subscriber to its publishers now
     /// ([`MessageSubscriber::update_connections`]), so that no cycle maps a peer's memory (with
     /// `mlockall(MCL_FUTURE)` the planner's plan segment took the first cycle 12-14 ms to map
     /// and lock). Returns whether the planner was there; a peer that appears later (a planner
@@ -331,7 +334,7 @@ impl Ports {
         while !self.planner_present() && t0.elapsed() < timeout {
             std::thread::sleep(period);
         }
-        // the planner creates its plan publisher before it subscribes to the requests
+        // a planner present has its plan publisher: the plan subscriber connects to it here
         self.joints.update_connections()?;
         self.grippers.update_connections()?;
         self.chair.update_connections()?;
@@ -344,12 +347,18 @@ impl Ports {
         self.timing = timing;
     }
 
-    /// Whether a planner subscribes to the requests.
+    /// Whether a planner is there: a process that subscribes to the requests and publishes
+    /// plans. A subscriber to the requests alone (a logger, a test's watcher) is not one:
+    /// requests have no history, so a request sent while only it listens never reaches a
+    /// planner that subscribes later, and the plan timeout ends the run in a fault. The
+    /// planner subscribes to the requests before it creates its plan publisher, so a plan
+    /// publisher means its subscription is there; when it dies, both go.
     pub fn planner_present(&self) -> bool {
         self.request_service
             .dynamic_config()
             .number_of_subscribers()
             > 0
+            && self.plan_service.dynamic_config().number_of_publishers() > 0
     }
 
     /// Whether the newest chair estimate received is fresh (not flagged stale).
@@ -615,7 +624,7 @@ pub fn run_recording(
     let remaining = config.startup_timeout.saturating_sub(started.elapsed());
     report.planner_connected_before_loop = ports.connect_before_loop(remaining, period)?;
     if !report.planner_connected_before_loop {
-        tracing::warn!("start-up: no planner subscribed yet; the loop starts anyway");
+        tracing::warn!("start-up: no planner there yet; the loop starts anyway");
     }
     crate::rt_alloc::enter_loop_thread();
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
@@ -639,7 +648,7 @@ pub fn run_recording(
                     if ports.planner_present() {
                         "no fresh chair estimate"
                     } else {
-                        "no planner subscribed"
+                        "no planner (subscribed to the requests, publishing plans)"
                     },
                     config.startup_timeout
                 );

@@ -5,11 +5,14 @@
 //! at rest, and exits 1 with its report.
 
 use std::path::PathBuf;
+use std::process::Child;
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use ipc_types::{
-    open_service, ChairEstimate, MessagePublisher, MessageSubscriber, PlanRequest, ServiceNames,
+    open_service, ChairEstimate, MessagePublisher, MessageSubscriber, Plan, PlanRequest,
+    ServiceNames,
 };
 use model::scene::Scene;
 use sim::node::NodeConfig;
@@ -17,11 +20,9 @@ use sim::{Sim, SimConfig, SimSetup};
 
 const BIN: &str = env!("CARGO_BIN_EXE_executor");
 
-/// Runs the executor against the simulator and a stand-in planner that takes the first
-/// request and then dies (`dies`) or stays subscribed without answering. Returns the
-/// executor's report and how long it took to exit after the request.
-fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Value, Duration) {
-    let instance = format!("exectest_{}_{dies}", std::process::id());
+/// The simulator's process loop in a thread (10 s) under `instance`, and a fresh estimate of
+/// the chair where the scene puts it, as the estimator would publish it.
+fn world(instance: &str) -> (JoinHandle<Result<(), String>>, ChairEstimate) {
     let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
     let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
     let sim = Sim::new(
@@ -32,34 +33,15 @@ fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Valu
     )
     .unwrap();
     let cfg = NodeConfig {
-        instance: instance.clone(),
+        instance: instance.to_string(),
         period: 0.002,
         duration: Some(10.0),
     };
-    let world = std::thread::spawn(move || sim::node::run(sim, &cfg).map_err(|e| e.to_string()));
-
-    let names = ServiceNames::new(&instance).unwrap();
-    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-    let mut estimate =
-        MessagePublisher::new(&open_service::<_, ChairEstimate>(&node, &names).unwrap()).unwrap();
-    let mut planner = Some(
-        MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names).unwrap()).unwrap(),
-    );
-    let child = ipc_types::process::spawn_reporting(
-        BIN,
-        &[
-            "--instance",
-            &instance,
-            "--goal",
-            "fold",
-            "--plan-timeout",
-            plan_timeout,
-            "--startup-timeout",
-            "30",
-        ],
-    )
-    .unwrap();
-
+    let world = std::thread::spawn(move || {
+        sim::node::run(sim, &cfg)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    });
     let mut fresh = ChairEstimate::default();
     let p = scene.chair.pose;
     let (t, o) = (p.translation.vector, p.rotation.quaternion());
@@ -68,11 +50,77 @@ fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Valu
     fresh.confidence = 1.0;
     fresh.age = 0.0;
     fresh.stale = 0;
+    (world, fresh)
+}
+
+/// The executor binary under `instance`, folding, with `plan_timeout` (s).
+fn executor(instance: &str, plan_timeout: &str) -> Child {
+    ipc_types::process::spawn_reporting(
+        BIN,
+        &[
+            "--instance",
+            instance,
+            "--goal",
+            "fold",
+            "--plan-timeout",
+            plan_timeout,
+            "--startup-timeout",
+            "30",
+        ],
+    )
+    .unwrap()
+}
+
+/// A stand-in planner: subscribed to the requests, then publishing plans (the planner
+/// process's order), answering nothing.
+struct StandIn {
+    requests: MessageSubscriber<ipc::Service, PlanRequest>,
+    _plans: MessagePublisher<ipc::Service, Plan>,
+}
+
+impl StandIn {
+    fn new(node: &Node<ipc::Service>, names: &ServiceNames) -> StandIn {
+        let requests =
+            MessageSubscriber::new(&open_service::<_, PlanRequest>(node, names).unwrap()).unwrap();
+        let plans = MessagePublisher::new(&open_service::<_, Plan>(node, names).unwrap()).unwrap();
+        StandIn {
+            requests,
+            _plans: plans,
+        }
+    }
+}
+
+/// The executor's report: the last line of its standard output, after it exits 1.
+fn fault_report(child: Child) -> serde_json::Value {
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "a fault exits 1");
+    serde_json::from_str(
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .last()
+            .unwrap(),
+    )
+    .unwrap()
+}
+
+/// Runs the executor against the simulator and a stand-in planner that takes the first
+/// request and then dies (`dies`) or stays subscribed without answering. Returns the
+/// executor's report and how long it took to exit after the request.
+fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Value, Duration) {
+    let instance = format!("exectest_{}_{dies}", std::process::id());
+    let (world, fresh) = world(&instance);
+    let names = ServiceNames::new(&instance).unwrap();
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let mut estimate =
+        MessagePublisher::new(&open_service::<_, ChairEstimate>(&node, &names).unwrap()).unwrap();
+    let mut planner = Some(StandIn::new(&node, &names));
+    let child = executor(&instance, plan_timeout);
     let t0 = Instant::now();
     let mut request = None;
     while request.is_none() && t0.elapsed() < Duration::from_secs(30) {
         estimate.send_copy(&fresh).unwrap();
-        if let Some(Ok(Some(s))) = planner.as_mut().map(|p| p.receive()) {
+        if let Some(Ok(Some(s))) = planner.as_mut().map(|p| p.requests.receive()) {
             request = Some(*s.payload());
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -85,23 +133,63 @@ fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Valu
         planner = None;
     }
     let t1 = Instant::now();
-    let out = child.wait_with_output().unwrap();
+    let r = fault_report(child);
     let waited = t1.elapsed();
     drop(planner);
-    assert_eq!(out.status.code(), Some(1), "a fault exits 1");
-    let r: serde_json::Value = serde_json::from_str(
-        String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .last()
-            .unwrap(),
-    )
-    .unwrap();
     assert_eq!(r["process"], "executor");
     assert_eq!(r["outcome"], "fault", "{r}");
     assert_eq!(r["plans_requested"], 1, "{r}");
     world.join().unwrap().unwrap();
     (r, waited)
+}
+
+/// A subscriber to the requests that publishes no plans (a logger, a test's watcher) is not a
+/// planner: requests have no history, so one sent while only it listens never reaches the
+/// planner that comes up later, and the plan timeout ends the run in a fault (two of five
+/// closed-loop bump runs under load did so, the test's request watcher subscribed before the
+/// planner). The executor sends its first request only once a process both subscribes to the
+/// requests and publishes plans, and that planner gets it.
+#[test]
+fn the_first_request_waits_for_a_planner_not_for_any_subscriber() {
+    let instance = format!("exectest_{}_watcher", std::process::id());
+    let (world, fresh) = world(&instance);
+    let names = ServiceNames::new(&instance).unwrap();
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let mut estimate =
+        MessagePublisher::new(&open_service::<_, ChairEstimate>(&node, &names).unwrap()).unwrap();
+    let mut watcher =
+        MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names).unwrap()).unwrap();
+    let child = executor(&instance, "20");
+    // joint state, fresh estimates and a request subscriber, for 2 s: no request
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(2) {
+        estimate.send_copy(&fresh).unwrap();
+        assert!(
+            watcher.receive().unwrap().is_none(),
+            "a request went out with no planner there"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut planner = StandIn::new(&node, &names);
+    let mut request = None;
+    while request.is_none() && t0.elapsed() < Duration::from_secs(30) {
+        estimate.send_copy(&fresh).unwrap();
+        if let Some(s) = planner.requests.receive().unwrap() {
+            request = Some(*s.payload());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let request = request.expect("the planner gets the first request");
+    assert_eq!(request.request_id, 1);
+    let seen = watcher.receive().unwrap().map(|s| s.payload().request_id);
+    assert_eq!(seen, Some(1), "the watcher sees the same request");
+    // the planner leaves without answering: the executor faults at rest
+    drop(planner);
+    let r = fault_report(child);
+    assert_eq!(r["plans_requested"], 1, "{r}");
+    let last = r["transitions"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(last["reason"], "PlannerLost", "{r}");
+    world.join().unwrap().unwrap();
 }
 
 /// A planner that leaves (its subscription goes; a killed one's is removed by the executor's

@@ -655,14 +655,16 @@ pub fn run(planner: &mut Planner, config: &NodeConfig) -> Result<NodeReport, Nod
     if cleaned.cleaned > 0 {
         tracing::info!("removed what {} dead node(s) left behind", cleaned.cleaned);
     }
-    // the plan publisher first: an executor that sees this planner subscribed to its requests
-    // connects to the plans before its loop starts (`executor::node::Ports::connect_before_loop`)
+    // the subscription to the requests first, then the plan publisher: an executor counts a
+    // planner present when both are there (`executor::node::Ports::planner_present`), so it
+    // sends no request before this planner can receive it (requests have no history), and it
+    // connects to the plans before its loop starts
+    let mut requests = MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names)?)?;
+    let listener = topic_listener(&node, &names, Topic::PlanRequest)?;
     let mut plans = MessagePublisher::with_notifier(
         &open_service::<_, ipc_types::Plan>(&node, &names)?,
         &open_event_service(&node, &names, Topic::Plan)?,
     )?;
-    let mut requests = MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names)?)?;
-    let listener = topic_listener(&node, &names, Topic::PlanRequest)?;
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| NodeError::WaitSet(format!("{e:?}")))?;
