@@ -9,6 +9,8 @@
 //! work between cycles (publishing the chair estimate, as the estimator process would) is not
 //! counted.
 
+mod common;
+
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -112,15 +114,7 @@ fn the_process_cycle_allocates_nothing_through_plans_a_failed_grasp_and_a_replan
     // publish it (the test stops before the chair moves)
     let mut estimate =
         MessagePublisher::new(&open_service::<_, ChairEstimate>(&node, &names).unwrap()).unwrap();
-    let mut fresh = ChairEstimate::default();
-    let p = scene.chair.pose;
-    let (t, o) = (p.translation.vector, p.rotation.quaternion());
-    fresh.base_position = [t.x, t.y, t.z];
-    fresh.base_orientation = [o.w, o.i, o.j, o.k];
-    fresh.confidence = 1.0;
-    fresh.angle_std = 0.002;
-    fresh.age = 0.0;
-    fresh.stale = 0;
+    let fresh = common::fresh_estimate(&scene);
 
     // as `executor::node::run` does before its loop
     executor::rt_alloc::init();

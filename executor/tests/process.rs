@@ -4,6 +4,8 @@
 //! notices that the planner is gone (or silent past its plan timeout), faults with the arms
 //! at rest, and exits 1 with its report.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Child;
 use std::thread::JoinHandle;
@@ -42,15 +44,7 @@ fn world(instance: &str) -> (JoinHandle<Result<(), String>>, ChairEstimate) {
             .map(|_| ())
             .map_err(|e| e.to_string())
     });
-    let mut fresh = ChairEstimate::default();
-    let p = scene.chair.pose;
-    let (t, o) = (p.translation.vector, p.rotation.quaternion());
-    fresh.base_position = [t.x, t.y, t.z];
-    fresh.base_orientation = [o.w, o.i, o.j, o.k];
-    fresh.confidence = 1.0;
-    fresh.age = 0.0;
-    fresh.stale = 0;
-    (world, fresh)
+    (world, common::fresh_estimate(&scene))
 }
 
 /// The executor binary under `instance`, folding, with `plan_timeout` (s).

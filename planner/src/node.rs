@@ -234,6 +234,26 @@ pub fn request_from_wire(
     })
 }
 
+/// A fresh, confident wire estimate of the chair at `pose` (robot root frame) and `angle`,
+/// stamped `stamp`: what the estimator publishes when it sees the chair clearly.
+pub fn fresh_chair_estimate(
+    pose: &Isometry3<f64>,
+    angle: f64,
+    stamp: f64,
+) -> ipc_types::ChairEstimate {
+    let mut chair = ipc_types::ChairEstimate::default();
+    chair.header.stamp = stamp;
+    let t = pose.translation.vector;
+    let o = pose.rotation.quaternion();
+    chair.base_position = [t.x, t.y, t.z];
+    chair.base_orientation = [o.w, o.i, o.j, o.k];
+    chair.angle = angle;
+    chair.confidence = 1.0;
+    chair.age = 0.0;
+    chair.stale = 0;
+    chair
+}
+
 /// The planner's request as a wire request (what an executor sends): the planned joints
 /// written into `joints` (every robot joint, the others as given), grippers reported holding
 /// where the stance holds, and a fresh chair estimate at the start angle and pose.
@@ -263,16 +283,7 @@ pub fn request_to_wire(
         *slot = grasp.unwrap_or(NO_GRASP);
     }
     let grippers = GripperState::from_slice(stamp, &readings[..n])?;
-    let mut chair = ipc_types::ChairEstimate::default();
-    chair.header.stamp = stamp;
-    let t = r.chair_pose.translation.vector;
-    let o = r.chair_pose.rotation.quaternion();
-    chair.base_position = [t.x, t.y, t.z];
-    chair.base_orientation = [o.w, o.i, o.j, o.k];
-    chair.angle = r.start.object[0];
-    chair.confidence = 1.0;
-    chair.age = 0.0;
-    chair.stale = 0;
+    let chair = fresh_chair_estimate(&r.chair_pose, r.start.object[0], stamp);
     PlanRequest::new(
         stamp,
         r.request_id,

@@ -8,9 +8,8 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use ipc_types::{
-    open_event_service, open_service, ChairEstimate, GripperReading, GripperState, JointState,
-    MessagePublisher, MessageSubscriber, Plan, PlanRequest, PlanStatus, ServiceNames, Topic,
-    NO_GRASP,
+    open_event_service, open_service, GripperReading, GripperState, JointState, MessagePublisher,
+    MessageSubscriber, Plan, PlanRequest, PlanStatus, ServiceNames, Topic, NO_GRASP,
 };
 use planner::chair::{ChairSetup, SetupPaths};
 
@@ -34,15 +33,7 @@ fn fold_request(setup: &ChairSetup, id: u64) -> PlanRequest {
         ..GripperReading::default()
     };
     let gs = GripperState::from_slice(0.0, &[open, open]).unwrap();
-    let mut chair = ChairEstimate::default();
-    let t = setup.chair_pose.translation.vector;
-    let o = setup.chair_pose.rotation.quaternion();
-    chair.base_position = [t.x, t.y, t.z];
-    chair.base_orientation = [o.w, o.i, o.j, o.k];
-    chair.angle = 0.0;
-    chair.confidence = 1.0;
-    chair.age = 0.0;
-    chair.stale = 0;
+    let chair = planner::node::fresh_chair_estimate(&setup.chair_pose, 0.0, 0.0);
     let folded = setup.chair.variables()[0].limits.upper;
     PlanRequest::new(0.0, id, folded, js, gs, chair, &[NO_GRASP, NO_GRASP]).unwrap()
 }
