@@ -11,9 +11,9 @@
 //! Start-up: it holds the measured joints until the first joint state came, a fresh chair
 //! estimate came and a planner is there (subscribed to the requests and publishing plans,
 //! [`Ports::planner_present`]); then it asks for a plan to the goal. A planner that leaves (a
-//! killed one's ports are removed by the [`DeadNodeSweeper`] beside the loop) is reported lost to the machine at any time: a plan
-//! under way is stopped on its path and the machine faults at rest
-//! ([`Executor::report_planner_lost`]). A planner that stays but does not answer within
+//! killed one's ports are removed by the [`DeadNodeSweeper`] beside the loop) is reported lost
+//! to the machine at any time: a plan under way is stopped on its path and the machine faults
+//! at rest ([`Executor::report_planner_lost`]). A planner that stays but does not answer within
 //! [`NodeConfig::plan_timeout`] (hung) is answered for it with `TimedOut`: the machine faults,
 //! with the arms already at rest (a request goes out only after a stop). The loop ends with
 //! the goal reached ([`Outcome::Done`]), a fault, a signal, or `duration`.
