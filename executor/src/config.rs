@@ -60,6 +60,12 @@ pub struct MonitorConfig {
     pub chair_cycles: u32,
     /// Cycles without a new joint state after which the arms are stopped at once.
     pub joint_state_timeout_cycles: u32,
+    /// Cycles a replan whose joint state is silent (a stop for [`Self::joint_state_timeout_cycles`]
+    /// that ended before the stream came back) waits for it, the arms held at rest, before it
+    /// gives up with `Fault` (`StaleJointState`): the request carries the measured joints. A
+    /// scheduling hiccup of the robot's state stream (the simulator descheduled 16-36 ms on a
+    /// busy machine) then costs a stop and a replan, not the task.
+    pub joint_state_recovery_cycles: u32,
     /// A chair estimate older than this (its own age plus the time since it arrived, s), or
     /// flagged stale, is stale: no chair step starts on it.
     pub chair_max_age_s: f64,
@@ -129,6 +135,7 @@ impl Default for ExecutorConfig {
                 chair_lag_s: 0.1,
                 chair_cycles: 3,
                 joint_state_timeout_cycles: 10,
+                joint_state_recovery_cycles: 500,
                 chair_max_age_s: 0.2,
                 chair_wait_cycles: 500,
                 settle_cycles: 500,
@@ -260,6 +267,10 @@ impl ExecutorConfig {
             (
                 "monitor.joint_state_timeout_cycles",
                 m.joint_state_timeout_cycles,
+            ),
+            (
+                "monitor.joint_state_recovery_cycles",
+                m.joint_state_recovery_cycles,
             ),
             ("monitor.chair_wait_cycles", m.chair_wait_cycles),
             ("monitor.settle_cycles", m.settle_cycles),

@@ -994,7 +994,10 @@ impl Executor {
         }
         self.active = Active::None;
         self.hold();
-        if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles || !self.have_joints {
+        // a stop that ends while the joint state is still silent replans like any other: the
+        // request waits for the stream to come back (`joint_state_recovery_cycles`), since it
+        // carries the measured joints
+        if !self.have_joints {
             self.transition(State::Fault, Reason::StaleJointState);
         } else if self.planner_lost {
             self.transition(State::Fault, Reason::PlannerLost);
@@ -1149,6 +1152,14 @@ impl Executor {
             if !self.have_joints {
                 // a request carries the measured state: none has come yet (at start-up)
                 if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles {
+                    self.pending_request = false;
+                    self.transition(State::Fault, Reason::StaleJointState);
+                }
+            } else if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles {
+                // the joint state went silent (the stop that led here held the arms at its
+                // end): wait for it, the arms held, up to the recovery time
+                let waited = self.cycle - self.replan_since;
+                if waited >= u64::from(self.cfg.monitor.joint_state_recovery_cycles) {
                     self.pending_request = false;
                     self.transition(State::Fault, Reason::StaleJointState);
                 }

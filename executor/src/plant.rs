@@ -26,6 +26,9 @@ pub struct Faults {
     pub blocked_joint: Option<(u64, usize)>,
     /// From this cycle, no joint state is published.
     pub silent_joints_from: Option<u64>,
+    /// With [`Self::silent_joints_from`]: the cycle the joint state comes back (a gap, as of
+    /// a descheduled state publisher); `None`, it never does.
+    pub silent_joints_until: Option<u64>,
     /// This gripper closes on nothing (fully closed, not holding).
     pub grasp_miss: Option<usize>,
     /// From this cycle the chair no longer follows the grippers (a slipped grasp that the
@@ -166,7 +169,11 @@ impl Plant {
         let silent = self
             .faults
             .silent_joints_from
-            .is_some_and(|c| self.cycle >= c);
+            .is_some_and(|c| self.cycle >= c)
+            && self
+                .faults
+                .silent_joints_until
+                .is_none_or(|c| self.cycle < c);
         Inputs {
             joints: (!silent).then_some(&self.js),
             grippers: Some(&self.gs),

@@ -348,6 +348,9 @@ fn a_planner_lost_mid_step_stops_the_arms_on_the_path_and_faults_at_rest() {
     );
 }
 
+/// A joint state that never comes back: the arms stop at once (in the `joint_state_timeout_cycles`-th
+/// cycle without one), the replan waits `joint_state_recovery_cycles` for the stream with the
+/// arms held, and faults at rest.
 #[test]
 fn a_silent_joint_state_stops_at_once_and_faults() {
     let cfg = config();
@@ -377,6 +380,44 @@ fn a_silent_joint_state_stops_at_once_and_faults() {
     // it was moving when the stream stopped, so the stop took more than one cycle
     assert!(last.cycle > d.cycle);
     check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+}
+
+/// A gap in the joint state longer than the timeout and than the stop it causes (a state
+/// publisher descheduled on a busy machine; here from the first cycles of the fold, so the
+/// stop is short): the arms stop at once, the stop ends inside the gap, the replan waits with
+/// the arms held until the stream is back, then asks for a plan with the joints measured
+/// after the gap, and the new plan is followed to the goal. Before, a stop that ended inside
+/// the gap was a `Fault`.
+#[test]
+fn a_gap_in_the_joint_state_stops_then_replans_when_it_is_back() {
+    let cfg = config();
+    let (from, until) = (5, 300);
+    let mut run = harness(fold_plan(), cfg.clone());
+    run.h.plant.faults.silent_joints_from = Some(from);
+    run.h.plant.faults.silent_joints_until = Some(until);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    let d = divergence(&recs);
+    assert_eq!(d.reason, Reason::StaleJointState);
+    let k = u64::from(cfg.monitor.joint_state_timeout_cycles);
+    assert_eq!(d.cycle, from - 1 + k);
+    let stopped = transitions(&recs)
+        .iter()
+        .find(|t| t.reason == Reason::StopComplete)
+        .map(|t| t.cycle)
+        .expect("the stop completes");
+    assert!(
+        stopped < until,
+        "the stop ended in cycle {stopped}, after the gap"
+    );
+    let request_cycle = cmds.last().unwrap().cycle;
+    assert!(
+        (until..until + 5).contains(&request_cycle),
+        "the request left in cycle {request_cycle}, the stream came back in cycle {until}"
+    );
+    check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    assert!(transitions(&recs).iter().all(|t| t.to != State::Fault));
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 
 /// A first plan asked for before any joint state came: no request leaves with an empty robot

@@ -149,16 +149,19 @@ fn the_process_cycle_allocates_nothing_through_plans_a_failed_grasp_and_a_replan
         r.unwrap();
         cycles += 1;
         transitions.extend(rx.try_iter());
-        let accepted = transitions
+        // done once the plan accepted after the failed grasp's stop has run 1,000 cycles or
+        // finished a step (a stop for a silent joint state on a busy machine, replanned too,
+        // adds transitions; the sooner the end, the less such noise can end the run)
+        let after_slip = transitions
             .iter()
-            .filter(|t: &&executor::telemetry::Transition| t.reason == Reason::PlanAccepted)
-            .count();
-        if accepted == 2
-            && transitions
-                .last()
-                .is_some_and(|t| t.reason == Reason::StepDone)
-        {
-            break true;
+            .position(|t| t.reason == Reason::GraspEmpty)
+            .map(|k| &transitions[k..]);
+        let replanned =
+            after_slip.and_then(|t| t.iter().find(|t| t.reason == Reason::PlanAccepted));
+        if let (Some(t), Some(a)) = (after_slip, replanned) {
+            if cycles >= a.cycle + 1_000 || t.iter().any(|t| t.reason == Reason::StepDone) {
+                break true;
+            }
         }
         if matches!(exec.state(), State::Fault | State::Done) {
             break false;

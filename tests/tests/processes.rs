@@ -958,15 +958,24 @@ fn a_rendered_run_draws_its_three_plots() {
         },
         (900, 480)
     );
-    // the recordings behind them: the simulator's at 100 Hz for the whole run
+    // the recordings behind them: the simulator's at 100 Hz of its own time for the whole
+    // run (a simulator that overran on a busy machine, counted as its `overruns`, simulated
+    // less time than the executor executed: 689 samples for 7.9 s executed once)
     let sim_lines = std::fs::read_to_string(dir.join("sim.jsonl"))
         .expect("sim.jsonl")
         .lines()
         .count();
+    let sim_time = report_of(&v, "sim")["sim_time_s"]
+        .as_f64()
+        .expect("sim_time_s");
+    assert!(
+        sim_lines as f64 >= 99.0 * sim_time,
+        "{sim_lines} samples for {sim_time} s simulated"
+    );
     let executed = v["executed_s"].as_f64().expect("executed_s");
     assert!(
-        sim_lines as f64 >= 90.0 * executed,
-        "{sim_lines} samples for {executed} s"
+        sim_time >= 0.5 * executed,
+        "the simulator ran {sim_time} s of the {executed} s executed"
     );
     let exec = std::fs::read_to_string(dir.join("executor.jsonl")).expect("executor.jsonl");
     assert!(
