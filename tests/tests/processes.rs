@@ -130,6 +130,23 @@ fn reasons(v: &Value) -> Vec<String> {
 /// joint-state publications of at least the executor's timeout less one period; any other
 /// reason, or a stale stop without that gap, fails.
 fn assert_no_replan_but_a_silent_sim(v: &Value) {
+    let why = reasons(v);
+    if why.is_empty() {
+        assert_eq!(v["replans"], 0, "{}", show(v));
+        return;
+    }
+    assert!(
+        why.iter().all(|r| r == "stale_joint_state"),
+        "replans {why:?}: {}",
+        show(v)
+    );
+    assert_sim_went_silent(v);
+}
+
+/// Asserts that the simulator measured a gap between two joint-state publications of at least
+/// the executor's timeout less one period: what makes a `stale_joint_state` stop the right
+/// answer and not a fault of the executor.
+fn assert_sim_went_silent(v: &Value) {
     // both figures are read on every run, so that a report without them fails here and not
     // only on the day a stop needs them
     let gap_s = report_of(v, "sim")["max_publish_gap_us"]
@@ -142,22 +159,17 @@ fn assert_no_replan_but_a_silent_sim(v: &Value) {
         .as_f64()
         .expect("the executor reports its joint-state timeout");
     let period_s = v["cycle"]["period_us"].as_f64().expect("cycle.period_us") * 1e-6;
-    let why = reasons(v);
-    if why.is_empty() {
-        assert_eq!(v["replans"], 0, "{}", show(v));
-        return;
-    }
     assert!(
-        why.iter().all(|r| r == "stale_joint_state") && gap_s >= timeout_s - period_s,
-        "replans {why:?}; the sim's longest silence {gap_s} s against the executor's \
-         timeout {timeout_s} s: {}",
+        gap_s >= timeout_s - period_s,
+        "a stale_joint_state stop, but the sim's longest silence was {gap_s} s against the \
+         executor's timeout {timeout_s} s: {}",
         show(v)
     );
     eprintln!(
-        "the sim went silent for {:.1} ms (timeout {:.1} ms): {} replan(s) {why:?}",
+        "the sim went silent for {:.1} ms (timeout {:.1} ms): replans {:?}",
         gap_s * 1e3,
         timeout_s * 1e3,
-        why.len()
+        reasons(v)
     );
 }
 
@@ -319,9 +331,26 @@ fn bump_replans_from_the_fresh_estimate() {
         "{}",
         show(&v)
     );
-    assert!(requests.len() >= 2, "{} plan requests seen", requests.len());
+    // replan k is request k + 1; a stop for a silent simulator (on a busy machine) may come
+    // before the knock's, and only then
+    let why = reasons(&v);
+    let knock = why.iter().position(|r| r == "chair_mismatch").unwrap();
+    if why.iter().any(|r| r != "chair_mismatch") {
+        assert!(
+            why.iter()
+                .all(|r| r == "chair_mismatch" || r == "stale_joint_state"),
+            "replans {why:?}: {}",
+            show(&v)
+        );
+        assert_sim_went_silent(&v);
+    }
+    assert!(
+        requests.len() >= knock + 2,
+        "{} plan requests seen",
+        requests.len()
+    );
     let start = v["start_angle"].as_f64().unwrap();
-    let replan_chair = requests[1].chair.angle;
+    let replan_chair = requests[knock + 1].chair.angle;
     assert!(
         (replan_chair - (start + bump_deg.to_radians())).abs() < 5f64.to_radians(),
         "the replan's chair angle {:.1}° is not the bumped one ({:.1}°)",
@@ -421,16 +450,31 @@ fn planner_killed_mid_run_the_executor_stops_and_reports() {
         .unwrap();
     assert_eq!(executor["exit_code"], 1, "{executor}");
     let transitions = executor["report"]["transitions"].as_array().unwrap();
-    let stop = transitions
+    // a stop for a silent simulator (a busy machine) may come first, and only then
+    let stops: Vec<&Value> = transitions
         .iter()
-        .find(|t| t["to"] == "Stopping")
+        .filter(|t| t["to"] == "Stopping")
+        .collect();
+    let stop = stops
+        .iter()
+        .find(|t| t["reason"] != "StaleJointState")
         .unwrap_or_else(|| panic!("the arms were stopped: {executor}"));
+    if stops.iter().any(|t| t["reason"] == "StaleJointState") {
+        assert_sim_went_silent(&v);
+    }
     assert_eq!(stop["reason"], "PlannerLost", "{executor}");
     let last = transitions.last().unwrap();
     assert_eq!(last["to"], "Fault", "{executor}");
     assert_eq!(last["reason"], "PlannerLost", "{executor}");
+    // one request for the plan, and one for each stop for a silent simulator before the
+    // planner was lost; none after it
+    let stale_before = stops
+        .iter()
+        .take_while(|t| t["reason"] == "StaleJointState")
+        .count();
     assert_eq!(
-        executor["report"]["plans_requested"], 1,
+        executor["report"]["plans_requested"],
+        1 + stale_before as u64,
         "no plan is asked for without a planner: {executor}"
     );
 
