@@ -9,8 +9,8 @@
 //! and steps; the chair angle changing only in `move_object` steps, and then only while the
 //! two grippers hold two links joined by a moving joint; grasps taken by free grippers and
 //! released by holding ones; and the motion guarantee between rows: every segment between two
-//! rows is subdivided so that no point of any robot or chair link moves more than `motion_step` between two checked
-//! states, and every checked state must keep a clearance of at least `motion_step` (then no
+//! rows is subdivided so that no point of any robot or chair link moves more than
+//! `motion_step` between two checked states, and every checked state must keep a clearance of at least `motion_step` (then no
 //! state in between can touch: at any instant each point is within half a step of one of the
 //! two checked states). A gripper may touch the link it holds, and the link of a grasp it is
 //! approaching or leaving while its tool frame is within the approach distance of that grasp.
