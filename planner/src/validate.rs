@@ -10,11 +10,11 @@
 //! two grippers hold two links joined by a moving joint; grasps taken by free grippers and
 //! released by holding ones; and the motion guarantee between rows: every segment between two
 //! rows is subdivided so that no point of any robot or chair link moves more than
-//! `motion_step` between two checked states, and every checked state must keep a clearance of at least `motion_step` (then no
-//! state in between can touch: at any instant each point is within half a step of one of the
-//! two checked states). A gripper may touch the link it holds, and the link of a grasp it is
-//! approaching or leaving while its tool frame is within the approach distance of that grasp.
-//! Finally the chair must end at the goal.
+//! `motion_step` between two checked states, and every checked state must keep a clearance of at
+//! least `motion_step` (then no state in between can touch: at any instant each point is within
+//! half a step of one of the two checked states). A gripper may touch the link it holds, and the
+//! link of a grasp it is approaching or leaving while its tool frame is within the approach
+//! distance of that grasp. Finally the chair must end at the goal.
 //!
 //! The validator's pair set is its own: every pair of parts that the geometry allows to
 //! touch, that is every pair except links joined by a joint or by fixed joints alone (and the
