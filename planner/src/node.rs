@@ -31,7 +31,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::chair::{ChairConfig, ChairDomain, ChairError, ChairSetup};
+use crate::chair::{ChairConfig, ChairDomain, ChairError, ChairSetup, HeldAngle};
 use crate::domain::{Counters, Domain};
 use crate::plan::Plan;
 use crate::reuse::{JoinTolerances, PlanMemory, Retrieved};
@@ -68,6 +68,12 @@ pub struct NodeSettings {
     /// executor's `start_tolerance` when it was chosen (now 0.4 mrad); the two no longer need to
     /// agree, since the connection starts at the request's own joints.
     pub reuse_hold_tolerance_rad: f64,
+    /// A request whose grippers hold chair links the chair joint moves starts from the angle
+    /// those grasps imply through the arms' joints ([`ChairDomain::held_angle`]), searched
+    /// within this much of the estimate (rad). It is wider than the executor's
+    /// `monitor.chair_error` (0.08 rad), beyond which a held chair's estimate already stops
+    /// the robot as not following.
+    pub held_angle_window_rad: f64,
 }
 
 impl Default for NodeSettings {
@@ -79,6 +85,7 @@ impl Default for NodeSettings {
             reuse_plans: 4,
             reuse_angle_tolerance_rad: 0.2f64.to_radians(),
             reuse_hold_tolerance_rad: 0.005,
+            held_angle_window_rad: 0.1,
         }
     }
 }
@@ -89,7 +96,8 @@ pub struct StartRequest {
     /// The executor's request id (echoed in the plan).
     pub request_id: u64,
     /// The start: stance from what each gripper holds, arm joints from the measured joints,
-    /// the chair angle from the estimate.
+    /// the chair angle from the estimate (the planner then takes the angle held grasps imply,
+    /// see [`NodeSettings::held_angle_window_rad`]).
     pub start: WorldState,
     /// Goal chair angle (rad).
     pub goal: f64,
@@ -132,6 +140,22 @@ pub enum RequestError {
     /// The chair was never estimated.
     #[error("the request carries no chair estimate (never estimated)")]
     NoChairEstimate,
+    /// The grippers hold chair links the chair joint moves, but at no chair angle near the
+    /// estimate are their tool frames at the grasps: the request's stance and joints disagree.
+    #[error(
+        "the held grasps are {residual_mm:.1} mm from the tool frames at best, at every chair \
+         angle within {window} rad of the estimate {estimate} rad (at most {tolerance_mm} mm)"
+    )]
+    HeldOffGrasp {
+        /// The smallest largest distance of a tool frame from its grasp (mm).
+        residual_mm: f64,
+        /// The search window (rad).
+        window: f64,
+        /// The estimate (rad).
+        estimate: f64,
+        /// The domain's at-grasp tolerance (mm).
+        tolerance_mm: f64,
+    },
     /// The start chair angle is outside the joint range by more than the clamp tolerance.
     #[error("start chair angle {angle} rad is outside [{lower}, {upper}]")]
     ChairAngle {
@@ -338,6 +362,11 @@ pub struct Answer {
     pub reused: Reuse,
     /// Why there is no plan, if there is none.
     pub reason: Option<String>,
+    /// Where the start's chair angle came from: `estimate`, or `grasps` when held grasps fix
+    /// it ([`NodeSettings::held_angle_window_rad`]).
+    pub chair_angle_from: &'static str,
+    /// With `grasps`: the held angle minus the estimate (rad).
+    pub estimate_offset_rad: Option<f64>,
 }
 
 /// The planner with its domain kept alive between requests.
@@ -457,6 +486,8 @@ impl Planner {
             points: 0,
             reused: Reuse::default(),
             reason: None,
+            chair_angle_from: "estimate",
+            estimate_offset_rad: None,
         };
         self.last = None;
         let status = match request_from_wire(req, &self.shape) {
@@ -464,27 +495,33 @@ impl Planner {
                 answer.reason = Some(e.to_string());
                 PlanStatus::InvalidRequest
             }
-            Ok(r) => {
+            Ok(mut r) => {
                 answer.reused.domain_kept = !self.move_chair(&r.chair_pose) && !first;
                 self.domain.set_goal(r.goal);
                 answer.reused.stored_plans = self.memory.len() as u32;
-                match self.retrieve(&r.start) {
-                    Some((found, c)) => {
-                        let reused = &mut answer.reused;
-                        reused.ik_cache_hits = c.ik_cache_hits;
-                        reused.ik_calls = c.ik_calls;
-                        reused.plan_reused = true;
-                        reused.steps_reused = found.steps_reused as u32;
-                        reused.joined_step = Some(found.joined_step as u32);
-                        reused.joined_row = Some(found.joined_row as u32);
-                        reused.connection_steps = found.connection_steps as u32;
-                        let status = self.write(&found.plan, req.request_id, out, &mut answer);
-                        if status == PlanStatus::Ok {
-                            self.last = Some(found.plan);
-                        }
-                        status
+                match self.take_held_angle(&mut r.start, &mut answer) {
+                    Err(e) => {
+                        answer.reason = Some(e.to_string());
+                        PlanStatus::InvalidRequest
                     }
-                    None => self.search(r.start, req.request_id, out, &mut answer),
+                    Ok(()) => match self.retrieve(&r.start) {
+                        Some((found, c)) => {
+                            let reused = &mut answer.reused;
+                            reused.ik_cache_hits = c.ik_cache_hits;
+                            reused.ik_calls = c.ik_calls;
+                            reused.plan_reused = true;
+                            reused.steps_reused = found.steps_reused as u32;
+                            reused.joined_step = Some(found.joined_step as u32);
+                            reused.joined_row = Some(found.joined_row as u32);
+                            reused.connection_steps = found.connection_steps as u32;
+                            let status = self.write(&found.plan, req.request_id, out, &mut answer);
+                            if status == PlanStatus::Ok {
+                                self.last = Some(found.plan);
+                            }
+                            status
+                        }
+                        None => self.search(r.start, req.request_id, out, &mut answer),
+                    },
                 }
             }
         };
@@ -591,6 +628,36 @@ impl Planner {
                 PlanStatus::Infeasible
             }
         }
+    }
+
+    /// Starts `start` from the chair angle its held grasps imply, when they fix one: the
+    /// estimate stays when nothing held moves with the chair joint, and the request is refused
+    /// when no angle near the estimate puts every holding tool frame at its grasp (a closed
+    /// chain from there would not hold the chair).
+    fn take_held_angle(
+        &self,
+        start: &mut WorldState,
+        answer: &mut Answer,
+    ) -> Result<(), RequestError> {
+        let Some(estimate) = start.object.first().copied() else {
+            return Ok(());
+        };
+        let window = self.settings.held_angle_window_rad;
+        let Some(held) = self.domain.held_angle(start, window) else {
+            return Ok(());
+        };
+        if !held.hands_at_grasps() {
+            return Err(RequestError::HeldOffGrasp {
+                residual_mm: held.residual_m * 1e3,
+                window,
+                estimate,
+                tolerance_mm: HeldAngle::TOLERANCE_M * 1e3,
+            });
+        }
+        start.object[0] = held.angle;
+        answer.chair_angle_from = "grasps";
+        answer.estimate_offset_rad = Some(held.angle - estimate);
+        Ok(())
     }
 
     /// Moves the domain's chair when the estimate is beyond the tolerance; returns whether it

@@ -2,13 +2,15 @@
 //! plan is joined from a start on it and from the start a slipped grasp leaves, and the
 //! answer passes the independent validator; it is not joined when the chair moved beyond the
 //! pose tolerance, when the goal differs, or when the connection collides; the counters say
-//! what was reused.
+//! what was reused. A start whose grippers hold the chair on links its joint moves is planned
+//! from the angle the grasps imply (`ChairDomain::held_angle`), not from an estimate that is
+//! off, and a start that no angle near the estimate explains is refused.
 
 use std::path::PathBuf;
 
 use ipc_types::Message;
 use nalgebra::{Isometry3, Translation3};
-use planner::chair::{ChairConfig, ChairSetup, SetupPaths, ARM_DOF, ROBOT_DOF};
+use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ARM_DOF, ROBOT_DOF};
 use planner::node::{request_to_wire, Answer, NodeSettings, Planner, StartRequest};
 use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
 use planner::{Attachment, Plan, PlanStep, SearchConfig, Stance, StepKind, WorldState};
@@ -384,4 +386,131 @@ fn a_connection_that_collides_is_not_made_and_the_start_is_searched_for() {
     assert_eq!(p.stored_plans(), 2);
     let v = validate(&s, &plan.unwrap(), &st[k]);
     assert!(v.valid, "{:?}", v.errors);
+}
+
+/// A planner like [`planner`] with other node settings.
+fn planner_with(s: &ChairSetup, settings: NodeSettings) -> Planner {
+    Planner::new(
+        s.clone(),
+        ChairConfig::default(),
+        SearchConfig::default(),
+        settings,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_held_grasps_give_the_angle_of_every_closed_chain_row() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    let mut rows = 0;
+    for (k, step) in fold.steps.iter().enumerate() {
+        let moving = step.kind == StepKind::MoveObject;
+        for r in 0..step.path.len() {
+            let at = state_at(step, r, st[k]);
+            for delta in [-0.07, -0.02, 0.0, 0.03, 0.07] {
+                let mut start = at.clone();
+                start.object[0] += delta;
+                let held = p.domain().held_angle(&start, 0.1);
+                if !moving {
+                    // before the closed chain only the chair's base (the back) is held, which
+                    // says nothing of the angle; the release steps' first row is the chair
+                    // step's last
+                    if k + 1 < fold.steps.len() && fold.steps[k].kind == StepKind::Release {
+                        continue;
+                    }
+                    assert_eq!(held, None, "step {k} row {r}");
+                    continue;
+                }
+                let held = held.unwrap_or_else(|| panic!("step {k} row {r}: no held angle"));
+                assert_eq!(held.grasps, 1, "only the seat grasp moves with the angle");
+                assert!(held.hands_at_grasps(), "step {k} row {r}: {held:?}");
+                let (lo, hi) = p.domain().chair_limits();
+                if at.object[0] + delta < lo - 0.1 || at.object[0] + delta > hi + 0.1 {
+                    continue;
+                }
+                // the rows are on the closed chain to the IK tolerance (4.6e-6 m at most over
+                // the fold), which is 1e-5 rad of the chair's seat
+                assert!(
+                    (held.angle - at.object[0]).abs() < 1e-5,
+                    "step {k} row {r} estimate {delta:+}: {held:?} against {}",
+                    at.object[0]
+                );
+                rows += 1;
+            }
+        }
+    }
+    assert!(rows > 100, "{rows}");
+}
+
+#[test]
+fn a_held_chair_starts_from_the_angle_its_grasps_imply_not_from_the_estimate() {
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    // the old rule, the search from the estimate itself
+    let mut domain = ChairDomain::new(s.clone(), ChairConfig::default(), folded(&s)).unwrap();
+    // a window too narrow to reach the grasps' angle
+    let mut narrow = planner_with(
+        &s,
+        NodeSettings {
+            held_angle_window_rad: 0.01,
+            ..NodeSettings::default()
+        },
+    );
+    let mut checked = 0;
+    for (k, step) in fold.steps.iter().enumerate() {
+        if step.kind != StepKind::MoveObject {
+            continue;
+        }
+        // a stop half way through the chair step, and an estimate 0.05 rad behind (the chair is
+        // moving toward the goal, the camera lags), less than the executor's 0.08 rad
+        let at = state_at(step, step.path.len() / 2, st[k]);
+        let mut start = at.clone();
+        let dir = (folded(&s) - at.object[0]).signum();
+        start.object[0] -= 0.05 * dir;
+        let (a, plan) = ask(
+            &mut p,
+            40 + k as u64,
+            start.clone(),
+            folded(&s),
+            s.chair_pose,
+        );
+        assert_eq!(a.status, "ok", "step {k}: {a:?}");
+        assert_eq!(a.chair_angle_from, "grasps", "{a:?}");
+        let offset = a.estimate_offset_rad.unwrap();
+        assert!((offset - 0.05 * dir).abs() < 1e-5, "{offset}");
+        let plan = plan.unwrap();
+        assert!((plan.start_object[0] - at.object[0]).abs() < 1e-5);
+        let v = validate(&s, &plan, &st[k]);
+        assert!(v.valid, "step {k}: {:?}", v.errors);
+
+        // from the estimate the hands are 3 cm off their grasps: the search plans from there,
+        // and the validator refuses its plan
+        let out = planner::plan(&mut domain, start.clone(), &SearchConfig::default());
+        let plan = out.plan().expect("the search plans from the estimate");
+        assert_eq!(plan.start_object[0], start.object[0]);
+        let v = validate(&s, plan, &st[k]);
+        assert!(
+            !v.valid,
+            "step {k}: a plan from the estimate passed the validator"
+        );
+        // the node refuses what no angle within its window explains
+        let (b, _) = ask(&mut narrow, 40 + k as u64, start, folded(&s), s.chair_pose);
+        assert_eq!(b.status, "invalid_request", "{b:?}");
+        let why = b.reason.unwrap();
+        assert!(why.contains("mm from the tool frames at best"), "{why}");
+        checked += 1;
+    }
+    assert_eq!(checked, 2, "the fold has two chair steps");
+    // nothing held that fixes the angle: the estimate stays
+    let start = state_at(&fold.steps[1], 0, st[1]);
+    let (a, _) = ask(&mut p, 50, start, folded(&s), s.chair_pose);
+    assert_eq!(
+        (a.chair_angle_from, a.estimate_offset_rad),
+        ("estimate", None)
+    );
 }

@@ -17,6 +17,7 @@ mod arms;
 pub mod closed_chain;
 mod collision;
 mod failures;
+mod held;
 pub mod parallel;
 pub mod reachability;
 mod setup;
@@ -36,6 +37,7 @@ use crate::store::Sample;
 
 pub use crate::motion::{FreePathConfig, MotionCheck};
 pub use failures::ChairRequestError;
+pub use held::HeldAngle;
 pub use setup::{ChairConfig, ChairError, ChairGrasp, ChairSetup, SetupPaths};
 
 use failures::{FailureLog, Why};

@@ -19,7 +19,7 @@ use crate::store::Sample;
 type Waypoint = (Vec<f64>, Option<(usize, GraspId)>);
 
 /// Position tolerance for "the gripper is at a grasp pose" (m).
-const AT_GRASP_TOL: f64 = 2e-3;
+pub(crate) const AT_GRASP_TOL: f64 = 2e-3;
 
 impl ChairDomain {
     /// Target pose of an arm's tool frame, in the torso (chain base) frame, for a grasp at a
