@@ -100,8 +100,14 @@ pub struct ExecutorConfig {
     pub gripper: GripperConfig,
     /// Divergence thresholds.
     pub monitor: MonitorConfig,
-    /// Replans after which a divergence ends in `Fault`.
+    /// Replans in a row without progress after which a divergence ends in `Fault`: the count
+    /// starts again whenever a step is completed, so that a long task survives disturbances
+    /// that it recovers from, while one it cannot get past (a grasp that keeps closing on
+    /// nothing, an arm that stays blocked) gives up.
     pub max_replans: u32,
+    /// Replans toward one goal after which a divergence ends in `Fault`, progress or not: a
+    /// bound on a task that keeps recovering and keeps being disturbed.
+    pub max_replans_per_goal: u32,
     /// Capacity of the telemetry queue (records; a full queue drops and counts).
     pub telemetry_capacity: usize,
 }
@@ -141,6 +147,7 @@ impl Default for ExecutorConfig {
                 settle_cycles: 500,
             },
             max_replans: 3,
+            max_replans_per_goal: 12,
             telemetry_capacity: 8192,
         }
     }

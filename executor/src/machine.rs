@@ -105,7 +105,8 @@ pub enum Reason {
     PlanFailed(u8),
     /// A plan was refused.
     PlanRejected(Rejection),
-    /// Divergences used up the replans allowed.
+    /// Divergences used up the replans allowed (`max_replans` in a row without a step
+    /// completed, or `max_replans_per_goal`).
     AttemptsExhausted,
     /// A step's path could not be parameterised.
     BadPath,
@@ -247,7 +248,10 @@ pub struct Executor {
     chair_count: u32,
     goal: f64,
     request_id: u64,
+    /// Replans since a step was last completed (bounded by `max_replans`).
     replans: u32,
+    /// Replans toward the current goal (bounded by `max_replans_per_goal`).
+    replans_per_goal: u32,
     planner_lost: bool,
     requested: u32,
     last_divergence: DivergenceKind,
@@ -355,6 +359,7 @@ impl Executor {
             goal: 0.0,
             request_id: 0,
             replans: 0,
+            replans_per_goal: 0,
             planner_lost: false,
             requested: 0,
             last_divergence: DivergenceKind::None,
@@ -431,6 +436,7 @@ impl Executor {
     pub fn request_plan(&mut self, goal: f64) {
         self.goal = goal;
         self.replans = 0;
+        self.replans_per_goal = 0;
         self.pending_request = true;
     }
 
@@ -692,6 +698,8 @@ impl Executor {
             planned_s: self.planned_s,
             executed_s: executed,
         }));
+        // progress: the replans in a row start again
+        self.replans = 0;
         self.start_step(self.step + 1, Reason::StepDone);
     }
 
@@ -1001,10 +1009,13 @@ impl Executor {
             self.transition(State::Fault, Reason::StaleJointState);
         } else if self.planner_lost {
             self.transition(State::Fault, Reason::PlannerLost);
-        } else if self.replans >= self.cfg.max_replans {
+        } else if self.replans >= self.cfg.max_replans
+            || self.replans_per_goal >= self.cfg.max_replans_per_goal
+        {
             self.transition(State::Fault, Reason::AttemptsExhausted);
         } else {
             self.replans += 1;
+            self.replans_per_goal += 1;
             self.pending_request = true;
             self.replan_since = self.cycle;
             self.transition(State::Replanning, Reason::StopComplete);

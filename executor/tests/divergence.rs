@@ -642,3 +642,109 @@ fn a_chair_seen_later_than_the_lag_window_does_not_follow() {
     assert_eq!(state, State::Stopping);
     assert_eq!(divergence(&recs).reason, Reason::ChairNotFollowing);
 }
+
+/// Runs a plan answered for `r` until the next stop's request, a fault or the goal.
+fn answer_and_run(
+    run: &mut Run,
+    r: &PlanRequest,
+    cmds: &mut Vec<Cmd>,
+    recs: &mut Vec<executor::Record>,
+) {
+    answer(run, r, fold_plan());
+    run_until(run, 200_000, cmds, recs, |h| {
+        h.out.request_ready || is_state(h, State::Fault) || is_state(h, State::Done)
+    });
+}
+
+#[test]
+fn divergences_without_progress_use_up_the_replans_and_fault() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    // a gripper that closes on nothing for good: every plan's first grasp fails
+    run.h.plant.faults.grasp_miss = fold_plan().steps[0].gripper;
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let mut requests = 0;
+    let mut r = until_request(&mut run, &mut cmds, &mut recs);
+    while run.h.out.request_ready {
+        requests += 1;
+        assert!(
+            requests <= cfg.max_replans,
+            "more requests than max_replans"
+        );
+        run.h.out.request_ready = false;
+        answer_and_run(&mut run, &r, &mut cmds, &mut recs);
+        r = run.h.out.request;
+    }
+    assert_eq!(requests, cfg.max_replans);
+    assert_eq!(run.h.exec.state(), State::Fault);
+    let t = transitions(&recs);
+    assert_eq!(
+        t.last().unwrap().reason,
+        Reason::AttemptsExhausted,
+        "{t:#?}"
+    );
+    let stops = t.iter().filter(|t| t.to == State::Stopping).count() as u32;
+    assert_eq!(stops, cfg.max_replans + 1);
+    assert!(t.iter().all(|t| t.reason != Reason::StepDone));
+    assert!(t
+        .iter()
+        .filter(|t| t.to == State::Stopping)
+        .all(|t| t.reason == Reason::GraspEmpty));
+    check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+}
+
+/// Two gaps in the joint state, the second after the replanned fold has completed a step: with
+/// one replan allowed in a row, the second stop still replans (the completed step renewed the
+/// count) and the fold reaches the goal; with one replan per goal it faults.
+#[test]
+fn a_completed_step_renews_the_replans_in_a_row_but_not_those_per_goal() {
+    for per_goal in [12, 1] {
+        let mut cfg = config();
+        cfg.max_replans = 1;
+        cfg.max_replans_per_goal = per_goal;
+        let mut run = harness(fold_plan(), cfg.clone());
+        run.h.plant.faults.silent_joints_from = Some(5);
+        run.h.plant.faults.silent_joints_until = Some(300);
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        let r = until_request(&mut run, &mut cmds, &mut recs);
+        answer(&mut run, &r, fold_plan());
+        let ok = run_until(
+            &mut run,
+            200_000,
+            &mut cmds,
+            &mut recs,
+            |h| matches!(h.exec.state(), State::Executing { step } if step >= 1),
+        );
+        assert!(
+            ok,
+            "the new plan completed no step: {:#?}",
+            transitions(&recs)
+        );
+        // the second gap, in the new plan's second step
+        let now = cmds.last().unwrap().cycle;
+        run.h.plant.faults.silent_joints_from = Some(now + 50);
+        run.h.plant.faults.silent_joints_until = Some(now + 350);
+        let ok = run_until(&mut run, 200_000, &mut cmds, &mut recs, |h| {
+            h.out.request_ready || is_state(h, State::Fault) || is_state(h, State::Done)
+        });
+        assert!(ok);
+        let t = transitions(&recs);
+        let stops: Vec<_> = t.iter().filter(|t| t.to == State::Stopping).collect();
+        assert_eq!(stops.len(), 2, "{t:#?}");
+        assert!(stops.iter().all(|t| t.reason == Reason::StaleJointState));
+        if per_goal == 1 {
+            assert_eq!(run.h.exec.state(), State::Fault);
+            assert_eq!(t.last().unwrap().reason, Reason::AttemptsExhausted);
+            continue;
+        }
+        let r = run.h.out.request;
+        check_request(&run, &r, r.stance().try_into().unwrap());
+        answer(&mut run, &r, fold_plan());
+        let ok = run_until(&mut run, 200_000, &mut cmds, &mut recs, |h| {
+            is_state(h, State::Done) || is_state(h, State::Fault)
+        });
+        assert!(ok);
+        assert_eq!(run.h.exec.state(), State::Done, "{:#?}", transitions(&recs));
+        check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+    }
+}
