@@ -357,11 +357,12 @@ fn connect(
         Some(a) if arm(&cur, a) != arm(target, a) => {
             let mut rows = certified_move(domain, stance, &cur, a, target, None, counters)
                 .or_else(|| {
-                    // a retreat from the grasp pose the arm is at (a grasp that closed on
-                    // nothing), allowed to touch the grasp's link as the search's own retreat is
+                    // a retreat along the approach the arm is on (a grasp that closed on
+                    // nothing, a stop while approaching), allowed to touch the grasp's link as
+                    // the search's own retreat is
                     let g = step.grasp_id.filter(|&g| {
                         approach_row(step) == Some(j)
-                            && domain.tool_at_grasp(a, arm(&cur, a), g, theta)
+                            && domain.approach_at(a, arm(&cur, a), theta) == Some(g)
                     })?;
                     certified_move(domain, stance, &cur, a, target, Some((a, g)), counters)
                 })?;

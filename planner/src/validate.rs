@@ -14,7 +14,9 @@
 //! least `motion_step` (then no state in between can touch: at any instant each point is within
 //! half a step of one of the two checked states). A gripper may touch the link it holds, and the
 //! link of a grasp it is approaching or leaving while its tool frame is within the approach
-//! distance of that grasp. Finally the chair must end at the goal.
+//! distance of that grasp; a free gripper that starts within that distance of a grasp is
+//! leaving it (a stop on an approach, a gripper just opened). Finally the chair must end at the
+//! goal.
 //!
 //! The validator's pair set is its own: every pair of parts that the geometry allows to
 //! touch, that is every pair except links joined by a joint or by fixed joints alone (and the
@@ -166,6 +168,20 @@ impl Replay<'_> {
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
+    /// The grasp whose pose arm `arm`'s tool frame is within the approach zone of, at the
+    /// orientation nearest its own, if any.
+    fn approached_at_start(&self, arm: usize, theta: f64, robot_row: &[f64]) -> Option<String> {
+        self.setup
+            .grasps
+            .iter()
+            .filter_map(|g| {
+                let (pos, rot, _) = self.residual(arm, &g.name, theta, robot_row, None)?;
+                (pos < self.cfg.approach_zone).then_some((g, rot))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(g, _)| g.name.clone())
+    }
+
     fn full(&self, robot_row: &[f64]) -> Vec<f64> {
         let mut q = self.q_full.clone();
         for (k, &i) in self.robot_map.iter().enumerate() {
@@ -299,6 +315,16 @@ impl Replay<'_> {
             r.extend_from_slice(&plan.start_object);
             (r.len() == width).then_some(r)
         };
+        // a free gripper that starts on a grasp's approach (stopped there, or just let go) is
+        // taken as having just released it: the grasp whose orientation its tool frame is
+        // nearest among those within the approach zone
+        if let Some(start) = &prev_row {
+            for (a, released) in last_released.iter_mut().enumerate() {
+                if holding[a].is_none() {
+                    *released = self.approached_at_start(a, start[nr], &start[..nr]);
+                }
+            }
+        }
         let mut scratch = self.world.scratch();
         for (si, step) in plan.steps.iter().enumerate() {
             let arm = step.gripper;

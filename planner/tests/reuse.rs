@@ -295,17 +295,24 @@ fn a_start_the_search_refuses_is_refused_by_reuse_too() {
     let mut p = planner(&s);
     let fold = fold(&mut p, &s);
     let st = stances(&fold);
-    // the arm still at the grasp pose with its gripper holding nothing: the open fingers
-    // touch the link, which a free gripper may not (the executor backs off before it asks)
+    // the arm pushed on past the grasp pose along its approach, the palm into the tube: no
+    // start may be there (the open fingers on the approach itself may touch the tube)
     let k = fold
         .steps
         .iter()
         .position(|x| x.kind == StepKind::Grasp)
         .unwrap();
     let step = &fold.steps[k];
-    let start = state_at(step, step.path.len() - 1, st[k]);
+    let n = step.path.len();
+    let mut start = state_at(step, n - 1, st[k]);
+    let before = &step.path[n - 2];
+    for (q, b) in start.robot.iter_mut().zip(before) {
+        *q += 6.0 * (*q - b);
+    }
     let (a, _) = ask(&mut p, 50, start.clone(), folded(&s), s.chair_pose);
     assert_eq!(a.status, "invalid_request", "{a:?}");
+    let why = a.reason.as_deref().unwrap_or_default();
+    assert!(why.contains("start state is in collision"), "{why}");
     assert!(!a.reused.plan_reused);
     let mut cold = planner(&s);
     let (c, _) = ask(&mut cold, 50, start, folded(&s), s.chair_pose);
@@ -513,4 +520,96 @@ fn a_held_chair_starts_from_the_angle_its_grasps_imply_not_from_the_estimate() {
         (a.chair_angle_from, a.estimate_offset_rad),
         ("estimate", None)
     );
+}
+
+/// The rows of grasp step `step` (arm `arm`, grasp `g`) from its pre-grasp pose on (its
+/// approach), with the tool frame's largest distance from the approach line and from the
+/// grasp's orientation over them.
+fn approach_rows(p: &Planner, step: &PlanStep) -> (std::ops::Range<usize>, f64, f64) {
+    let (a, g) = (step.gripper.unwrap(), step.grasp_id.unwrap());
+    let d = p.domain();
+    let approach = d.options().approach;
+    let tool = |r: &Vec<f64>| {
+        d.arm_chain(a)
+            .unwrap()
+            .fk(&r[a * ARM_DOF..(a + 1) * ARM_DOF])
+    };
+    let target = |r: &Vec<f64>, back| {
+        d.grasp_target_near(g, r[ROBOT_DOF], back, a, &r[a * ARM_DOF..(a + 1) * ARM_DOF])
+            .unwrap()
+    };
+    let pre = step
+        .path
+        .iter()
+        .rposition(|r| {
+            (tool(r).translation.vector - target(r, approach).translation.vector).norm() < 1e-4
+        })
+        .expect("the grasp step passes its pre-grasp pose");
+    let (mut lateral, mut rotation) = (0.0f64, 0.0f64);
+    for r in &step.path[pre..] {
+        let (t, x) = (target(r, 0.0), tool(r));
+        let axis = t.rotation * nalgebra::Vector3::x();
+        let off = x.translation.vector - t.translation.vector;
+        lateral = lateral.max((off - off.dot(&axis) * axis).norm());
+        rotation = rotation.max(t.rotation.angle_to(&x.rotation));
+    }
+    (pre..step.path.len(), lateral, rotation)
+}
+
+/// A stop on a grasp's approach (or on a release's back-off) leaves the open fingers at the
+/// tube, where the approach let them touch it: the planner takes that start, its plan's first
+/// step is that arm's grasp (it retreats along the approach first), and the validator passes it. Before, every such start was refused
+/// as a start in collision and the executor faulted.
+#[test]
+fn a_start_stopped_on_a_grasp_approach_is_planned_and_valid() {
+    use planner::{Counters, Domain};
+    let s = setup();
+    let mut p = planner(&s);
+    let fold = fold(&mut p, &s);
+    let st = stances(&fold);
+    let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), folded(&s)).unwrap();
+    let mut checked = 0;
+    for (k, step) in fold.steps.iter().enumerate() {
+        let stance = match step.kind {
+            StepKind::Grasp => st[k],
+            // the gripper opened at the release's first row
+            StepKind::Release => st[k].with(step.gripper.unwrap(), Attachment::Free).unwrap(),
+            _ => continue,
+        };
+        // every row of the step is a start the planner takes
+        for r in 0..step.path.len() {
+            let start = state_at(step, r, stance);
+            let ok = d.check_request(&start, &mut Counters::default());
+            assert!(
+                ok.is_ok(),
+                "step {k} row {r} of {}: {ok:?}",
+                step.path.len()
+            );
+            checked += 1;
+        }
+        if step.kind != StepKind::Grasp {
+            continue;
+        }
+        let (rows, lateral, rotation) = approach_rows(&p, step);
+        assert!(
+            lateral < 5e-3 && rotation < 2e-2,
+            "step {k}: bow {lateral} m, {rotation} rad"
+        );
+        eprintln!(
+            "step {k}: approach rows {rows:?}, bow {:.2} mm {:.2} mrad",
+            lateral * 1e3,
+            rotation * 1e3
+        );
+        // from half way along the approach: a plan, valid, whose first step retreats
+        let start = state_at(step, (rows.start + rows.end) / 2, stance);
+        let out = planner::plan(&mut d, start, &SearchConfig::default());
+        let plan = out
+            .plan()
+            .unwrap_or_else(|| panic!("step {k}: {:?}", out.failure()));
+        let first = &plan.steps[0];
+        assert_eq!((first.kind, first.gripper), (StepKind::Grasp, step.gripper));
+        let v = validate(&s, plan, &stance);
+        assert!(v.valid, "step {k}: {:?}", v.errors);
+    }
+    assert!(checked > 300, "{checked}");
 }

@@ -506,8 +506,21 @@ impl ChairDomain {
             }
         }
         let mut counters = Counters::default();
-        if let Some((a, b)) = self.collides(&start.robot, theta, &start.stance, None, &mut counters)
-        {
+        // a free arm stopped on a grasp's approach (or just after releasing it) may touch that
+        // grasp's link with its open fingers, as on the approach; its first motion retreats
+        let approaching = (0..ARMS)
+            .filter(|&arm| start.stance.get(arm).grasp().is_none())
+            .find_map(|arm| {
+                let q = &start.robot[arm * ARM_DOF..(arm + 1) * ARM_DOF];
+                self.approach_at(arm, q, theta).map(|g| (arm, g))
+            });
+        if let Some((a, b)) = self.collides(
+            &start.robot,
+            theta,
+            &start.stance,
+            approaching,
+            &mut counters,
+        ) {
             return Err(ChairRequestError::StartInCollision {
                 first: self.collision.world.part_name(a),
                 second: self.collision.world.part_name(b),

@@ -20,6 +20,12 @@ type Waypoint = (Vec<f64>, Option<(usize, GraspId)>);
 
 /// Position tolerance for "the gripper is at a grasp pose" (m).
 pub(crate) const AT_GRASP_TOL: f64 = 2e-3;
+/// How far (m, rad) the tool frame may be from a grasp's approach line and orientation and
+/// still be on the approach ([`ChairDomain::approach_at`]). The approach is a straight line in
+/// joint space, so the tool bows off the Cartesian line between its ends: up to 2.9 mm and
+/// 6.5 mrad on the project's fold (`planner/tests/reuse.rs`).
+const APPROACH_LATERAL_TOL: f64 = 5e-3;
+const APPROACH_ROTATION_TOL: f64 = 2e-2;
 
 impl ChairDomain {
     /// Target pose of an arm's tool frame, in the torso (chain base) frame, for a grasp at a
@@ -202,24 +208,31 @@ impl ChairDomain {
         }
     }
 
-    /// The grasp the arm's tool frame is at (it has just released it), if any.
-    fn grasp_at(&self, arm: usize, q: &[f64], theta: f64) -> Option<GraspId> {
-        (0..self.setup.grasps.len() as GraspId).find(|&g| self.tool_at_grasp(arm, q, g, theta))
-    }
-
-    /// Whether arm `arm` at joints `q` has its tool frame at grasp `g`'s pose at chair angle
-    /// `theta` (within 2 mm and 0.01 rad): where a grasp step ends, and where a retreat that
-    /// may touch the grasp's link starts.
-    pub(crate) fn tool_at_grasp(&self, arm: usize, q: &[f64], g: GraspId, theta: f64) -> bool {
-        let Some(a) = self.arms.arms.get(arm) else {
-            return false;
-        };
-        let tool = a.chain.fk(q);
-        self.grasp_target_near(g, theta, 0.0, arm, q)
-            .is_some_and(|t| {
-                (t.translation.vector - tool.translation.vector).norm() < AT_GRASP_TOL
-                    && t.rotation.angle_to(&tool.rotation) < 1e-2
+    /// The grasp whose approach the arm's tool frame is on, if any: at the grasp pose or
+    /// backed off from it along the approach axis by less than the approach distance (short of
+    /// the pre-grasp pose by 2 mm, where no retreat is needed), within 5 mm of that line and
+    /// 0.02 rad of the grasp's orientation (of the nearest such grasp).
+    /// The arm has just released that grasp, or was stopped while approaching or leaving it;
+    /// its open fingers may touch the grasp's link there, as on the approach, and a grasp step
+    /// from here first retreats along the line.
+    pub(crate) fn approach_at(&self, arm: usize, q: &[f64], theta: f64) -> Option<GraspId> {
+        let tool = self.arms.arms.get(arm)?.chain.fk(q);
+        let p = tool.translation.vector;
+        (0..self.setup.grasps.len() as GraspId)
+            .filter_map(|g| {
+                let t = self.grasp_target_near(g, theta, 0.0, arm, q)?;
+                if t.rotation.angle_to(&tool.rotation) >= APPROACH_ROTATION_TOL {
+                    return None;
+                }
+                let x = t.rotation * nalgebra::Vector3::x();
+                let d = p - t.translation.vector;
+                let back = -d.dot(&x);
+                let lateral = (d + back * x).norm();
+                let on_line = back > -AT_GRASP_TOL && back < self.opts.approach - AT_GRASP_TOL;
+                (on_line && lateral < APPROACH_LATERAL_TOL).then_some((g, lateral))
             })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(g, _)| g)
     }
 
     /// The path of a grasp step (with `check_transfer`, fully checked; without, the transfer
@@ -248,9 +261,9 @@ impl ChairDomain {
         let res = self.opts.free_path.resolution;
         let stance = from.stance;
         let mut waypoints: Vec<Waypoint> = vec![(q_start.clone(), None)];
-        // retreat from a grasp just released
+        // retreat from a grasp just released, or from one the arm was stopped approaching
         let mut transfer_from = q_start.clone();
-        if let Some(d) = self.grasp_at(arm, &q_start, theta) {
+        if let Some(d) = self.approach_at(arm, &q_start, theta) {
             let q_ret = self.pregrasp(arm, d, theta, &q_start, counters)?;
             if !self.arm_segment_free(from, arm, &q_start, &q_ret, Some((arm, d)), counters) {
                 self.note_failure(Why::RetreatCollides { grasp: d });
