@@ -1038,6 +1038,17 @@ impl Executor {
         self.requested += 1;
         let mut stance = [NO_GRASP; MAX_GRIPPERS];
         let readings = self.gripper_state.grippers();
+        // a grasp step stopped while its gripper closed: the fingers went on closing (the stop
+        // holds the arms, not a gripper command), and a gripper that now reports holding holds
+        // that step's grasp, at the grasp pose the approach reached
+        if let Some(st) = self.plan.steps().get(self.step) {
+            if let (Some(StepKind::Grasp), Some(g)) = (st.kind(), st.arm().map(usize::from)) {
+                let holding = readings.get(g).is_some_and(|r| r.is_holding());
+                if g < self.n_grippers && self.held[g].is_none() && holding {
+                    self.held[g] = st.grasp();
+                }
+            }
+        }
         for (g, s) in stance.iter_mut().enumerate().take(self.n_grippers) {
             // a grasp counts as held only if the gripper still reports holding
             let holding = readings.get(g).is_some_and(|r| r.is_holding());

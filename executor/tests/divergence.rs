@@ -748,3 +748,41 @@ fn a_completed_step_renews_the_replans_in_a_row_but_not_those_per_goal() {
         check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
     }
 }
+
+/// A stop while a grasp step's gripper closes (here a joint-state gap from the cycle the close
+/// is commanded): the fingers go on closing during the stop and take the grasp, so the request
+/// says the gripper holds it (the executor's own record too), and the plan from there, which
+/// starts with the chair held, reaches the goal. Before, the request said the gripper was free
+/// while it held the chair, and the new plan's retreat would have pulled the chair.
+#[test]
+fn a_grasp_closed_during_a_stop_is_held_in_the_request() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let step = &fold_plan().steps[0];
+    let g = step.gripper.unwrap();
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let ok = run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        h.out.grippers.grippers()[g].opening == cfg.gripper.closed
+    });
+    assert!(ok, "the first grasp never closed");
+    let now = cmds.last().unwrap().cycle;
+    run.h.plant.faults.silent_joints_from = Some(now + 1);
+    run.h.plant.faults.silent_joints_until = Some(now + 400);
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    assert_eq!(divergence(&recs).reason, Reason::StaleJointState);
+    assert!(
+        transitions(&recs)
+            .iter()
+            .all(|t| t.reason != Reason::StepDone),
+        "the grasp step was stopped before it ended"
+    );
+    assert!(
+        r.grippers.grippers()[g].is_holding(),
+        "the gripper took the grasp"
+    );
+    let mut stance = [NO_GRASP; 2];
+    stance[g] = step.grasp_id.unwrap();
+    check_request(&run, &r, stance);
+    assert_eq!(run.h.exec.held()[g], step.grasp_id);
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+}

@@ -70,9 +70,11 @@ pub struct NodeSettings {
     pub reuse_hold_tolerance_rad: f64,
     /// A request whose grippers hold chair links the chair joint moves starts from the angle
     /// those grasps imply through the arms' joints ([`ChairDomain::held_angle`]), searched
-    /// within this much of the estimate (rad). It is wider than the executor's
-    /// `monitor.chair_error` (0.08 rad), beyond which a held chair's estimate already stops
-    /// the robot as not following.
+    /// within this much of the estimate (rad), clipped to the chair joint's range. A quarter
+    /// turn covers the project's chair's whole range (1.5 rad) from any estimate in it: the
+    /// estimate can be far off when a stop ends, the folding chair hiding its tags (a local
+    /// run's request carried the last accepted frame's angle, flagged stale, 0.4 rad behind
+    /// the chair). The held grasps must then also fit (2 mm), or the request is refused.
     pub held_angle_window_rad: f64,
 }
 
@@ -85,7 +87,7 @@ impl Default for NodeSettings {
             reuse_plans: 4,
             reuse_angle_tolerance_rad: 0.2f64.to_radians(),
             reuse_hold_tolerance_rad: 0.005,
-            held_angle_window_rad: 0.1,
+            held_angle_window_rad: std::f64::consts::FRAC_PI_2,
         }
     }
 }
@@ -362,6 +364,8 @@ pub struct Answer {
     pub reused: Reuse,
     /// Why there is no plan, if there is none.
     pub reason: Option<String>,
+    /// The request's chair angle estimate (rad).
+    pub estimate_rad: f64,
     /// Where the start's chair angle came from: `estimate`, or `grasps` when held grasps fix
     /// it ([`NodeSettings::held_angle_window_rad`]).
     pub chair_angle_from: &'static str,
@@ -486,6 +490,7 @@ impl Planner {
             points: 0,
             reused: Reuse::default(),
             reason: None,
+            estimate_rad: req.chair.angle,
             chair_angle_from: "estimate",
             estimate_offset_rad: None,
         };
