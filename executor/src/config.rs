@@ -101,9 +101,10 @@ pub struct ExecutorConfig {
     /// Divergence thresholds.
     pub monitor: MonitorConfig,
     /// Replans in a row without progress after which a divergence ends in `Fault`: the count
-    /// starts again whenever a step is completed, so that a long task survives disturbances
-    /// that it recovers from, while one it cannot get past (a grasp that keeps closing on
-    /// nothing, an arm that stays blocked) gives up.
+    /// starts again whenever a grasp, release or chair step is completed (not a `move_arm`
+    /// step, which changes neither what is held nor the chair), so that a long task survives
+    /// disturbances that it recovers from, while one it cannot get past (a grasp that keeps
+    /// closing on nothing, a chair step that cannot start) gives up.
     pub max_replans: u32,
     /// Replans toward one goal after which a divergence ends in `Fault`, progress or not: a
     /// bound on a task that keeps recovering and keeps being disturbed.

@@ -698,8 +698,14 @@ impl Executor {
             planned_s: self.planned_s,
             executed_s: executed,
         }));
-        // progress: the replans in a row start again
-        self.replans = 0;
+        // progress, a grasp taken or let go or the chair moved: the replans in a row start
+        // again. A `move_arm` step changes neither (a replan's connection steps, often a few
+        // cycles long, would otherwise renew the count of a plan that stops at the same
+        // chair step again and again)
+        let kind = self.plan.steps().get(self.step).and_then(|s| s.kind());
+        if kind != Some(StepKind::MoveArm) {
+            self.replans = 0;
+        }
         self.start_step(self.step + 1, Reason::StepDone);
     }
 

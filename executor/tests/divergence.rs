@@ -786,3 +786,60 @@ fn a_grasp_closed_during_a_stop_is_held_in_the_request() {
     assert_eq!(run.h.exec.held()[g], step.grasp_id);
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
+
+/// A chair step that cannot start (the estimate stale for good) behind a `move_arm` step, as a
+/// replan's connection puts one: the `move_arm` step completes every time, yet the replans in
+/// a row are not renewed by it, and the executor gives up after `max_replans`.
+#[test]
+fn a_move_arm_step_completed_is_no_progress_for_the_replan_budget() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    run.h.plant.faults.estimate_stale_from = Some(0);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let mut r = until_request(&mut run, &mut cmds, &mut recs);
+    assert_eq!(divergence(&recs).reason, Reason::StaleChairEstimate);
+    let mut requests = 0;
+    while run.h.out.request_ready {
+        requests += 1;
+        assert!(
+            requests <= cfg.max_replans,
+            "more requests than max_replans"
+        );
+        run.h.out.request_ready = false;
+        // the plan from the request, behind a connection that stays where the arms are
+        let start = start_from_request(&r, fold_plan());
+        let mut p = plan_from(start.clone(), r.goal_angle);
+        let mut row = start.robot.clone();
+        row.extend_from_slice(&start.object);
+        let theta = start.object.clone();
+        let connection = planner::PlanStep::new(
+            planner::StepKind::MoveArm,
+            Some((0, setup().arm_name(0).to_string())),
+            None,
+            theta.clone(),
+            theta,
+            vec![row.clone(), row],
+        );
+        p.steps.insert(0, connection);
+        planner::wire::write_wire(&p, &setup().robot, r.request_id, &mut run.h.plan).unwrap();
+        run.h.plan_ready = true;
+        run_until(&mut run, 200_000, &mut cmds, &mut recs, |h| {
+            h.out.request_ready || is_state(h, State::Fault) || is_state(h, State::Done)
+        });
+        r = run.h.out.request;
+    }
+    assert_eq!(requests, cfg.max_replans);
+    let t = transitions(&recs);
+    assert_eq!(
+        t.last().unwrap().reason,
+        Reason::AttemptsExhausted,
+        "{t:#?}"
+    );
+    // every answered plan's connection completed, and only those steps did since the first stop
+    let first_stop = t.iter().position(|t| t.to == State::Stopping).unwrap();
+    let done = t[first_stop..]
+        .iter()
+        .filter(|t| t.reason == Reason::StepDone)
+        .count() as u32;
+    assert_eq!(done, cfg.max_replans, "{t:#?}");
+}
