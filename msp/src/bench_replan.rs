@@ -16,9 +16,10 @@
 //! * `perturbed`: the start of every step with the same errors (where other divergences stop
 //!   the executor);
 //! * `at_grasp`: one per grasp step from the end of its approach (the arm still at the grasp
-//!   pose, holding nothing) with the same errors. The planner refuses these (cold and warm
-//!   alike): the open fingers at the grasp pose touch the link, which a free gripper may not;
-//!   the set is counted, not timed, to show it.
+//!   pose, holding nothing) with the same errors, where a stop while the gripper opens again
+//!   leaves the arm. The open fingers there touch the link they approached, which a free arm
+//!   on that approach may (`ChairDomain::approach_at`), and the answer retreats along the
+//!   approach first.
 //!
 //! Each goes through the planner process's own code:
 //! the wire `PlanRequest` is converted by `planner::node`, answered by

@@ -77,11 +77,16 @@ fn bench_replan_reports_each_set_cold_and_warm_with_its_reuse() {
     assert_eq!(slip["warm_reused"], 3, "{v}");
     assert_eq!(v["exact"]["warm_reused"], v["exact"]["requests"], "{v}");
     // reused answers pass the validator wherever the searched ones do
-    for set in ["exact", "slip", "perturbed"] {
+    for set in ["exact", "slip", "perturbed", "at_grasp"] {
         assert_eq!(v[set]["warm_valid"], v[set]["cold_valid"], "{set}: {v}");
     }
     assert_eq!(v["exact"]["warm_valid"], 6, "{v}");
-    assert_eq!(v["at_grasp"]["cold_ok"], 0, "{v}");
+    // the arm left at the grasp pose, open: its fingers may touch the tube it approached, and
+    // the planner answers (it retreats along the approach first), cold and warm
+    let at_grasp = &v["at_grasp"];
+    assert_eq!(at_grasp["requests"], 3, "{v}");
+    assert_eq!(at_grasp["cold_ok"], 3, "{v}");
+    assert_eq!(at_grasp["warm_ok"], 3, "{v}");
     assert!(number(&v, "reuse_angle_displacement_mm") < 3.0, "{v}");
 }
 

@@ -5,9 +5,10 @@
 //! estimate, which lags while the chair moves and is noisy when it rests. The planner node
 //! starts a request whose grippers hold such a link from this angle rather than from the
 //! estimate (`crate::node`). A stop in a chair step leaves the hands on the closed chain at
-//! the angle the executor commanded, and there an estimate that is a millimetre off at the
-//! grasp puts a wrist that the plan kept clear of the seat into it: the request would be
-//! refused as a start in collision, the robot never having touched anything.
+//! the angle the executor commanded, while the estimate lags the moving chair, or holds the
+//! angle of the last frame it accepted when the folding chair hides its tags. From such an
+//! estimate the held grasps are centimetres from the hands, and a closed chain planned from
+//! there does not hold the chair (the independent validator refuses it).
 
 use nalgebra::{Isometry3, Vector3};
 
@@ -156,9 +157,9 @@ impl ChairDomain {
 }
 
 /// The minimiser of `f` on `[lo, hi]`: the best of a uniform scan, refined by golden-section
-/// search between its two neighbours. The grasp points move on arcs of the chair's joint, so
-/// over a window much smaller than a turn the cost has one minimum, which the scan brackets;
-/// the scan also keeps a minimum at an end of the window.
+/// search between its two neighbours. The grasp points move on arcs about the chair's joints,
+/// so over less than half a turn the cost has one basin, which the scan brackets; the scan
+/// also keeps a minimum at an end of the window.
 fn minimise_on(lo: f64, hi: f64, f: impl Fn(f64) -> f64) -> f64 {
     if hi <= lo {
         return lo;
