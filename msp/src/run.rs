@@ -65,7 +65,8 @@ pub struct RunArgs {
     pub goal: Option<f64>,
     /// A fault for the simulator to inject (repeatable): `slip@N` (the N-th gripper closing
     /// closes on nothing), `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]`
-    /// (an arm stops following).
+    /// (an arm stops following), `stall@SECONDS:MILLISECONDS` (the simulator process stops, as
+    /// a descheduled robot driver: no joint state for that long).
     #[arg(long = "fault", value_name = "FAULT")]
     pub faults: Vec<sim::Fault>,
     /// Kill a process mid-run (repeatable, fault injection at the process level):

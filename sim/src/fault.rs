@@ -1,7 +1,7 @@
 //! Faults the simulator can inject, as written on the command line (`--fault KIND@WHEN`).
 //!
 //! They are what the executor must survive: a grasp that closes on nothing, a chair knocked to
-//! another angle, an arm that stops following its commands.
+//! another angle, an arm that stops following its commands, a robot that goes silent.
 
 use std::fmt;
 use std::str::FromStr;
@@ -33,12 +33,22 @@ pub enum Fault {
         /// The arm's name, `None` for the first arm.
         arm: Option<String>,
     },
+    /// `stall@SECONDS:MILLISECONDS`: at that simulated time the simulator process stops for
+    /// that long, as a robot driver that the operating system deschedules: no joint state,
+    /// gripper state or camera frame, and no simulated time, then it goes on from the wall
+    /// clock (the cycles missed are not made up).
+    Stall {
+        /// When (s of simulated time).
+        at: f64,
+        /// For how long (ms).
+        duration_ms: f64,
+    },
 }
 
 /// Why a `--fault` argument was refused.
 #[derive(Debug, Error, PartialEq)]
 #[error(
-    "--fault `{text}`: {reason} (expected slip@N, bump@SECONDS:DEGREES or block@SECONDS[:ARM])"
+    "--fault `{text}`: {reason} (expected slip@N, bump@SECONDS:DEGREES, block@SECONDS[:ARM] or stall@SECONDS:MILLISECONDS)"
 )]
 pub struct FaultParseError {
     /// The argument as given.
@@ -49,6 +59,8 @@ pub struct FaultParseError {
 
 /// Longest simulated time a fault may be scheduled at (s): a day, far beyond any run.
 const MAX_FAULT_TIME: f64 = 86_400.0;
+/// Longest stall (ms): ten seconds, far beyond any timeout of the executor's.
+const MAX_STALL_MS: f64 = 10_000.0;
 
 impl FromStr for Fault {
     type Err = FaultParseError;
@@ -97,6 +109,21 @@ impl FromStr for Fault {
                 };
                 Ok(Fault::Block { at: time(t)?, arm })
             }
+            "stall" => {
+                let (t, ms) = when
+                    .split_once(':')
+                    .ok_or_else(|| err("missing `:MILLISECONDS`"))?;
+                let ms: f64 = ms
+                    .parse()
+                    .map_err(|_| err("the duration is not a number"))?;
+                if !(ms > 0.0 && ms <= MAX_STALL_MS) {
+                    return Err(err("the duration must be within (0, 10000] ms"));
+                }
+                Ok(Fault::Stall {
+                    at: time(t)?,
+                    duration_ms: ms,
+                })
+            }
             _ => Err(err("unknown fault kind")),
         }
     }
@@ -109,6 +136,7 @@ impl fmt::Display for Fault {
             Fault::Bump { at, delta } => write!(f, "bump@{at}:{}", delta.to_degrees()),
             Fault::Block { at, arm: None } => write!(f, "block@{at}"),
             Fault::Block { at, arm: Some(a) } => write!(f, "block@{at}:{a}"),
+            Fault::Stall { at, duration_ms } => write!(f, "stall@{at}:{duration_ms}"),
         }
     }
 }
@@ -119,7 +147,13 @@ mod tests {
 
     #[test]
     fn parses_each_kind_and_prints_it_back() {
-        for text in ["slip@2", "bump@3.5:20", "block@4", "block@1.5:right"] {
+        for text in [
+            "slip@2",
+            "bump@3.5:20",
+            "block@4",
+            "block@1.5:right",
+            "stall@2.5:30",
+        ] {
             let f: Fault = text.parse().unwrap();
             assert_eq!(f.to_string(), text);
         }
@@ -143,6 +177,10 @@ mod tests {
             ("bump@NaN:3", "[0, 86400]"),
             ("block@-1", "[0, 86400]"),
             ("block@1:", "empty"),
+            ("stall@1", "MILLISECONDS"),
+            ("stall@1:0", "(0, 10000]"),
+            ("stall@1:NaN", "(0, 10000]"),
+            ("stall@1:20000", "(0, 10000]"),
             ("melt@1", "unknown"),
         ] {
             let e = text.parse::<Fault>().unwrap_err().to_string();

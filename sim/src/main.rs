@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! sim --instance lab2 [--scene assets/scene.toml] [--config sim.toml] [--period 0.001]
-//!     [--duration S] [--seed N] [--angle RAD] [--fault slip@N|bump@S:DEG|block@S[:ARM]]...
+//!     [--duration S] [--seed N] [--angle RAD] [--fault slip@N|bump@S:DEG|block@S[:ARM]|stall@S:MS]...
 //!     [--record FILE]
 //! ```
 //!
@@ -54,7 +54,8 @@ struct Args {
     #[arg(long, allow_hyphen_values = true)]
     angle: Option<f64>,
     /// A fault to inject (repeatable): `slip@N` (the N-th gripper closing closes on nothing),
-    /// `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]` (an arm stops).
+    /// `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]` (an arm stops),
+    /// `stall@SECONDS:MS` (the process stops for MS milliseconds: no joint state).
     #[arg(long = "fault", value_name = "FAULT")]
     faults: Vec<Fault>,
     /// Record the simulated truth to FILE: JSON lines every 10 ms of simulated time (time on
@@ -124,7 +125,7 @@ fn check_flags(args: &Args) -> Result<(), Failure> {
 
 /// What the world did, counted by kind, for the report line.
 fn event_counts(events: &[SimEvent]) -> serde_json::Value {
-    let mut c = [0u64; 8];
+    let mut c = [0u64; 9];
     for e in events {
         let k = match e {
             SimEvent::Attached { .. } => 0,
@@ -135,12 +136,14 @@ fn event_counts(events: &[SimEvent]) -> serde_json::Value {
             SimEvent::Blocked { .. } => 5,
             SimEvent::CommandTimeout { .. } => 6,
             SimEvent::Missed { .. } => 7,
+            SimEvent::Stalled { .. } => 8,
         };
         c[k] += 1;
     }
     serde_json::json!({
         "attached": c[0], "slipped": c[1], "released": c[2], "lost": c[3],
         "bumped": c[4], "blocked": c[5], "command_timeouts": c[6], "missed": c[7],
+        "stalled": c[8],
     })
 }
 

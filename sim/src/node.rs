@@ -154,6 +154,11 @@ pub fn run_recording(
                 tracing::warn!("gripper command refused: {e}");
             }
         }
+        if let Some(stall) = sim.take_stall() {
+            // a descheduled process: nothing runs for that long, and the deadline then starts
+            // again from now (an overrun, no burst)
+            std::thread::sleep(Duration::from_secs_f64(stall));
+        }
         sim.step(config.period);
         let js = sim.joint_state();
         joint_state.send_copy(&js)?;

@@ -147,6 +147,14 @@ pub enum SimEvent {
         /// The arm.
         arm: usize,
     },
+    /// The simulator stalled (an injected `stall`): nothing was simulated or published for
+    /// that long.
+    Stalled {
+        /// When (s).
+        time: f64,
+        /// For how long (s).
+        duration: f64,
+    },
     /// No joint command arrived within the timeout: the robot holds.
     CommandTimeout {
         /// When (s).
@@ -597,6 +605,23 @@ impl Sim {
                 _ => {}
             }
         }
+    }
+
+    /// The stall due now, if any (s): an injected `stall` whose time has come, which fires
+    /// once. The process loop stops for that long (`crate::node`); the world does not change.
+    pub fn take_stall(&mut self) -> Option<f64> {
+        let time = self.time;
+        for (f, fired) in &mut self.faults {
+            if let Fault::Stall { at, duration_ms } = f {
+                if !*fired && time >= *at {
+                    *fired = true;
+                    let duration = *duration_ms / 1e3;
+                    self.events.push(SimEvent::Stalled { time, duration });
+                    return Some(duration);
+                }
+            }
+        }
+        None
     }
 
     fn slip_now(&mut self) -> bool {

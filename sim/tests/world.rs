@@ -434,3 +434,42 @@ fn bad_commands_are_errors() {
         .to_string();
     assert!(e.contains("outside the joint's range"), "{e}");
 }
+
+/// A stall is due once its simulated time has come, once only, and is recorded; the world
+/// itself does not change (the process loop stops for it).
+#[test]
+fn a_stall_is_due_once_at_its_time() {
+    let faults = [
+        Fault::Stall {
+            at: 0.05,
+            duration_ms: 30.0,
+        },
+        Fault::Stall {
+            at: 0.1,
+            duration_ms: 12.5,
+        },
+    ];
+    let mut sim = Sim::new(setup(), quiet(), &faults, 0.0).unwrap();
+    let mut due = Vec::new();
+    for _ in 0..200 {
+        if let Some(d) = sim.take_stall() {
+            due.push((sim.time(), d));
+        }
+        sim.step(0.001);
+    }
+    assert_eq!(due.len(), 2, "{due:?}");
+    assert!(
+        (due[0].0 - 0.05).abs() < 1.5e-3 && (due[0].1 - 0.03).abs() < 1e-12,
+        "{due:?}"
+    );
+    assert!(
+        (due[1].0 - 0.1).abs() < 1.5e-3 && (due[1].1 - 0.0125).abs() < 1e-12,
+        "{due:?}"
+    );
+    let stalls: Vec<_> = sim
+        .events()
+        .iter()
+        .filter(|e| matches!(e, SimEvent::Stalled { .. }))
+        .collect();
+    assert_eq!(stalls.len(), 2);
+}

@@ -280,6 +280,51 @@ fn slip_replans_then_succeeds() {
     assert!(sim["events"]["slipped"].as_u64().unwrap() >= 1, "{sim}");
 }
 
+/// The simulator stalled three times for 30 ms during the fold (`stall@S:30`, a descheduled
+/// robot driver, three times the executor's joint-state timeout): each stall that comes while
+/// the arms move stops them (`stale_joint_state`), the executor replans from where they stopped
+/// (on a grasp's approach, in a chair step with the chair held, at rest), and the fold still
+/// reaches the goal. The planner answers every request.
+#[test]
+fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {
+    let _g = serial();
+    let (out, v) = msp_run(
+        &instance("stall"),
+        &[
+            "--scenario",
+            "fold",
+            "--fault",
+            "stall@2.8:30",
+            "--fault",
+            "stall@5.6:30",
+            "--fault",
+            "stall@11:30",
+        ],
+    );
+    assert_success(&out, &v);
+    let sim = report_of(&v, "sim");
+    assert_eq!(sim["events"]["stalled"], 3, "{sim}");
+    let why = reasons(&v);
+    assert!(
+        why.len() >= 2,
+        "the stalls stopped the arms at most once: {}",
+        show(&v)
+    );
+    assert!(
+        why.iter().all(|r| r == "stale_joint_state"),
+        "replans {why:?}: {}",
+        show(&v)
+    );
+    assert_sim_went_silent(&v);
+    let planner = report_of(&v, "planner");
+    for a in planner["requests"]
+        .as_array()
+        .expect("the planner's answers")
+    {
+        assert_eq!(a["status"], "ok", "{a}");
+    }
+}
+
 /// Watches a run's plan requests (the planner's input) from the test's own subscriber.
 fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Vec<PlanRequest> {
     let node = node();
