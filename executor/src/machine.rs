@@ -914,6 +914,15 @@ impl Executor {
         }
     }
 
+    /// Whether a gripper has not yet reached what it was commanded: closed on something or on
+    /// nothing, or open.
+    fn gripper_moving(&self) -> bool {
+        (0..self.n_grippers).any(|g| {
+            let close = self.grip[g].opening == self.cfg.gripper.closed;
+            self.gripper_result(g, close) == GripperResult::Pending
+        })
+    }
+
     /// What gripper `g`'s latest reading says about its command (`close` or open).
     fn gripper_result(&self, g: usize, close: bool) -> GripperResult {
         let Some(r) = self.gripper_state.grippers().get(g).copied() else {
@@ -1045,8 +1054,9 @@ impl Executor {
         let mut stance = [NO_GRASP; MAX_GRIPPERS];
         let readings = self.gripper_state.grippers();
         // a grasp step stopped while its gripper closed: the fingers went on closing (the stop
-        // holds the arms, not a gripper command), and a gripper that now reports holding holds
-        // that step's grasp, at the grasp pose the approach reached
+        // holds the arms, not a gripper command; the request waited for them to stop), and a
+        // gripper that now reports holding holds that step's grasp, at the grasp pose the
+        // approach reached
         if let Some(st) = self.plan.steps().get(self.step) {
             if let (Some(StepKind::Grasp), Some(g)) = (st.kind(), st.arm().map(usize::from)) {
                 let holding = readings.get(g).is_some_and(|r| r.is_holding());
@@ -1196,6 +1206,15 @@ impl Executor {
                 if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles) {
                     self.pending_request = false;
                     self.transition(State::Fault, Reason::NotSettled);
+                }
+            } else if self.state == State::Replanning && self.gripper_moving() {
+                // nor from fingers still on their way: a grasp stopped while its gripper closed
+                // is held or empty only when the fingers stop (the stop holds the arms, not the
+                // fingers), and the request says which
+                let waited = (self.cycle - self.replan_since) as f64 * self.dt;
+                if waited >= self.cfg.gripper.timeout_s {
+                    self.pending_request = false;
+                    self.transition(State::Fault, Reason::GripperStuck);
                 }
             } else {
                 self.pending_request = false;

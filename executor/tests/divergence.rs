@@ -749,11 +749,12 @@ fn a_completed_step_renews_the_replans_in_a_row_but_not_those_per_goal() {
     }
 }
 
-/// A stop while a grasp step's gripper closes (here a joint-state gap from the cycle the close
-/// is commanded): the fingers go on closing during the stop and take the grasp, so the request
-/// says the gripper holds it (the executor's own record too), and the plan from there, which
-/// starts with the chair held, reaches the goal. Before, the request said the gripper was free
-/// while it held the chair, and the new plan's retreat would have pulled the chair.
+/// A stop while a grasp step's gripper closes (here a 15-cycle joint-state gap from the cycle
+/// the close is commanded, shorter than the fingers take): the fingers go on closing during
+/// the stop, the request waits for them and says the gripper holds the grasp (the executor's
+/// own record too), and the plan from there, which starts with the chair held, reaches the
+/// goal. Before, the request left as soon as the joint state was back and said the gripper was
+/// free; the fingers then closed on the chair, and the new plan's retreat pulled it.
 #[test]
 fn a_grasp_closed_during_a_stop_is_held_in_the_request() {
     let cfg = config();
@@ -767,8 +768,13 @@ fn a_grasp_closed_during_a_stop_is_held_in_the_request() {
     assert!(ok, "the first grasp never closed");
     let now = cmds.last().unwrap().cycle;
     run.h.plant.faults.silent_joints_from = Some(now + 1);
-    run.h.plant.faults.silent_joints_until = Some(now + 400);
+    run.h.plant.faults.silent_joints_until = Some(now + 16);
     let r = until_request(&mut run, &mut cmds, &mut recs);
+    let sent = cmds.last().unwrap().cycle;
+    assert!(
+        sent > now + 30,
+        "the request left in cycle {sent}, the close began in {now}"
+    );
     assert_eq!(divergence(&recs).reason, Reason::StaleJointState);
     assert!(
         transitions(&recs)

@@ -283,8 +283,11 @@ fn slip_replans_then_succeeds() {
 /// The simulator stalled three times for 30 ms during the fold (`stall@S:30`, a descheduled
 /// robot driver, three times the executor's joint-state timeout): each stall that comes while
 /// the arms move stops them (`stale_joint_state`), the executor replans from where they stopped
-/// (on a grasp's approach, in a chair step with the chair held, at rest), and the fold still
-/// reaches the goal. The planner answers every request.
+/// (near the first grasp's approach, in the first chair step with the chair held, in the
+/// regrasp), and the fold still reaches the goal. The planner answers every request. No stall
+/// is put in the last chair step: from about 45 to 80 degrees the camera sees too few of the
+/// folding chair's tags, the estimate goes stale, and a chair step does not start on a stale
+/// estimate (docs/EXECUTOR.md), so a stop there cannot be resumed.
 #[test]
 fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {
     let _g = serial();
@@ -298,7 +301,7 @@ fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {
             "--fault",
             "stall@5.6:30",
             "--fault",
-            "stall@11:30",
+            "stall@8.5:30",
         ],
     );
     assert_success(&out, &v);
