@@ -285,8 +285,8 @@ fn slip_replans_then_succeeds() {
 /// the arms move stops them (`stale_joint_state`), the executor replans from where they stopped
 /// (near the first grasp's approach, in the first chair step with the chair held, in the
 /// regrasp), and the fold still reaches the goal. The planner answers every request. No stall
-/// is put in the last chair step: from about 45 to 80 degrees the camera sees too few of the
-/// folding chair's tags, the estimate goes stale, and a chair step does not start on a stale
+/// is put in the last chair step: from about 45 to 80 degrees the estimator accepts no frame
+/// of the folding chair, the estimate goes stale, and a chair step does not start on a stale
 /// estimate (docs/EXECUTOR.md), so a stop there cannot be resumed.
 #[test]
 fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {

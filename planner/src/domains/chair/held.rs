@@ -6,9 +6,10 @@
 //! starts a request whose grippers hold such a link from this angle rather than from the
 //! estimate (`crate::node`). A stop in a chair step leaves the hands on the closed chain at
 //! the angle the executor commanded, while the estimate lags the moving chair, or holds the
-//! angle of the last frame it accepted when the folding chair hides its tags. From such an
-//! estimate the held grasps are centimetres from the hands, and a closed chain planned from
-//! there does not hold the chair (the independent validator refuses it).
+//! angle of the last frame the estimator accepted (from about 45 to 80 degrees of the fold it
+//! accepts none). From such an estimate the held grasps are centimetres from the hands, and a
+//! closed chain planned from there does not hold the chair (the independent validator refuses
+//! it).
 
 use nalgebra::{Isometry3, Vector3};
 
