@@ -643,17 +643,15 @@ fn a_chair_seen_later_than_the_lag_window_does_not_follow() {
     assert_eq!(divergence(&recs).reason, Reason::ChairNotFollowing);
 }
 
-/// Runs a plan answered for `r` until the next stop's request, a fault or the goal.
-fn answer_and_run(
+/// Runs until the next plan request, a fault or the goal; whether one came.
+fn run_to_next_request(
     run: &mut Run,
-    r: &PlanRequest,
     cmds: &mut Vec<Cmd>,
     recs: &mut Vec<executor::Record>,
-) {
-    answer(run, r, fold_plan());
+) -> bool {
     run_until(run, 200_000, cmds, recs, |h| {
         h.out.request_ready || is_state(h, State::Fault) || is_state(h, State::Done)
-    });
+    })
 }
 
 #[test]
@@ -672,7 +670,8 @@ fn divergences_without_progress_use_up_the_replans_and_fault() {
             "more requests than max_replans"
         );
         run.h.out.request_ready = false;
-        answer_and_run(&mut run, &r, &mut cmds, &mut recs);
+        answer(&mut run, &r, fold_plan());
+        run_to_next_request(&mut run, &mut cmds, &mut recs);
         r = run.h.out.request;
     }
     assert_eq!(requests, cfg.max_replans);
@@ -724,10 +723,7 @@ fn a_completed_step_renews_the_replans_in_a_row_but_not_those_per_goal() {
         let now = cmds.last().unwrap().cycle;
         run.h.plant.faults.silent_joints_from = Some(now + 50);
         run.h.plant.faults.silent_joints_until = Some(now + 350);
-        let ok = run_until(&mut run, 200_000, &mut cmds, &mut recs, |h| {
-            h.out.request_ready || is_state(h, State::Fault) || is_state(h, State::Done)
-        });
-        assert!(ok);
+        assert!(run_to_next_request(&mut run, &mut cmds, &mut recs));
         let t = transitions(&recs);
         let stops: Vec<_> = t.iter().filter(|t| t.to == State::Stopping).collect();
         assert_eq!(stops.len(), 2, "{t:#?}");
@@ -829,9 +825,7 @@ fn a_move_arm_step_completed_is_no_progress_for_the_replan_budget() {
         p.steps.insert(0, connection);
         planner::wire::write_wire(&p, &setup().robot, r.request_id, &mut run.h.plan).unwrap();
         run.h.plan_ready = true;
-        run_until(&mut run, 200_000, &mut cmds, &mut recs, |h| {
-            h.out.request_ready || is_state(h, State::Fault) || is_state(h, State::Done)
-        });
+        run_to_next_request(&mut run, &mut cmds, &mut recs);
         r = run.h.out.request;
     }
     assert_eq!(requests, cfg.max_replans);

@@ -24,13 +24,7 @@ fn setup() -> ChairSetup {
 }
 
 fn planner(s: &ChairSetup) -> Planner {
-    Planner::new(
-        s.clone(),
-        ChairConfig::default(),
-        SearchConfig::default(),
-        NodeSettings::default(),
-    )
-    .unwrap()
+    planner_with(s, NodeSettings::default())
 }
 
 fn folded(s: &ChairSetup) -> f64 {
@@ -395,7 +389,7 @@ fn a_connection_that_collides_is_not_made_and_the_start_is_searched_for() {
     assert!(v.valid, "{:?}", v.errors);
 }
 
-/// A planner like [`planner`] with other node settings.
+/// A planner of the fold's set-up with these node settings ([`planner`]: the defaults).
 fn planner_with(s: &ChairSetup, settings: NodeSettings) -> Planner {
     Planner::new(
         s.clone(),
