@@ -133,15 +133,7 @@ impl ChairDomain {
         let q = start.robot.get(arm * ARM_DOF..(arm + 1) * ARM_DOF)?;
         let tool = chain.fk(q);
         let link = self.grasp_link(g)?;
-        let grasp = self.setup.grasps.get(g as usize)?;
-        let pose = grasp
-            .poses()
-            .filter_map(|p| {
-                let t = self.arms.target(&self.setup.chair, link, &p, theta, 0.0)?;
-                Some((p, t.rotation.angle_to(&tool.rotation)))
-            })
-            .min_by(|a, b| a.1.total_cmp(&b.1))?
-            .0;
+        let (pose, _) = self.grasp_form_near(g, theta, 0.0, &tool.rotation)?;
         Some(Hold {
             tool: tool.translation.vector,
             link,

@@ -4,7 +4,7 @@
 //! of one arm ([`crate::motion`]); with the grasp diagnostics of `msp grasps`.
 
 use model::collision::Part;
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, UnitQuaternion};
 
 use super::arms::grasp_solutions;
 use super::failures::{centi, Why};
@@ -50,16 +50,32 @@ impl ChairDomain {
         arm: usize,
         q: &[f64],
     ) -> Option<Isometry3<f64>> {
+        let tool = self.arms.arms.get(arm)?.chain.fk(q).rotation;
+        self.grasp_form_near(g, theta, back, &tool).map(|(_, t)| t)
+    }
+
+    /// The form of grasp `g` (its pose in its link's frame) whose tool target at chair angle
+    /// `theta`, backed off by `back`, is nearest in orientation to `tool`, with that target:
+    /// [`grasp_target_near`](Self::grasp_target_near) for a tool frame already computed.
+    pub(crate) fn grasp_form_near(
+        &self,
+        g: GraspId,
+        theta: f64,
+        back: f64,
+        tool: &UnitQuaternion<f64>,
+    ) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
         let grasp = self.setup.grasps.get(g as usize)?;
         let link = self.grasp_link(g)?;
-        let tool = self.arms.arms.get(arm)?.chain.fk(q).rotation;
         grasp
             .poses()
-            .filter_map(|p| self.arms.target(&self.setup.chair, link, &p, theta, back))
+            .filter_map(|p| {
+                let t = self.arms.target(&self.setup.chair, link, &p, theta, back)?;
+                Some((p, t))
+            })
             .min_by(|a, b| {
-                a.rotation
-                    .angle_to(&tool)
-                    .total_cmp(&b.rotation.angle_to(&tool))
+                a.1.rotation
+                    .angle_to(tool)
+                    .total_cmp(&b.1.rotation.angle_to(tool))
             })
     }
 
@@ -220,7 +236,7 @@ impl ChairDomain {
         let p = tool.translation.vector;
         (0..self.setup.grasps.len() as GraspId)
             .filter_map(|g| {
-                let t = self.grasp_target_near(g, theta, 0.0, arm, q)?;
+                let (_, t) = self.grasp_form_near(g, theta, 0.0, &tool.rotation)?;
                 if t.rotation.angle_to(&tool.rotation) >= APPROACH_ROTATION_TOL {
                     return None;
                 }
