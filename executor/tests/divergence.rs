@@ -243,17 +243,22 @@ fn a_gripper_slower_than_the_settle_time_still_grasps_and_the_fold_completes() {
     );
 }
 
-/// A gripper that does not move faults the executor at `gripper.timeout_s` after its command
-/// (no new plan helps it), holding the arms where they are.
-#[test]
-fn a_stuck_gripper_faults_at_the_gripper_timeout() {
+/// The fold on a plant whose fingers (almost) do not move, and the first grasp's gripper.
+fn fold_with_a_stuck_gripper() -> (executor::ExecutorConfig, Run, usize) {
     let cfg = config();
     let plant = executor::plant::PlantConfig {
         gripper_speed: 1e-9,
         ..Default::default()
     };
-    let mut run = harness_with(fold_plan(), cfg.clone(), plant);
-    let g = fold_plan().steps[0].gripper.unwrap();
+    let run = harness_with(fold_plan(), cfg.clone(), plant);
+    (cfg, run, fold_plan().steps[0].gripper.unwrap())
+}
+
+/// A gripper that does not move faults the executor at `gripper.timeout_s` after its command
+/// (no new plan helps it), holding the arms where they are.
+#[test]
+fn a_stuck_gripper_faults_at_the_gripper_timeout() {
+    let (cfg, mut run, g) = fold_with_a_stuck_gripper();
     let (mut cmds, mut recs) = (Vec::new(), Vec::new());
     let done = run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
         is_state(h, State::Fault) || is_state(h, State::Done)
@@ -262,16 +267,27 @@ fn a_stuck_gripper_faults_at_the_gripper_timeout() {
     assert!(done, "{t:#?}");
     let fault = t.last().unwrap();
     assert_eq!(fault.to, State::Fault, "{t:#?}");
-    assert_eq!(fault.reason, Reason::GripperStuck, "{t:#?}");
     let close = cmds
         .iter()
         .find(|c| c.grip[g] == cfg.gripper.closed)
         .unwrap()
         .cycle;
+    assert_gripper_stuck(fault, close, &cfg, &cmds);
+}
+
+/// `fault` is `GripperStuck`, one gripper timeout after cycle `since` (to the cycle), with the
+/// arms at rest.
+fn assert_gripper_stuck(
+    fault: &executor::telemetry::Transition,
+    since: u64,
+    cfg: &executor::ExecutorConfig,
+    cmds: &[Cmd],
+) {
+    assert_eq!(fault.reason, Reason::GripperStuck, "{fault:?}");
     let timeout = (cfg.gripper.timeout_s / cfg.dt()).ceil() as u64;
     assert!(
-        fault.cycle + 1 >= close + timeout && fault.cycle <= close + timeout + 1,
-        "closed at {close}, faulted at {}",
+        fault.cycle + 1 >= since + timeout && fault.cycle <= since + timeout + 1,
+        "the wait began at {since}, faulted at {}",
         fault.cycle
     );
     let last = cmds.last().unwrap();
@@ -745,6 +761,25 @@ fn a_completed_step_renews_the_replans_in_a_row_but_not_those_per_goal() {
     }
 }
 
+/// Runs until gripper `g` is commanded closed, then silences the joint state for the 15
+/// cycles after it (a stop while the fingers close); the close command's cycle.
+fn gap_from_the_close_command(
+    run: &mut Run,
+    g: usize,
+    cmds: &mut Vec<Cmd>,
+    recs: &mut Vec<executor::Record>,
+) -> u64 {
+    let closed = config().gripper.closed;
+    let ok = run_until(run, 20_000, cmds, recs, |h| {
+        h.out.grippers.grippers()[g].opening == closed
+    });
+    assert!(ok, "the first grasp never closed");
+    let now = cmds.last().unwrap().cycle;
+    run.h.plant.faults.silent_joints_from = Some(now + 1);
+    run.h.plant.faults.silent_joints_until = Some(now + 16);
+    now
+}
+
 /// A stop while a grasp step's gripper closes (here a 15-cycle joint-state gap from the cycle
 /// the close is commanded, shorter than the fingers take): the fingers go on closing during
 /// the stop, the request waits for them and says the gripper holds the grasp (the executor's
@@ -758,13 +793,7 @@ fn a_grasp_closed_during_a_stop_is_held_in_the_request() {
     let step = &fold_plan().steps[0];
     let g = step.gripper.unwrap();
     let (mut cmds, mut recs) = (Vec::new(), Vec::new());
-    let ok = run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
-        h.out.grippers.grippers()[g].opening == cfg.gripper.closed
-    });
-    assert!(ok, "the first grasp never closed");
-    let now = cmds.last().unwrap().cycle;
-    run.h.plant.faults.silent_joints_from = Some(now + 1);
-    run.h.plant.faults.silent_joints_until = Some(now + 16);
+    let now = gap_from_the_close_command(&mut run, g, &mut cmds, &mut recs);
     let r = until_request(&mut run, &mut cmds, &mut recs);
     let sent = cmds.last().unwrap().cycle;
     assert!(
@@ -842,4 +871,35 @@ fn a_move_arm_step_completed_is_no_progress_for_the_replan_budget() {
         .filter(|t| t.reason == Reason::StepDone)
         .count() as u32;
     assert_eq!(done, cfg.max_replans, "{t:#?}");
+}
+
+/// A stop while the gripper closes, with fingers that never get there: the request waits for
+/// them, sends nothing, and the executor faults `GripperStuck` from `Replanning` once
+/// `gripper.timeout_s` has passed since the stop ended, the arms at rest.
+#[test]
+fn a_gripper_still_moving_after_a_stop_faults_at_the_gripper_timeout_without_a_request() {
+    let (cfg, mut run, g) = fold_with_a_stuck_gripper();
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    gap_from_the_close_command(&mut run, g, &mut cmds, &mut recs);
+    let mut requests = 0;
+    let done = run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        requests += u32::from(h.out.request_ready);
+        is_state(h, State::Fault) || is_state(h, State::Done)
+    });
+    let t = transitions(&recs);
+    assert!(done, "{t:#?}");
+    assert_eq!(requests, 0, "a request went out while the fingers moved");
+    assert_eq!(divergence(&recs).reason, Reason::StaleJointState);
+    let fault = *t.last().unwrap();
+    assert_eq!(
+        (fault.from, fault.to),
+        (State::Replanning, State::Fault),
+        "{t:#?}"
+    );
+    let replanning = t
+        .iter()
+        .find(|t| t.reason == Reason::StopComplete)
+        .expect("the stop completed")
+        .cycle;
+    assert_gripper_stuck(&fault, replanning, &cfg, &cmds);
 }

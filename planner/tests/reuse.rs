@@ -482,6 +482,10 @@ fn a_held_chair_starts_from_the_angle_its_grasps_imply_not_from_the_estimate() {
         );
         assert_eq!(a.status, "ok", "step {k}: {a:?}");
         assert_eq!(a.chair_angle_from, "grasps", "{a:?}");
+        assert_eq!(
+            a.estimate_rad, start.object[0],
+            "the request's estimate, reported"
+        );
         let offset = a.estimate_offset_rad.unwrap();
         assert!((offset - 0.05 * dir).abs() < 1e-5, "{offset}");
         let plan = plan.unwrap();
