@@ -72,10 +72,11 @@ pub struct NodeSettings {
     /// those grasps imply through the arms' joints ([`ChairDomain::held_angle`]), searched
     /// within this much of the estimate (rad), clipped to the chair joint's range. A quarter
     /// turn covers the project's chair's whole range (1.5 rad) from any estimate in it: the
-    /// estimate can be far off when a stop ends, the estimator accepting no frame of the
-    /// folding chair from about 45 to 80 degrees (a local run's request carried the last
-    /// accepted frame's angle, flagged stale, 0.4 rad behind the chair). The held grasps must
-    /// then also fit (2 mm), or the request is refused.
+    /// estimate can be far off when a stop ends: it is stale wherever the camera sees no tag
+    /// on a link the chair joint moves (before the scene's front-tube tags, from about 45 to
+    /// 80 degrees of the fold, where a local run's request carried the last accepted frame's
+    /// angle, 0.4 rad behind the chair). The held grasps must then also fit (2 mm), or the
+    /// request is refused.
     pub held_angle_window_rad: f64,
 }
 

@@ -284,10 +284,8 @@ fn slip_replans_then_succeeds() {
 /// robot driver, three times the executor's joint-state timeout): each stall that comes while
 /// the arms move stops them (`stale_joint_state`), the executor replans from where they stopped
 /// (near the first grasp's approach, in the first chair step with the chair held, in the
-/// regrasp), and the fold still reaches the goal. The planner answers every request. No stall
-/// is put in the last chair step: from about 45 to 80 degrees the estimator accepts no frame
-/// of the folding chair, the estimate goes stale, and a chair step does not start on a stale
-/// estimate (docs/EXECUTOR.md), so a stop there cannot be resumed.
+/// regrasp), and the fold still reaches the goal. The planner answers every request. (A stop
+/// in the last chair step is the next test's.)
 #[test]
 fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {
     let _g = serial();
@@ -307,25 +305,155 @@ fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {
     assert_success(&out, &v);
     let sim = report_of(&v, "sim");
     assert_eq!(sim["events"]["stalled"], 3, "{sim}");
-    let why = reasons(&v);
+    assert_stall_stops(&v, 2);
+}
+
+/// Asserts that a run with simulator stalls made at least `stops` replans, each for the stale
+/// joint state of a simulator that really went silent, and that the planner answered every
+/// request.
+fn assert_stall_stops(v: &Value, stops: usize) {
+    let why = reasons(v);
     assert!(
-        why.len() >= 2,
-        "the stalls stopped the arms at most once: {}",
-        show(&v)
+        why.len() >= stops,
+        "the stalls stopped the arms {} times, not at least {stops}: {}",
+        why.len(),
+        show(v)
     );
     assert!(
         why.iter().all(|r| r == "stale_joint_state"),
         "replans {why:?}: {}",
-        show(&v)
+        show(v)
     );
-    assert_sim_went_silent(&v);
-    let planner = report_of(&v, "planner");
-    for a in planner["requests"]
+    assert_sim_went_silent(v);
+    for a in report_of(v, "planner")["requests"]
         .as_array()
         .expect("the planner's answers")
     {
         assert_eq!(a["status"], "ok", "{a}");
     }
+}
+
+/// The chair angles (rad) of the last chair step's middle, where the seat's top-face tags have
+/// turned beyond the camera's view angle and its underside tag is not yet in view: only the
+/// tags on the seat's front tube (14, 15) show the angle there (`assets/scene.toml`).
+const SEAT_FACE_BAND: (f64, f64) = (0.95, 1.1);
+
+/// The simulator process of `instance` (its command line names the instance), if running.
+fn sim_pid(instance: &str) -> Option<i32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
+        let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+        let mut args = cmdline.split(|b| *b == 0).map(String::from_utf8_lossy);
+        let exe = args.next()?;
+        let ours = exe.rsplit('/').next() == Some("sim") && args.any(|a| a == instance);
+        ours.then_some(pid)
+    })
+}
+
+/// Watches the chair estimates of `instance` and, at the first fresh one inside
+/// [`SEAT_FACE_BAND`], stops the simulator process for `stall` (SIGSTOP, then SIGCONT), as a
+/// descheduled robot driver; also collects the plan requests. Returns the estimate's angle at
+/// the stall (`None`: no fresh estimate came inside the band) and the requests.
+fn stall_sim_in_band(
+    instance: &str,
+    stall: Duration,
+    until: Instant,
+    done: &dyn Fn() -> bool,
+) -> (Option<f64>, Vec<PlanRequest>) {
+    let node = node();
+    let names = ServiceNames::new(instance).expect("names");
+    let mut estimates = MessageSubscriber::new(
+        &open_service::<_, ChairEstimate>(&node, &names).expect("chair_estimate service"),
+    )
+    .expect("subscriber");
+    let mut requests = MessageSubscriber::new(
+        &open_service::<_, PlanRequest>(&node, &names).expect("plan_request service"),
+    )
+    .expect("subscriber");
+    let mut stalled = None;
+    let mut seen = Vec::new();
+    while Instant::now() < until && !done() {
+        while let Ok(Some(e)) = estimates.receive() {
+            let e = *e.payload();
+            let inside = (SEAT_FACE_BAND.0..=SEAT_FACE_BAND.1).contains(&e.angle);
+            if stalled.is_none() && inside && e.stale == 0 {
+                if let Some(pid) = sim_pid(instance) {
+                    // SAFETY: signals to a process of this test's own run
+                    unsafe { libc::kill(pid, libc::SIGSTOP) };
+                    std::thread::sleep(stall);
+                    unsafe { libc::kill(pid, libc::SIGCONT) };
+                    stalled = Some(e.angle);
+                }
+            }
+        }
+        while let Ok(Some(r)) = requests.receive() {
+            seen.push(*r.payload());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    (stalled, seen)
+}
+
+/// A stop in the middle of the last chair step, with both hands on the chair, is resumed: the
+/// simulator is stopped for 30 ms once the chair estimate is inside [`SEAT_FACE_BAND`], the
+/// executor stops the arms for the stale joint state, and its request carries a fresh estimate
+/// from there, both grasps held. The plan from it reaches the goal. Before the scene's
+/// front-tube tags the estimator measured no angle there (the estimate went stale at about 45
+/// degrees): the stall was never injected, and with a timed one the executor found every
+/// resumed chair step on a stale estimate and gave up (`AttemptsExhausted`).
+#[test]
+fn a_stop_in_the_last_chair_step_is_resumed_from_a_fresh_estimate() {
+    let _g = serial();
+    let inst = instance("band");
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let ((stalled, requests), (out, v)) = std::thread::scope(|s| {
+        let watcher = s.spawn(|| {
+            stall_sim_in_band(
+                &inst,
+                Duration::from_millis(30),
+                Instant::now() + Duration::from_secs(200),
+                &|| done.load(std::sync::atomic::Ordering::SeqCst),
+            )
+        });
+        // Give the watcher its subscriptions before the run starts.
+        std::thread::sleep(Duration::from_millis(200));
+        let r = msp_run(&inst, &["--scenario", "fold"]);
+        done.store(true, std::sync::atomic::Ordering::SeqCst);
+        (watcher.join().expect("watcher"), r)
+    });
+    let at = stalled.unwrap_or_else(|| {
+        panic!(
+            "no fresh chair estimate came inside {SEAT_FACE_BAND:?} rad: {}",
+            show(&v)
+        )
+    });
+    assert_success(&out, &v);
+    eprintln!("the simulator stalled at a chair estimate of {at:.3} rad");
+    assert_stall_stops(&v, 1);
+    let held = |r: &PlanRequest| r.stance[..2].iter().all(|g| *g != ipc_types::NO_GRASP);
+    let resumed = requests
+        .iter()
+        .find(|r| held(r) && r.chair.angle > SEAT_FACE_BAND.0 - 0.05)
+        .unwrap_or_else(|| {
+            panic!(
+                "no request with both grasps held past {:.2} rad (chair angles {:?})",
+                SEAT_FACE_BAND.0,
+                requests.iter().map(|r| r.chair.angle).collect::<Vec<_>>()
+            )
+        });
+    assert_eq!(resumed.chair.stale, 0, "the request's estimate is fresh");
+    assert!(
+        resumed.chair.angle < SEAT_FACE_BAND.1 + 0.2,
+        "the request's chair angle {:.3} rad is past the band",
+        resumed.chair.angle
+    );
+    let est = report_of(&v, "estimator");
+    let (frames, failed) = (est["frames"].as_u64(), est["frames_failed"].as_u64());
+    let (frames, failed) = (frames.expect("frames"), failed.expect("frames_failed"));
+    assert!(
+        failed * 20 <= frames,
+        "{failed} of {frames} frames gave no angle: {est}"
+    );
 }
 
 /// Watches a run's plan requests (the planner's input) from the test's own subscriber.

@@ -6,8 +6,9 @@
 //! starts a request whose grippers hold such a link from this angle rather than from the
 //! estimate (`crate::node`). A stop in a chair step leaves the hands on the closed chain at
 //! the angle the executor commanded, while the estimate lags the moving chair, or holds the
-//! angle of the last frame the estimator accepted (from about 45 to 80 degrees of the fold it
-//! accepts none). From such an estimate the held grasps are centimetres from the hands, and a
+//! angle of the last frame the estimator accepted where the camera sees no tag on a moving
+//! link (before the scene's front-tube tags, from about 45 to 80 degrees of the fold). From
+//! such an estimate the held grasps are centimetres from the hands, and a
 //! closed chain planned from there does not hold the chair (the independent validator refuses
 //! it).
 

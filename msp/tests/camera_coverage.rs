@@ -1,0 +1,126 @@
+//! The scene's tags let the estimator measure the chair angle over the chair's whole range,
+//! through the simulated camera: the simulator's visibility rules (in front of the camera,
+//! facing it within the view angle, inside the image) and the estimator's own geometry meet
+//! here. A band of angles where no tag on a link the chair joint moves is seen would leave the
+//! estimate stale there: a chair step stopped in it could not be resumed, since no chair step
+//! starts on a stale estimate.
+
+use std::path::PathBuf;
+
+use estimator::frame::MAX_DETECTIONS;
+use estimator::ipc::detections_from_wire;
+use estimator::Detection;
+use model::scene::Scene;
+use nalgebra::Isometry3;
+use sim::{CameraConfig, Sim, SimConfig, SimSetup};
+
+fn scene() -> Scene {
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    Scene::from_file(assets.join("scene.toml")).expect("the project's scene loads")
+}
+
+/// Every camera frame over 0.2 s at `angle`: the angle each gives (or why none) and the ids
+/// seen.
+fn frames_at(
+    scene: &Scene,
+    camera: CameraConfig,
+    seed: u64,
+    angle: f64,
+) -> Vec<(Result<f64, String>, Vec<u32>)> {
+    let (est, camera_pose) = estimator::node::from_scene(scene).expect("estimator for the scene");
+    let setup = SimSetup::from_scene(scene).expect("simulator for the scene");
+    let config = SimConfig {
+        camera,
+        seed,
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::new(setup, config, &[], angle).expect("a chair angle in range");
+    let mut out = Vec::new();
+    let mut dets = [Detection::from_pose(0, &Isometry3::identity()); MAX_DETECTIONS];
+    for _ in 0..200 {
+        sim.step(0.001);
+        if let Some(frame) = sim.camera_frame() {
+            let n = detections_from_wire(&frame, &mut dets);
+            let ids = dets[..n].iter().map(|d| d.tag_id).collect();
+            let angle = est
+                .estimate(&camera_pose, &dets[..n])
+                .map(|m| m.angle)
+                .map_err(|e| e.to_string());
+            out.push((angle, ids));
+        }
+    }
+    out
+}
+
+fn range(scene: &Scene) -> Vec<f64> {
+    let lim = SimSetup::from_scene(scene)
+        .expect("simulator")
+        .chair_limits();
+    let n = ((lim.upper - lim.lower).to_degrees().ceil()) as usize;
+    (0..=n)
+        .map(|i| lim.lower + (lim.upper - lim.lower) * i as f64 / n as f64)
+        .collect()
+}
+
+#[test]
+fn every_chair_angle_is_measured_from_a_noise_free_frame() {
+    let scene = scene();
+    let exact = CameraConfig {
+        rot_sigma: 0.0,
+        trans_sigma: 0.0,
+        dropout: 0.0,
+        ..CameraConfig::default()
+    };
+    let mut blind = Vec::new();
+    for angle in range(&scene) {
+        for (measured, ids) in frames_at(&scene, exact, 1, angle) {
+            match measured {
+                Ok(a) => assert!(
+                    (a - angle).abs() < 1e-6,
+                    "at {:.1} deg the estimate is {:.4} deg (tags {ids:?})",
+                    angle.to_degrees(),
+                    a.to_degrees()
+                ),
+                Err(e) => {
+                    let line = format!("{:.1} deg, tags {ids:?}: {e}", angle.to_degrees());
+                    if blind.last() != Some(&line) {
+                        blind.push(line);
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        blind.is_empty(),
+        "frames with no angle:\n{}",
+        blind.join("\n")
+    );
+}
+
+#[test]
+fn every_chair_angle_is_measured_through_the_cameras_noise_and_dropouts() {
+    let scene = scene();
+    let mut frames = 0;
+    let mut failed = 0;
+    for (i, angle) in range(&scene).into_iter().enumerate() {
+        let mut best = f64::INFINITY;
+        for (measured, _) in frames_at(&scene, CameraConfig::default(), 100 + i as u64, angle) {
+            frames += 1;
+            match measured {
+                Ok(a) => best = best.min((a - angle).abs()),
+                Err(_) => failed += 1,
+            }
+        }
+        assert!(
+            best < 1f64.to_radians(),
+            "at {:.1} deg no frame of 0.2 s measured the angle within 1 deg (best {:.2} deg)",
+            angle.to_degrees(),
+            best.to_degrees()
+        );
+    }
+    // a frame fails only when dropouts take every moving-link tag it would show
+    assert!(
+        failed * 20 <= frames,
+        "{failed} of {frames} noisy frames gave no angle"
+    );
+}
