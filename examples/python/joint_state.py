@@ -20,7 +20,7 @@ import time
 
 import iceoryx2 as iox2
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MAX_JOINTS = 32
 
 

@@ -175,7 +175,8 @@ enum Phase {
     /// Following the chair path, started at step time `t0`.
     Chair { t0: f64 },
     /// A grasp closed on nothing: the gripper was told to open again at step time `t0`; once
-    /// it has settled, the arm backs off along the grasp step's own path, reversed.
+    /// it has settled, the arm backs off along the grasp's approach (or, where the plan does
+    /// not state it, the grasp step's whole path), reversed.
     Reopen { t0: f64 },
 }
 
@@ -211,8 +212,8 @@ pub struct Executor {
     joint_ids: [usize; MAX_PLANNED_JOINTS],
     bounds: Bounds,
     free: FreePath,
-    /// The grasp step's rows in reverse order (preallocated to the plan's capacity): the
-    /// back-off after a grasp that closed on nothing.
+    /// The grasp's approach rows (or the grasp step's rows) in reverse order (preallocated to
+    /// the plan's capacity): the back-off after a grasp that closed on nothing.
     back_off: Vec<[f64; PLAN_ROW_LEN]>,
     chair: ChairPath,
     closure: Option<ClosureModel>,
@@ -854,8 +855,9 @@ impl Executor {
         if close {
             if result == GripperResult::Empty {
                 // open again and back off along the approach before asking for a new plan:
-                // the planner certified that path with this gripper open, while the closed
-                // fingers now sit inside the grasp's tube, a start state it rightly refuses
+                // the planner certified that path with this gripper open, and its start (the
+                // pre-grasp pose) is a state of this plan, which the planner joins without a
+                // search
                 if g < MAX_GRIPPERS {
                     self.set_gripper(g, false);
                 }
@@ -944,13 +946,17 @@ impl Executor {
         }
     }
 
-    /// Starts the back-off of a grasp that closed on nothing: the grasp step's rows reversed,
-    /// from the grasp pose back to where the step began (a state the plan already reached).
+    /// Starts the back-off of a grasp that closed on nothing: the rows of the grasp's approach
+    /// reversed, from the grasp pose back to the pre-grasp pose, where the planner can join
+    /// the plan it made again without a search. Where the plan does not state the approach
+    /// (`PlanStep::approach_points` 0), the step's whole path reversed, back to where the step
+    /// began. Either way a certified path, and its end a state of the plan.
     fn begin_back_off(&mut self, tau: f64) {
         let (first, count) = self.step_rows(self.step);
+        let from = first + self.plan.steps()[self.step].approach_start().unwrap_or(0);
         self.back_off.clear();
         self.back_off
-            .extend(self.plan.points[first..first + count].iter().rev());
+            .extend(self.plan.points[from..first + count].iter().rev());
         let start = self.current_planned();
         match self.free.prepare(
             &start,

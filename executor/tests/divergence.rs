@@ -190,17 +190,25 @@ fn a_grasp_that_closes_on_nothing_is_detected_after_the_settle_time_reopened_bac
         cmds.last().unwrap().grip[g] == cfg.gripper.open,
         "the gripper is still commanded closed"
     );
-    // ... and the arm backed off along the grasp step's path to where that step began (the
-    // fingers closed through the grasp's tube: the planner would refuse that start state)
-    let first = &fold_plan().steps[0].path[0];
-    let q = cmds.last().unwrap().q.clone();
+    // ... and the arm backed off along the grasp's approach to the pre-grasp pose, the row
+    // where the plan says the approach begins (a state of the plan: the planner joins it
+    // again without a search), not along the whole step
     let wire = wire_plan(fold_plan());
+    let approach = wire.steps()[0]
+        .approach_start()
+        .expect("the planner states the grasp's approach");
+    assert!(
+        approach > 0,
+        "the grasp step has a transfer before its approach"
+    );
+    let pre_grasp = &fold_plan().steps[0].path[approach];
+    let q = cmds.last().unwrap().q.clone();
     for (k, &id) in wire.joint_ids().iter().enumerate() {
         assert!(
-            (q[id as usize] - first[k]).abs() < cfg.path_tolerance,
-            "joint {id} at {} rad, the step began at {} rad",
+            (q[id as usize] - pre_grasp[k]).abs() < cfg.path_tolerance,
+            "joint {id} at {} rad, the approach begins at {} rad",
             q[id as usize],
-            first[k]
+            pre_grasp[k]
         );
     }
     // every back-off command stayed inside the limits and inside the step's tube

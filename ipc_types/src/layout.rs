@@ -221,7 +221,7 @@ pub fn layouts() -> Vec<TypeLayout> {
         type_layout!(PlanStep {
             kind,
             arm,
-            reserved,
+            approach_points,
             grasp,
             first_point,
             point_count,

@@ -15,12 +15,12 @@ use crate::names::Topic;
 /// It is checked twice: iceoryx2 refuses to open a service whose type name differs (the type
 /// names end in `.v{SCHEMA_VERSION}`), and [`Message::validate`] rejects a message whose
 /// `header.schema_version` differs.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// The first field of every message.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.Header.v1")]
+#[type_name("msp.Header.v2")]
 pub struct Header {
     /// Must equal [`SCHEMA_VERSION`].
     pub schema_version: u32,

@@ -25,7 +25,7 @@ pub const NO_ARM: u8 = u8::MAX;
 /// `executor` (at start and after each divergence); received by `planner`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.PlanRequest.v1")]
+#[type_name("msp.PlanRequest.v2")]
 pub struct PlanRequest {
     /// Schema version, sequence, time of the request.
     pub header: Header,
@@ -147,14 +147,18 @@ code_enum! {
 /// One step of a [`Plan`]: what it does and which rows of [`Plan::points`] are its path.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.PlanStep.v1")]
+#[type_name("msp.PlanStep.v2")]
 pub struct PlanStep {
     /// [`StepKind`] code.
     pub kind: u8,
     /// Gripper index for grasp / release / move-arm steps, [`NO_ARM`] for a chair move.
     pub arm: u8,
-    /// Zero; explicit padding.
-    pub reserved: [u8; 2],
+    /// In a grasp step, how many of its last rows are its approach: the straight joint-space
+    /// run into the grasp pose, from the row where it begins (the pre-grasp pose) to the last.
+    /// The planner certified that run with the gripper open, so an arm whose grasp closed on
+    /// nothing can back off along it reversed. 0 when not stated (and in every other step),
+    /// which is what a sender that predates the field writes in these bytes.
+    pub approach_points: u16,
     /// Grasp id taken or released (index into the chair grasp set), else [`NO_GRASP`].
     pub grasp: u32,
     /// Index of the step's first row in [`Plan::points`].
@@ -183,6 +187,14 @@ impl PlanStep {
     pub fn grasp(&self) -> Option<u32> {
         (self.grasp != NO_GRASP).then_some(self.grasp)
     }
+
+    /// Where a grasp step's stated approach begins: its row index counted from the step's
+    /// first row (see [`PlanStep::approach_points`]); `None` if no approach is stated or the
+    /// count does not fit the step.
+    pub fn approach_start(&self) -> Option<usize> {
+        let points = u32::from(self.approach_points);
+        (points >= 2 && points <= self.point_count).then(|| (self.point_count - points) as usize)
+    }
 }
 
 /// A multi-step plan. Published by `planner` in answer to a [`PlanRequest`]; received by
@@ -195,7 +207,7 @@ impl PlanStep {
 /// `steps[s].first_point .. steps[s].first_point + steps[s].point_count`.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.Plan.v1")]
+#[type_name("msp.Plan.v2")]
 pub struct Plan {
     /// Schema version, sequence, time the plan was made.
     pub header: Header,
@@ -321,7 +333,7 @@ impl Plan {
         let step = PlanStep {
             kind: kind.code(),
             arm: arm.unwrap_or(NO_ARM),
-            reserved: [0; 2],
+            approach_points: 0,
             grasp: grasp.unwrap_or(NO_GRASP),
             first_point: first as u32,
             point_count: (next - first) as u32,
@@ -357,6 +369,24 @@ impl Plan {
         } else {
             None
         }
+    }
+
+    /// States that the last `points` rows of grasp step `s` are its approach (see
+    /// [`PlanStep::approach_points`]). An error, leaving the plan unchanged, if step `s` is not
+    /// a used grasp step or `points` is not between 2 and its row count.
+    pub fn set_approach(&mut self, s: usize, points: u16) -> Result<(), MessageError> {
+        if s >= (self.step_count as usize).min(MAX_PLAN_STEPS) {
+            return Err(MessageError::IndexOutOfRange {
+                field: Field::new("Plan", "steps[]"),
+                index: s as u64,
+                limit: u64::from(self.step_count),
+            });
+        }
+        let saved = self.steps[s].approach_points;
+        self.steps[s].approach_points = points;
+        self.check_step("Plan", s).inspect_err(|_| {
+            self.steps[s].approach_points = saved;
+        })
     }
 
     /// The rows of step `s`'s path; `None` if `s` is not a used step or its range is invalid.
@@ -414,6 +444,24 @@ impl Plan {
                 value: 0,
                 reason: "a step's path has at least one point",
             });
+        }
+        if step.approach_points > 0 {
+            let field = Field::new(ctx, "steps[].approach_points").at(s);
+            let value = u64::from(step.approach_points);
+            if kind != StepKind::Grasp {
+                return Err(MessageError::Inconsistent {
+                    field,
+                    value,
+                    reason: "only a grasp step has an approach",
+                });
+            }
+            if step.approach_points < 2 || u32::from(step.approach_points) > step.point_count {
+                return Err(MessageError::Inconsistent {
+                    field,
+                    value,
+                    reason: "an approach is at least 2 of the step's rows, and at most all of them",
+                });
+            }
         }
         let end = u64::from(step.first_point) + u64::from(step.point_count);
         if end > u64::from(self.point_count) {

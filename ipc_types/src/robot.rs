@@ -50,7 +50,7 @@ fn same_len(
 /// measurement time.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.JointState.v1")]
+#[type_name("msp.JointState.v2")]
 pub struct JointState {
     /// Schema version, sequence, measurement time.
     pub header: Header,
@@ -107,7 +107,7 @@ impl JointState {
 /// received by `sim` (or the drivers). `header.stamp` is the time the setpoint is for.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.JointCommand.v1")]
+#[type_name("msp.JointCommand.v2")]
 pub struct JointCommand {
     /// Schema version, sequence, setpoint time.
     pub header: Header,
@@ -167,7 +167,7 @@ impl JointCommand {
 /// Setpoint for one gripper.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.GripperSetpoint.v1")]
+#[type_name("msp.GripperSetpoint.v2")]
 pub struct GripperSetpoint {
     /// Target opening between the fingers (m, >= 0).
     pub opening: f64,
@@ -179,7 +179,7 @@ pub struct GripperSetpoint {
 /// `executor`; received by `sim` (or the drivers).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.GripperCommand.v1")]
+#[type_name("msp.GripperCommand.v2")]
 pub struct GripperCommand {
     /// Schema version, sequence, setpoint time.
     pub header: Header,
@@ -232,7 +232,7 @@ impl GripperCommand {
 /// Measured state of one gripper.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.GripperReading.v1")]
+#[type_name("msp.GripperReading.v2")]
 pub struct GripperReading {
     /// Opening between the fingers (m, >= 0).
     pub opening: f64,
@@ -255,7 +255,7 @@ impl GripperReading {
 /// received by `executor`, which also copies it into each [`crate::PlanRequest`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.GripperState.v1")]
+#[type_name("msp.GripperState.v2")]
 pub struct GripperState {
     /// Schema version, sequence, measurement time.
     pub header: Header,

@@ -13,7 +13,7 @@ use crate::names::Topic;
 /// One detected tag: its pose in the camera (optical) frame.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.TagDetection.v1")]
+#[type_name("msp.TagDetection.v2")]
 pub struct TagDetection {
     /// Tag id (the scene file's tag ids).
     pub tag_id: u32,
@@ -83,7 +83,7 @@ impl TagDetection {
 /// rate; received by `estimator`. `header.stamp` is the image's capture time.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.TagDetections.v1")]
+#[type_name("msp.TagDetections.v2")]
 pub struct TagDetections {
     /// Schema version, sequence, capture time.
     pub header: Header,
@@ -155,7 +155,7 @@ impl TagDetections {
 /// `header.stamp` is the time the estimate refers to.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.ChairEstimate.v1")]
+#[type_name("msp.ChairEstimate.v2")]
 pub struct ChairEstimate {
     /// Schema version, sequence, estimate time.
     pub header: Header,

@@ -53,7 +53,7 @@ code_enum! {
 /// Control-loop timing statistics (seconds), since the executor started.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.CycleStats.v1")]
+#[type_name("msp.CycleStats.v2")]
 pub struct CycleStats {
     /// Nominal cycle period (> 0 once running).
     pub period: f64,
@@ -73,7 +73,7 @@ pub struct CycleStats {
 /// state change; received by the launcher / UI.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Zeroable, Pod, ZeroCopySend)]
-#[type_name("msp.ExecutorStatus.v1")]
+#[type_name("msp.ExecutorStatus.v2")]
 pub struct ExecutorStatus {
     /// Schema version, sequence, time of the report.
     pub header: Header,

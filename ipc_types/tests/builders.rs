@@ -181,3 +181,36 @@ fn reset_returns_to_empty() {
     p.reset();
     assert!(*p == *Plan::new_boxed());
 }
+
+#[test]
+fn a_grasp_step_states_its_approach_and_only_a_grasp_step_may() {
+    // the sample plan: grasp (10 rows), chair move, release, arm move
+    let mut p = plan();
+    assert_eq!(
+        p.steps()[0].approach_start(),
+        None,
+        "not stated by push_step"
+    );
+    p.set_approach(0, 4).unwrap();
+    assert_eq!(p.steps()[0].approach_points, 4);
+    assert_eq!(p.steps()[0].approach_start(), Some(6));
+    p.validate().unwrap();
+    // the whole step is an approach (no transfer before it)
+    p.set_approach(0, 10).unwrap();
+    assert_eq!(p.steps()[0].approach_start(), Some(0));
+    // refused, the step left as it was: fewer than 2 rows, more than the step's, other kinds
+    for (s, points) in [(0, 1), (0, 11), (1, 3), (2, 1), (3, 2), (4, 2)] {
+        assert!(p.set_approach(s, points).is_err(), "step {s}, {points}");
+    }
+    assert_eq!(p.steps()[0].approach_points, 10);
+    assert_eq!(p.steps()[3].approach_points, 0);
+    // a received plan with an approach on a chair move is refused, naming the field
+    let mut bad = p.boxed_copy();
+    bad.steps[1].approach_points = 3;
+    let e = bad.validate().unwrap_err();
+    assert!(e.to_string().contains("steps[1].approach_points"), "{e}");
+    let mut long = p.boxed_copy();
+    long.steps[0].approach_points = 11;
+    assert!(long.validate().is_err());
+    assert_eq!(long.steps()[0].approach_start(), None);
+}

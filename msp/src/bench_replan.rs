@@ -9,8 +9,8 @@
 //!   and the chair angle where that step begins);
 //! * `slip`: one per grasp step, from where a grasp that closed on nothing leaves the arm when
 //!   the executor asks for the replan: it reopens the gripper and backs the arm off along the
-//!   step's own path to where the step began (`docs/EXECUTOR.md`, `GraspEmpty`), so the
-//!   request is the step's start with the gripper holding nothing, every joint off by a
+//!   grasp's approach to the pre-grasp pose (`docs/EXECUTOR.md`, `GraspEmpty`), so the
+//!   request is the approach's first row with the gripper holding nothing, every joint off by a
 //!   deterministic tracking error of up to 2 mrad and the chair angle by an estimate error of
 //!   up to 0.3 deg;
 //! * `perturbed`: the start of every step with the same errors (where other divergences stop
@@ -177,7 +177,9 @@ fn requests(
     for (k, step) in plan.steps().iter().enumerate() {
         let mut rows = plan.step_rows(k).context("a step without rows")?;
         let row = match set {
-            Set::Exact | Set::Perturbed | Set::Slip => rows.next(),
+            Set::Exact | Set::Perturbed => rows.next(),
+            // where the executor's back-off after an empty grasp ends
+            Set::Slip => rows.nth(step.approach_start().unwrap_or(0)),
             Set::AtGrasp => rows.last(),
         }
         .context("a step without rows")?;

@@ -88,6 +88,30 @@ impl PlanStep {
     pub fn path_len(&self) -> usize {
         self.path.len()
     }
+
+    /// In a grasp step, the row where its approach begins (the pre-grasp pose): the approach
+    /// is the step's last straight segment, densified at equal intervals, so it starts where
+    /// the rows stop moving by the last row's interval (the other arms and the object do not
+    /// move in a grasp step: their intervals are zero throughout). Were the transfer before it
+    /// on the same line, the row found would lie on the transfer, which was certified with the
+    /// gripper open too. `None` for other steps and for paths of fewer than two rows.
+    pub fn approach_row(&self) -> Option<usize> {
+        let rows = &self.path;
+        let n = rows.len();
+        let width = rows.first()?.len();
+        if self.kind != StepKind::Grasp || n < 2 || rows.iter().any(|r| r.len() != width) {
+            return None;
+        }
+        let diff = |i: usize, k: usize| rows[i + 1][k] - rows[i][k];
+        let scale = (0..width).fold(0.0f64, |m, k| m.max(diff(n - 2, k).abs()));
+        let mut j = n - 2;
+        while j > 0
+            && (0..width).all(|k| (diff(j - 1, k) - diff(n - 2, k)).abs() <= 1e-9 + 1e-6 * scale)
+        {
+            j -= 1;
+        }
+        Some(j)
+    }
 }
 
 /// A multi-step plan.

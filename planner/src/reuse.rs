@@ -221,45 +221,11 @@ impl PlanMemory {
 fn join_rows(step: &PlanStep) -> std::ops::Range<usize> {
     let n = step.path.len();
     let end = match step.kind {
-        StepKind::Grasp => approach_row(step).map_or(1, |j| j + 1),
+        StepKind::Grasp => step.approach_row().map_or(1, |j| j + 1),
         StepKind::MoveObject => n.saturating_sub(1).max(1),
         StepKind::Release | StepKind::MoveArm => 1,
     };
     0..end.min(n)
-}
-
-/// In a grasp step, the row where its approach begins: the approach is the step's last
-/// straight segment, densified at equal intervals, so it starts where the rows stop moving by
-/// the last row's interval. (Were the transfer before it on the same line, the row found
-/// would lie on the transfer: a join there is certified all the same.)
-fn approach_row(step: &PlanStep) -> Option<usize> {
-    let (StepKind::Grasp, Some(a)) = (step.kind, step.gripper) else {
-        return None;
-    };
-    let rows = &step.path;
-    let n = rows.len();
-    if n < 2 || rows.iter().any(|r| r.len() != ROBOT_DOF + 1) {
-        return None;
-    }
-    let diff = |i: usize| -> Vec<f64> {
-        arm(&rows[i + 1], a)
-            .iter()
-            .zip(arm(&rows[i], a))
-            .map(|(x, y)| x - y)
-            .collect()
-    };
-    let last = diff(n - 2);
-    let scale = last.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let mut j = n - 2;
-    while j > 0
-        && diff(j - 1)
-            .iter()
-            .zip(&last)
-            .all(|(x, y)| (x - y).abs() <= 1e-9 + 1e-6 * scale)
-    {
-        j -= 1;
-    }
-    Some(j)
 }
 
 /// Rows of arm `a` moving in a straight line from `from` (a whole row, excluded) to `to`'s
@@ -361,7 +327,7 @@ fn connect(
                     // nothing, a stop while approaching), allowed to touch the grasp's link as
                     // the search's own retreat is
                     let g = step.grasp_id.filter(|&g| {
-                        approach_row(step) == Some(j)
+                        step.approach_row() == Some(j)
                             && domain.approach_at(a, arm(&cur, a), theta) == Some(g)
                     })?;
                     certified_move(domain, stance, &cur, a, target, Some((a, g)), counters)

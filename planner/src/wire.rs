@@ -160,7 +160,7 @@ pub fn write_wire(
                 what: "the step has no object state",
             });
         };
-        out.push_step(
+        let index = out.push_step(
             kind,
             if kind.uses_one_arm() { arm } else { None },
             grasp,
@@ -168,6 +168,13 @@ pub fn write_wire(
             to,
             step.path.iter(),
         )?;
+        // a grasp's approach, so that an arm whose grasp closed on nothing backs off along it
+        let approach = step
+            .approach_row()
+            .and_then(|j| u16::try_from(step.path.len() - j).ok());
+        if let Some(points) = approach.filter(|p| *p >= 2) {
+            out.set_approach(index, points)?;
+        }
     }
     Ok(())
 }

@@ -166,16 +166,20 @@ fn a_slipped_grasp_joins_the_kept_grasp_step_and_the_answer_is_valid() {
     let fold = fold(&mut p, &s);
     let st = stances(&fold);
     let tol = NodeSettings::default().reuse_angle_tolerance_rad;
+    let wire = planner::wire::to_wire(&fold, &s.robot, 1).unwrap();
     let mut slips = 0;
     for (k, step) in fold.steps.iter().enumerate() {
         if step.kind != StepKind::Grasp {
             continue;
         }
         // where the executor asks after a grasp closed on nothing: backed off along the
-        // step's path to its start, the grasping arm off by a tracking error, the chair
-        // estimate off by less than the tolerance
+        // grasp's approach (which the wire plan states) to the pre-grasp pose, the grasping
+        // arm off by a tracking error, the chair estimate off by less than the tolerance
+        let j = step.approach_row().expect("a grasp step has an approach");
+        assert!(j > 0, "step {k}: a transfer before the approach");
+        assert_eq!(wire.steps()[k].approach_start(), Some(j), "step {k}");
         let a_ = step.gripper.unwrap();
-        let mut start = state_at(step, 0, st[k]);
+        let mut start = state_at(step, j, st[k]);
         for (i, q) in start.robot[a_ * ARM_DOF..(a_ + 1) * ARM_DOF]
             .iter_mut()
             .enumerate()
@@ -194,12 +198,20 @@ fn a_slipped_grasp_joins_the_kept_grasp_step_and_the_answer_is_valid() {
         assert_eq!(a.status, "ok", "{a:?}");
         assert!(a.reused.plan_reused, "step {k}: {:?}", a.reused);
         assert_eq!(a.reused.joined_step, Some(k as u32));
+        assert_eq!(a.reused.joined_row, Some(j as u32), "step {k}");
         // the grasping arm's connection is inside the grasp step: no step added
         assert_eq!(a.reused.connection_steps, 0);
         let plan = plan.unwrap();
         assert_eq!(plan.steps.len(), fold.steps.len() - k);
         assert_eq!(plan.steps[0].kind, StepKind::Grasp);
         assert_eq!(plan.steps[0].path[0][..ROBOT_DOF], start.robot[..]);
+        // the approach again, not the transfer
+        let again = &plan.steps[0].path;
+        assert!(
+            again.len() < step.path.len(),
+            "step {k}: the transfer is not repeated"
+        );
+        assert_eq!(again[again.len() - (step.path.len() - j)..], step.path[j..]);
         assert_eq!(plan.steps[1..], fold.steps[k + 1..]);
         // the plan states the kept angle
         assert_eq!(plan.start_object[0], step.path[0][ROBOT_DOF]);
