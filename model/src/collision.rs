@@ -20,7 +20,7 @@ use std::collections::HashMap;
 use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Rot3, Vector};
-use parry3d::query::{DefaultQueryDispatcher, QueryDispatcher};
+use parry3d::query::{DefaultQueryDispatcher, QueryDispatcher, Ray};
 use parry3d::shape::SharedShape;
 use rand::SeedableRng;
 
@@ -631,6 +631,42 @@ impl CollisionWorld {
                 }
             }
         }
+    }
+
+    /// The first part that the straight segment from `from` to `to` (points in the world
+    /// frame) passes through at the state (`robot_q`, `object_q`), leaving out the parts
+    /// `skip` names; `None` when nothing blocks it. A line-of-sight query: whether a camera
+    /// sees a marker past the robot's and the object's links and the floor (a segment that
+    /// starts inside a shape is blocked by it, so the camera's own link is one to skip).
+    pub fn segment_blocked(
+        &self,
+        s: &mut CollisionScratch,
+        robot_q: &[f64],
+        object_q: &[f64],
+        from: &nalgebra::Point3<f64>,
+        to: &nalgebra::Point3<f64>,
+        skip: &dyn Fn(Part) -> bool,
+    ) -> Option<Part> {
+        let d = to - from;
+        let len = d.norm();
+        if !(len.is_finite() && len > 0.0) {
+            return None;
+        }
+        self.place(s, robot_q, object_q);
+        let dir = d / len;
+        let ray = Ray::new(
+            Vector::new(from.x as f32, from.y as f32, from.z as f32),
+            Vector::new(dir.x as f32, dir.y as f32, dir.z as f32),
+        );
+        self.bodies.iter().enumerate().find_map(|(k, b)| {
+            let part = self.part(b.group);
+            if skip(part) {
+                return None;
+            }
+            b.shape
+                .cast_ray(&s.body_poses[k], &ray, len as f32, true)
+                .map(|_| part)
+        })
     }
 
     /// Buffers for queries against this world.
@@ -1564,6 +1600,100 @@ mod tests {
         .unwrap();
         world.compute_allowed_collisions(0, 1);
         (robot, chair, world)
+    }
+
+    /// A segment through the robot's base is blocked by a robot link; one above the robot, or
+    /// one whose blocking part is skipped, is not; the floor and the chair block too.
+    #[test]
+    fn a_segment_is_blocked_by_the_first_part_it_passes_through() {
+        let (robot, _chair, world) = pr2_with_chair();
+        let mut s = world.scratch();
+        let q = vec![0.0; robot.dof()];
+        let p = |x: f64, y: f64, z: f64| nalgebra::Point3::new(x, y, z);
+        let none = |_: Part| false;
+        // through the base (the PR2's base is about 0.65 m square, 0.2 m up)
+        let through = world.segment_blocked(
+            &mut s,
+            &q,
+            &[0.0],
+            &p(-1.0, 0.0, 0.15),
+            &p(-0.5, 0.0, 0.15),
+            &none,
+        );
+        assert_eq!(through, None, "behind the robot, short of it");
+        let hit = world
+            .segment_blocked(
+                &mut s,
+                &q,
+                &[0.0],
+                &p(-1.0, 0.0, 0.15),
+                &p(0.0, 0.0, 0.15),
+                &none,
+            )
+            .expect("the base blocks a segment into it");
+        assert!(matches!(hit, Part::Robot(_)), "{}", world.part_name(hit));
+        // skipping every robot link, the same segment is free
+        let robot_links = |part: Part| matches!(part, Part::Robot(_));
+        assert_eq!(
+            world.segment_blocked(
+                &mut s,
+                &q,
+                &[0.0],
+                &p(-1.0, 0.0, 0.15),
+                &p(0.0, 0.0, 0.15),
+                &robot_links
+            ),
+            None
+        );
+        // above everything
+        assert_eq!(
+            world.segment_blocked(
+                &mut s,
+                &q,
+                &[0.0],
+                &p(-1.0, 0.0, 3.0),
+                &p(1.0, 0.0, 3.0),
+                &none
+            ),
+            None
+        );
+        // down through the floor, and into the chair's back in front of the robot
+        let floor = world.segment_blocked(
+            &mut s,
+            &q,
+            &[0.0],
+            &p(2.0, 2.0, 1.0),
+            &p(2.0, 2.0, -1.0),
+            &none,
+        );
+        assert_eq!(floor, Some(Part::Floor));
+        let chair = world
+            .segment_blocked(
+                &mut s,
+                &q,
+                &[0.0],
+                &p(0.8, 0.0, 2.0),
+                &p(0.8, 0.0, 0.5),
+                &none,
+            )
+            .expect("the chair's back top bar is below");
+        assert!(
+            matches!(chair, Part::Object(_)),
+            "{}",
+            world.part_name(chair)
+        );
+        // a degenerate segment is blocked by nothing
+        assert_eq!(
+            world.segment_blocked(
+                &mut s,
+                &q,
+                &[0.0],
+                &p(0.0, 0.0, 0.15),
+                &p(0.0, 0.0, 0.15),
+                &none
+            ),
+            None
+        );
     }
 
     /// Re-placing only what a motion moves gives the poses a full placement gives, and a

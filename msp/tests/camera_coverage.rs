@@ -1,7 +1,7 @@
 //! The scene's tags let the estimator measure the chair angle over the chair's whole range,
 //! through the simulated camera: the simulator's visibility rules (in front of the camera,
-//! facing it within the view angle, inside the image) and the estimator's own geometry meet
-//! here. A band of angles where no tag on a link the chair joint moves is seen would leave the
+//! facing it within the view angle, inside the image, not hidden by the robot's links) and the
+//! estimator's own geometry meet here. A band of angles where no tag on a link the chair joint moves is seen would leave the
 //! estimate stale there: a chair step stopped in it could not be resumed, since no chair step
 //! starts on a stale estimate.
 
@@ -123,4 +123,118 @@ fn every_chair_angle_is_measured_through_the_cameras_noise_and_dropouts() {
         failed * 20 <= frames,
         "{failed} of {frames} noisy frames gave no angle"
     );
+}
+
+/// Every row of the fold plan, the arms where the plan puts them: the tags the robot's links
+/// hide from the camera (the simulator's occlusion) leave the angle measured in every
+/// noise-free frame, and the test says how many tags each step had hidden.
+#[test]
+fn every_row_of_the_fold_is_measured_with_the_arms_in_the_cameras_view() {
+    use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths};
+    use planner::{SearchConfig, SearchKind};
+    let scene = scene();
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let chair = ChairSetup::load(&SetupPaths {
+        scene: assets.join("scene.toml"),
+        ..SetupPaths::default()
+    })
+    .expect("the project's assets load");
+    let lim = SimSetup::from_scene(&scene)
+        .expect("simulator")
+        .chair_limits();
+    let mut domain = ChairDomain::new(chair.clone(), ChairConfig::default(), lim.upper)
+        .expect("the fold's domain");
+    let start = domain.start_at_rest(lim.lower);
+    let out = planner::plan(
+        &mut domain,
+        start,
+        &SearchConfig {
+            kind: SearchKind::AStar,
+            ..SearchConfig::default()
+        },
+    );
+    let plan = out.result.expect("the planner finds the fold");
+    let (est, camera_pose) = estimator::node::from_scene(&scene).expect("estimator");
+    let setup = SimSetup::from_scene(&scene).expect("simulator");
+    let columns: Vec<usize> = plan
+        .robot_joints
+        .iter()
+        .map(|n| {
+            setup
+                .robot()
+                .variable_index(n)
+                .expect("a planned joint of the robot")
+        })
+        .collect();
+    let exact = CameraConfig {
+        rot_sigma: 0.0,
+        trans_sigma: 0.0,
+        dropout: 0.0,
+        ..CameraConfig::default()
+    };
+    let mut dets = [Detection::from_pose(0, &Isometry3::identity()); MAX_DETECTIONS];
+    let mut blind = Vec::new();
+    let mut hidden_somewhere = 0;
+    for (k, step) in plan.steps.iter().enumerate() {
+        let mut hidden = 0;
+        for (r, row) in step.path.iter().enumerate() {
+            let angle = row[columns.len()];
+            let config = SimConfig {
+                camera: exact,
+                ..SimConfig::default()
+            };
+            let mut sim = Sim::new(setup.clone(), config, &[], angle).expect("an angle in range");
+            let mut q = sim.joints().to_vec();
+            for (c, &v) in columns.iter().enumerate() {
+                q[v] = row[c];
+            }
+            sim.set_joints(&q).expect("the plan's joints are in range");
+            let frame = sim.camera_frame().expect("a frame at time 0");
+            hidden += sim.tags_occluded();
+            // the same view with nothing hidden: what the arms hide is exactly what is missing
+            let see_through = SimConfig {
+                camera: CameraConfig {
+                    occlusion: false,
+                    ..exact
+                },
+                ..SimConfig::default()
+            };
+            let mut bare = Sim::new(setup.clone(), see_through, &[], angle).expect("in range");
+            bare.set_joints(&q).expect("in range");
+            let all = bare.camera_frame().expect("a frame at time 0");
+            let ids = |f: &ipc_types::TagDetections| -> Vec<u32> {
+                f.detections().iter().map(|d| d.tag_id).collect()
+            };
+            let (seen, unhidden) = (ids(&frame), ids(&all));
+            assert!(
+                seen.iter().all(|t| unhidden.contains(t)),
+                "{seen:?} {unhidden:?}"
+            );
+            assert_eq!(
+                (unhidden.len() - seen.len()) as u64,
+                sim.tags_occluded(),
+                "step {k} row {r}"
+            );
+            let n = detections_from_wire(&frame, &mut dets);
+            if let Err(e) = est.estimate(&camera_pose, &dets[..n]) {
+                blind.push(format!(
+                    "step {k} row {r} ({:.1} deg): {e}",
+                    angle.to_degrees()
+                ));
+            }
+        }
+        eprintln!(
+            "step {k} ({:?}): {hidden} tags hidden over {} rows",
+            step.kind,
+            step.path.len()
+        );
+        hidden_somewhere += hidden;
+    }
+    assert!(
+        blind.is_empty(),
+        "rows with no angle:\n{}",
+        blind.join("\n")
+    );
+    // the occlusion is live: the arms reaching for the chair hide some tags
+    assert!(hidden_somewhere > 0, "no tag was ever hidden by the arms");
 }

@@ -183,6 +183,7 @@ fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
         "sim_time_s": sim.time(),
         "chair_angle": sim.chair_angle(),
         "held": held,
+        "tags_occluded": sim.tags_occluded(),
         "events": event_counts(sim.events()),
         "misses": misses(sim),
     })

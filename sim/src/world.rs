@@ -11,6 +11,7 @@ use ipc_types::{
     GripperCommand, GripperReading, GripperState, JointCommand, JointState, TagDetection,
     TagDetections,
 };
+use model::collision::{CollisionScratch, CollisionWorld, Part};
 use model::grasps::GraspSet;
 use model::scene::{Intrinsics, Scene};
 use model::{Arm, ArmError, JointLimits, LinkId, ModelError, RobotModel};
@@ -191,6 +192,20 @@ pub struct SimSetup {
     camera_offset: Isometry3<f64>,
     intrinsics: Option<Intrinsics>,
     rest: Vec<f64>,
+    occluders: Occluders,
+}
+
+/// The robot's collision shapes (from its URDF), which hide the tags behind them from the
+/// camera.
+#[derive(Clone)]
+struct Occluders(CollisionWorld);
+
+impl std::fmt::Debug for Occluders {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Occluders")
+            .field("bodies", &self.0.body_count())
+            .finish()
+    }
 }
 
 impl SimSetup {
@@ -228,6 +243,13 @@ impl SimSetup {
             None => None,
         };
         let rest = scene.rest_configuration(&robot)?;
+        // in the robot frame, as the camera and the tags are placed
+        let occluders = Occluders(CollisionWorld::new(
+            robot.clone(),
+            Isometry3::identity(),
+            None,
+            false,
+        )?);
         Ok(SimSetup {
             robot,
             arms,
@@ -241,6 +263,7 @@ impl SimSetup {
             camera_offset: scene.camera.pose,
             intrinsics: scene.camera.intrinsics,
             rest,
+            occluders,
         })
     }
 
@@ -347,6 +370,8 @@ pub struct Sim {
     events: Vec<SimEvent>,
     robot_poses: Vec<Isometry3<f64>>,
     chair_poses: Vec<Isometry3<f64>>,
+    occlusion: CollisionScratch,
+    occluded: u64,
 }
 
 impl Sim {
@@ -394,6 +419,8 @@ impl Sim {
         let n = q.len();
         Ok(Sim {
             robot_poses: vec![Isometry3::identity(); setup.robot.links().len()],
+            occlusion: setup.occluders.0.scratch(),
+            occluded: 0,
             chair_poses: vec![Isometry3::identity(); setup.chair.links().len()],
             blocked: vec![false; setup.arms.len()],
             faults: faults.iter().map(|f| (f.clone(), false)).collect(),
@@ -872,6 +899,12 @@ impl Sim {
         m
     }
 
+    /// Tags the camera would have seen but for a robot link in the line of sight, summed over
+    /// the frames so far.
+    pub fn tags_occluded(&self) -> u64 {
+        self.occluded
+    }
+
     /// The camera's frame when one is due at the current time (camera rate), else `None`.
     pub fn camera_frame(&mut self) -> Option<TagDetections> {
         if self.time + 1e-12 < self.next_frame {
@@ -903,6 +936,28 @@ impl Sim {
                 self.setup.intrinsics.as_ref(),
             ) {
                 continue;
+            }
+            if self.config.camera.occlusion {
+                // the line of sight from the camera to the tag's centre, past the robot's
+                // links but the camera's own
+                let eye = camera.translation.vector.into();
+                let tag = (self.setup.chair_pose * self.chair_poses[t.link.0] * t.pose)
+                    .translation
+                    .vector
+                    .into();
+                let own = self.setup.camera_link.map(Part::Robot);
+                let hidden = self.setup.occluders.0.segment_blocked(
+                    &mut self.occlusion,
+                    &self.q,
+                    &[],
+                    &eye,
+                    &tag,
+                    &|p| Some(p) == own,
+                );
+                if hidden.is_some() {
+                    self.occluded += 1;
+                    continue;
+                }
             }
             if self.rng.random::<f64>() < self.config.camera.dropout {
                 continue;
