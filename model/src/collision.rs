@@ -652,7 +652,20 @@ impl CollisionWorld {
         if !(len.is_finite() && len > 0.0) {
             return None;
         }
-        self.place(s, robot_q, object_q);
+        // several lines of sight from one state (a camera frame's tags) place it once
+        let same = |placed: &[f64], q: &[f64]| {
+            placed.len() == q.len()
+                && placed
+                    .iter()
+                    .zip(q)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let holds = s.placed.as_ref().is_some_and(|(id, rq, oq)| {
+            *id == self.placement_id && same(rq, robot_q) && same(oq, object_q)
+        });
+        if !holds {
+            self.place(s, robot_q, object_q);
+        }
         let dir = d / len;
         let ray = Ray::new(
             Vector::new(from.x as f32, from.y as f32, from.z as f32),
@@ -1489,7 +1502,7 @@ impl CollisionWorld {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
 
     fn asset(name: &str) -> String {
         format!("{}/../assets/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -1611,71 +1624,25 @@ mod tests {
         let q = vec![0.0; robot.dof()];
         let p = |x: f64, y: f64, z: f64| nalgebra::Point3::new(x, y, z);
         let none = |_: Part| false;
+        let mut blocked = |from, to, skip: &dyn Fn(Part) -> bool| {
+            world.segment_blocked(&mut s, &q, &[0.0], &from, &to, skip)
+        };
         // through the base (the PR2's base is about 0.65 m square, 0.2 m up)
-        let through = world.segment_blocked(
-            &mut s,
-            &q,
-            &[0.0],
-            &p(-1.0, 0.0, 0.15),
-            &p(-0.5, 0.0, 0.15),
-            &none,
-        );
-        assert_eq!(through, None, "behind the robot, short of it");
-        let hit = world
-            .segment_blocked(
-                &mut s,
-                &q,
-                &[0.0],
-                &p(-1.0, 0.0, 0.15),
-                &p(0.0, 0.0, 0.15),
-                &none,
-            )
+        let short = blocked(p(-1.0, 0.0, 0.15), p(-0.5, 0.0, 0.15), &none);
+        assert_eq!(short, None, "behind the robot, short of it");
+        let hit = blocked(p(-1.0, 0.0, 0.15), p(0.0, 0.0, 0.15), &none)
             .expect("the base blocks a segment into it");
         assert!(matches!(hit, Part::Robot(_)), "{}", world.part_name(hit));
         // skipping every robot link, the same segment is free
         let robot_links = |part: Part| matches!(part, Part::Robot(_));
-        assert_eq!(
-            world.segment_blocked(
-                &mut s,
-                &q,
-                &[0.0],
-                &p(-1.0, 0.0, 0.15),
-                &p(0.0, 0.0, 0.15),
-                &robot_links
-            ),
-            None
-        );
+        let skipped = blocked(p(-1.0, 0.0, 0.15), p(0.0, 0.0, 0.15), &robot_links);
+        assert_eq!(skipped, None);
         // above everything
-        assert_eq!(
-            world.segment_blocked(
-                &mut s,
-                &q,
-                &[0.0],
-                &p(-1.0, 0.0, 3.0),
-                &p(1.0, 0.0, 3.0),
-                &none
-            ),
-            None
-        );
+        assert_eq!(blocked(p(-1.0, 0.0, 3.0), p(1.0, 0.0, 3.0), &none), None);
         // down through the floor, and into the chair's back in front of the robot
-        let floor = world.segment_blocked(
-            &mut s,
-            &q,
-            &[0.0],
-            &p(2.0, 2.0, 1.0),
-            &p(2.0, 2.0, -1.0),
-            &none,
-        );
+        let floor = blocked(p(2.0, 2.0, 1.0), p(2.0, 2.0, -1.0), &none);
         assert_eq!(floor, Some(Part::Floor));
-        let chair = world
-            .segment_blocked(
-                &mut s,
-                &q,
-                &[0.0],
-                &p(0.8, 0.0, 2.0),
-                &p(0.8, 0.0, 0.5),
-                &none,
-            )
+        let chair = blocked(p(0.8, 0.0, 2.0), p(0.8, 0.0, 0.5), &none)
             .expect("the chair's back top bar is below");
         assert!(
             matches!(chair, Part::Object(_)),
@@ -1683,17 +1650,38 @@ mod tests {
             world.part_name(chair)
         );
         // a degenerate segment is blocked by nothing
-        assert_eq!(
-            world.segment_blocked(
-                &mut s,
-                &q,
-                &[0.0],
-                &p(0.0, 0.0, 0.15),
-                &p(0.0, 0.0, 0.15),
-                &none
-            ),
-            None
+        assert_eq!(blocked(p(0.0, 0.0, 0.15), p(0.0, 0.0, 0.15), &none), None);
+    }
+
+    /// A scratch that holds a placed state answers from it only for that state: over random
+    /// arm postures, a line of sight from the head to the seat gives what a fresh scratch gives
+    /// (and is blocked in some postures, free in others).
+    #[test]
+    fn a_line_of_sight_follows_the_state_it_is_asked_for() {
+        let (robot, _chair, world) = pr2_with_chair();
+        let (eye, seat) = (
+            nalgebra::Point3::new(0.1, 0.0, 1.4),
+            nalgebra::Point3::new(0.4, 0.0, 0.45),
         );
+        let none = |_: Part| false;
+        let mut kept = world.scratch();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut seen, mut hidden) = (0, 0);
+        for _ in 0..200 {
+            let q = robot.random_configuration(&mut rng);
+            let theta = [rng.random_range(0.0..1.5)];
+            let reused = world.segment_blocked(&mut kept, &q, &theta, &eye, &seat, &none);
+            let again = world.segment_blocked(&mut kept, &q, &theta, &eye, &seat, &none);
+            let fresh = world.segment_blocked(&mut world.scratch(), &q, &theta, &eye, &seat, &none);
+            assert_eq!(reused, fresh);
+            assert_eq!(again, fresh);
+            if fresh.is_some() {
+                hidden += 1;
+            } else {
+                seen += 1;
+            }
+        }
+        assert!(seen > 0 && hidden > 0, "seen {seen}, hidden {hidden}");
     }
 
     /// Re-placing only what a motion moves gives the poses a full placement gives, and a

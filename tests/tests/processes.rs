@@ -447,6 +447,12 @@ fn a_stop_in_the_last_chair_step_is_resumed_from_a_fresh_estimate() {
         "the request's chair angle {:.3} rad is past the band",
         resumed.chair.angle
     );
+    // the arms reaching for the chair hide some of its tags from the camera
+    let hidden = report_of(&v, "sim")["tags_occluded"].as_u64();
+    assert!(
+        hidden.is_some_and(|h| h > 0),
+        "the sim reports the tags the arms hid: {hidden:?}"
+    );
     let est = report_of(&v, "estimator");
     let (frames, failed) = (est["frames"].as_u64(), est["frames_failed"].as_u64());
     let (frames, failed) = (frames.expect("frames"), failed.expect("frames_failed"));
