@@ -94,6 +94,14 @@ pub struct TransitionLine {
     pub to: String,
     /// Why.
     pub reason: String,
+    /// The step being executed when it happened (0-based), if one was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step: Option<u32>,
+    /// The divergence the reason is (its [`ipc_types::DivergenceKind::name`]), if it is one:
+    /// the executor stops and replans or gives up. Launchers take the run's stops from these
+    /// lines, as a status stream read late can skip a stop that lasted a few cycles.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub divergence: Option<&'static str>,
 }
 
 /// What the run did (printed as the process's JSON report line).
@@ -601,6 +609,11 @@ pub fn run_recording(
                     from: format!("{:?}", t.from),
                     to: format!("{:?}", t.to),
                     reason: format!("{:?}", t.reason),
+                    step: crate::record::state_name(t.from).1,
+                    divergence: match t.reason.divergence() {
+                        ipc_types::DivergenceKind::None => None,
+                        d => Some(d.name()),
+                    },
                 });
             }
         }

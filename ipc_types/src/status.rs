@@ -50,6 +50,21 @@ code_enum! {
     }
 }
 
+impl DivergenceKind {
+    /// The kind's snake_case name, as reports and logs print it (`stale_joint_state`).
+    pub fn name(self) -> &'static str {
+        match self {
+            DivergenceKind::None => "none",
+            DivergenceKind::TrackingError => "tracking_error",
+            DivergenceKind::ChairMismatch => "chair_mismatch",
+            DivergenceKind::GraspFailed => "grasp_failed",
+            DivergenceKind::StaleEstimate => "stale_estimate",
+            DivergenceKind::InvalidInput => "invalid_input",
+            DivergenceKind::StaleJointState => "stale_joint_state",
+        }
+    }
+}
+
 /// Control-loop timing statistics (seconds), since the executor started.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Zeroable, Pod, ZeroCopySend)]

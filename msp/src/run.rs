@@ -148,12 +148,22 @@ pub struct PlanJson {
     pub started_at_s: f64,
 }
 
-/// A replan as the report lists it.
-#[derive(Serialize, Debug, Clone)]
+/// A stop for a divergence as the report lists it (the executor then replans, or gives up).
+///
+/// The executor's report is the record: it logs every transition, while the launcher reads a
+/// status stream whose queue a descheduled launcher can overrun, skipping a stop that lasted a
+/// few cycles. What the launcher saw of the stop comes beside it where it saw it.
+#[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct ReplanJson {
-    /// The divergence that caused it.
-    #[serde(flatten)]
-    pub divergence: SeenDivergence,
+    /// The divergence (`tracking_error`, `chair_mismatch`, `grasp_failed`, `stale_estimate`,
+    /// `invalid_input`, `stale_joint_state`).
+    pub reason: String,
+    /// The executor's cycle of the stop (from its report; `None` when it left no report).
+    pub cycle: Option<u64>,
+    /// The step being executed (0-based), if one was.
+    pub step_index: Option<u32>,
+    /// What the launcher's status stream showed of it (`None`: the stream skipped it).
+    pub seen: Option<SeenDivergence>,
 }
 
 /// The executor's control-loop timing (from its last status).
@@ -623,6 +633,53 @@ fn count(report: Option<&Value>, key: &str) -> Option<u64> {
     report?.get(key)?.as_u64()
 }
 
+/// The run's stops for a divergence: one per divergence transition of the executor's report
+/// (`transitions[].divergence`), each with what the launcher saw of it (`seen`, matched in
+/// order by reason). Without a report (the executor was killed), what the launcher saw.
+fn stops(executor: Option<&Value>, seen: &[SeenDivergence]) -> Vec<ReplanJson> {
+    let Some(lines) = executor
+        .and_then(|e| e.get("transitions"))
+        .and_then(Value::as_array)
+    else {
+        return seen
+            .iter()
+            .map(|s| ReplanJson {
+                reason: s.reason.clone(),
+                cycle: None,
+                step_index: Some(s.step_index),
+                seen: Some(s.clone()),
+            })
+            .collect();
+    };
+    // The launcher saw a subsequence of the executor's stops, in order: each view is the first
+    // one after the last matched that has the stop's reason and step.
+    let mut rest = seen;
+    lines
+        .iter()
+        .filter_map(|t| {
+            let reason = t.get("divergence")?.as_str()?;
+            let step_index = t
+                .get("step")
+                .and_then(Value::as_u64)
+                .and_then(|i| u32::try_from(i).ok());
+            let at = rest
+                .iter()
+                .position(|s| s.reason == reason && step_index.is_none_or(|i| s.step_index == i));
+            let view = at.map(|k| {
+                let v = rest[k].clone();
+                rest = &rest[k + 1..];
+                v
+            });
+            Some(ReplanJson {
+                reason: reason.to_string(),
+                cycle: t.get("cycle").and_then(Value::as_u64),
+                step_index,
+                seen: view,
+            })
+        })
+        .collect()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn build_report(
     args: &RunArgs,
@@ -761,12 +818,7 @@ fn build_report(
         replans: plans.len().saturating_sub(1),
         plans,
         plan_requests: planner_requests,
-        replan_reasons: m
-            .divergences
-            .iter()
-            .cloned()
-            .map(|divergence| ReplanJson { divergence })
-            .collect(),
+        replan_reasons: stops(executor, &m.divergences),
         executed_s: m
             .first_executing_s
             .map(|t0| m.finished_s.unwrap_or(end_s) - t0),
@@ -865,16 +917,28 @@ pub fn print_human(r: &RunReport) {
         }
     }
     for d in &r.replan_reasons {
-        let d = &d.divergence;
-        println!(
-            "  divergence at {:.2} s: {} in step {} of {} (tracking error {:.4}, chair error {:.2}°)",
-            d.at_s,
-            d.reason,
-            d.step_index + 1,
-            d.step_count,
-            d.tracking_error,
-            d.chair_error.to_degrees()
-        );
+        let step = d
+            .step_index
+            .map(|i| format!(" in step {}", i + 1))
+            .unwrap_or_default();
+        let cycle = d
+            .cycle
+            .map(|c| format!(" at cycle {c}"))
+            .unwrap_or_default();
+        match &d.seen {
+            Some(s) => println!(
+                "  divergence at {:.2} s{cycle}: {}{step} of {} (tracking error {:.4}, chair error {:.2}°)",
+                s.at_s,
+                d.reason,
+                s.step_count,
+                s.tracking_error,
+                s.chair_error.to_degrees()
+            ),
+            None => println!(
+                "  divergence{cycle}: {}{step} (between two statuses the launcher read)",
+                d.reason
+            ),
+        }
     }
     println!("  replans: {}", r.replans);
     if let Some(t) = r.executed_s {
@@ -928,5 +992,87 @@ pub fn print_human(r: &RunReport) {
                 println!("    | {l}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn seen(reason: &str, step_index: u32, at_s: f64) -> SeenDivergence {
+        SeenDivergence {
+            at_s,
+            reason: reason.to_string(),
+            step_index,
+            step_count: 6,
+            tracking_error: 0.01,
+            chair_error: 0.0,
+        }
+    }
+
+    fn line(cycle: u64, to: &str, reason: &str, step: Option<u32>, div: Option<&str>) -> Value {
+        let mut v = json!({"cycle": cycle, "from": "Executing", "to": to, "reason": reason});
+        if let Some(s) = step {
+            v["step"] = json!(s);
+        }
+        if let Some(d) = div {
+            v["divergence"] = json!(d);
+        }
+        v
+    }
+
+    /// A stop the launcher's status stream skipped (a stale joint state that lasted a few
+    /// cycles while the launcher was descheduled) is still listed, from the executor's report,
+    /// and the stops it did see keep their launcher-side view.
+    #[test]
+    fn every_stop_in_the_executors_report_is_listed_and_the_seen_ones_keep_their_view() {
+        let report = json!({"transitions": [
+            line(2, "Executing { step: 0 }", "PlanAccepted", None, None),
+            line(4100, "Stopping", "StaleJointState", Some(3), Some("stale_joint_state")),
+            line(4101, "Replanning", "StopComplete", None, None),
+            line(4900, "Stopping", "StaleJointState", Some(4), Some("stale_joint_state")),
+            line(6173, "Stopping", "GraspEmpty", Some(5), Some("grasp_failed")),
+        ]});
+        let views = [
+            seen("stale_joint_state", 4, 4.9),
+            seen("grasp_failed", 5, 6.2),
+        ];
+        let s = stops(Some(&report), &views);
+        type Listed<'a> = (&'a str, Option<u64>, Option<u32>, Option<f64>);
+        let got: Vec<Listed> = s
+            .iter()
+            .map(|r| {
+                (
+                    r.reason.as_str(),
+                    r.cycle,
+                    r.step_index,
+                    r.seen.as_ref().map(|v| v.at_s),
+                )
+            })
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                ("stale_joint_state", Some(4100), Some(3), None),
+                ("stale_joint_state", Some(4900), Some(4), Some(4.9)),
+                ("grasp_failed", Some(6173), Some(5), Some(6.2)),
+            ]
+        );
+    }
+
+    /// Without the executor's report (it was killed), the stops are what the launcher saw.
+    #[test]
+    fn without_the_executors_report_the_stops_are_what_the_launcher_saw() {
+        let views = [seen("tracking_error", 2, 1.5)];
+        let s = stops(None, &views);
+        assert_eq!(s.len(), 1);
+        assert_eq!(s[0].reason, "tracking_error");
+        assert_eq!(s[0].cycle, None);
+        assert_eq!(s[0].step_index, Some(2));
+        assert_eq!(s[0].seen.as_ref(), Some(&views[0]));
+        // a report without divergences lists none, whatever the stream suggested
+        let quiet = json!({"transitions": [line(2, "Done", "PlanDone", None, None)]});
+        assert!(stops(Some(&quiet), &views).is_empty());
     }
 }

@@ -197,6 +197,44 @@ fn assert_success(out: &Output, v: &Value) {
         assert!(p["plan_ms"].as_f64().is_some_and(|ms| ms >= 0.0), "{p}");
     }
     assert_no_panic(v);
+    assert_every_stop_is_listed(v);
+}
+
+/// Asserts that the report lists every stop the executor made, each once, from the executor's
+/// own transitions (a stop of a few cycles can fall between two statuses the launcher reads),
+/// and that a successful run replanned once for each.
+fn assert_every_stop_is_listed(v: &Value) {
+    let exec = report_of(v, "executor");
+    let stopped: Vec<(u64, String)> = exec["transitions"]
+        .as_array()
+        .expect("the executor's transitions")
+        .iter()
+        .filter(|t| t["to"] == "Stopping")
+        .map(|t| {
+            let why = t["divergence"]
+                .as_str()
+                .unwrap_or_else(|| panic!("a stop names its divergence: {t}"));
+            (t["cycle"].as_u64().expect("cycle"), why.to_string())
+        })
+        .collect();
+    let listed: Vec<(u64, String)> = v["replan_reasons"]
+        .as_array()
+        .expect("replan_reasons")
+        .iter()
+        .map(|r| {
+            (
+                r["cycle"].as_u64().expect("a stop's cycle"),
+                r["reason"].as_str().expect("reason").to_string(),
+            )
+        })
+        .collect();
+    assert_eq!(listed, stopped, "{}", show(v));
+    assert_eq!(
+        v["replans"],
+        stopped.len(),
+        "a replan per stop: {}",
+        show(v)
+    );
 }
 
 /// A node of the test's own, to watch and to publish on a run's services.

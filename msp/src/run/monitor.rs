@@ -27,7 +27,7 @@ pub struct SeenPlan {
 }
 
 /// A divergence the executor reported (it stops, then replans or gives up).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SeenDivergence {
     /// Launcher time (s since start).
     pub at_s: f64,
@@ -41,19 +41,6 @@ pub struct SeenDivergence {
     pub tracking_error: f64,
     /// |estimated - expected| chair angle then (rad).
     pub chair_error: f64,
-}
-
-/// The snake_case name of a divergence kind, as reports print it.
-pub fn divergence_name(kind: DivergenceKind) -> &'static str {
-    match kind {
-        DivergenceKind::None => "none",
-        DivergenceKind::TrackingError => "tracking_error",
-        DivergenceKind::ChairMismatch => "chair_mismatch",
-        DivergenceKind::GraspFailed => "grasp_failed",
-        DivergenceKind::StaleEstimate => "stale_estimate",
-        DivergenceKind::InvalidInput => "invalid_input",
-        DivergenceKind::StaleJointState => "stale_joint_state",
-    }
 }
 
 /// The snake_case name of an executor state.
@@ -217,7 +204,11 @@ impl Monitor {
     fn divergence(&mut self, s: &ExecutorStatus, now: f64) {
         self.divergences.push(SeenDivergence {
             at_s: now,
-            reason: divergence_name(s.divergence().unwrap_or(DivergenceKind::None)).to_string(),
+            reason: s
+                .divergence()
+                .unwrap_or(DivergenceKind::None)
+                .name()
+                .to_string(),
             step_index: s.step_index,
             step_count: s.step_count,
             tracking_error: s.tracking_error,
