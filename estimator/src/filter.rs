@@ -32,6 +32,18 @@ pub struct FilterConfig {
     pub initial_rate_std: f64,
     /// Posterior angle standard deviation (rad) at which the confidence drops to exp(-1/2).
     pub confidence_std_ref: f64,
+    /// Still-chair hypothesis: a measurement further than this many standard deviations
+    /// (its own and the still mean's) from the still mean ends the still window.
+    pub still_gate_sigmas: f64,
+    /// Still-chair hypothesis: measurements in the still window before its mean is published
+    /// (0: never; the constant-rate estimate always is).
+    pub still_min_frames: u32,
+    /// Still-chair hypothesis: time constant (s) of the window's exponential forgetting, so that
+    /// a chair creeping too slowly for the gate is followed within about this lag.
+    pub still_window_s: f64,
+    /// Still-chair hypothesis: the still mean is published only while the constant-rate
+    /// model's rate is within this many of its standard deviations of zero.
+    pub still_rate_sigmas: f64,
 }
 
 impl Default for FilterConfig {
@@ -46,6 +58,10 @@ impl Default for FilterConfig {
             reacquire_after: 5,
             initial_rate_std: 1.0,
             confidence_std_ref: 2.0_f64.to_radians(),
+            still_gate_sigmas: 3.0,
+            still_min_frames: 5,
+            still_window_s: 1.0,
+            still_rate_sigmas: 3.0,
         }
     }
 }
@@ -96,6 +112,9 @@ pub struct ChairEstimate {
     pub rate: f64,
     /// Posterior standard deviation of the angle (rad).
     pub angle_std: f64,
+    /// Whether `angle` is the still-chair mean (rate 0) rather than the constant-rate
+    /// estimate (see [`AngleFilter`]).
+    pub still: bool,
     /// Base link pose in the robot frame (from the last accepted measurement).
     pub base_pose: Isometry3<f64>,
     /// Residual of the last accepted measurement (rad).
@@ -119,7 +138,78 @@ struct Pending {
     std: f64,
 }
 
-/// Constant-rate Kalman filter on the chair angle, with gating and re-acquisition.
+/// The still-chair hypothesis: the measurements since the chair last moved, as a weighted
+/// mean with exponential forgetting. Weights are `λ_i / σ_i²` (`λ_i` the forgetting factor of
+/// measurement `i`), so the mean's variance is `Σ λ_i² / σ_i² / (Σ λ_i / σ_i²)²`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Still {
+    /// `Σ λ_i / σ_i²`.
+    weight: f64,
+    /// `Σ λ_i² / σ_i²`.
+    weight_sq: f64,
+    /// `Σ λ_i a_i / σ_i²`.
+    weighted_angle: f64,
+    /// Measurements in the window.
+    frames: u32,
+    /// Time of the window's last measurement (s).
+    t: f64,
+}
+
+impl Still {
+    fn restart(&mut self, time: f64, angle: f64, std: f64) {
+        let w = 1.0 / (std * std);
+        *self = Still {
+            weight: w,
+            weight_sq: w,
+            weighted_angle: w * angle,
+            frames: 1,
+            t: time,
+        };
+    }
+
+    fn mean(&self) -> f64 {
+        self.weighted_angle / self.weight
+    }
+
+    fn mean_std(&self) -> f64 {
+        self.weight_sq.sqrt() / self.weight
+    }
+
+    /// Adds an accepted measurement, or starts the window again from it when it is not
+    /// consistent with a chair that kept still.
+    fn observe(&mut self, time: f64, angle: f64, std: f64, cfg: &FilterConfig) {
+        if self.frames == 0 {
+            self.restart(time, angle, std);
+            return;
+        }
+        let nu = angle - self.mean();
+        let var = std * std + self.mean_std().powi(2);
+        if nu * nu > cfg.still_gate_sigmas * cfg.still_gate_sigmas * var {
+            self.restart(time, angle, std);
+            return;
+        }
+        let f = (-(time - self.t).max(0.0) / cfg.still_window_s.max(f64::MIN_POSITIVE)).exp();
+        let w = 1.0 / (std * std);
+        self.weight = self.weight * f + w;
+        self.weight_sq = self.weight_sq * f * f + w;
+        self.weighted_angle = self.weighted_angle * f + w * angle;
+        self.frames = self.frames.saturating_add(1);
+        self.t = time;
+    }
+}
+
+/// Kalman filter on the chair angle with two hypotheses, gating and re-acquisition.
+///
+/// A constant-rate model follows a moving chair. Beside it, a still-chair hypothesis averages
+/// the measurements since the chair last moved ([`Still`]): a chair nobody holds stands still
+/// between a bump and the next grasp, and there the constant-rate model, whose process noise
+/// must let it follow a chair step, barely averages (its gain stays near one half at 30 Hz).
+/// The still mean is published once the window holds [`FilterConfig::still_min_frames`]
+/// measurements and the constant-rate rate is not significant; a measurement outside
+/// [`FilterConfig::still_gate_sigmas`] of the mean, a re-initialisation or a re-acquisition
+/// starts the window again. This is a hard-switching form of an interacting multiple-model
+/// filter (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking and
+/// Navigation*, ch. 11).
 #[derive(Debug, Clone)]
 pub struct AngleFilter {
     config: FilterConfig,
@@ -137,6 +227,7 @@ pub struct AngleFilter {
     acceptance: f64,
     pending: [Pending; 16],
     n_pending: usize,
+    still: Still,
     counters: FilterCounters,
 }
 
@@ -160,6 +251,7 @@ impl AngleFilter {
                 std: 0.0,
             }; 16],
             n_pending: 0,
+            still: Still::default(),
             counters: FilterCounters::default(),
         }
     }
@@ -196,6 +288,7 @@ impl AngleFilter {
         self.t = time;
         self.initialised = true;
         self.n_pending = 0;
+        self.still.restart(time, angle, std);
     }
 
     fn remember(&mut self, m: &Measurement) {
@@ -285,6 +378,7 @@ impl AngleFilter {
         self.p = (self.p + self.p.transpose()) * 0.5;
         self.t = time;
         self.n_pending = 0;
+        self.still.observe(time, m.angle, std, &cfg);
         self.remember(m);
         self.counters.accepted += 1;
         self.acceptance = 0.8 * self.acceptance + 0.2;
@@ -305,7 +399,17 @@ impl AngleFilter {
         } else {
             (self.x, self.p)
         };
-        let angle_std = p[(0, 0)].max(0.0).sqrt();
+        let rate_std = p[(1, 1)].max(0.0).sqrt();
+        let still = self.initialised
+            && !stale
+            && cfg.still_min_frames > 0
+            && self.still.frames >= cfg.still_min_frames
+            && x[1].abs() <= cfg.still_rate_sigmas * rate_std;
+        let (angle, rate, angle_std) = if still {
+            (self.still.mean(), 0.0, self.still.mean_std())
+        } else {
+            (x[0], x[1], p[(0, 0)].max(0.0).sqrt())
+        };
         let confidence = if stale {
             0.0
         } else {
@@ -317,9 +421,10 @@ impl AngleFilter {
         };
         ChairEstimate {
             time,
-            angle: x[0],
-            rate: x[1],
+            angle,
+            rate,
             angle_std,
+            still,
             base_pose: self.base_pose,
             residual: self.residual,
             flags: self.flags,

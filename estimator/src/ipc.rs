@@ -168,8 +168,9 @@ pub fn estimate_to_wire(e: &ChairEstimate, tags: TagCounts, out: &mut ipc_types:
     out.reserved = [0; 3];
 }
 
-/// A wire estimate as the estimator's [`ChairEstimate`] (the filter's counters are not on the
-/// wire: they come back zero) and the tag counts it carries.
+/// A wire estimate as the estimator's [`ChairEstimate`] (the filter's counters and its `still`
+/// hypothesis are not on the wire: they come back zero and false) and the tag counts it
+/// carries.
 pub fn estimate_from_wire(m: &ipc_types::ChairEstimate) -> (ChairEstimate, TagCounts) {
     let [w, x, y, z] = m.base_orientation;
     let base_pose = Isometry3::from_parts(
@@ -182,6 +183,7 @@ pub fn estimate_from_wire(m: &ipc_types::ChairEstimate) -> (ChairEstimate, TagCo
             angle: m.angle,
             rate: m.angle_rate,
             angle_std: m.angle_std,
+            still: false,
             base_pose,
             residual: m.residual,
             flags: Flags(m.flags),
@@ -252,6 +254,7 @@ mod tests {
             angle: 0.7,
             rate: -0.1,
             angle_std: 0.01,
+            still: false,
             base_pose: Isometry3::from_parts(
                 Translation3::new(0.8, 0.05, 0.0),
                 UnitQuaternion::from_euler_angles(0.0, 0.0, 3.1),

@@ -59,6 +59,8 @@ pub struct FilteredReport {
     pub confidence: f64,
     /// Stale.
     pub stale: bool,
+    /// The angle is the still-chair mean (rate 0), not the constant-rate estimate.
+    pub still: bool,
     /// What the filter did with this frame.
     pub update: Option<UpdateOutcome>,
 }
@@ -427,6 +429,7 @@ pub fn process(
                 angle_std_deg: f64::NAN,
                 confidence: 0.0,
                 stale: true,
+                still: false,
                 update: None,
             },
             truth: truth.map(|t| TruthJson {
@@ -532,6 +535,7 @@ pub fn process(
         rep.filtered.angle_std_deg = deg(fe.angle_std);
         rep.filtered.confidence = fe.confidence;
         rep.filtered.stale = fe.stale;
+        rep.filtered.still = fe.still;
         frames.push(rep);
     }
     let truth_summary = (!scored.is_empty()).then(|| {

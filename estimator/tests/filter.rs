@@ -177,3 +177,105 @@ fn bad_time_is_rejected() {
     let e = f.estimate(f64::NAN);
     assert!(e.stale && e.confidence == 0.0);
 }
+
+/// The estimate's error over `frames` frames of a chair at `angle(t)`, from frame `from` on:
+/// (RMS, largest, frames published as still).
+fn errors(
+    f: &mut AngleFilter,
+    rig: &mut Rig,
+    angle: &dyn Fn(f64) -> f64,
+    frames: usize,
+    from: usize,
+) -> (f64, f64, usize) {
+    let dt = 1.0 / 30.0;
+    let (mut sq, mut max, mut still, mut n) = (0.0, 0.0f64, 0, 0);
+    for k in 0..frames {
+        let t = k as f64 * dt;
+        let m = rig.measure(angle(t));
+        f.update(t, &m);
+        if k >= from {
+            let e = f.estimate(t);
+            let err = e.angle - angle(t);
+            sq += err * err;
+            max = max.max(err.abs());
+            still += usize::from(e.still);
+            n += 1;
+        }
+    }
+    ((sq / n as f64).sqrt(), max, still)
+}
+
+/// A chair nobody holds stands still: the still-chair hypothesis averages its frames, where
+/// the constant-rate model (whose process noise lets it follow a chair step) barely does. Same
+/// frames (same seed) through both; the still mean's reported spread covers its error.
+#[test]
+fn a_still_chair_is_averaged_over_its_frames() {
+    let constant = |_t: f64| 0.6;
+    let mut both = AngleFilter::default();
+    let (rms, max, still) = errors(&mut both, &mut Rig::new(), &constant, 150, 60);
+    let mut rate_only = AngleFilter::new(FilterConfig {
+        still_min_frames: 0,
+        ..FilterConfig::default()
+    });
+    let (rms_cv, _, still_cv) = errors(&mut rate_only, &mut Rig::new(), &constant, 150, 60);
+    eprintln!(
+        "still chair: rms {:.4} deg (rate model only {:.4} deg), max {:.4} deg, {still} of 90 still",
+        rms.to_degrees(),
+        rms_cv.to_degrees(),
+        max.to_degrees()
+    );
+    assert_eq!(still_cv, 0);
+    assert_eq!(
+        still, 90,
+        "every frame after the first two seconds is still"
+    );
+    assert!(rms * 3.0 < rms_cv, "rms {rms} against {rms_cv}");
+    let e = both.estimate(149.0 / 30.0);
+    assert!(e.still && e.rate == 0.0, "{e:?}");
+    assert!(
+        (e.angle - 0.6).abs() < 4.0 * e.angle_std,
+        "error {} against std {}",
+        e.angle - 0.6,
+        e.angle_std
+    );
+}
+
+/// A still chair that starts to move (a chair step's jerk-limited start: 1 rad/s² then 0.5
+/// rad/s) leaves the still hypothesis within a few frames, and its estimate stays as close as
+/// the constant-rate model's own, give or take the still gate.
+#[test]
+fn a_chair_that_starts_to_move_leaves_the_still_mean() {
+    let start = 2.0;
+    let angle = move |t: f64| {
+        let s = (t - start).max(0.0);
+        let (acc, v) = (1.0, 0.5);
+        let ramp = v / acc;
+        0.3 + if s < ramp {
+            0.5 * acc * s * s
+        } else {
+            0.5 * v * ramp + v * (s - ramp)
+        }
+    };
+    let onset = (start * 30.0) as usize;
+    let mut both = AngleFilter::default();
+    let mut rig = Rig::new();
+    let (_, _, still_before) = errors(&mut both, &mut rig, &angle, onset, 0);
+    assert!(still_before > onset - 10, "{still_before} of {onset}");
+    let mut rate_only = AngleFilter::new(FilterConfig {
+        still_min_frames: 0,
+        ..FilterConfig::default()
+    });
+    let (_, max_cv, _) = errors(&mut rate_only, &mut Rig::new(), &angle, onset + 60, onset);
+    let mut both = AngleFilter::default();
+    let (_, max, still) = errors(&mut both, &mut Rig::new(), &angle, onset + 60, onset);
+    eprintln!(
+        "moving chair: max error {:.3} deg (rate model only {:.3} deg), {still} of 60 still",
+        max.to_degrees(),
+        max_cv.to_degrees()
+    );
+    assert!(still <= 10, "{still} frames of 60 still while moving");
+    assert!(
+        max <= max_cv + 0.5_f64.to_radians(),
+        "max {max} against {max_cv}"
+    );
+}
