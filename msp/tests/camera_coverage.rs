@@ -1,6 +1,7 @@
 //! The scene's tags let the estimator measure the chair angle over the chair's whole range,
 //! through the simulated camera: the simulator's visibility rules (in front of the camera,
-//! facing it within the view angle, inside the image, not hidden by the robot's links) and the
+//! facing it within the view angle, inside the image, not hidden by the robot's links or the
+//! chair's own) and the
 //! estimator's own geometry meet here. A band of angles where no tag on a link the chair joint moves is seen would leave the
 //! estimate stale there: a chair step stopped in it could not be resumed, since no chair step
 //! starts on a stale estimate.
@@ -52,6 +53,16 @@ fn frames_at(
     out
 }
 
+/// The simulator's camera without noise or dropouts (occlusion on).
+fn noise_free() -> CameraConfig {
+    CameraConfig {
+        rot_sigma: 0.0,
+        trans_sigma: 0.0,
+        dropout: 0.0,
+        ..CameraConfig::default()
+    }
+}
+
 fn range(scene: &Scene) -> Vec<f64> {
     let lim = SimSetup::from_scene(scene)
         .expect("simulator")
@@ -65,12 +76,7 @@ fn range(scene: &Scene) -> Vec<f64> {
 #[test]
 fn every_chair_angle_is_measured_from_a_noise_free_frame() {
     let scene = scene();
-    let exact = CameraConfig {
-        rot_sigma: 0.0,
-        trans_sigma: 0.0,
-        dropout: 0.0,
-        ..CameraConfig::default()
-    };
+    let exact = noise_free();
     let mut blind = Vec::new();
     for angle in range(&scene) {
         for (measured, ids) in frames_at(&scene, exact, 1, angle) {
@@ -126,7 +132,7 @@ fn every_chair_angle_is_measured_through_the_cameras_noise_and_dropouts() {
 }
 
 /// Every row of the fold plan, the arms where the plan puts them: the tags the robot's links
-/// hide from the camera (the simulator's occlusion) leave the angle measured in every
+/// and the chair's own hide from the camera (the simulator's occlusion) leave the angle measured in every
 /// noise-free frame, and the test says how many tags each step had hidden.
 #[test]
 fn every_row_of_the_fold_is_measured_with_the_arms_in_the_cameras_view() {
@@ -166,12 +172,7 @@ fn every_row_of_the_fold_is_measured_with_the_arms_in_the_cameras_view() {
                 .expect("a planned joint of the robot")
         })
         .collect();
-    let exact = CameraConfig {
-        rot_sigma: 0.0,
-        trans_sigma: 0.0,
-        dropout: 0.0,
-        ..CameraConfig::default()
-    };
+    let exact = noise_free();
     let mut dets = [Detection::from_pose(0, &Isometry3::identity()); MAX_DETECTIONS];
     let mut blind = Vec::new();
     let mut hidden_somewhere = 0;
@@ -237,4 +238,55 @@ fn every_row_of_the_fold_is_measured_with_the_arms_in_the_cameras_view() {
     );
     // the occlusion is live: the arms reaching for the chair hide some tags
     assert!(hidden_somewhere > 0, "no tag was ever hidden by the arms");
+}
+
+/// The first noise-free frame at `angle` with the arms at rest: the ids seen and the tags the
+/// chair's own links hid.
+fn first_frame(scene: &Scene, camera: CameraConfig, angle: f64) -> (Vec<u32>, u64) {
+    let setup = SimSetup::from_scene(scene).expect("simulator for the scene");
+    let config = SimConfig {
+        camera,
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::new(setup, config, &[], angle).expect("a chair angle in range");
+    loop {
+        sim.step(0.001);
+        if let Some(frame) = sim.camera_frame() {
+            let mut ids: Vec<u32> = frame.detections().iter().map(|d| d.tag_id).collect();
+            ids.sort_unstable();
+            return (ids, sim.tags_occluded_by_chair());
+        }
+    }
+}
+
+/// The chair's own links hide the tags behind them: as the seat folds up in front of the back,
+/// it hides the back's tags 1 and 2 (from about 63 degrees) and then 0, and hides nothing
+/// while the chair is open. What is hidden is exactly what the view without occlusion adds.
+#[test]
+fn the_folding_seat_hides_the_backs_tags_behind_it() {
+    let scene = scene();
+    let exact = noise_free();
+    let open = CameraConfig {
+        occlusion: false,
+        ..exact
+    };
+    let hidden_at = |deg: f64| {
+        let (seen, by_chair) = first_frame(&scene, exact, deg.to_radians());
+        let (all, none) = first_frame(&scene, open, deg.to_radians());
+        assert_eq!(none, 0, "without occlusion nothing is hidden");
+        assert!(
+            seen.iter().all(|i| all.contains(i)),
+            "{seen:?} within {all:?}"
+        );
+        let hidden: Vec<u32> = all.into_iter().filter(|i| !seen.contains(i)).collect();
+        assert_eq!(
+            hidden.len() as u64,
+            by_chair,
+            "at {deg} deg every hidden tag ({hidden:?}) is hidden by the chair"
+        );
+        hidden
+    };
+    assert_eq!(hidden_at(30.0), Vec::<u32>::new());
+    assert_eq!(hidden_at(70.0), vec![1, 2]);
+    assert!(hidden_at(85.0).contains(&0));
 }

@@ -2,11 +2,10 @@
 //!
 //! A tag is reported when it lies in front of the camera, faces it (its outward normal within
 //! [`CameraConfig::max_view_angle`] of the line of sight), when the scene gives intrinsics,
-//! projects inside the image, and no link of the robot is in the line of sight to its centre
-//! ([`CameraConfig::occlusion`], against the robot's collision shapes). Its pose gets
+//! projects inside the image, and no link of the robot or of the chair is in the line of sight
+//! to its centre ([`CameraConfig::occlusion`], against the collision shapes). Its pose gets
 //! independent Gaussian noise (a rotation vector in the tag frame, a translation in the camera
-//! frame) and each tag drops out with a probability. Occlusion by other chair links is not
-//! modelled.
+//! frame) and each tag drops out with a probability.
 //!
 //! This generator shares no code with the estimator: it computes tag poses from `model`'s
 //! forward kinematics of the chair URDF, so the estimator's own geometry is checked against it.
@@ -34,9 +33,9 @@ pub struct CameraConfig {
     pub max_view_angle: f64,
     /// Closest distance along the optical axis at which a tag is detected (m).
     pub min_depth: f64,
-    /// Whether the robot's links hide the tags behind them (the line of sight from the camera
-    /// to a tag's centre against the robot's collision shapes, the camera's own link left
-    /// out). The chair's own links do not hide its tags.
+    /// Whether the robot's and the chair's links hide the tags behind them (the line of sight
+    /// from the camera to a tag's centre against the collision shapes, the camera's own link
+    /// and the tag's own link left out).
     pub occlusion: bool,
 }
 

@@ -184,6 +184,7 @@ fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
         "chair_angle": sim.chair_angle(),
         "held": held,
         "tags_occluded": sim.tags_occluded(),
+        "tags_occluded_by_chair": sim.tags_occluded_by_chair(),
         "events": event_counts(sim.events()),
         "misses": misses(sim),
     })

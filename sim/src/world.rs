@@ -195,8 +195,8 @@ pub struct SimSetup {
     occluders: Occluders,
 }
 
-/// The robot's collision shapes (from its URDF), which hide the tags behind them from the
-/// camera.
+/// The robot's and the chair's collision shapes (from their URDFs), which hide the tags
+/// behind them from the camera.
 #[derive(Clone)]
 struct Occluders(CollisionWorld);
 
@@ -243,11 +243,12 @@ impl SimSetup {
             None => None,
         };
         let rest = scene.rest_configuration(&robot)?;
-        // in the robot frame, as the camera and the tags are placed
+        // in the robot frame, as the camera and the tags are placed; the chair stands where
+        // the scene puts it (a bump turns its joint, it does not move its base)
         let occluders = Occluders(CollisionWorld::new(
             robot.clone(),
             Isometry3::identity(),
-            None,
+            Some((chair.clone(), scene.chair.pose)),
             false,
         )?);
         Ok(SimSetup {
@@ -372,6 +373,7 @@ pub struct Sim {
     chair_poses: Vec<Isometry3<f64>>,
     occlusion: CollisionScratch,
     occluded: u64,
+    occluded_by_chair: u64,
 }
 
 impl Sim {
@@ -421,6 +423,7 @@ impl Sim {
             robot_poses: vec![Isometry3::identity(); setup.robot.links().len()],
             occlusion: setup.occluders.0.scratch(),
             occluded: 0,
+            occluded_by_chair: 0,
             chair_poses: vec![Isometry3::identity(); setup.chair.links().len()],
             blocked: vec![false; setup.arms.len()],
             faults: faults.iter().map(|f| (f.clone(), false)).collect(),
@@ -899,10 +902,16 @@ impl Sim {
         m
     }
 
-    /// Tags the camera would have seen but for a robot link in the line of sight, summed over
-    /// the frames so far.
+    /// Tags the camera would have seen but for a robot or chair link in the line of sight,
+    /// summed over the frames so far.
     pub fn tags_occluded(&self) -> u64 {
         self.occluded
+    }
+
+    /// Of [`Sim::tags_occluded`], the tags whose line of sight a chair link blocked first (the
+    /// folded seat in front of the back's tags).
+    pub fn tags_occluded_by_chair(&self) -> u64 {
+        self.occluded_by_chair
     }
 
     /// The camera's frame when one is due at the current time (camera rate), else `None`.
@@ -939,23 +948,26 @@ impl Sim {
             }
             if self.config.camera.occlusion {
                 // the line of sight from the camera to the tag's centre, past the robot's
-                // links but the camera's own
+                // links but the camera's own and the chair's links but the tag's own (the tag
+                // lies on its surface; a tag facing away is the view angle's to drop)
                 let eye = camera.translation.vector.into();
                 let tag = (self.setup.chair_pose * self.chair_poses[t.link.0] * t.pose)
                     .translation
                     .vector
                     .into();
                 let own = self.setup.camera_link.map(Part::Robot);
+                let on = Part::Object(t.link);
                 let hidden = self.setup.occluders.0.segment_blocked(
                     &mut self.occlusion,
                     &self.q,
-                    &[],
+                    &[self.angle],
                     &eye,
                     &tag,
-                    &|p| Some(p) == own,
+                    &|p| Some(p) == own || p == on,
                 );
-                if hidden.is_some() {
+                if let Some(part) = hidden {
                     self.occluded += 1;
+                    self.occluded_by_chair += u64::from(matches!(part, Part::Object(_)));
                     continue;
                 }
             }
