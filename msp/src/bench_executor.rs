@@ -123,6 +123,11 @@ struct StepFigures {
     kind: &'static str,
     executed_s: f64,
     lower_bound_s: f64,
+    /// The step's longest cycle on this machine (its first cycle prepares a free-arm path; a
+    /// chair step prepares its spline in the cycle a fresh estimate lets it start).
+    compute_max_us: f64,
+    /// Which of the step's cycles that was (0: the cycle that started it).
+    compute_max_cycle: u64,
 }
 
 /// The fold run on the virtual clock.
@@ -286,6 +291,8 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     let dt = w.config.dt();
     let mut cycles = 0u64;
     let mut executed = Vec::new();
+    // per step: its first cycle, its longest cycle (ns) and when that was
+    let mut longest: Vec<(u64, f64, u64)> = Vec::new();
     while cycles < 1_000_000 {
         let _ = lp.wait();
         let mut inputs = plant.inputs();
@@ -293,7 +300,19 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
             inputs.plan = Some(&mut slot);
             first = false;
         }
-        times.push(timed_cycle(&mut exec, inputs, &mut out));
+        let ns = timed_cycle(&mut exec, inputs, &mut out);
+        times.push(ns);
+        if let State::Executing { step } = exec.state() {
+            let step = step as usize;
+            if longest.len() <= step {
+                longest.resize(step + 1, (cycles, 0.0, 0));
+            }
+            let (first, max, at) = &mut longest[step];
+            if ns > *max {
+                *max = ns;
+                *at = cycles - *first;
+            }
+        }
         plant.apply(&out.joints, &out.grippers, dt);
         while let Some(r) = queue.pop() {
             if let executor::Record::StepEnd(e) = r {
@@ -376,6 +395,8 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
             },
             executed_s: executed.get(s).copied().unwrap_or(f64::NAN),
             lower_bound_s: step_bound,
+            compute_max_us: longest.get(s).map_or(f64::NAN, |l| l.1 / 1e3),
+            compute_max_cycle: longest.get(s).map_or(0, |l| l.2),
         });
     }
     motion -= settle;
