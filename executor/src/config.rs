@@ -111,6 +111,12 @@ pub struct ExecutorConfig {
     pub max_replans_per_goal: u32,
     /// Capacity of the telemetry queue (records; a full queue drops and counts).
     pub telemetry_capacity: usize,
+    /// Units of a chair step's preparation (one spline fit, one piece's interval bounds or one
+    /// timing of its segments, [`crate::path::ChairPath::prepare_some`]) done per cycle while
+    /// the step waits to start. One cycle doing all of the fold's second chair step took up to
+    /// 0.6 ms of the 1 ms period; spread one unit per cycle, a cycle's share is at most
+    /// about 60 us and the step starts some 20 cycles later.
+    pub chair_prep_units: u32,
 }
 
 impl Default for ExecutorConfig {
@@ -150,6 +156,7 @@ impl Default for ExecutorConfig {
             max_replans: 3,
             max_replans_per_goal: 12,
             telemetry_capacity: 8192,
+            chair_prep_units: 1,
         }
     }
 }
@@ -290,6 +297,9 @@ impl ExecutorConfig {
         if self.telemetry_capacity == 0 {
             return Err(ConfigError::ZeroCount("telemetry_capacity"));
         }
+        if self.chair_prep_units == 0 {
+            return Err(ConfigError::ZeroCount("chair_prep_units"));
+        }
         Ok(())
     }
 
@@ -329,5 +339,14 @@ mod tests {
                 ..
             })
         ));
+        // a chair step whose preparation gets no work per cycle would never start
+        let c = ExecutorConfig {
+            chair_prep_units: 0,
+            ..ExecutorConfig::default()
+        };
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::ZeroCount("chair_prep_units"))
+        );
     }
 }

@@ -170,14 +170,28 @@ enum Phase {
     Gripper { t0: f64, close: bool },
     /// Following the step's free path, started at step time `t0`.
     Free { t0: f64 },
-    /// Waiting for a fresh chair estimate before a chair step.
-    WaitChair { since: u64 },
+    /// Before a chair step: preparing its path a few units per cycle (`ready` once done) and
+    /// waiting for a fresh chair estimate, since cycle `since`.
+    WaitChair {
+        since: u64,
+        ready: Option<ChairReady>,
+    },
     /// Following the chair path, started at step time `t0`.
     Chair { t0: f64 },
     /// A grasp closed on nothing: the gripper was told to open again at step time `t0`; once
     /// it has settled, the arm backs off along the grasp's approach (or, where the plan does
     /// not state it, the grasp step's whole path), reversed.
     Reopen { t0: f64 },
+}
+
+/// A chair step's path, prepared, with its duration (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ChairReady {
+    /// The spline through the rows ([`ChairPath`]).
+    Spline(f64),
+    /// Straight segments between the rows, at rest at each corner, the chair angle carried
+    /// along (the spline would leave a joint's limits or the tube).
+    Chords(f64),
 }
 
 /// A gripper's reading judged against its command.
@@ -628,6 +642,53 @@ impl Executor {
             && self.plan.steps()[self.step].kind() == Some(StepKind::MoveObject)
     }
 
+    /// Starts preparing chair step `s`'s spline from the command (the rest follows over the
+    /// cycles of the wait, [`Self::prepare_chair_some`]).
+    fn begin_chair(&mut self, s: usize) -> Result<(), PathError> {
+        let (first, count) = self.step_rows(s);
+        let start = self.current_planned();
+        let rows = &self.plan.points[first..first + count];
+        // the spline starts at the command: the polyline from there is within the start's
+        // own offset from the rows' (0 between the steps of a plan), and the spline gets what
+        // that leaves of the tube, less a rounding margin
+        let n = self.bounds.n;
+        let offset = rows.first().map_or(0.0, |r| {
+            r[..n]
+                .iter()
+                .zip(&start[..n])
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt()
+        });
+        let tube = self.cfg.path_tolerance * (1.0 - 1e-6) - offset;
+        self.chair.begin(&start, rows, &self.bounds, tube)
+    }
+
+    /// `chair_prep_units` more of the chair step's preparation: the path once it is ready.
+    /// Where the spline would leave a joint's limits or the tube (rows at a joint limit), the
+    /// step is straight segments between the rows instead, at rest at each corner, with the
+    /// chair angle carried along (prepared at once).
+    fn prepare_chair_some(&mut self) -> Result<Option<ChairReady>, PathError> {
+        let units = self.cfg.chair_prep_units;
+        match self.chair.prepare_some(&self.bounds, &mut self.gen, units) {
+            Ok(done) => Ok(done.map(ChairReady::Spline)),
+            Err(PathError::LeavesLimits { .. } | PathError::LeavesTube { .. }) => self
+                .prepare_free(self.step, true)
+                .map(|d| Some(ChairReady::Chords(d))),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// A chair step that cannot start yet: once it has waited `chair_wait_cycles` without a
+    /// fresh estimate, it gives up and replans.
+    fn wait_for_chair(&mut self, since: u64, tau: f64) {
+        if !self.chair_fresh()
+            && self.cycle - since >= u64::from(self.cfg.monitor.chair_wait_cycles)
+        {
+            self.diverge(Reason::StaleChairEstimate, tau);
+        }
+    }
+
     /// Enters step `s` (or `Done` after the last one) in this cycle.
     fn start_step(&mut self, s: usize, reason: Reason) {
         if s >= self.plan.steps().len() {
@@ -666,9 +727,12 @@ impl Executor {
                 Ok(self.cfg.gripper.settle_s)
             }
             StepKind::MoveObject => {
-                self.phase = Phase::WaitChair { since: self.cycle };
+                self.phase = Phase::WaitChair {
+                    since: self.cycle,
+                    ready: None,
+                };
                 self.active = Active::None;
-                Ok(0.0)
+                self.begin_chair(s).map(|()| 0.0)
             }
         };
         self.transition(State::Executing { step: s as u32 }, reason);
@@ -764,61 +828,47 @@ impl Executor {
             }
             // only a stop reopens a gripper; it never runs as a step
             Phase::Reopen { .. } => self.hold(),
-            Phase::WaitChair { since } => {
+            Phase::WaitChair { since, ready } => {
                 self.hold();
-                if self.chair_fresh() {
-                    let (first, count) = self.step_rows(self.step);
-                    let start = self.current_planned();
-                    let rows = &self.plan.points[first..first + count];
-                    // the spline starts at the command: the polyline from there is within the
-                    // start's own offset from the rows' (0 between the steps of a plan), and
-                    // the spline gets what that leaves of the tube, less a rounding margin
-                    let n = self.bounds.n;
-                    let offset = rows.first().map_or(0.0, |r| {
-                        r[..n]
-                            .iter()
-                            .zip(&start[..n])
-                            .map(|(a, b)| (a - b) * (a - b))
-                            .sum::<f64>()
-                            .sqrt()
-                    });
-                    let tube = self.cfg.path_tolerance * (1.0 - 1e-6) - offset;
-                    match self
-                        .chair
-                        .prepare(&start, rows, &self.bounds, tube, &mut self.gen)
-                    {
-                        Ok(d) => {
-                            self.planned_s = tau + d;
-                            self.phase = Phase::Chair { t0: tau };
-                            self.active = Active::Chair;
-                            self.advance(tau);
+                let ready = match ready {
+                    Some(r) => r,
+                    None => match self.prepare_chair_some() {
+                        Ok(Some(r)) => {
+                            self.phase = Phase::WaitChair {
+                                since,
+                                ready: Some(r),
+                            };
+                            r
                         }
-                        Err(PathError::LeavesLimits { .. } | PathError::LeavesTube { .. }) => {
-                            // the spline would leave a joint's limits or the tube (rows at a
-                            // joint limit): straight segments between the rows, at rest at
-                            // each corner, with the chair angle carried along
-                            match self.prepare_free(self.step, true) {
-                                Ok(d) => {
-                                    self.chair_fallbacks += 1;
-                                    self.planned_s = tau + d;
-                                    self.phase = Phase::Free { t0: tau };
-                                    self.active = Active::Free;
-                                    self.advance(tau);
-                                }
-                                Err(e) => {
-                                    self.path_error = Some(e);
-                                    self.transition(State::Fault, Reason::BadPath);
-                                }
-                            }
+                        Ok(None) => {
+                            self.wait_for_chair(since, tau);
+                            return;
                         }
                         Err(e) => {
                             self.path_error = Some(e);
                             self.transition(State::Fault, Reason::BadPath);
+                            return;
                         }
-                    }
-                } else if self.cycle - since >= u64::from(self.cfg.monitor.chair_wait_cycles) {
-                    self.diverge(Reason::StaleChairEstimate, tau);
+                    },
+                };
+                if !self.chair_fresh() {
+                    self.wait_for_chair(since, tau);
+                    return;
                 }
+                match ready {
+                    ChairReady::Spline(d) => {
+                        self.planned_s = tau + d;
+                        self.phase = Phase::Chair { t0: tau };
+                        self.active = Active::Chair;
+                    }
+                    ChairReady::Chords(d) => {
+                        self.chair_fallbacks += 1;
+                        self.planned_s = tau + d;
+                        self.phase = Phase::Free { t0: tau };
+                        self.active = Active::Free;
+                    }
+                }
+                self.advance(tau);
             }
             Phase::Chair { t0 } => {
                 let mut theta = self.chair_cmd;

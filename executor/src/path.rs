@@ -991,6 +991,54 @@ pub struct ChairPath {
     interval: usize,
     /// Largest distance of the spline from the rows' polyline, bounded at preparation.
     deviation: f64,
+    /// Where a preparation spread over cycles stands ([`ChairPath::prepare_some`]).
+    prep: Prep,
+    /// The tube of the preparation under way.
+    tube: f64,
+}
+
+/// Where a chair path's preparation stands between two calls of [`ChairPath::prepare_some`].
+/// Each state but `Idle` and `Piece` is one unit of work: one spline fit, the derivative
+/// bounds of one piece's knot intervals, or one timing of a piece's segments.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Prep {
+    /// Nothing under way (not begun, finished or failed).
+    Idle,
+    /// The next piece starts at knot `a`.
+    Piece { a: usize },
+    /// From knot `a` (second derivatives stored from `off`), the run to `good` is valid; the
+    /// next try is `step` knots further.
+    Gallop {
+        a: usize,
+        off: usize,
+        good: usize,
+        step: usize,
+    },
+    /// The run to `good` is valid, the run to `hi` is not.
+    Bisect {
+        a: usize,
+        off: usize,
+        good: usize,
+        hi: usize,
+    },
+    /// The run from `a` to `good` is the piece: refit it (a failed try overwrote its storage).
+    Accept { a: usize, off: usize, good: usize },
+    /// The last piece (ending at knot `next`) needs its knot intervals' limits.
+    Atoms { next: usize },
+    /// The last piece timed whole, rest to rest.
+    Whole { next: usize, s0: usize },
+    /// The last piece timed as runs of `g` atoms (`best` the fastest run length so far, its
+    /// time `best_t`, `worse` tries in a row no faster).
+    Group {
+        next: usize,
+        s0: usize,
+        g: usize,
+        best: usize,
+        best_t: f64,
+        worse: u32,
+    },
+    /// The last piece timed for good as runs of `best` atoms.
+    Final { next: usize, s0: usize, best: usize },
 }
 
 impl std::fmt::Debug for ChairPath {
@@ -1086,6 +1134,8 @@ impl ChairPath {
             seg: 0,
             interval: 0,
             deviation: 0.0,
+            prep: Prep::Idle,
+            tube: 0.0,
         }
     }
 
@@ -1109,6 +1159,26 @@ impl ChairPath {
         tube: f64,
         gen: &mut Generator,
     ) -> Result<f64, PathError> {
+        self.begin(start, rows, bounds, tube)?;
+        match self.prepare_some(bounds, gen, u32::MAX)? {
+            Some(t) => Ok(t),
+            // an unbounded budget finishes (every unit advances the state)
+            None => Err(PathError::NoChairMotion),
+        }
+    }
+
+    /// The first part of [`ChairPath::prepare`], in time linear in the rows: takes the rows
+    /// as knots. The rest follows in [`ChairPath::prepare_some`], a few units of work per call,
+    /// so that a control cycle need not do it all (the fold's second chair step took up to
+    /// 0.6 ms in one cycle).
+    pub fn begin(
+        &mut self,
+        start: &Row,
+        rows: &[[f64; PLAN_ROW_LEN]],
+        bounds: &Bounds,
+        tube: f64,
+    ) -> Result<(), PathError> {
+        self.prep = Prep::Idle;
         let n = bounds.n;
         self.n = n;
         let (first, last) = match (rows.first(), rows.last()) {
@@ -1139,8 +1209,7 @@ impl ChairPath {
                 }
             }
         }
-        let k = self.u.len();
-        if k < 2 {
+        if self.u.len() < 2 {
             return Err(PathError::NoChairMotion);
         }
         self.m.clear();
@@ -1149,51 +1218,188 @@ impl ChairPath {
         self.speed.clear();
         self.join_stops.clear();
         self.deviation = 0.0;
-        let mut a = 0;
-        while a < k - 1 {
-            let off = self.m.len();
-            // gallop then bisect for the farthest end whose spline is valid (each accepted
-            // end is checked, so the result is valid even where validity is not monotonic)
-            let mut good = a + 1;
-            // even the straight line between two rows not valid: no piece can be
-            self.fit(a, good, off, bounds, tube)?;
-            let mut step = 1;
-            let mut bad = None;
-            while good < k - 1 {
-                let e = (good + step).min(k - 1);
-                match self.fit(a, e, off, bounds, tube) {
-                    Ok(_) => {
-                        good = e;
-                        step *= 2;
-                    }
-                    Err(_) => {
-                        bad = Some(e);
-                        break;
+        self.tube = tube;
+        self.prep = Prep::Piece { a: 0 };
+        Ok(())
+    }
+
+    /// Goes on with the preparation [`ChairPath::begin`] started, for at most `units` units of
+    /// work (one spline fit, one piece's interval bounds, or one timing of a piece's segments;
+    /// the fold's chair steps take about 20, the longest about 60 us in a release build).
+    /// `Some(duration)` when the path is ready, `None` when more is left. `bounds` must be
+    /// those given to `begin`. The result is the same as [`ChairPath::prepare`]'s, whatever
+    /// the budgets. Allocation-free.
+    pub fn prepare_some(
+        &mut self,
+        bounds: &Bounds,
+        gen: &mut Generator,
+        units: u32,
+    ) -> Result<Option<f64>, PathError> {
+        let r = self.advance_prep(bounds, gen, units);
+        if !matches!(r, Ok(None)) {
+            self.prep = Prep::Idle;
+        }
+        r
+    }
+
+    /// Whether a preparation is under way ([`ChairPath::begin`] called, not yet ready).
+    pub fn preparing(&self) -> bool {
+        self.prep != Prep::Idle
+    }
+
+    fn advance_prep(
+        &mut self,
+        bounds: &Bounds,
+        gen: &mut Generator,
+        mut units: u32,
+    ) -> Result<Option<f64>, PathError> {
+        let k = self.u.len();
+        let tube = self.tube;
+        loop {
+            // the states that work take a unit each; the others only move on
+            let works = !matches!(self.prep, Prep::Idle | Prep::Piece { .. });
+            if works {
+                if units == 0 {
+                    return Ok(None);
+                }
+                units -= 1;
+            }
+            self.prep = match self.prep {
+                Prep::Idle => return Err(PathError::NoChairMotion),
+                Prep::Piece { a } if a >= k - 1 => {
+                    self.finish();
+                    return Ok(Some(self.total));
+                }
+                Prep::Piece { a } => {
+                    let off = self.m.len();
+                    // even the straight line between two rows not valid: no piece can be
+                    // (checked as the first try of the gallop)
+                    Prep::Gallop {
+                        a,
+                        off,
+                        good: a,
+                        step: 1,
                     }
                 }
-            }
-            if let Some(mut hi) = bad {
-                while hi - good > 1 {
+                Prep::Gallop { a, off, good, step } => {
+                    // gallop then bisect for the farthest end whose spline is valid (each
+                    // accepted end is checked, so the result is valid even where validity is
+                    // not monotonic)
+                    let e = (good + step).min(k - 1);
+                    match self.fit(a, e, off, bounds, tube) {
+                        Ok(_) if e >= k - 1 => Prep::Accept { a, off, good: e },
+                        Ok(_) => Prep::Gallop {
+                            a,
+                            off,
+                            good: e,
+                            step: if good == a { 1 } else { step * 2 },
+                        },
+                        Err(err) if good == a => return Err(err),
+                        Err(_) => Prep::Bisect {
+                            a,
+                            off,
+                            good,
+                            hi: e,
+                        },
+                    }
+                }
+                Prep::Bisect { a, off, good, hi } if hi - good <= 1 => {
+                    units += 1; // no fit here
+                    Prep::Accept { a, off, good }
+                }
+                Prep::Bisect { a, off, good, hi } => {
                     let mid = (good + hi) / 2;
                     if self.fit(a, mid, off, bounds, tube).is_ok() {
-                        good = mid;
+                        Prep::Bisect {
+                            a,
+                            off,
+                            good: mid,
+                            hi,
+                        }
                     } else {
-                        hi = mid;
+                        Prep::Bisect {
+                            a,
+                            off,
+                            good,
+                            hi: mid,
+                        }
                     }
                 }
-            }
-            // refit the accepted run (a failed try overwrote its storage)
-            let fit = self.fit(a, good, off, bounds, tube)?;
-            self.m.truncate(off + good - a + 1);
-            self.deviation = self.deviation.max(fit.deviation);
-            self.pieces.push(Piece {
-                k0: a,
-                k1: good,
-                m0: off,
-            });
-            self.time_piece(bounds, gen)?;
-            a = good;
+                Prep::Accept { a, off, good } => {
+                    let fit = self.fit(a, good, off, bounds, tube)?;
+                    self.m.truncate(off + good - a + 1);
+                    self.deviation = self.deviation.max(fit.deviation);
+                    self.pieces.push(Piece {
+                        k0: a,
+                        k1: good,
+                        m0: off,
+                    });
+                    Prep::Atoms { next: good }
+                }
+                Prep::Atoms { next } => {
+                    self.piece_atoms(bounds);
+                    Prep::Whole {
+                        next,
+                        s0: self.segs.len(),
+                    }
+                }
+                Prep::Whole { next, s0 } => {
+                    // the whole piece rest to rest first (the former method), then runs from
+                    // the shortest worth timing up
+                    let count = self.atoms.len();
+                    let best_t = self.time_grouped(s0, count, gen)?;
+                    let mean = self.atoms.iter().map(|a| a.len).sum::<f64>() / count as f64;
+                    let g = ((MIN_SEGMENT_LENGTH / mean).ceil() as usize).clamp(1, count);
+                    Prep::Group {
+                        next,
+                        s0,
+                        g,
+                        best: count,
+                        best_t,
+                        worse: 0,
+                    }
+                }
+                Prep::Group {
+                    next,
+                    s0,
+                    g,
+                    best,
+                    best_t,
+                    worse,
+                } => {
+                    // until two in a row are no faster than the best (the time is about
+                    // unimodal in the run length: short runs cannot change speed, long ones
+                    // take the worst limits of many intervals)
+                    if g < self.atoms.len() && worse < 2 {
+                        let t = self.time_grouped(s0, g, gen)?;
+                        let (best, best_t, worse) = if t < best_t {
+                            (g, t, 0)
+                        } else {
+                            (best, best_t, worse + 1)
+                        };
+                        Prep::Group {
+                            next,
+                            s0,
+                            g: (g * 3 / 2).max(g + 1),
+                            best,
+                            best_t,
+                            worse,
+                        }
+                    } else {
+                        units += 1; // nothing timed here
+                        Prep::Final { next, s0, best }
+                    }
+                }
+                Prep::Final { next, s0, best } => {
+                    self.time_grouped(s0, best, gen)?;
+                    Prep::Piece { a: next }
+                }
+            };
         }
+    }
+
+    /// The segments' start times and the path's duration, once every piece is timed.
+    fn finish(&mut self) {
         self.t0.clear();
         let mut t = 0.0;
         for s in 0..self.segs.len() {
@@ -1205,16 +1411,11 @@ impl ChairPath {
         self.stop = Stop::None;
         self.seg = 0;
         self.interval = 0;
-        Ok(t)
     }
 
-    /// Times the last piece: each knot interval (an "atom") gets the limits of its own exact
-    /// derivative bounds; runs of `g` atoms are joined into one segment with the smallest of
-    /// their limits, for a few `g` from 1 to all of them (the whole piece rest to rest, the
-    /// former method), and the fastest is kept. Short segments follow the limits closely but
-    /// change speed slowly (each starts and ends at zero chair-angle acceleration), long ones
-    /// the other way round.
-    fn time_piece(&mut self, bounds: &Bounds, gen: &mut Generator) -> Result<(), PathError> {
+    /// The last piece's knot intervals ("atoms"), each with the limits of its own exact
+    /// derivative bounds.
+    fn piece_atoms(&mut self, bounds: &Bounds) {
         let p = self.pieces.len() - 1;
         let pc = self.pieces[p];
         self.atoms.clear();
@@ -1230,30 +1431,14 @@ impl ChairPath {
                 lim: parameter_limits(&fit.m1, &fit.m2, &fit.m3, bounds),
             });
         }
-        let s0 = self.segs.len();
-        let count = self.atoms.len();
-        // the whole piece rest to rest first (the former method), then runs from the shortest
-        // worth timing up, until two in a row are no faster than the best (the time is about
-        // unimodal in the run length: short runs cannot change speed, long ones take the worst
-        // limits of many intervals)
-        let mut best = count;
-        let mut best_t = self.time_grouped(s0, count, gen)?;
-        let mean = self.atoms.iter().map(|a| a.len).sum::<f64>() / count as f64;
-        let mut g = ((MIN_SEGMENT_LENGTH / mean).ceil() as usize).clamp(1, count);
-        let mut worse = 0;
-        while g < count && worse < 2 {
-            let t = self.time_grouped(s0, g, gen)?;
-            if t < best_t {
-                (best, best_t, worse) = (g, t, 0);
-            } else {
-                worse += 1;
-            }
-            g = (g * 3 / 2).max(g + 1);
-        }
-        self.time_grouped(s0, best, gen)?;
-        Ok(())
     }
 
+    /// Timing a piece (the states `Atoms` to `Final` of [`Prep`]): each knot interval (an
+    /// "atom") gets the limits of its own exact derivative bounds; runs of `g` atoms are
+    /// joined into one segment with the smallest of their limits, for a few `g` from 1 to all
+    /// of them (the whole piece rest to rest, the former method), and the fastest is kept.
+    /// Short segments follow the limits closely but change speed slowly (each starts and ends
+    /// at zero chair-angle acceleration), long ones the other way round.
     /// The last piece's segments from `s0` on as runs of `g` atoms, timed; their duration.
     fn time_grouped(&mut self, s0: usize, g: usize, gen: &mut Generator) -> Result<f64, PathError> {
         self.segs.truncate(s0);
@@ -2102,6 +2287,65 @@ mod tests {
                 assert!(within(s, lim), "stop in segment {k}: {s:?} outside {lim:?}");
             }
         }
+    }
+
+    /// A preparation spread over many calls, one unit of work each, gives the path that one
+    /// call gives, bit for bit (pieces, segments, every sample), for rows that make one piece
+    /// and rows that make several; it takes more than one call for either, and the path is not
+    /// ready (`preparing`) until the last.
+    #[test]
+    fn a_preparation_spread_over_calls_gives_the_same_path_as_one_call() {
+        let b = bounds(2);
+        for rows in [steep_middle_rows(), clamped_rows()] {
+            let start = row_of(&rows[0], 2);
+            let mut gen = Generator::new();
+            let mut whole = ChairPath::new();
+            let d = whole.prepare(&start, &rows, &b, 0.01, &mut gen).unwrap();
+            assert!(!whole.preparing());
+            let mut spread = ChairPath::new();
+            spread.begin(&start, &rows, &b, 0.01).unwrap();
+            let mut calls = 1;
+            let d2 = loop {
+                assert!(spread.preparing());
+                match spread.prepare_some(&b, &mut gen, 1).unwrap() {
+                    Some(d2) => break d2,
+                    None => calls += 1,
+                }
+                assert!(calls < 10_000, "the preparation does not end");
+            };
+            assert!(calls > 3, "{calls} calls");
+            assert!(!spread.preparing());
+            assert_eq!(d.to_bits(), d2.to_bits());
+            assert_eq!(whole.pieces(), spread.pieces());
+            assert_eq!(whole.segments(), spread.segments());
+            let mut out = [([0.0; MAX_PLANNED_JOINTS], [0.0; MAX_PLANNED_JOINTS], 0.0); 2];
+            let mut k = 0;
+            loop {
+                let t = k as f64 * 1e-3;
+                let mut done = [false; 2];
+                for (i, p) in [&mut whole, &mut spread].into_iter().enumerate() {
+                    let (q, v, theta) = &mut out[i];
+                    let mut a = [0.0; MAX_PLANNED_JOINTS];
+                    done[i] = p.eval(t, q, v, &mut a, theta);
+                }
+                assert_eq!(out[0], out[1], "at {t} s");
+                assert_eq!(done[0], done[1]);
+                if done[0] {
+                    break;
+                }
+                k += 1;
+            }
+        }
+        // a budget of nothing does nothing, and without `begin` nothing is under way
+        let rows = steep_middle_rows();
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        path.begin(&row_of(&rows[0], 2), &rows, &b, 0.01).unwrap();
+        assert_eq!(path.prepare_some(&b, &mut gen, 0).unwrap(), None);
+        assert!(path.preparing());
+        let mut idle = ChairPath::new();
+        assert!(!idle.preparing());
+        assert!(idle.prepare_some(&b, &mut gen, 1).is_err());
     }
 
     #[test]
