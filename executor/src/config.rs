@@ -114,8 +114,8 @@ pub struct ExecutorConfig {
     /// Units of a chair step's preparation (one spline fit, one piece's interval bounds or one
     /// timing of its segments, [`crate::path::ChairPath::prepare_some`]) done per cycle while
     /// the step waits to start. One cycle doing all of the fold's second chair step took up to
-    /// 0.6 ms of the 1 ms period; spread one unit per cycle, a cycle's share is at most
-    /// about 60 us and the step starts some 20 cycles later.
+    /// 0.6 ms of the 1 ms period; spread one unit per cycle, its longest cycle took about
+    /// 150 us (release build) and the step starts some 15 cycles later.
     pub chair_prep_units: u32,
 }
 

@@ -1225,7 +1225,7 @@ impl ChairPath {
 
     /// Goes on with the preparation [`ChairPath::begin`] started, for at most `units` units of
     /// work (one spline fit, one piece's interval bounds, or one timing of a piece's segments;
-    /// the fold's chair steps take about 20, the longest about 60 us in a release build).
+    /// the fold's chair steps take about 15, the longest about 150 us in a release build).
     /// `Some(duration)` when the path is ready, `None` when more is left. `bounds` must be
     /// those given to `begin`. The result is the same as [`ChairPath::prepare`]'s, whatever
     /// the budgets. Allocation-free.
