@@ -1000,6 +1000,13 @@ pub struct ChairPath {
 /// Where a chair path's preparation stands between two calls of [`ChairPath::prepare_some`].
 /// Each state but `Idle` and `Piece` is one unit of work: one spline fit, the derivative
 /// bounds of one piece's knot intervals, or one timing of a piece's segments.
+///
+/// Timing a piece (`Atoms` to `Final`): each knot interval (an "atom") gets the limits of its
+/// own exact derivative bounds; runs of `g` atoms are joined into one segment with the smallest
+/// of their limits, for a few `g` from 1 to all of them (the whole piece rest to rest, the
+/// former method), and the fastest is kept. Short segments follow the limits closely but change
+/// speed slowly (each starts and ends at zero chair-angle acceleration), long ones the other way
+/// round.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Prep {
     /// Nothing under way (not begun, finished or failed).
@@ -1039,6 +1046,44 @@ enum Prep {
     },
     /// The last piece timed for good as runs of `best` atoms.
     Final { next: usize, s0: usize, best: usize },
+}
+
+impl Prep {
+    /// Bisecting between the valid run to `good` and the invalid one to `hi`, or, once they
+    /// are neighbours, accepting the run to `good`.
+    fn bisect(a: usize, off: usize, good: usize, hi: usize) -> Prep {
+        if hi - good <= 1 {
+            Prep::Accept { a, off, good }
+        } else {
+            Prep::Bisect { a, off, good, hi }
+        }
+    }
+
+    /// Timing runs of `g` of the piece's `count` atoms next, or, once `g` reaches them all or
+    /// two run lengths in a row were no faster than `best` (length, time), timing the best for
+    /// good: the time is about unimodal in the run length (short runs cannot change speed,
+    /// long ones take the worst limits of many intervals).
+    fn group(
+        next: usize,
+        s0: usize,
+        g: usize,
+        count: usize,
+        (best, best_t): (usize, f64),
+        worse: u32,
+    ) -> Prep {
+        if g < count && worse < 2 {
+            Prep::Group {
+                next,
+                s0,
+                g,
+                best,
+                best_t,
+                worse,
+            }
+        } else {
+            Prep::Final { next, s0, best }
+        }
+    }
 }
 
 impl std::fmt::Debug for ChairPath {
@@ -1295,34 +1340,15 @@ impl ChairPath {
                             step: if good == a { 1 } else { step * 2 },
                         },
                         Err(err) if good == a => return Err(err),
-                        Err(_) => Prep::Bisect {
-                            a,
-                            off,
-                            good,
-                            hi: e,
-                        },
+                        Err(_) => Prep::bisect(a, off, good, e),
                     }
-                }
-                Prep::Bisect { a, off, good, hi } if hi - good <= 1 => {
-                    units += 1; // no fit here
-                    Prep::Accept { a, off, good }
                 }
                 Prep::Bisect { a, off, good, hi } => {
                     let mid = (good + hi) / 2;
                     if self.fit(a, mid, off, bounds, tube).is_ok() {
-                        Prep::Bisect {
-                            a,
-                            off,
-                            good: mid,
-                            hi,
-                        }
+                        Prep::bisect(a, off, mid, hi)
                     } else {
-                        Prep::Bisect {
-                            a,
-                            off,
-                            good,
-                            hi: mid,
-                        }
+                        Prep::bisect(a, off, good, mid)
                     }
                 }
                 Prep::Accept { a, off, good } => {
@@ -1350,14 +1376,7 @@ impl ChairPath {
                     let best_t = self.time_grouped(s0, count, gen)?;
                     let mean = self.atoms.iter().map(|a| a.len).sum::<f64>() / count as f64;
                     let g = ((MIN_SEGMENT_LENGTH / mean).ceil() as usize).clamp(1, count);
-                    Prep::Group {
-                        next,
-                        s0,
-                        g,
-                        best: count,
-                        best_t,
-                        worse: 0,
-                    }
+                    Prep::group(next, s0, g, count, (count, best_t), 0)
                 }
                 Prep::Group {
                     next,
@@ -1367,28 +1386,14 @@ impl ChairPath {
                     best_t,
                     worse,
                 } => {
-                    // until two in a row are no faster than the best (the time is about
-                    // unimodal in the run length: short runs cannot change speed, long ones
-                    // take the worst limits of many intervals)
-                    if g < self.atoms.len() && worse < 2 {
-                        let t = self.time_grouped(s0, g, gen)?;
-                        let (best, best_t, worse) = if t < best_t {
-                            (g, t, 0)
-                        } else {
-                            (best, best_t, worse + 1)
-                        };
-                        Prep::Group {
-                            next,
-                            s0,
-                            g: (g * 3 / 2).max(g + 1),
-                            best,
-                            best_t,
-                            worse,
-                        }
+                    let t = self.time_grouped(s0, g, gen)?;
+                    let (best, worse) = if t < best_t {
+                        ((g, t), 0)
                     } else {
-                        units += 1; // nothing timed here
-                        Prep::Final { next, s0, best }
-                    }
+                        ((best, best_t), worse + 1)
+                    };
+                    let count = self.atoms.len();
+                    Prep::group(next, s0, (g * 3 / 2).max(g + 1), count, best, worse)
                 }
                 Prep::Final { next, s0, best } => {
                     self.time_grouped(s0, best, gen)?;
@@ -1433,12 +1438,6 @@ impl ChairPath {
         }
     }
 
-    /// Timing a piece (the states `Atoms` to `Final` of [`Prep`]): each knot interval (an
-    /// "atom") gets the limits of its own exact derivative bounds; runs of `g` atoms are
-    /// joined into one segment with the smallest of their limits, for a few `g` from 1 to all
-    /// of them (the whole piece rest to rest, the former method), and the fastest is kept.
-    /// Short segments follow the limits closely but change speed slowly (each starts and ends
-    /// at zero chair-angle acceleration), long ones the other way round.
     /// The last piece's segments from `s0` on as runs of `g` atoms, timed; their duration.
     fn time_grouped(&mut self, s0: usize, g: usize, gen: &mut Generator) -> Result<f64, PathError> {
         self.segs.truncate(s0);

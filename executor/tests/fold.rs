@@ -150,3 +150,62 @@ fn late_cycles_are_counted_as_misses_and_never_burst() {
     // the executor advances its profiles one period per executed cycle: no jump in the stream
     check_limits(&cmds, run.h.exec.limits(), config().period.as_secs_f64()).unwrap();
 }
+
+/// A chair step's spline is prepared over the cycles before the step moves, one unit of work
+/// per cycle by default (`chair_prep_units`), not in one: the chair steps of the fold wait
+/// several cycles before their first motion, where with an unbounded budget they move in the
+/// cycle after they are entered; and the spline, and so each chair step's motion, is the same
+/// either way (its parameterised duration less the wait).
+#[test]
+fn a_chair_steps_preparation_is_spread_over_the_cycles_before_it_moves() {
+    let p = fold_plan();
+    let wire = wire_plan(p);
+    let dt = config().period.as_secs_f64();
+    // per chair step: the cycles from entering it to its first moving command, and its
+    // parameterised motion (s)
+    let chair_steps = |cfg: executor::ExecutorConfig| {
+        let mut run = harness(p, cfg);
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        run_until(&mut run, MAX_CYCLES, &mut cmds, &mut recs, |h| {
+            is_state(h, State::Done) || is_state(h, State::Fault)
+        });
+        assert_eq!(run.h.exec.state(), State::Done);
+        let ends = step_ends(&recs);
+        let mut out = Vec::new();
+        for (s, st) in wire.steps().iter().enumerate() {
+            if st.kind() != Some(ipc_types::StepKind::MoveObject) {
+                continue;
+            }
+            let of_step: Vec<&Cmd> = cmds
+                .iter()
+                .filter(|c| c.state == ExecutorState::Executing && c.step as usize == s)
+                .collect();
+            let first = of_step[0];
+            let wait = of_step
+                .iter()
+                .position(|c| c.q != first.q)
+                .expect("the chair step moves") as u64;
+            let end = ends.iter().find(|e| e.step as usize == s).expect("ended");
+            out.push((wait, end.planned_s - wait as f64 * dt));
+        }
+        out
+    };
+    let spread = chair_steps(config());
+    let whole = chair_steps(executor::ExecutorConfig {
+        chair_prep_units: u32::MAX,
+        ..config()
+    });
+    eprintln!("chair steps (wait cycles, motion s): spread {spread:?}, whole {whole:?}");
+    assert_eq!(spread.len(), 2, "the fold has two chair steps");
+    for (s, w) in spread.iter().zip(&whole) {
+        assert!(
+            w.0 <= 2,
+            "with an unbounded budget the step moves at once: {w:?}"
+        );
+        assert!(s.0 > w.0 + 5, "spread over cycles: {s:?} against {w:?}");
+        assert!(
+            (s.1 - w.1).abs() < 1e-9,
+            "the same motion: {s:?} against {w:?}"
+        );
+    }
+}
