@@ -74,6 +74,21 @@ pub struct MonitorConfig {
     /// Cycles after a stop within which the measured joints must reach the held command
     /// (within [`Self::tracking_error`]) before the plan request is sent; else `Fault`.
     pub settle_cycles: u32,
+    /// A plan request with nothing held waits for a fresh chair estimate whose published
+    /// standard deviation is at most this (rad): the start's chair angle then comes from the
+    /// estimate alone, and the plan is certified at that angle. The default, 1.5 mrad, puts
+    /// the chair's points within 1 mm of where the plan has them at one standard deviation
+    /// (0.672 m/rad on the project's chair, `planner::ChairDomain::chair_point_bound`), a
+    /// third of the planner's 3 mm margin; the estimator's still-chair mean gets there in
+    /// about half a second at rest in the project's scene, and an estimate of a few frames
+    /// does not (5-6 mrad). With grippers holding, the planner takes the angle their grasps
+    /// imply and the request does not wait.
+    pub request_chair_std: f64,
+    /// Cycles a plan request waits for such an estimate; past them it goes out with the
+    /// freshest estimate there is (counted, [`crate::Executor::unsettled_requests`]): a chair
+    /// seen less precisely is still planned for within the planner's margins, where holding
+    /// the arms still forever would end the task.
+    pub request_chair_wait_cycles: u32,
 }
 
 /// Everything the executor is configured with.
@@ -152,6 +167,8 @@ impl Default for ExecutorConfig {
                 chair_max_age_s: 0.2,
                 chair_wait_cycles: 500,
                 settle_cycles: 500,
+                request_chair_std: 0.0015,
+                request_chair_wait_cycles: 2000,
             },
             max_replans: 3,
             max_replans_per_goal: 12,
@@ -269,6 +286,7 @@ impl ExecutorConfig {
         positive("monitor.tracking_error", m.tracking_error)?;
         positive("monitor.chair_error", m.chair_error)?;
         positive("monitor.chair_max_age_s", m.chair_max_age_s)?;
+        positive("monitor.request_chair_std", m.request_chair_std)?;
         if !(m.chair_lag_s.is_finite() && (0.0..=1.0).contains(&m.chair_lag_s)) {
             return Err(ConfigError::OutOfRange {
                 name: "monitor.chair_lag_s",
@@ -289,6 +307,10 @@ impl ExecutorConfig {
             ),
             ("monitor.chair_wait_cycles", m.chair_wait_cycles),
             ("monitor.settle_cycles", m.settle_cycles),
+            (
+                "monitor.request_chair_wait_cycles",
+                m.request_chair_wait_cycles,
+            ),
         ] {
             if n == 0 {
                 return Err(ConfigError::ZeroCount(name));
@@ -339,6 +361,22 @@ mod tests {
                 ..
             })
         ));
+        // a request that waits for no estimate precision, or not at all, is a mistake
+        let mut c = ExecutorConfig::default();
+        c.monitor.request_chair_std = f64::NAN;
+        assert!(matches!(
+            c.validate(),
+            Err(ConfigError::NotPositive {
+                name: "monitor.request_chair_std",
+                ..
+            })
+        ));
+        let mut c = ExecutorConfig::default();
+        c.monitor.request_chair_wait_cycles = 0;
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::ZeroCount("monitor.request_chair_wait_cycles"))
+        );
         // a chair step whose preparation gets no work per cycle would never start
         let c = ExecutorConfig {
             chair_prep_units: 0,

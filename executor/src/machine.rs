@@ -272,6 +272,8 @@ pub struct Executor {
     last_divergence: DivergenceKind,
     pending_request: bool,
     replan_since: u64,
+    chair_settle_waits: u64,
+    unsettled_requests: u32,
     path_error: Option<PathError>,
     chair_fallbacks: u32,
     telemetry: TelemetryQueue,
@@ -380,6 +382,8 @@ impl Executor {
             last_divergence: DivergenceKind::None,
             pending_request: false,
             replan_since: 0,
+            chair_settle_waits: 0,
+            unsettled_requests: 0,
             path_error: None,
             chair_fallbacks: 0,
             telemetry,
@@ -453,6 +457,19 @@ impl Executor {
         self.replans = 0;
         self.replans_per_goal = 0;
         self.pending_request = true;
+        self.replan_since = self.cycle;
+    }
+
+    /// Cycles plan requests spent waiting for a settled chair estimate
+    /// (`monitor.request_chair_std`).
+    pub fn chair_settle_waits(&self) -> u64 {
+        self.chair_settle_waits
+    }
+
+    /// Plan requests sent with nothing held and no settled chair estimate, after waiting
+    /// `monitor.request_chair_wait_cycles` for one.
+    pub fn unsettled_requests(&self) -> u32 {
+        self.unsettled_requests
     }
 
     fn push(&mut self, r: Record) {
@@ -493,6 +510,21 @@ impl Executor {
         };
         let age = self.chair_est.age + (self.cycle - rx) as f64 * self.dt;
         !self.chair_est.is_stale() && age <= self.cfg.monitor.chair_max_age_s
+    }
+
+    /// Whether a plan request would carry a chair angle less settled than
+    /// `monitor.request_chair_std`: no gripper reports holding (the planner takes the start's
+    /// angle from the estimate alone) and the estimate is not fresh or not that precise.
+    fn chair_unsettled(&self) -> bool {
+        let holding = self
+            .gripper_state
+            .grippers()
+            .iter()
+            .take(self.n_grippers)
+            .any(|r| r.is_holding());
+        // a validated estimate's deviation is finite and at least 0
+        let imprecise = self.chair_est.angle_std > self.cfg.monitor.request_chair_std;
+        !holding && (!self.chair_fresh() || imprecise)
     }
 
     fn read_inputs(&mut self, inputs: &Inputs<'_>) {
@@ -1272,7 +1304,17 @@ impl Executor {
                     self.pending_request = false;
                     self.transition(State::Fault, Reason::GripperStuck);
                 }
+            } else if self.chair_unsettled()
+                && self.cycle - self.replan_since
+                    < u64::from(self.cfg.monitor.request_chair_wait_cycles)
+            {
+                // nor from a chair angle of a few frames (the first request, a knocked chair):
+                // the plan is certified at the angle the request carries
+                self.chair_settle_waits += 1;
             } else {
+                if self.chair_unsettled() {
+                    self.unsettled_requests += 1;
+                }
                 self.pending_request = false;
                 if self.state != State::Replanning {
                     self.transition(State::Replanning, Reason::Start);

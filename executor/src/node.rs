@@ -145,6 +145,11 @@ pub struct NodeReport {
     pub lost_messages: u64,
     /// Telemetry records dropped because the queue was full.
     pub telemetry_dropped: u64,
+    /// Cycles plan requests waited for a settled chair estimate
+    /// ([`crate::config::MonitorConfig::request_chair_std`]).
+    pub chair_settle_waits: u64,
+    /// Plan requests sent without one, after the wait ran out.
+    pub unsettled_requests: u32,
     /// Every state change with its reason.
     pub transitions: Vec<TransitionLine>,
     /// How long without a joint state stops the robot (s): `monitor.joint_state_timeout_cycles`
@@ -564,6 +569,8 @@ pub fn run_recording(
         rejected_messages: 0,
         lost_messages: 0,
         telemetry_dropped: 0,
+        chair_settle_waits: 0,
+        unsettled_requests: 0,
         transitions: Vec::new(),
         joint_state_timeout_s: f64::from(cfg.monitor.joint_state_timeout_cycles)
             * period.as_secs_f64(),
@@ -720,6 +727,8 @@ pub fn run_recording(
     report.rejected_messages = ports.rejected();
     report.lost_messages = ports.lost();
     report.telemetry_dropped = exec.dropped_records();
+    report.chair_settle_waits = exec.chair_settle_waits();
+    report.unsettled_requests = exec.unsettled_requests();
     report.transitions = transitions.lock().map(|v| v.clone()).unwrap_or_default();
     Ok(report)
 }

@@ -38,6 +38,9 @@ pub struct Faults {
     pub chair_bump: Option<(u64, f64)>,
     /// From this cycle the estimator flags its estimates stale.
     pub estimate_stale_from: Option<u64>,
+    /// Until this cycle the estimates carry this standard deviation (rad), and 0 after it: an
+    /// estimator that has seen only a few frames, then settles (`None`: always 0).
+    pub unsettled_estimate: Option<(u64, f64)>,
 }
 
 /// Plant settings.
@@ -206,6 +209,10 @@ impl Plant {
             e.angle_rate = 0.0;
             e.age = 0.0;
             e.confidence = 1.0;
+            e.angle_std = match self.faults.unsettled_estimate {
+                Some((until, std)) if self.cycle < until => std,
+                _ => 0.0,
+            };
             e.tags_used = 3;
             e.stale = u8::from(
                 self.faults

@@ -483,15 +483,106 @@ fn no_plan_request_leaves_before_the_first_joint_state() {
     }
 }
 
+/// The first plan request waits for a chair estimate as precise as
+/// `monitor.request_chair_std` (the plan is certified at the angle it carries): estimates of
+/// 5 mrad until cycle 400 hold it back, and it leaves with the first settled one. An estimate
+/// that never settles holds it back `monitor.request_chair_wait_cycles`, no longer; then it
+/// leaves with the freshest estimate there is, counted as unsettled.
+#[test]
+fn a_plan_request_waits_for_a_settled_chair_estimate() {
+    let cfg = config();
+    let (_, folded) = chair_limits();
+    let wait = u64::from(cfg.monitor.request_chair_wait_cycles);
+    let every = executor::plant::PlantConfig::default().estimate_every;
+    for settles_at in [Some(400), None] {
+        let mut run = harness(fold_plan(), cfg.clone());
+        run.h.plan_ready = false;
+        run.h.plant.faults.unsettled_estimate = Some((settles_at.unwrap_or(u64::MAX), 0.005));
+        // the harness published the plant's first estimate before the fault was set
+        run.h.plant.start();
+        run.h.exec.request_plan(folded);
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        assert!(run_until(&mut run, 2 * wait, &mut cmds, &mut recs, |h| {
+            h.out.request_ready
+        }));
+        let at = cmds.last().unwrap().cycle;
+        let r = run.h.out.request;
+        match settles_at {
+            Some(c) => {
+                assert!(
+                    (c..=c + every).contains(&at),
+                    "the request left in cycle {at}; estimates settle from cycle {c}"
+                );
+                assert!(r.chair.angle_std <= cfg.monitor.request_chair_std);
+                assert_eq!(run.h.exec.unsettled_requests(), 0);
+            }
+            None => {
+                assert!(
+                    (wait..=wait + 1).contains(&at),
+                    "the request left in cycle {at}, after a wait of {wait}"
+                );
+                assert_eq!(r.chair.angle_std, 0.005, "the freshest estimate");
+                assert_eq!(run.h.exec.unsettled_requests(), 1);
+            }
+        }
+        assert!(run.h.exec.chair_settle_waits() + 1 >= at);
+        check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    }
+}
+
+/// The fold's first chair step.
+fn first_chair_step() -> u32 {
+    fold_plan()
+        .steps
+        .iter()
+        .position(|s| s.kind == planner::StepKind::MoveObject)
+        .expect("the fold moves the chair") as u32
+}
+
+/// With the chair held, a replan does not wait for a precise estimate (the planner takes the
+/// angle the held grasps imply): a gap in the joint state during the first chair step, with
+/// every estimate at 5 mrad, is replanned as soon as the stream is back.
+#[test]
+fn a_replan_with_the_chair_held_does_not_wait_for_a_settled_estimate() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let chair_step = first_chair_step();
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    assert!(run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Executing { step: chair_step }
+    }));
+    let now = cmds.last().unwrap().cycle;
+    let until = now + 300;
+    run.h.plant.faults.unsettled_estimate = Some((u64::MAX, 0.005));
+    run.h.plant.faults.silent_joints_from = Some(now + 1);
+    run.h.plant.faults.silent_joints_until = Some(until);
+    let waits = run.h.exec.chair_settle_waits();
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    assert_eq!(divergence(&recs).reason, Reason::StaleJointState);
+    let at = cmds.last().unwrap().cycle;
+    assert!(
+        (until..until + 5).contains(&at),
+        "the request left in cycle {at}, the stream came back in cycle {until}"
+    );
+    assert_eq!(r.chair.angle_std, 0.005);
+    assert_eq!(
+        run.h.exec.chair_settle_waits(),
+        waits,
+        "no wait for the estimate"
+    );
+    assert_eq!(run.h.exec.unsettled_requests(), 0);
+    assert!(
+        r.stance().iter().all(|&g| g != NO_GRASP),
+        "{:?}",
+        r.stance()
+    );
+}
+
 #[test]
 fn a_stale_chair_estimate_starts_no_chair_step() {
     let cfg = config();
     let mut run = harness(fold_plan(), cfg.clone());
-    let chair_step = fold_plan()
-        .steps
-        .iter()
-        .position(|s| s.kind == planner::StepKind::MoveObject)
-        .unwrap() as u32;
+    let chair_step = first_chair_step();
     let (mut cmds, mut recs) = (Vec::new(), Vec::new());
     run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
         h.exec.state()

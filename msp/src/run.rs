@@ -66,7 +66,10 @@ pub struct RunArgs {
     /// A fault for the simulator to inject (repeatable): `slip@N` (the N-th gripper closing
     /// closes on nothing), `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]`
     /// (an arm stops following), `stall@SECONDS:MILLISECONDS` (the simulator process stops, as
-    /// a descheduled robot driver: no joint state for that long).
+    /// a descheduled robot driver: no joint state for that long). Times are of simulated time;
+    /// written `+SECONDS`, they count from the robot's first motion (the start of the first
+    /// plan's execution), so a fault lands at the same point of the plan however long the
+    /// start-up took.
     #[arg(long = "fault", value_name = "FAULT")]
     pub faults: Vec<sim::Fault>,
     /// Kill a process mid-run (repeatable, fault injection at the process level):

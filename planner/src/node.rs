@@ -368,6 +368,8 @@ pub struct Answer {
     pub reason: Option<String>,
     /// The request's chair angle estimate (rad).
     pub estimate_rad: f64,
+    /// That estimate's standard deviation as the estimator published it (rad).
+    pub estimate_std_rad: f64,
     /// Where the start's chair angle came from: `estimate`, or `grasps` when held grasps fix
     /// it ([`NodeSettings::held_angle_window_rad`]).
     pub chair_angle_from: &'static str,
@@ -493,6 +495,7 @@ impl Planner {
             reused: Reuse::default(),
             reason: None,
             estimate_rad: req.chair.angle,
+            estimate_std_rad: req.chair.angle_std,
             chair_angle_from: "estimate",
             estimate_offset_rad: None,
         };

@@ -8,6 +8,38 @@ use std::str::FromStr;
 
 use thiserror::Error;
 
+/// When a timed fault fires, as written after its `@`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultTime {
+    /// `SECONDS`: at that simulated time (s since the simulator started).
+    At(f64),
+    /// `+SECONDS`: that long after the robot's first motion, the first joint command that
+    /// differs from the first one the simulator received ([`crate::Sim::first_motion`]). A
+    /// fault then lands at the same point of the plan however long the start-up took (the
+    /// executor waits for a settled chair estimate before it asks for the first plan).
+    AfterMotion(f64),
+}
+
+impl FaultTime {
+    /// Whether the fault is due at simulated time `now`, the robot having first moved at
+    /// `first_motion` (`None`: not yet).
+    pub fn due(self, now: f64, first_motion: Option<f64>) -> bool {
+        match self {
+            FaultTime::At(t) => now >= t,
+            FaultTime::AfterMotion(t) => first_motion.is_some_and(|m| now >= m + t),
+        }
+    }
+}
+
+impl fmt::Display for FaultTime {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FaultTime::At(t) => write!(f, "{t}"),
+            FaultTime::AfterMotion(t) => write!(f, "+{t}"),
+        }
+    }
+}
+
 /// One injected fault.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Fault {
@@ -17,29 +49,30 @@ pub enum Fault {
         /// Which closing (1 = the first).
         closing: usize,
     },
-    /// `bump@SECONDS:DEGREES`: at that simulated time the chair is knocked by that many degrees
-    /// (clamped to the joint's range); grasps it pulls away from the hands are lost.
+    /// `bump@SECONDS:DEGREES`: at that simulated time (or, `bump@+SECONDS:DEGREES`, that long
+    /// after the robot first moved) the chair is knocked by that many degrees (clamped to the
+    /// joint's range); grasps it pulls away from the hands are lost.
     Bump {
-        /// When (s of simulated time).
-        at: f64,
+        /// When.
+        at: FaultTime,
         /// By how much (rad; positive folds).
         delta: f64,
     },
-    /// `block@SECONDS[:ARM]`: from that time on the arm (the first arm when none is named)
+    /// `block@[+]SECONDS[:ARM]`: from that time on the arm (the first arm when none is named)
     /// stops following its commands and stays where it is.
     Block {
-        /// When (s of simulated time).
-        at: f64,
+        /// When.
+        at: FaultTime,
         /// The arm's name, `None` for the first arm.
         arm: Option<String>,
     },
-    /// `stall@SECONDS:MILLISECONDS`: at that simulated time the simulator process stops for
+    /// `stall@[+]SECONDS:MILLISECONDS`: at that simulated time the simulator process stops for
     /// that long, as a robot driver that the operating system deschedules: no joint state,
     /// gripper state or camera frame, and no simulated time, then it goes on from the wall
     /// clock (the cycles missed are not made up).
     Stall {
-        /// When (s of simulated time).
-        at: f64,
+        /// When.
+        at: FaultTime,
         /// For how long (ms).
         duration_ms: f64,
     },
@@ -48,7 +81,7 @@ pub enum Fault {
 /// Why a `--fault` argument was refused.
 #[derive(Debug, Error, PartialEq)]
 #[error(
-    "--fault `{text}`: {reason} (expected slip@N, bump@SECONDS:DEGREES, block@SECONDS[:ARM] or stall@SECONDS:MILLISECONDS)"
+    "--fault `{text}`: {reason} (expected slip@N, bump@[+]SECONDS:DEGREES, block@[+]SECONDS[:ARM] or stall@[+]SECONDS:MILLISECONDS; +SECONDS counts from the robot's first motion)"
 )]
 pub struct FaultParseError {
     /// The argument as given.
@@ -71,12 +104,20 @@ impl FromStr for Fault {
             reason: reason.to_string(),
         };
         let (kind, when) = text.split_once('@').ok_or_else(|| err("missing `@`"))?;
-        let time = |s: &str| -> Result<f64, FaultParseError> {
+        let time = |s: &str| -> Result<FaultTime, FaultParseError> {
+            let (after_motion, s) = match s.strip_prefix('+') {
+                Some(rest) => (true, rest),
+                None => (false, s),
+            };
             let t: f64 = s.parse().map_err(|_| err("the time is not a number"))?;
             if !(0.0..=MAX_FAULT_TIME).contains(&t) {
                 return Err(err("the time must be within [0, 86400] s"));
             }
-            Ok(t)
+            Ok(if after_motion {
+                FaultTime::AfterMotion(t)
+            } else {
+                FaultTime::At(t)
+            })
         };
         match kind {
             "slip" => {
@@ -153,6 +194,9 @@ mod tests {
             "block@4",
             "block@1.5:right",
             "stall@2.5:30",
+            "bump@+0.5:20",
+            "block@+1.5:left",
+            "stall@+2:30",
         ] {
             let f: Fault = text.parse().unwrap();
             assert_eq!(f.to_string(), text);
@@ -160,10 +204,29 @@ mod tests {
         assert_eq!(
             "bump@1:-10".parse::<Fault>().unwrap(),
             Fault::Bump {
-                at: 1.0,
+                at: FaultTime::At(1.0),
                 delta: -10f64.to_radians()
             }
         );
+        assert_eq!(
+            "stall@+2.5:30".parse::<Fault>().unwrap(),
+            Fault::Stall {
+                at: FaultTime::AfterMotion(2.5),
+                duration_ms: 30.0
+            }
+        );
+    }
+
+    /// An absolute time is due from that time on; a time after the first motion only once
+    /// the robot has moved, and then counted from that motion.
+    #[test]
+    fn a_time_after_the_first_motion_waits_for_it() {
+        assert!(!FaultTime::At(1.0).due(0.99, None));
+        assert!(FaultTime::At(1.0).due(1.0, None));
+        let after = FaultTime::AfterMotion(0.5);
+        assert!(!after.due(100.0, None), "no motion yet");
+        assert!(!after.due(1.49, Some(1.0)));
+        assert!(after.due(1.5, Some(1.0)));
     }
 
     #[test]
@@ -176,6 +239,8 @@ mod tests {
             ("bump@1:1e300", "[-360, 360]"),
             ("bump@NaN:3", "[0, 86400]"),
             ("block@-1", "[0, 86400]"),
+            ("block@+-1", "[0, 86400]"),
+            ("bump@+:3", "not a number"),
             ("block@1:", "empty"),
             ("stall@1", "MILLISECONDS"),
             ("stall@1:0", "(0, 10000]"),

@@ -24,5 +24,5 @@ pub mod record;
 mod world;
 
 pub use camera::CameraConfig;
-pub use fault::{Fault, FaultParseError};
+pub use fault::{Fault, FaultParseError, FaultTime};
 pub use world::{Sim, SimConfig, SimError, SimEvent, SimSetup};

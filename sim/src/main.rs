@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! sim --instance lab2 [--scene assets/scene.toml] [--config sim.toml] [--period 0.001]
-//!     [--duration S] [--seed N] [--angle RAD] [--fault slip@N|bump@S:DEG|block@S[:ARM]|stall@S:MS]...
+//!     [--duration S] [--seed N] [--angle RAD] [--fault slip@N|bump@[+]S:DEG|block@[+]S[:ARM]|stall@[+]S:MS]...
 //!     [--record FILE]
 //! ```
 //!
@@ -55,7 +55,8 @@ struct Args {
     angle: Option<f64>,
     /// A fault to inject (repeatable): `slip@N` (the N-th gripper closing closes on nothing),
     /// `bump@SECONDS:DEGREES` (the chair is knocked), `block@SECONDS[:ARM]` (an arm stops),
-    /// `stall@SECONDS:MS` (the process stops for MS milliseconds: no joint state).
+    /// `stall@SECONDS:MS` (the process stops for MS milliseconds: no joint state). A time
+    /// written `+SECONDS` counts from the robot's first motion instead of the start.
     #[arg(long = "fault", value_name = "FAULT")]
     faults: Vec<Fault>,
     /// Record the simulated truth to FILE: JSON lines every 10 ms of simulated time (time on
@@ -181,6 +182,7 @@ fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
         "skipped": report.skipped,
         "max_publish_gap_us": report.max_publish_gap_us,
         "sim_time_s": sim.time(),
+        "first_motion_s": sim.first_motion(),
         "chair_angle": sim.chair_angle(),
         "held": held,
         "tags_occluded": sim.tags_occluded(),

@@ -19,6 +19,11 @@ use model::{Arm, ArmError, JointLimits, LinkId, ModelError, RobotModel};
 use crate::camera::{self, CameraConfig, CameraTag};
 use crate::fault::Fault;
 
+/// Smallest change of a joint command from the first one that counts as the robot's first
+/// motion (rad or m): a jerk-limited start passes it within a few milliseconds, and a command
+/// that only repeats the held posture never does.
+const FIRST_MOTION_RAD: f64 = 1e-6;
+
 /// How the simulated robot behaves. Every threshold of the simulator lives here.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -362,6 +367,10 @@ pub struct Sim {
     time: f64,
     last_command: f64,
     holding_after_timeout: bool,
+    /// The first joint command's targets (`None` before one came), and when a command first
+    /// differed from them: the robot's first motion, from which `+SECONDS` faults count.
+    first_command: Option<Vec<f64>>,
+    first_motion: Option<f64>,
     faults: Vec<(Fault, bool)>,
     closings: usize,
     blocked: Vec<bool>,
@@ -438,6 +447,8 @@ impl Sim {
             time: 0.0,
             last_command: 0.0,
             holding_after_timeout: false,
+            first_command: None,
+            first_motion: None,
             closings: 0,
             next_frame: 0.0,
             frame_sequence: 0,
@@ -523,7 +534,26 @@ impl Sim {
         }
         self.last_command = self.time;
         self.holding_after_timeout = false;
+        match &self.first_command {
+            None => self.first_command = Some(self.target.clone()),
+            Some(first) if self.first_motion.is_none() => {
+                if first
+                    .iter()
+                    .zip(&self.target)
+                    .any(|(a, b)| (a - b).abs() > FIRST_MOTION_RAD)
+                {
+                    self.first_motion = Some(self.time);
+                }
+            }
+            Some(_) => {}
+        }
         Ok(())
+    }
+
+    /// When a joint command first differed from the first one received (by more than
+    /// 1 µrad in some joint): the robot's first motion, `None` before it (s of simulated time).
+    pub fn first_motion(&self) -> Option<f64> {
+        self.first_motion
     }
 
     /// Takes a gripper command: entry `i` is arm `i`'s target opening.
@@ -608,7 +638,7 @@ impl Sim {
                 continue;
             }
             match self.faults[k].0.clone() {
-                Fault::Bump { at, delta } if self.time >= at => {
+                Fault::Bump { at, delta } if at.due(self.time, self.first_motion) => {
                     self.faults[k].1 = true;
                     let lim = self.setup.chair_limits;
                     let from = self.angle;
@@ -619,7 +649,7 @@ impl Sim {
                         to: self.angle,
                     });
                 }
-                Fault::Block { at, arm } if self.time >= at => {
+                Fault::Block { at, arm } if at.due(self.time, self.first_motion) => {
                     self.faults[k].1 = true;
                     let i = arm
                         .and_then(|a| self.setup.arms.iter().position(|x| x.name() == a))
@@ -641,9 +671,10 @@ impl Sim {
     /// once. The process loop stops for that long (`crate::node`); the world does not change.
     pub fn take_stall(&mut self) -> Option<f64> {
         let time = self.time;
+        let first_motion = self.first_motion;
         for (f, fired) in &mut self.faults {
             if let Fault::Stall { at, duration_ms } = f {
-                if !*fired && time >= *at {
+                if !*fired && at.due(time, first_motion) {
                     *fired = true;
                     let duration = *duration_ms / 1e3;
                     self.events.push(SimEvent::Stalled { time, duration });

@@ -7,7 +7,7 @@ use ipc_types::{GripperCommand, GripperSetpoint, JointCommand};
 use model::ik::{IkConfig, IkSolver};
 use model::scene::Scene;
 use rand::SeedableRng;
-use sim::{CameraConfig, Fault, Sim, SimConfig, SimEvent, SimSetup};
+use sim::{CameraConfig, Fault, FaultTime, Sim, SimConfig, SimEvent, SimSetup};
 
 fn assets() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
@@ -282,11 +282,11 @@ fn a_closing_away_from_every_grasp_is_reported_missed_with_the_nearest_grasp() {
 fn a_bump_moves_the_chair_and_a_block_stops_an_arm() {
     let faults = [
         Fault::Bump {
-            at: 0.1,
+            at: FaultTime::At(0.1),
             delta: 20f64.to_radians(),
         },
         Fault::Block {
-            at: 0.2,
+            at: FaultTime::At(0.2),
             arm: Some("right".into()),
         },
     ];
@@ -306,6 +306,39 @@ fn a_bump_moves_the_chair_and_a_block_stops_an_arm() {
         (sim.joints()[left] - q[left]).abs() < 1e-3,
         "other arm follows"
     );
+}
+
+/// A fault timed from the first motion waits while the commands only repeat the held
+/// posture, however long, and fires that long after the first command that moves a joint.
+#[test]
+fn a_fault_after_the_first_motion_counts_from_that_motion() {
+    let faults = [Fault::Bump {
+        at: FaultTime::AfterMotion(0.1),
+        delta: 20f64.to_radians(),
+    }];
+    let mut sim = Sim::new(setup(), quiet(), &faults, 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    run(&mut sim, &rest, &[0.09, 0.09], 0.5);
+    assert_eq!(sim.first_motion(), None);
+    assert_eq!(sim.chair_angle(), 0.0, "no motion, no knock");
+    let mut q = rest.clone();
+    q[sim.setup().arms()[0].joint_variables()[0]] += 0.1;
+    let moved_at = sim.time();
+    run(&mut sim, &q, &[0.09, 0.09], 0.09);
+    assert_eq!(sim.first_motion(), Some(moved_at));
+    assert_eq!(sim.chair_angle(), 0.0, "0.09 s after the motion");
+    run(&mut sim, &q, &[0.09, 0.09], 0.02);
+    assert!((sim.chair_angle() - 20f64.to_radians()).abs() < 1e-12);
+    let bumped: Vec<f64> = sim
+        .events()
+        .iter()
+        .filter_map(|e| match *e {
+            SimEvent::Bumped { time, .. } => Some(time),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(bumped.len(), 1);
+    assert!((bumped[0] - (moved_at + 0.1)).abs() < 1.5e-3, "{bumped:?}");
 }
 
 #[test]
@@ -422,7 +455,7 @@ fn bad_commands_are_errors() {
         .to_string();
     assert!(e.contains("25 entries"), "{e}");
     let bad_arm = [Fault::Block {
-        at: 1.0,
+        at: FaultTime::At(1.0),
         arm: Some("third".into()),
     }];
     let e = Sim::new(setup(), quiet(), &bad_arm, 0.0)
@@ -441,11 +474,11 @@ fn bad_commands_are_errors() {
 fn a_stall_is_due_once_at_its_time() {
     let faults = [
         Fault::Stall {
-            at: 0.05,
+            at: FaultTime::At(0.05),
             duration_ms: 30.0,
         },
         Fault::Stall {
-            at: 0.1,
+            at: FaultTime::At(0.1),
             duration_ms: 12.5,
         },
     ];

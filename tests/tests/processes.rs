@@ -267,6 +267,7 @@ fn fold_succeeds() {
     assert_eq!(exec["pool_fallbacks"], 0, "{exec}");
     // the planner (started before the executor) was connected before the loop's first cycle
     assert_eq!(exec["planner_connected_before_loop"], true, "{exec}");
+    assert_first_request_settled(&v);
     // real-time scheduling by default: applied where permitted (root here), else the reason
     let rt = &v["realtime"];
     let said = |k: &str| {
@@ -285,6 +286,25 @@ fn fold_succeeds() {
     }
 }
 
+/// The first plan request waited for a settled chair estimate (`monitor.request_chair_std`,
+/// 1.5 mrad by default) and carried one: its published deviation is within it, its angle
+/// within 4 of those deviations of the simulated truth (the scenario's start; the first
+/// estimates of a few frames were 3-8 mrad off, beyond 4 of these at the threshold), and the
+/// executor sent no request unsettled.
+fn assert_first_request_settled(v: &Value) {
+    let first = &v["plan_requests"][0];
+    let std = first["estimate_std_rad"]
+        .as_f64()
+        .expect("estimate_std_rad");
+    let angle = first["estimate_rad"].as_f64().expect("estimate_rad");
+    let start = v["start_angle"].as_f64().expect("start_angle");
+    assert!(std <= 0.0015, "the first request's estimate: {first}");
+    assert!((angle - start).abs() <= 4.0 * std, "{first}, start {start}");
+    let exec = report_of(v, "executor");
+    assert_eq!(exec["unsettled_requests"], 0, "{exec}");
+    assert!(exec["chair_settle_waits"].as_u64().unwrap() > 0, "{exec}");
+}
+
 /// The unfold from folded to unfolded, with ordinary scheduling (`--no-rt`): the goal is
 /// reached, no replan (as in the fold), and no process asked for real-time scheduling.
 #[test]
@@ -298,6 +318,7 @@ fn unfold_succeeds() {
     assert_eq!(v["realtime"], serde_json::json!({}), "{}", show(&v));
     let exec = report_of(&v, "executor");
     assert_eq!(exec["rt_applied"], serde_json::json!([]), "{exec}");
+    assert_first_request_settled(&v);
 }
 
 /// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
@@ -318,7 +339,9 @@ fn slip_replans_then_succeeds() {
     assert!(sim["events"]["slipped"].as_u64().unwrap() >= 1, "{sim}");
 }
 
-/// The simulator stalled three times for 30 ms during the fold (`stall@S:30`, a descheduled
+/// The simulator stalled three times for 30 ms during the fold (`stall@+S:30`, S seconds after
+/// the robot first moved, so that each lands in the same step however long the start-up took;
+/// a descheduled
 /// robot driver, three times the executor's joint-state timeout): each stall that comes while
 /// the arms move stops them (`stale_joint_state`), the executor replans from where they stopped
 /// (near the first grasp's approach, in the first chair step with the chair held, in the
@@ -333,11 +356,11 @@ fn simulator_stalls_stop_the_arms_and_the_fold_still_succeeds() {
             "--scenario",
             "fold",
             "--fault",
-            "stall@2.8:30",
+            "stall@+2.6:30",
             "--fault",
-            "stall@5.6:30",
+            "stall@+5.4:30",
             "--fault",
-            "stall@8.5:30",
+            "stall@+8.3:30",
         ],
     );
     assert_success(&out, &v);
@@ -521,11 +544,12 @@ fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Ve
 /// The chair knocked by 20° while the robot reaches for it: the executor sees the chair
 /// estimate disagree with the plan, stops, and replans **from the fresh estimate** (the
 /// second plan request carries a chair angle near the bumped one, not the planned one), then
-/// reaches the goal. The knock comes 0.7 s into the run, while the left arm is still near its
-/// rest posture: since the grasps turn the wrist the short way, the first reach is fast enough
-/// that at 1.0 s (the time used before) the seat, knocked 20°, could land on the left forearm,
-/// a start state in collision that the planner refuses (a knock into the arm is not handled:
-/// the executor faults).
+/// reaches the goal. The knock comes 0.5 s after the robot first moved (`bump@+0.5`), while
+/// the left arm is still near its rest posture: since the grasps turn the wrist the short way,
+/// the first reach is fast enough that 0.8 s in the seat, knocked 20°, could land on the left
+/// forearm, a start state in collision that the planner refuses (a knock into the arm is not
+/// handled: the executor faults). The replan's request waits for a settled estimate of the
+/// knocked chair (`monitor.request_chair_std`).
 #[test]
 fn bump_replans_from_the_fresh_estimate() {
     let _g = serial();
@@ -540,7 +564,7 @@ fn bump_replans_from_the_fresh_estimate() {
         });
         // Give the watcher its subscription before the first request goes out.
         std::thread::sleep(Duration::from_millis(200));
-        let r = msp_run(&inst, &["--fault", &format!("bump@0.7:{bump_deg}")]);
+        let r = msp_run(&inst, &["--fault", &format!("bump@+0.5:{bump_deg}")]);
         done.store(true, std::sync::atomic::Ordering::SeqCst);
         (watcher.join().expect("watcher"), r)
     });
@@ -587,7 +611,7 @@ fn block_diverges_then_stops() {
     let goal = PART_FOLD.to_string();
     let (out, v) = msp_run(
         &instance("block"),
-        &["--goal", &goal, "--fault", "block@1.0"],
+        &["--goal", &goal, "--fault", "block@+0.8"],
     );
     assert_no_panic(&v);
     assert!(

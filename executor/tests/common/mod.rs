@@ -368,9 +368,10 @@ pub fn step_ends(records: &[Record]) -> Vec<executor::telemetry::StepEnd> {
 }
 
 /// A fresh estimate of the chair where `scene` puts it, open, confident, as the estimator
-/// publishes one (for the process tests, which stop before the chair moves).
+/// publishes one of a chair at rest (0.7-1.1 mrad in closed-loop runs; for the process tests,
+/// which stop before the chair moves).
 pub fn fresh_estimate(scene: &model::scene::Scene) -> ipc_types::ChairEstimate {
     let mut fresh = planner::node::fresh_chair_estimate(&scene.chair.pose, 0.0, 0.0);
-    fresh.angle_std = 0.002;
+    fresh.angle_std = 0.0008;
     fresh
 }
