@@ -127,10 +127,11 @@ pub struct ExecutorConfig {
     /// Capacity of the telemetry queue (records; a full queue drops and counts).
     pub telemetry_capacity: usize,
     /// Units of a chair step's preparation (one spline fit, one piece's interval bounds or one
-    /// timing of its segments, [`crate::path::ChairPath::prepare_some`]) done per cycle while
-    /// the step waits to start. One cycle doing all of the fold's second chair step took up to
-    /// 0.6 ms of the 1 ms period; spread one unit per cycle, its longest cycle took about
-    /// 150 us (release build) and the step starts some 15 cycles later.
+    /// timing of its segments, [`crate::path::ChairPath::prepare_some`]) done per cycle, in the
+    /// gripper wait of the grasp step before it and while the step waits to start. One cycle
+    /// doing all of the fold's second chair step took up to 0.6 ms of the 1 ms period; spread
+    /// one unit per cycle, its longest cycle took about 150 us (release build), and done ahead
+    /// in the gripper wait the chair steps start as soon as with an unbounded budget.
     pub chair_prep_units: u32,
 }
 

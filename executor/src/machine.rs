@@ -207,6 +207,23 @@ enum GripperResult {
     Pending,
 }
 
+/// A chair step whose spline preparation began in the gripper wait of the grasp step before
+/// it, while the arms hold at the grasp pose: the cycles of that wait do the work the chair
+/// step's own first cycles would, one `chair_prep_units` budget each, from the same command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ChairAhead {
+    /// The plan it belongs to ([`Executor`]'s `plan_epoch`).
+    epoch: u64,
+    /// The chair step.
+    step: usize,
+    /// The command the preparation began from (the chair step starts from it, or begins again).
+    start: Row,
+    /// The spline's duration once it is ready.
+    ready: Option<f64>,
+    /// The preparation failed: the chair step begins again and meets the failure itself.
+    failed: bool,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Active {
     None,
@@ -276,6 +293,9 @@ pub struct Executor {
     unsettled_requests: u32,
     path_error: Option<PathError>,
     chair_fallbacks: u32,
+    chair_ahead: Option<ChairAhead>,
+    plan_epoch: u64,
+    chair_prep_cycles: u64,
     telemetry: TelemetryQueue,
     dropped: u64,
     tracking_error: f64,
@@ -386,6 +406,9 @@ impl Executor {
             unsettled_requests: 0,
             path_error: None,
             chair_fallbacks: 0,
+            chair_ahead: None,
+            plan_epoch: 0,
+            chair_prep_cycles: 0,
             telemetry,
             dropped: 0,
             tracking_error: 0.0,
@@ -430,6 +453,12 @@ impl Executor {
     /// limits or the tube.
     pub fn chair_fallbacks(&self) -> u32 {
         self.chair_fallbacks
+    }
+
+    /// Cycles that did part of a chair step's spline preparation, in the step's own wait or
+    /// ahead of it, in the gripper wait of the grasp before it.
+    pub fn chair_prep_cycles(&self) -> u64 {
+        self.chair_prep_cycles
     }
 
     /// Telemetry records dropped because the queue was full.
@@ -576,6 +605,9 @@ impl Executor {
 
     fn take_plan(&mut self, slot: &mut Box<Plan>) {
         std::mem::swap(&mut self.plan, slot);
+        // a chair step prepared ahead belongs to the plan it was prepared for
+        self.plan_epoch += 1;
+        self.chair_ahead = None;
         let ids = self.plan.joint_ids();
         let n = ids.len();
         self.bounds.n = n;
@@ -696,11 +728,67 @@ impl Executor {
         self.chair.begin(&start, rows, &self.bounds, tube)
     }
 
+    /// In the gripper wait of a grasp step whose next step moves the chair: begins that chair
+    /// step's preparation (the first cycle) or does `chair_prep_units` more of it. The arms hold
+    /// still at the grasp pose, so the chair step would begin from the same command; it takes
+    /// over what was done ([`Self::take_chair_ahead`]).
+    fn prepare_chair_ahead(&mut self) {
+        let next = self.step + 1;
+        let chair_next = self
+            .plan
+            .steps()
+            .get(next)
+            .is_some_and(|st| st.kind() == Some(StepKind::MoveObject));
+        if !chair_next {
+            return;
+        }
+        match self.chair_ahead {
+            Some(a) if a.epoch == self.plan_epoch && a.step == next => {
+                if a.failed || a.ready.is_some() {
+                    return;
+                }
+                self.chair_prep_cycles += 1;
+                let units = self.cfg.chair_prep_units;
+                let r = self.chair.prepare_some(&self.bounds, &mut self.gen, units);
+                if let Some(a) = self.chair_ahead.as_mut() {
+                    match r {
+                        Ok(ready) => a.ready = ready,
+                        Err(_) => a.failed = true,
+                    }
+                }
+            }
+            _ => {
+                let start = self.current_planned();
+                let failed = self.begin_chair(next).is_err();
+                self.chair_ahead = Some(ChairAhead {
+                    epoch: self.plan_epoch,
+                    step: next,
+                    start,
+                    ready: None,
+                    failed,
+                });
+            }
+        }
+    }
+
+    /// Chair step `s`'s preparation begun ahead, if it is this plan's, began from the command
+    /// the step starts from and did not fail: `Some(ready)`, the spline's duration once it is
+    /// ready (`None` while under way); `None` when the step begins its own preparation.
+    fn take_chair_ahead(&mut self, s: usize) -> Option<Option<f64>> {
+        let a = self.chair_ahead.take()?;
+        let same = a.epoch == self.plan_epoch
+            && a.step == s
+            && !a.failed
+            && a.start == self.current_planned();
+        same.then_some(a.ready)
+    }
+
     /// `chair_prep_units` more of the chair step's preparation: the path once it is ready.
     /// Where the spline would leave a joint's limits or the tube (rows at a joint limit), the
     /// step is straight segments between the rows instead, at rest at each corner, with the
     /// chair angle carried along (prepared at once).
     fn prepare_chair_some(&mut self) -> Result<Option<ChairReady>, PathError> {
+        self.chair_prep_cycles += 1;
         let units = self.cfg.chair_prep_units;
         match self.chair.prepare_some(&self.bounds, &mut self.gen, units) {
             Ok(done) => Ok(done.map(ChairReady::Spline)),
@@ -759,12 +847,16 @@ impl Executor {
                 Ok(self.cfg.gripper.settle_s)
             }
             StepKind::MoveObject => {
+                let ahead = self.take_chair_ahead(s);
                 self.phase = Phase::WaitChair {
                     since: self.cycle,
-                    ready: None,
+                    ready: ahead.flatten().map(ChairReady::Spline),
                 };
                 self.active = Active::None;
-                self.begin_chair(s).map(|()| 0.0)
+                match ahead {
+                    Some(_) => Ok(0.0),
+                    None => self.begin_chair(s).map(|()| 0.0),
+                }
             }
         };
         self.transition(State::Executing { step: s as u32 }, reason);
@@ -854,9 +946,13 @@ impl Executor {
                     }
                 }
             }
-            Phase::Gripper { .. } => {
+            Phase::Gripper { close, .. } => {
                 self.hold();
                 self.advance_gripper(tau, st);
+                // still waiting for the fingers: the next chair step's preparation can begin
+                if close && matches!(self.phase, Phase::Gripper { .. }) {
+                    self.prepare_chair_ahead();
+                }
             }
             // only a stop reopens a gripper; it never runs as a step
             Phase::Reopen { .. } => self.hold(),

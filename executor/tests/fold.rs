@@ -151,18 +151,20 @@ fn late_cycles_are_counted_as_misses_and_never_burst() {
     check_limits(&cmds, run.h.exec.limits(), config().period.as_secs_f64()).unwrap();
 }
 
-/// A chair step's spline is prepared over the cycles before the step moves, one unit of work
-/// per cycle by default (`chair_prep_units`), not in one: the chair steps of the fold wait
-/// several cycles before their first motion, where with an unbounded budget they move in the
-/// cycle after they are entered; and the spline, and so each chair step's motion, is the same
-/// either way (its parameterised duration less the wait).
+/// A chair step's spline is prepared over several cycles, one unit of work per cycle by
+/// default (`chair_prep_units`), not in one, and ahead: in the gripper wait of the grasp step
+/// before it, while the arms hold at the grasp pose. The fold's chair steps then move within
+/// two cycles of being entered, as with an unbounded budget, where they used to wait 14 and
+/// 19 cycles for their own preparation; the preparation took many cycles with one unit each
+/// and one per step with an unbounded budget; and the spline, and so each chair step's
+/// motion, is the same either way (its parameterised duration less the wait).
 #[test]
-fn a_chair_steps_preparation_is_spread_over_the_cycles_before_it_moves() {
+fn a_chair_steps_preparation_is_spread_over_the_gripper_wait_before_it() {
     let p = fold_plan();
     let wire = wire_plan(p);
     let dt = config().period.as_secs_f64();
     // per chair step: the cycles from entering it to its first moving command, and its
-    // parameterised motion (s)
+    // parameterised motion (s); and the cycles that did preparation work
     let chair_steps = |cfg: executor::ExecutorConfig| {
         let mut run = harness(p, cfg);
         let (mut cmds, mut recs) = (Vec::new(), Vec::new());
@@ -188,21 +190,32 @@ fn a_chair_steps_preparation_is_spread_over_the_cycles_before_it_moves() {
             let end = ends.iter().find(|e| e.step as usize == s).expect("ended");
             out.push((wait, end.planned_s - wait as f64 * dt));
         }
-        out
+        (out, run.h.exec.chair_prep_cycles())
     };
-    let spread = chair_steps(config());
-    let whole = chair_steps(executor::ExecutorConfig {
+    let (spread, spread_cycles) = chair_steps(config());
+    let (whole, whole_cycles) = chair_steps(executor::ExecutorConfig {
         chair_prep_units: u32::MAX,
         ..config()
     });
-    eprintln!("chair steps (wait cycles, motion s): spread {spread:?}, whole {whole:?}");
+    eprintln!(
+        "chair steps (wait cycles, motion s): spread {spread:?} in {spread_cycles} cycles, \
+         whole {whole:?} in {whole_cycles}"
+    );
     assert_eq!(spread.len(), 2, "the fold has two chair steps");
+    assert_eq!(
+        whole_cycles, 2,
+        "one cycle per chair step with an unbounded budget"
+    );
+    assert!(
+        spread_cycles > 20,
+        "one unit per cycle: {spread_cycles} cycles of preparation"
+    );
     for (s, w) in spread.iter().zip(&whole) {
         assert!(
             w.0 <= 2,
             "with an unbounded budget the step moves at once: {w:?}"
         );
-        assert!(s.0 > w.0 + 5, "spread over cycles: {s:?} against {w:?}");
+        assert!(s.0 <= 2, "prepared ahead, the step moves at once: {s:?}");
         assert!(
             (s.1 - w.1).abs() < 1e-9,
             "the same motion: {s:?} against {w:?}"
