@@ -32,8 +32,8 @@ pub struct SimConfig {
     pub joint_time_constant: f64,
     /// Speed at which a gripper opens or closes (m/s of finger opening). The default, 0.2 m/s,
     /// is the velocity limit of the public PR2 description's `l_gripper_joint` and
-    /// `r_gripper_joint` (`shared/reference/pr2.urdf`: the prismatic gap between the fingers,
-    /// which the project's URDF models as the fingers' revolute joints instead).
+    /// `r_gripper_joint` (the prismatic gap between the fingers, which the project's URDF
+    /// models as the fingers' revolute joints instead).
     pub gripper_speed: f64,
     /// A closing gripper attaches to a grasp when its tool frame is this close to it (m) ...
     pub attach_distance: f64,
