@@ -950,7 +950,9 @@ impl Executor {
                 self.hold();
                 self.advance_gripper(tau, st);
                 // still waiting for the fingers: the next chair step's preparation can begin
-                if close && matches!(self.phase, Phase::Gripper { .. }) {
+                let waiting = matches!(self.state, State::Executing { .. })
+                    && matches!(self.phase, Phase::Gripper { .. });
+                if close && waiting {
                     self.prepare_chair_ahead();
                 }
             }

@@ -483,6 +483,51 @@ fn no_plan_request_leaves_before_the_first_joint_state() {
     }
 }
 
+/// A grasp that closes on nothing right before a chair step: the chair step's preparation had
+/// begun in that grasp's gripper wait (ahead of it); the stop drops it with the plan, the
+/// request holds the grasp taken before, and the new plan's chair steps prepare their own and
+/// reach the goal.
+#[test]
+fn a_grasp_empty_before_a_chair_step_drops_its_preparation_ahead() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let chair_step = first_chair_step() as usize;
+    let grasp = &fold_plan().steps[chair_step - 1];
+    assert_eq!(
+        grasp.kind,
+        planner::StepKind::Grasp,
+        "a grasp before the chair step"
+    );
+    let g = grasp.gripper.unwrap();
+    let first = &fold_plan().steps[0];
+    assert_ne!(
+        first.gripper,
+        Some(g),
+        "the other gripper took the first grasp"
+    );
+    run.h.plant.faults.grasp_miss = Some(g);
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    assert!(run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Stopping
+    }));
+    assert_eq!(divergence(&recs).reason, Reason::GraspEmpty);
+    let ahead = run.h.exec.chair_prep_cycles();
+    assert!(
+        ahead > 0,
+        "the chair step's preparation began in the gripper wait"
+    );
+    run.h.plant.faults.grasp_miss = None;
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    let mut stance = [NO_GRASP; 2];
+    stance[first.gripper.unwrap()] = first.grasp_id.unwrap();
+    check_request(&run, &r, stance);
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+    assert!(
+        run.h.exec.chair_prep_cycles() > ahead,
+        "the new plan's chair steps prepared their own"
+    );
+}
+
 /// The first plan request waits for a chair estimate as precise as
 /// `monitor.request_chair_std` (the plan is certified at the angle it carries): estimates of
 /// 5 mrad until cycle 400 hold it back, and it leaves with the first settled one. An estimate
