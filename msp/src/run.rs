@@ -893,7 +893,7 @@ pub fn print_human(r: &RunReport) {
     }
     for (i, p) in r.plans.iter().enumerate() {
         println!(
-            "  plan {}: {} steps, planned in {:.1} ms ({}), started at {:.2} s",
+            "  plan {}: {} steps, planned in {:.1} ms ({}), started at {:.2} s{}",
             i + 1,
             p.steps,
             p.plan_ms,
@@ -902,7 +902,8 @@ pub fn print_human(r: &RunReport) {
             } else {
                 "request to first command"
             },
-            p.started_at_s
+            p.started_at_s,
+            request_chair(&r.plan_requests, p.request)
         );
     }
     for q in &r.plan_requests {
@@ -998,9 +999,46 @@ pub fn print_human(r: &RunReport) {
     }
 }
 
+/// What the planner's line for request `id` says of the chair angle the request carried:
+/// `", chair estimate 0.00° ± 0.08°"`, or nothing when the planner's report does not list it.
+fn request_chair(requests: &[Value], id: u64) -> String {
+    let Some(q) = requests
+        .iter()
+        .find(|q| q.get("request_id").and_then(Value::as_u64) == Some(id))
+    else {
+        return String::new();
+    };
+    let angle = q.get("estimate_rad").and_then(Value::as_f64);
+    let std = q.get("estimate_std_rad").and_then(Value::as_f64);
+    match (angle, std) {
+        (Some(a), Some(s)) => format!(
+            ", chair estimate {:.2}° ± {:.2}°",
+            a.to_degrees(),
+            s.to_degrees()
+        ),
+        _ => String::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The plan line names the chair estimate its request carried, from the planner's line
+    /// for that request; without one it says nothing.
+    #[test]
+    fn a_plan_line_names_its_requests_chair_estimate() {
+        let requests = vec![
+            serde_json::json!({"request_id": 1, "estimate_rad": 0.0, "estimate_std_rad": 0.0015}),
+            serde_json::json!({"request_id": 2, "estimate_rad": 0.5}),
+        ];
+        assert_eq!(
+            request_chair(&requests, 1),
+            ", chair estimate 0.00° ± 0.09°"
+        );
+        assert_eq!(request_chair(&requests, 2), "");
+        assert_eq!(request_chair(&requests, 3), "");
+    }
     use serde_json::json;
 
     fn seen(reason: &str, step_index: u32, at_s: f64) -> SeenDivergence {
