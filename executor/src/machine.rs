@@ -542,8 +542,9 @@ impl Executor {
     }
 
     /// Whether a plan request would carry a chair angle less settled than
-    /// `monitor.request_chair_std`: no gripper reports holding (the planner takes the start's
-    /// angle from the estimate alone) and the estimate is not fresh or not that precise.
+    /// `monitor.request_chair_std`: no gripper reports holding (the planner then takes the
+    /// start's angle from the estimate alone) and the estimate is not fresh or not that
+    /// precise.
     fn chair_unsettled(&self) -> bool {
         let holding = self
             .gripper_state
