@@ -105,6 +105,24 @@ impl ClosureModel {
         Some(self.chair_pose * self.chair_links[link.0] * pose)
     }
 
+    /// Number of grasps (ids `0..n`).
+    pub fn grasp_count(&self) -> usize {
+        self.grasps.len()
+    }
+
+    /// Whether grasp `id`'s point moves when the chair joint does (it is on a link the joint
+    /// moves): held, such a grasp fixes the chair angle through the arm's joints. Compared at
+    /// chair angles 0 and 1 rad; `false` for an unknown id.
+    pub fn grasp_moves_with_chair(&mut self, id: u32) -> bool {
+        match (self.grasp_pose(id, 0.0), self.grasp_pose(id, 1.0)) {
+            (Some(a), Some(b)) => {
+                (a.translation.vector - b.translation.vector).norm() > 1e-9
+                    || a.rotation.angle_to(&b.rotation) > 1e-9
+            }
+            _ => false,
+        }
+    }
+
     /// For each gripper holding a grasp (`held[g]`), the distance (m) of its tool frame from
     /// the grasp point at chair angle `theta`; 0 for free grippers. Unknown grasp ids give
     /// `inf` (the closure cannot be checked).

@@ -81,10 +81,11 @@ pub struct MonitorConfig {
     /// (0.672 m/rad on the project's chair, `planner::ChairDomain::chair_point_bound`), a
     /// third of the planner's 3 mm margin; the estimator's still-chair mean gets there in
     /// about half a second at rest in the project's scene, and an estimate of a few frames
-    /// does not (5-6 mrad). With a gripper holding, the request does not wait: where the
-    /// chair joint moves a held link, the planner takes the angle the grasps imply
-    /// (`planner::node::NodeSettings::held_angle_window_rad`), and a chair held only by links
-    /// the joint does not move is planned from the estimate as it is.
+    /// does not (5-6 mrad). A request whose grippers hold a link the chair joint moves does
+    /// not wait: the planner takes the angle the grasps imply
+    /// (`planner::node::NodeSettings::held_angle_window_rad`). One that holds only links the
+    /// joint does not move (the chair's back, in the fold's first grasp) waits as one with
+    /// nothing held.
     pub request_chair_std: f64,
     /// Cycles a plan request waits for such an estimate; past them it goes out with the
     /// freshest estimate there is (counted, [`crate::Executor::unsettled_requests`]): a chair

@@ -248,6 +248,9 @@ pub struct Executor {
     back_off: Vec<[f64; PLAN_ROW_LEN]>,
     chair: ChairPath,
     closure: Option<ClosureModel>,
+    /// Per grasp id, whether its point moves with the chair joint (from the closure model;
+    /// empty without one).
+    moves_with_chair: Vec<bool>,
     state: State,
     step: usize,
     step_cycle: u64,
@@ -326,10 +329,15 @@ impl Executor {
         robot: &RobotModel,
         grippers: usize,
         initial: &[f64],
-        closure: Option<ClosureModel>,
+        mut closure: Option<ClosureModel>,
         telemetry: TelemetryQueue,
     ) -> Result<Executor, ConfigError> {
         cfg.validate()?;
+        let moves_with_chair = closure.as_mut().map_or_else(Vec::new, |c| {
+            (0..c.grasp_count() as u32)
+                .map(|g| c.grasp_moves_with_chair(g))
+                .collect()
+        });
         let limits = Limits::new(robot, &cfg)?;
         if grippers > MAX_GRIPPERS {
             return Err(ConfigError::Closure(format!(
@@ -367,6 +375,7 @@ impl Executor {
             back_off: Vec::with_capacity(MAX_PLAN_POINTS),
             chair: ChairPath::new(),
             closure,
+            moves_with_chair,
             state: State::Idle,
             step: 0,
             step_cycle: 0,
@@ -542,19 +551,38 @@ impl Executor {
     }
 
     /// Whether a plan request would carry a chair angle less settled than
-    /// `monitor.request_chair_std`: no gripper reports holding (the planner then takes the
-    /// start's angle from the estimate alone) and the estimate is not fresh or not that
-    /// precise.
+    /// `monitor.request_chair_std`: no gripper holds a link the chair joint moves (the planner
+    /// then takes the start's angle from the estimate alone) and the estimate is not fresh or
+    /// not that precise.
     fn chair_unsettled(&self) -> bool {
-        let holding = self
-            .gripper_state
-            .grippers()
-            .iter()
-            .take(self.n_grippers)
-            .any(|r| r.is_holding());
+        // the held grasps fix the start's angle only where the chair joint moves a held link
+        // (a grasp of unknown kind, without a closure model, is taken as fixing it)
+        let readings = self.gripper_state.grippers();
+        let angle_held = (0..self.n_grippers).any(|g| {
+            let holding = readings.get(g).is_some_and(|r| r.is_holding());
+            holding
+                && self.request_grasp(g).is_none_or(|id| {
+                    self.moves_with_chair
+                        .get(id as usize)
+                        .copied()
+                        .unwrap_or(true)
+                })
+        });
         // a validated estimate's deviation is finite and at least 0
         let imprecise = self.chair_est.angle_std > self.cfg.monitor.request_chair_std;
-        !holding && (!self.chair_fresh() || imprecise)
+        !angle_held && (!self.chair_fresh() || imprecise)
+    }
+
+    /// The grasp a plan request says gripper `g` holds if it reports holding: the one the
+    /// executed steps took, or the current grasp step's when it was stopped while its gripper
+    /// closed ([`Self::make_request`]).
+    fn request_grasp(&self, g: usize) -> Option<u32> {
+        self.held.get(g).copied().flatten().or_else(|| {
+            let st = self.plan.steps().get(self.step)?;
+            (st.kind() == Some(StepKind::Grasp) && st.arm().map(usize::from) == Some(g))
+                .then(|| st.grasp())
+                .flatten()
+        })
     }
 
     fn read_inputs(&mut self, inputs: &Inputs<'_>) {

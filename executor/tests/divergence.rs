@@ -623,6 +623,46 @@ fn a_replan_with_the_chair_held_does_not_wait_for_a_settled_estimate() {
     );
 }
 
+/// A grasp on a link the chair joint does not move (the fold's first, on the chair's back)
+/// does not fix the chair angle: a replan with only it held waits for a settled estimate as
+/// one with nothing held does. A gap in the joint state during the second grasp, with
+/// estimates at 5 mrad until 400 cycles after the stream is back, is replanned with the first
+/// settled estimate.
+#[test]
+fn a_replan_holding_only_the_chairs_frame_waits_for_a_settled_estimate() {
+    let cfg = config();
+    let mut model = closure_model();
+    let first = &fold_plan().steps[0];
+    let (g0, id0) = (first.gripper.unwrap(), first.grasp_id.unwrap());
+    assert!(
+        !model.grasp_moves_with_chair(id0),
+        "the fold's first grasp is on a link the chair joint does not move"
+    );
+    let mut run = harness(fold_plan(), cfg.clone());
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    assert!(run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+        h.exec.state() == State::Executing { step: 1 }
+    }));
+    let now = cmds.last().unwrap().cycle;
+    let (until, settles) = (now + 300, now + 700);
+    run.h.plant.faults.unsettled_estimate = Some((settles, 0.005));
+    run.h.plant.faults.silent_joints_from = Some(now + 1);
+    run.h.plant.faults.silent_joints_until = Some(until);
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    assert_eq!(divergence(&recs).reason, Reason::StaleJointState);
+    let at = cmds.last().unwrap().cycle;
+    let every = executor::plant::PlantConfig::default().estimate_every;
+    assert!(
+        (settles..=settles + every).contains(&at),
+        "the request left in cycle {at}; estimates settle from cycle {settles}"
+    );
+    assert!(r.chair.angle_std <= cfg.monitor.request_chair_std);
+    let mut stance = [NO_GRASP; 2];
+    stance[g0] = id0;
+    check_request(&run, &r, stance);
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+}
+
 #[test]
 fn a_stale_chair_estimate_starts_no_chair_step() {
     let cfg = config();
