@@ -557,10 +557,8 @@ impl Executor {
     fn chair_unsettled(&self) -> bool {
         // the held grasps fix the start's angle only where the chair joint moves a held link
         // (a grasp of unknown kind, without a closure model, is taken as fixing it)
-        let readings = self.gripper_state.grippers();
         let angle_held = (0..self.n_grippers).any(|g| {
-            let holding = readings.get(g).is_some_and(|r| r.is_holding());
-            holding
+            self.reports_holding(g)
                 && self.request_grasp(g).is_none_or(|id| {
                     self.moves_with_chair
                         .get(id as usize)
@@ -571,6 +569,14 @@ impl Executor {
         // a validated estimate's deviation is finite and at least 0
         let imprecise = self.chair_est.angle_std > self.cfg.monitor.request_chair_std;
         !angle_held && (!self.chair_fresh() || imprecise)
+    }
+
+    /// Whether gripper `g`'s latest reading says it holds something.
+    fn reports_holding(&self, g: usize) -> bool {
+        self.gripper_state
+            .grippers()
+            .get(g)
+            .is_some_and(|r| r.is_holding())
     }
 
     /// The grasp a plan request says gripper `g` holds if it reports holding: the one the
@@ -1267,23 +1273,19 @@ impl Executor {
         self.request_id += 1;
         self.requested += 1;
         let mut stance = [NO_GRASP; MAX_GRIPPERS];
-        let readings = self.gripper_state.grippers();
-        // a grasp step stopped while its gripper closed: the fingers went on closing (the stop
-        // holds the arms, not a gripper command; the request waited for them to stop), and a
-        // gripper that now reports holding holds that step's grasp, at the grasp pose the
-        // approach reached
-        if let Some(st) = self.plan.steps().get(self.step) {
-            if let (Some(StepKind::Grasp), Some(g)) = (st.kind(), st.arm().map(usize::from)) {
-                let holding = readings.get(g).is_some_and(|r| r.is_holding());
-                if g < self.n_grippers && self.held[g].is_none() && holding {
-                    self.held[g] = st.grasp();
-                }
-            }
-        }
         for (g, s) in stance.iter_mut().enumerate().take(self.n_grippers) {
             // a grasp counts as held only if the gripper still reports holding
-            let holding = readings.get(g).is_some_and(|r| r.is_holding());
-            if let (Some(id), true) = (self.held[g], holding) {
+            if !self.reports_holding(g) {
+                continue;
+            }
+            // a grasp step stopped while its gripper closed: the fingers went on closing (the
+            // stop holds the arms, not a gripper command; the request waited for them to
+            // stop), and a gripper that now reports holding holds that step's grasp, at the
+            // grasp pose the approach reached
+            if self.held[g].is_none() {
+                self.held[g] = self.request_grasp(g);
+            }
+            if let Some(id) = self.held[g] {
                 *s = id;
             }
         }
