@@ -304,6 +304,7 @@ pub struct Executor {
     tracking_error: f64,
     chair_error: f64,
     closure_error: [f64; MAX_GRIPPERS],
+    closure_error_max: f64,
     cycle: u64,
 }
 
@@ -423,6 +424,7 @@ impl Executor {
             tracking_error: 0.0,
             chair_error: 0.0,
             closure_error: [0.0; MAX_GRIPPERS],
+            closure_error_max: 0.0,
             cycle: 0,
             cfg,
         })
@@ -508,6 +510,13 @@ impl Executor {
     /// `monitor.request_chair_wait_cycles` for one.
     pub fn unsettled_requests(&self) -> u32 {
         self.unsettled_requests
+    }
+
+    /// The largest closure error (m) of any cycle so far: a holding gripper's commanded tool
+    /// frame against its grasp at the commanded chair angle (the largest `closure_error` of the cycle
+    /// records).
+    pub fn closure_error_max(&self) -> f64 {
+        self.closure_error_max
     }
 
     fn push(&mut self, r: Record) {
@@ -1476,6 +1485,9 @@ impl Executor {
                     &mut self.closure_error[..self.n_grippers],
                 );
             }
+        }
+        for &e in &self.closure_error[..self.n_grippers] {
+            self.closure_error_max = self.closure_error_max.max(e);
         }
     }
 

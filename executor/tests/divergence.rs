@@ -1087,3 +1087,76 @@ fn a_gripper_still_moving_after_a_stop_faults_at_the_gripper_timeout_without_a_r
         .cycle;
     assert_gripper_stuck(&fault, replanning, &cfg, &cmds);
 }
+
+/// A stop anywhere in a chair step leaves the hands at their grasps: for gaps of 30 cycles in
+/// the joint state every 100 cycles through both of the fold's chair steps, the commands from
+/// the gap to the request keep each holding tool frame within 1 mm of its grasp at the
+/// commanded angle (the executor's closure error), and the planner's domain finds the
+/// request's hands within its at-grasp tolerance of the grasps the request says they hold
+/// (the fit the planner makes before it plans from such a start; above it the request is
+/// refused and the task ends in `Fault`).
+#[test]
+fn a_stop_anywhere_in_a_chair_step_leaves_the_hands_at_their_grasps() {
+    let cfg = config();
+    let p = fold_plan();
+    let (_, folded) = chair_limits();
+    let domain = planner::chair::ChairDomain::new(
+        setup().clone(),
+        planner::chair::ChairConfig::default(),
+        folded,
+    )
+    .unwrap();
+    let mut stops = 0;
+    for (k, _) in p
+        .steps
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.kind == planner::StepKind::MoveObject)
+    {
+        let step = State::Executing { step: k as u32 };
+        let mut off = 5;
+        loop {
+            let mut run = harness(p, cfg.clone());
+            let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+            assert!(run_until(&mut run, 50_000, &mut cmds, &mut recs, |h| {
+                h.exec.state() == step
+            }));
+            run_until(&mut run, off, &mut cmds, &mut recs, |_| false);
+            if run.h.exec.state() != step {
+                break;
+            }
+            let at = cmds.last().unwrap().cycle;
+            run.h.plant.faults.silent_joints_from = Some(at + 1);
+            run.h.plant.faults.silent_joints_until = Some(at + 31);
+            let r = until_request(&mut run, &mut cmds, &mut recs);
+            let mut worst: f64 = 0.0;
+            for rec in &recs {
+                if let Record::Cycle(c) = rec {
+                    if c.cycle > at {
+                        worst = worst.max(c.closure_error.iter().cloned().fold(0.0, f64::max));
+                    }
+                }
+            }
+            assert!(
+                worst < 1e-3,
+                "step {k}, gap {off} cycles in: closure error up to {worst} m"
+            );
+            let start = start_from_request(&r, p);
+            assert!(
+                start.stance.held().count() == 2,
+                "step {k}: both grasps held in {:?}",
+                r.stance()
+            );
+            let residual = domain
+                .held_grasps_residual(&start, std::f64::consts::FRAC_PI_2)
+                .unwrap();
+            assert!(
+                residual < planner::chair::HeldAngle::TOLERANCE_M,
+                "step {k}, gap {off} cycles in: the hands are {residual} m from their grasps"
+            );
+            stops += 1;
+            off += 100;
+        }
+    }
+    assert!(stops > 30, "{stops} stops");
+}

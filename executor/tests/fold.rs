@@ -66,14 +66,17 @@ fn the_fold_runs_within_limits_in_the_tube_and_on_time() {
         "chair at {} instead of {folded}",
         run.h.plant.chair_angle()
     );
-    // the closure error stays small while both grippers hold the chair
+    // the closure error stays small while the grippers hold the chair: within 1 mm, well
+    // inside the 2 mm within which the planner takes a start's hands to be at their grasps
+    // (a request from a stop anywhere in a chair step must meet it)
     let mut closure: f64 = 0.0;
     for r in &recs {
         if let executor::Record::Cycle(c) = r {
             closure = closure.max(c.closure_error.iter().cloned().fold(0.0, f64::max));
         }
     }
-    assert!(closure < 0.01, "closure error up to {closure} m");
+    assert!(closure < 1e-3, "closure error up to {closure} m");
+    assert_eq!(run.h.exec.closure_error_max(), closure);
     eprintln!(
         "fold: {} cycles, worst tube distance {worst:.2e} rad, worst closure {closure:.2e} m",
         cmds.len()

@@ -44,7 +44,8 @@ use crate::wire::{write_wire, WireError};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeSettings {
     /// A chair base pose estimate farther than this from the one the domain was built for
-    /// (m) moves the domain's chair (its pose-dependent caches are dropped).
+    /// (m) moves the domain's chair (its pose-dependent caches are dropped), unless the
+    /// start's held grasps confirm the domain's pose (`Planner::take_chair_pose`).
     pub pose_tolerance_m: f64,
     /// The same for the base orientation (rad).
     pub pose_tolerance_rad: f64,
@@ -375,6 +376,19 @@ pub struct Answer {
     pub chair_angle_from: &'static str,
     /// With `grasps`: the held angle minus the estimate (rad).
     pub estimate_offset_rad: Option<f64>,
+    /// Where held grasps fix the angle: at the held angle, the largest distance (m) from a
+    /// holding tool frame to its grasp (the request is refused above
+    /// [`HeldAngle::TOLERANCE_M`]); `None` when nothing held fixes the angle.
+    pub held_residual_m: Option<f64>,
+    /// Where the chair's base pose came from: `estimate` (the request's, taken when beyond
+    /// [`NodeSettings::pose_tolerance_m`] or [`NodeSettings::pose_tolerance_rad`]), or
+    /// `grasps` when the held grasps confirmed the pose the planner had and the estimate was
+    /// not taken.
+    pub chair_pose_from: &'static str,
+    /// The request's chair pose estimate against the pose the planner had: distance (m).
+    pub pose_offset_m: f64,
+    /// The same, rotation angle (rad).
+    pub pose_offset_rad: f64,
 }
 
 /// The planner with its domain kept alive between requests.
@@ -498,6 +512,10 @@ impl Planner {
             estimate_std_rad: req.chair.angle_std,
             chair_angle_from: "estimate",
             estimate_offset_rad: None,
+            held_residual_m: None,
+            chair_pose_from: "estimate",
+            pose_offset_m: 0.0,
+            pose_offset_rad: 0.0,
         };
         self.last = None;
         let status = match request_from_wire(req, &self.shape) {
@@ -506,7 +524,7 @@ impl Planner {
                 PlanStatus::InvalidRequest
             }
             Ok(mut r) => {
-                answer.reused.domain_kept = !self.move_chair(&r.chair_pose) && !first;
+                answer.reused.domain_kept = !self.take_chair_pose(&r, &mut answer) && !first;
                 self.domain.set_goal(r.goal);
                 answer.reused.stored_plans = self.memory.len() as u32;
                 match self.take_held_angle(&mut r.start, &mut answer) {
@@ -656,6 +674,7 @@ impl Planner {
         let Some(held) = self.domain.held_angle(start, window) else {
             return Ok(());
         };
+        answer.held_residual_m = Some(held.residual_m);
         if !held.hands_at_grasps() {
             return Err(RequestError::HeldOffGrasp {
                 residual_mm: held.residual_m * 1e3,
@@ -668,6 +687,38 @@ impl Planner {
         answer.chair_angle_from = "grasps";
         answer.estimate_offset_rad = Some(held.angle - estimate);
         Ok(())
+    }
+
+    /// Takes the request's chair pose estimate, unless the start's held grasps say the chair
+    /// is where the domain has it: every holding tool frame within [`HeldAngle::TOLERANCE_M`]
+    /// of its grasp at the domain's pose ([`ChairDomain::held_grasps_residual`]). A hand
+    /// holding the chair fixes its pose through the arm's encoders; the camera, which sees few
+    /// of the chair's tags while the arms hold it half folded, gave base poses more than the
+    /// tolerance off there, and the chair moved to such a pose leaves the held grasps
+    /// millimetres from the hands that hold them (a request the node then refuses). Returns
+    /// whether the chair was moved ([`Planner::move_chair`]).
+    fn take_chair_pose(&mut self, r: &StartRequest, answer: &mut Answer) -> bool {
+        let pose = &r.chair_pose;
+        answer.pose_offset_m =
+            (pose.translation.vector - self.chair_pose.translation.vector).norm();
+        answer.pose_offset_rad = pose.rotation.angle_to(&self.chair_pose.rotation);
+        let window = self.settings.held_angle_window_rad;
+        let held = self.domain.held_grasps_residual(&r.start, window);
+        if held.is_some_and(|d| d < HeldAngle::TOLERANCE_M) {
+            answer.chair_pose_from = "grasps";
+            if answer.pose_offset_m > self.settings.pose_tolerance_m
+                || answer.pose_offset_rad > self.settings.pose_tolerance_rad
+            {
+                tracing::info!(
+                    "the chair estimate is {:.1} mm, {:.2} deg from the pose the held grasps \
+                     confirm: the pose is kept",
+                    answer.pose_offset_m * 1e3,
+                    answer.pose_offset_rad.to_degrees()
+                );
+            }
+            return false;
+        }
+        self.move_chair(pose)
     }
 
     /// Moves the domain's chair when the estimate is beyond the tolerance; returns whether it

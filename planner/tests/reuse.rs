@@ -285,14 +285,88 @@ fn a_moved_chair_a_new_goal_or_a_far_angle_is_searched_for() {
     let (a, _) = ask(&mut p, 42, start.clone(), folded(&s), near);
     assert!(a.reused.plan_reused, "{:?}", a.reused);
 
-    // beyond it: the world changed, every kept plan is dropped
+    // beyond it, with the chair's back held at its grasp: the hand says the chair is where it
+    // was, and the estimate's pose is not taken
     let stored = p.stored_plans();
     assert!(stored >= 2);
     let moved = Translation3::new(2.0 * settings.pose_tolerance_m, 0.0, 0.0) * s.chair_pose;
     let (a, _) = ask(&mut p, 43, start, folded(&s), moved);
+    assert_eq!(a.chair_pose_from, "grasps", "{a:?}");
+    assert!(
+        a.reused.domain_kept && a.reused.plan_reused,
+        "{:?}",
+        a.reused
+    );
+    assert!((a.pose_offset_m - 2.0 * settings.pose_tolerance_m).abs() < 1e-9);
+
+    // beyond it with nothing held: the world changed, every kept plan is dropped
+    let free = state_at(&fold.steps[0], 0, st[0]);
+    assert!(free.stance.held().next().is_none());
+    let (a, _) = ask(&mut p, 44, free, folded(&s), moved);
+    assert_eq!(a.chair_pose_from, "estimate", "{a:?}");
     assert!(!a.reused.domain_kept);
     assert_eq!(a.reused.stored_plans, 0, "{:?}", a.reused);
     assert!(!a.reused.plan_reused);
+}
+
+/// A chair held half folded keeps the pose its held grasps confirm: in the middle of each
+/// chair step, with a base pose estimate 15 mm and 1.5 degrees off (the camera sees few of the
+/// chair's tags there; such an estimate, taken, left the held grasps 2.7 mm from the hands and
+/// the request was refused), the answer plans from the pose the planner had, and its plan
+/// passes the independent validator at the chair's true pose. A chair that did move, with
+/// hands holding it where it now is, is taken at the estimate's pose.
+#[test]
+fn a_held_chair_keeps_the_pose_its_grasps_confirm_against_an_estimate_that_is_off() {
+    let s = setup();
+    let mut p = planner(&s);
+    let kept = fold(&mut p, &s);
+    let st = stances(&kept);
+    let off = Translation3::new(0.012, -0.009, 0.0)
+        * s.chair_pose
+        * nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 1.5f64.to_radians());
+    let mut checked = 0;
+    for (k, step) in kept.steps.iter().enumerate() {
+        if step.kind != StepKind::MoveObject {
+            continue;
+        }
+        let start = state_at(step, step.path.len() / 2, st[k]);
+        let (a, plan) = ask(&mut p, 60 + k as u64, start, folded(&s), off);
+        assert_eq!(a.status, "ok", "step {k}: {a:?}");
+        assert_eq!(a.chair_pose_from, "grasps", "{a:?}");
+        assert!(a.reused.domain_kept, "{:?}", a.reused);
+        assert!((a.pose_offset_m - 0.015).abs() < 1e-9, "{a:?}");
+        assert!(
+            (a.pose_offset_rad - 1.5f64.to_radians()).abs() < 1e-9,
+            "{a:?}"
+        );
+        assert!(a.held_residual_m.is_some_and(|d| d < 1e-4), "{a:?}");
+        let v = validate(&s, &plan.unwrap(), &st[k]);
+        assert!(v.valid, "step {k}: {:?}", v.errors);
+        checked += 1;
+    }
+    assert_eq!(checked, 2, "the fold has two chair steps");
+
+    // the chair really is at `off`: a fold planned there, stopped half way through its last
+    // chair step, asked of the planner whose chair is at the old pose
+    let moved = ChairSetup {
+        chair_pose: off,
+        ..s.clone()
+    };
+    let mut q = planner(&moved);
+    let there = fold(&mut q, &moved);
+    let k = there
+        .steps
+        .iter()
+        .rposition(|st| st.kind == StepKind::MoveObject)
+        .unwrap();
+    let step = &there.steps[k];
+    let start = state_at(step, step.path.len() / 2, stances(&there)[k]);
+    let (a, plan) = ask(&mut p, 70, start, folded(&s), off);
+    assert_eq!(a.chair_pose_from, "estimate", "{a:?}");
+    assert!(!a.reused.domain_kept, "{:?}", a.reused);
+    assert_eq!(a.status, "ok", "{a:?}");
+    let v = validate(&moved, &plan.unwrap(), &stances(&there)[k]);
+    assert!(v.valid, "{:?}", v.errors);
 }
 
 #[test]

@@ -268,6 +268,7 @@ fn fold_succeeds() {
     // the planner (started before the executor) was connected before the loop's first cycle
     assert_eq!(exec["planner_connected_before_loop"], true, "{exec}");
     assert_first_request_settled(&v);
+    assert_commands_on_the_closed_chain(&v);
     // real-time scheduling by default: applied where permitted (root here), else the reason
     let rt = &v["realtime"];
     let said = |k: &str| {
@@ -284,6 +285,19 @@ fn fold_succeeds() {
         assert!(applied.iter().any(|a| a == "SCHED_FIFO"), "{exec}");
         assert!(applied.iter().any(|a| a == "mlockall"), "{exec}");
     }
+}
+
+/// While the grippers held the chair, the executor's commands kept every holding tool frame
+/// within 1 mm of its grasp at the commanded chair angle (`closure_error_max_m`; 1-5 µm
+/// measured): well inside the 2 mm within which the planner takes a start's hands to be at
+/// their grasps, which a request from a stop anywhere in a chair step must meet.
+fn assert_commands_on_the_closed_chain(v: &Value) {
+    let ex = report_of(v, "executor");
+    let worst = ex["closure_error_max_m"].as_f64();
+    assert!(
+        worst.is_some_and(|w| w < 1e-3),
+        "closure error up to {worst:?} m: {ex}"
+    );
 }
 
 /// The first plan request waited for a settled chair estimate (`monitor.request_chair_std`,
@@ -319,6 +333,7 @@ fn unfold_succeeds() {
     let exec = report_of(&v, "executor");
     assert_eq!(exec["rt_applied"], serde_json::json!([]), "{exec}");
     assert_first_request_settled(&v);
+    assert_commands_on_the_closed_chain(&v);
 }
 
 /// A grasp that closes on nothing (`slip@1`, the first gripper closing): the executor sees the
@@ -491,6 +506,7 @@ fn a_stop_in_the_last_chair_step_is_resumed_from_a_fresh_estimate() {
     assert_success(&out, &v);
     eprintln!("the simulator stalled at a chair estimate of {at:.3} rad");
     assert_stall_stops(&v, 1);
+    assert_commands_on_the_closed_chain(&v);
     let held = |r: &PlanRequest| r.stance[..2].iter().all(|g| *g != ipc_types::NO_GRASP);
     let resumed = requests
         .iter()
@@ -503,6 +519,21 @@ fn a_stop_in_the_last_chair_step_is_resumed_from_a_fresh_estimate() {
             )
         });
     assert_eq!(resumed.chair.stale, 0, "the request's estimate is fresh");
+    // the hands hold the chair where the planner has it: its pose stays (the camera's pose of
+    // a chair held half folded, from few tags, was once beyond the pose tolerance, and taken)
+    let answer = v["plan_requests"]
+        .as_array()
+        .and_then(|a| {
+            a.iter()
+                .find(|q| q["request_id"].as_u64() == Some(resumed.request_id))
+        })
+        .unwrap_or_else(|| panic!("no answer to request {}", resumed.request_id));
+    assert_eq!(answer["chair_pose_from"], "grasps", "{answer}");
+    eprintln!(
+        "the resumed request's pose estimate was {:.1} mm, {:.3} rad from the planner's",
+        answer["pose_offset_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+        answer["pose_offset_rad"].as_f64().unwrap_or(f64::NAN)
+    );
     assert!(
         resumed.chair.angle < SEAT_FACE_BAND.1 + 0.2,
         "the request's chair angle {:.3} rad is past the band",

@@ -115,6 +115,35 @@ impl ChairDomain {
         })
     }
 
+    /// The largest distance (m) from a holding arm's tool frame to its grasp, over every grasp
+    /// `start`'s stance holds (on any chair link), with the chair at the domain's pose and at
+    /// the angle the held grasps imply ([`ChairDomain::held_angle`]; where none fixes it, at
+    /// `start`'s angle clipped to the joint's range). `None` when nothing is held. A gripper
+    /// holding the chair ties it to the hand: while this is within
+    /// [`HeldAngle::TOLERANCE_M`], the arms' encoders say that the chair is where the domain
+    /// has it, more precisely than a camera that sees few of its tags while the arms hold it.
+    pub fn held_grasps_residual(&self, start: &WorldState, window: f64) -> Option<f64> {
+        let estimate = *start.object.first()?;
+        if !estimate.is_finite() || start.stance.held().next().is_none() {
+            return None;
+        }
+        let angle = match self.held_angle(start, window) {
+            Some(h) => h.angle,
+            None if self.chair_continuous => estimate,
+            None => estimate.clamp(self.chair_limits.0, self.chair_limits.1),
+        };
+        let worst = start
+            .stance
+            .held()
+            .map(|(arm, g)| {
+                self.hold(start, arm, g, angle)
+                    .and_then(|h| self.hold_target(&h, angle).map(|t| (t - h.tool).norm()))
+                    .unwrap_or(f64::INFINITY)
+            })
+            .fold(0.0, f64::max);
+        Some(worst)
+    }
+
     /// The window `[estimate - window, estimate + window]` clipped to the chair joint's range
     /// (a continuous joint has none).
     fn chair_joint_range(&self, estimate: f64, window: f64) -> (f64, f64) {
