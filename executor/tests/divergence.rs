@@ -56,8 +56,8 @@ fn follow_new_plan(
     r: &PlanRequest,
     cmds: &mut Vec<Cmd>,
     recs: &mut Vec<executor::Record>,
-) {
-    answer(run, r, fold_plan());
+) -> planner::Plan {
+    let plan = answer(run, r, fold_plan());
     let ok = run_until(run, 200_000, cmds, recs, |h| {
         is_state(h, State::Done) || is_state(h, State::Fault)
     });
@@ -75,6 +75,7 @@ fn follow_new_plan(
         "chair at {}",
         run.h.plant.chair_angle()
     );
+    plan
 }
 
 /// The planned joint (robot index) that moves most in step 0.
@@ -155,6 +156,38 @@ fn a_knocked_chair_is_detected_and_replanned_from_its_new_angle() {
     check_request(&run, &r, [NO_GRASP, NO_GRASP]);
     assert!((r.chair.angle - run.h.plant.chair_angle()).abs() < 1e-12);
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+}
+
+/// A knock that lands the chair on the free left arm (0.44 rad, about 1.2 s into the first
+/// transfer): the request's start is in contact with the chair, the new plan first moves that
+/// arm out of the contact (the planner's escape), and the executor follows it to the goal.
+#[test]
+fn a_chair_knocked_onto_a_free_arm_is_escaped_and_the_fold_reaches_the_goal() {
+    let cfg = config();
+    let (_, folded) = chair_limits();
+    for at in [1170u64, 1200, 1230] {
+        let mut run = harness(fold_plan(), cfg.clone());
+        run.h.plant.faults.chair_bump = Some((at, 0.44));
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        let r = until_request(&mut run, &mut cmds, &mut recs);
+        assert_eq!(divergence(&recs).reason, Reason::ChairMoved);
+        check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+        let start = start_from_request(&r, fold_plan());
+        let mut d = planner::chair::ChairDomain::new(
+            setup().clone(),
+            planner::chair::ChairConfig::default(),
+            folded,
+        )
+        .unwrap();
+        let contacts = d.start_contacts(&start);
+        assert!(
+            contacts.iter().all(|c| c.starts_with("robot/l_")) && !contacts.is_empty(),
+            "knock at cycle {at}: the seat on the left arm, {contacts:?}"
+        );
+        let plan = follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+        assert_eq!(plan.steps[0].kind, planner::StepKind::MoveArm);
+        assert_eq!(plan.steps[0].arm.as_deref(), Some("left"));
+    }
 }
 
 #[test]

@@ -1246,6 +1246,44 @@ impl CollisionWorld {
         Ok(out)
     }
 
+    /// Every pair of parts closer than `distance` (m; touching included), each pair once with
+    /// its distance (the smallest over the pair's shapes, less [`DISTANCE_SLACK`], at least
+    /// 0): what a motion out of a contact must be let near until it has left.
+    pub fn pairs_within(
+        &self,
+        robot_q: &[f64],
+        object_q: &[f64],
+        allow: &Allowances,
+        distance: f64,
+    ) -> Result<Vec<(Part, Part, f64)>, ModelError> {
+        self.check_lengths(robot_q, object_q)?;
+        let mut s = self.scratch();
+        self.place(&mut s, robot_q, object_q);
+        let mut out: Vec<(Part, Part, f64)> = Vec::new();
+        for &(i, j) in &self.pairs {
+            let (i, j) = (i as usize, j as usize);
+            let d = match self.pair_distance(&s, i, j, distance as f32) {
+                PairDistance::Exact(d) => (f64::from(d) - DISTANCE_SLACK).max(0.0),
+                PairDistance::AtLeast(_) => continue,
+            };
+            if d >= distance {
+                continue;
+            }
+            let (a, b) = (
+                self.part(self.bodies[i].group),
+                self.part(self.bodies[j].group),
+            );
+            if allow.allows(a, b) {
+                continue;
+            }
+            match out.iter_mut().find(|(x, y, _)| (*x, *y) == (a, b)) {
+                Some(e) => e.2 = e.2.min(d),
+                None => out.push((a, b, d)),
+            }
+        }
+        Ok(out)
+    }
+
     /// Finds the pairs that need no checking: those that provably cannot touch (fixed to each
     /// other, or apart over the joint limits; a link that provably stays above the floor) and
     /// those in contact in every one of `samples` random world states (robot and object joints

@@ -136,6 +136,20 @@ pub trait Domain {
         counters: &mut Counters,
     ) -> Result<(), RequestError>;
 
+    /// A step that takes a start [`Domain::check_request`] refuses as invalid to a state it
+    /// accepts, by the domain's own rule, with the state it ends in (for the chair: a free arm
+    /// that the chair was knocked into, moved out of the contact). `None`, the default, when
+    /// the domain has no escape for that kind of start; `Some(Err(why))` when it looked for
+    /// one and found none. The search then plans from the step's end, the step first in the
+    /// plan.
+    fn escape(
+        &mut self,
+        _start: &WorldState,
+        _counters: &mut Counters,
+    ) -> Option<Result<(PlanStep, WorldState), String>> {
+        None
+    }
+
     /// Whether a world state satisfies the goal.
     fn is_goal(&self, state: &WorldState) -> bool;
 

@@ -33,7 +33,7 @@ use thiserror::Error;
 
 use crate::chair::{ChairConfig, ChairDomain, ChairError, ChairSetup, HeldAngle};
 use crate::domain::{Counters, Domain};
-use crate::plan::Plan;
+use crate::plan::{Plan, StepKind};
 use crate::reuse::{JoinTolerances, PlanMemory, Retrieved};
 use crate::search::{Failure, SearchConfig};
 use crate::stance::{Attachment, GraspId, Stance};
@@ -389,6 +389,10 @@ pub struct Answer {
     pub pose_offset_m: f64,
     /// The same, rotation angle (rad).
     pub pose_offset_rad: f64,
+    /// The contacts, and a free arm's near pairs with the chair, at the start that the plan's
+    /// first step, an escape, leaves (a chair knocked into a free arm;
+    /// [`ChairDomain::start_contacts`]); empty when the plan needed none.
+    pub escaped_contacts: Vec<String>,
 }
 
 /// The planner with its domain kept alive between requests.
@@ -516,6 +520,7 @@ impl Planner {
             chair_pose_from: "estimate",
             pose_offset_m: 0.0,
             pose_offset_rad: 0.0,
+            escaped_contacts: Vec::new(),
         };
         self.last = None;
         let status = match request_from_wire(req, &self.shape) {
@@ -604,6 +609,7 @@ impl Planner {
         answer: &mut Answer,
     ) -> PlanStatus {
         let stance = start.stance;
+        let from = start.clone();
         let outcome = crate::search::plan(&mut self.domain, start, &self.search);
         let c = outcome.stats.counters;
         answer.reused.ik_cache_hits = c.ik_cache_hits;
@@ -611,6 +617,15 @@ impl Planner {
         answer.reused.intersections_reused = outcome.stats.intersections_reused;
         match outcome.result {
             Ok(plan) => {
+                if plan
+                    .steps
+                    .first()
+                    .is_some_and(|s| s.kind == StepKind::MoveArm)
+                {
+                    // an escape from a start in contact ([`crate::Domain::escape`]) says what
+                    // it left; a start free of contacts lists none
+                    answer.escaped_contacts = self.domain.start_contacts(&from);
+                }
                 let status = self.write(&plan, request_id, out, answer);
                 if status == PlanStatus::Ok {
                     let goal = self.domain.goal();

@@ -226,7 +226,14 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
     s.domain
         .set_deadline(cfg.time_limit.and_then(|t| started.checked_add(t)));
     let result = match s.domain.check_request(&start, &mut s.counters) {
-        Err(RequestError::Invalid(reason)) => Err(Failure::InvalidRequest(reason)),
+        Err(RequestError::Invalid(reason)) => match s.domain.escape(&start, &mut s.counters) {
+            Some(Ok((step, from))) => s.plan_after_escape(&start, step, from),
+            Some(Err(why)) => Err(Failure::InvalidRequest(std::sync::Arc::new(NoEscape {
+                refused: reason,
+                why,
+            }))),
+            None => Err(Failure::InvalidRequest(reason)),
+        },
         Err(RequestError::Unreachable(reason)) => Err(Failure::Unreachable(reason)),
         Err(RequestError::TimeLimit) => Err(Failure::TimeLimit(
             cfg.time_limit.map_or(0, |t| t.as_millis()),
@@ -240,6 +247,43 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
         kind: cfg.kind,
         result,
         stats: s.stats,
+    }
+}
+
+/// A start refused as invalid that the domain's escape ([`Domain::escape`]) could not leave.
+#[derive(Debug, thiserror::Error)]
+#[error("{refused}; no escape: {why}")]
+struct NoEscape {
+    /// Why the start was refused.
+    refused: Reason,
+    /// Why no escape was found.
+    why: String,
+}
+
+impl<D: Domain> Search<'_, D> {
+    /// The plan from `start` that begins with the domain's escape `step` to `from`
+    /// ([`Domain::escape`]): `from` passes the request's checks, and the search plans on from
+    /// it.
+    fn plan_after_escape(
+        &mut self,
+        start: &WorldState,
+        step: PlanStep,
+        from: WorldState,
+    ) -> Result<Plan, Failure> {
+        match self.domain.check_request(&from, &mut self.counters) {
+            Err(RequestError::Invalid(reason)) => Err(Failure::InvalidRequest(reason)),
+            Err(RequestError::Unreachable(reason)) => Err(Failure::Unreachable(reason)),
+            Err(RequestError::TimeLimit) => Err(Failure::TimeLimit(
+                self.cfg.time_limit.map_or(0, |t| t.as_millis()),
+            )),
+            Ok(()) => {
+                let mut plan = self.search_and_repair(from)?;
+                plan.steps.insert(0, step);
+                plan.start_robot = start.robot.clone();
+                plan.start_object = start.object.clone();
+                Ok(plan)
+            }
+        }
     }
 }
 

@@ -15,8 +15,10 @@
 //! half a step of one of the two checked states). A gripper may touch the link it holds, and the
 //! link of a grasp it is approaching or leaving while its tool frame is within the approach
 //! distance of that grasp; a free gripper that starts within that distance of a grasp is
-//! leaving it (a stop on an approach, a gripper just opened). Finally the chair must end at the
-//! goal.
+//! leaving it (a stop on an approach, a gripper just opened). A plan whose start is in contact
+//! (a chair knocked into an arm) may leave it by a first `move_arm` step: the pairs the
+//! validator itself finds in contact, or closer than the motion step, at the start may touch
+//! along that step, and must keep the clearance at its last row. Finally the chair must end at the goal.
 //!
 //! The validator's pair set is its own: every pair of parts that the geometry allows to
 //! touch, that is every pair except links joined by a joint or by fixed joints alone (and the
@@ -83,6 +85,10 @@ pub struct ValidationReport {
     pub max_position_residual: f64,
     /// Largest held-grasp orientation residual seen (rad).
     pub max_orientation_residual: f64,
+    /// The pairs in contact or closer than the motion step at the plan's start that its first
+    /// step, a `move_arm` step, was allowed to touch until its last row (an escape from a start
+    /// in contact), named.
+    pub escape_pairs: Vec<String>,
 }
 
 impl ValidationReport {
@@ -325,6 +331,31 @@ impl Replay<'_> {
                 }
             }
         }
+        // a plan whose start is in contact may leave it by a first `move_arm` step: the pairs
+        // in contact or within the motion step at the start (other than a held link's) may
+        // touch along it, and must keep the clearance at its last row; a hand the approach zone lets touch at the start may leave the
+        // zone before it leaves the contact
+        let escape: Vec<(Part, Part)> = match (&prev_row, plan.steps.first()) {
+            (Some(start), Some(first)) if first.kind == StepKind::MoveArm => {
+                let allow = self.allowances_at(start, nr, &holding, None, None, &[None, None]);
+                self.world
+                    .pairs_within(
+                        &self.full(&start[..nr]),
+                        &[start[nr]],
+                        &allow,
+                        self.cfg.motion_step,
+                    )
+                    .unwrap_or_default()
+                    .into_iter()
+                    .map(|(a, b, _)| (a, b))
+                    .collect()
+            }
+            _ => Vec::new(),
+        };
+        rep.escape_pairs = escape
+            .iter()
+            .map(|&(a, b)| format!("{} / {}", self.world.part_name(a), self.world.part_name(b)))
+            .collect();
         let mut scratch = self.world.scratch();
         for (si, step) in plan.steps.iter().enumerate() {
             let arm = step.gripper;
@@ -444,11 +475,11 @@ impl Replay<'_> {
                                 rep.error(format!("step {si}: starts {gap:.2e} away from where the previous step ended"));
                             }
                         }
+                        let allowed: &[(Part, Part)] = if si == 0 { &escape } else { &[] };
                         self.check_segment(
                             &mut rep,
                             &mut scratch,
-                            si,
-                            ri,
+                            (si, ri, ri + 1 == step.path.len()),
                             prev,
                             row,
                             nr,
@@ -456,6 +487,7 @@ impl Replay<'_> {
                             step.grasp.as_deref(),
                             arm,
                             &last_released,
+                            allowed,
                         );
                     }
                 }
@@ -501,13 +533,52 @@ impl Replay<'_> {
         rep
     }
 
+    /// What may touch in state `p` (robot values `p[..nr]`, chair angle `p[nr]`): each holding
+    /// gripper the link it holds, and a gripper the link of the grasp its step approaches, or
+    /// of the grasp it last released, while its tool frame is within the approach zone of it.
+    fn allowances_at(
+        &self,
+        p: &[f64],
+        nr: usize,
+        holding: &[Option<String>; ARMS],
+        step_grasp: Option<&str>,
+        step_arm: Option<usize>,
+        last_released: &[Option<String>; ARMS],
+    ) -> Allowances {
+        let theta = p[nr];
+        let mut allow = Allowances::none();
+        for (arm, held) in holding.iter().enumerate() {
+            if let Some((l, _)) = held.as_deref().and_then(|g| self.grasp(g)) {
+                self.arms[arm].allow_hand_contact(l, &mut allow);
+            }
+        }
+        for (arm, released) in last_released.iter().enumerate() {
+            let approached = if step_arm == Some(arm) {
+                step_grasp
+            } else {
+                None
+            };
+            for g in [approached, released.as_deref()].into_iter().flatten() {
+                if let (Some((l, _)), Some((pos, _, _))) =
+                    (self.grasp(g), self.residual(arm, g, theta, &p[..nr], None))
+                {
+                    if pos < self.cfg.approach_zone {
+                        self.arms[arm].allow_hand_contact(l, &mut allow);
+                    }
+                }
+            }
+        }
+        allow
+    }
+
+    /// Checks the segment from row `a` to row `b`, row `ri` of step `si` (`last`: the step's
+    /// last row); `escape` pairs may also touch, except at the end of a step's last row.
     #[allow(clippy::too_many_arguments)]
     fn check_segment(
         &self,
         rep: &mut ValidationReport,
         scratch: &mut model::collision::CollisionScratch,
-        si: usize,
-        ri: usize,
+        (si, ri, last): (usize, usize, bool),
         a: &[f64],
         b: &[f64],
         nr: usize,
@@ -515,6 +586,7 @@ impl Replay<'_> {
         step_grasp: Option<&str>,
         step_arm: Option<usize>,
         last_released: &[Option<String>; ARMS],
+        escape: &[(Part, Part)],
     ) {
         let d: f64 = self
             .weights
@@ -532,26 +604,11 @@ impl Replay<'_> {
                 p[i] = a[i] + (b[i] - a[i]) * t;
             }
             let theta = p[nr];
-            let mut allow = Allowances::none();
-            for (arm, held) in holding.iter().enumerate() {
-                if let Some((l, _)) = held.as_deref().and_then(|g| self.grasp(g)) {
-                    self.arms[arm].allow_hand_contact(l, &mut allow);
-                }
-            }
-            for (arm, released) in last_released.iter().enumerate() {
-                let approached = if step_arm == Some(arm) {
-                    step_grasp
-                } else {
-                    None
-                };
-                for g in [approached, released.as_deref()].into_iter().flatten() {
-                    if let (Some((l, _)), Some((pos, _, _))) =
-                        (self.grasp(g), self.residual(arm, g, theta, &p[..nr], None))
-                    {
-                        if pos < self.cfg.approach_zone {
-                            self.arms[arm].allow_hand_contact(l, &mut allow);
-                        }
-                    }
+            let mut allow =
+                self.allowances_at(&p, nr, holding, step_grasp, step_arm, last_released);
+            if !(last && k == n) {
+                for &(x, y) in escape {
+                    allow.allow(x, y);
                 }
             }
             let full = self.full(&p[..nr]);

@@ -369,8 +369,12 @@ fn a_held_chair_keeps_the_pose_its_grasps_confirm_against_an_estimate_that_is_of
     assert!(v.valid, "{:?}", v.errors);
 }
 
+/// A start in collision is not joined to a kept plan: the palm pushed into the tube past the
+/// grasp pose is no approach contact (the open fingers on the approach itself may touch the
+/// tube), and the answer, warm or cold, first leaves the contact by an escape step
+/// (`ChairDomain`'s escape; before it, both refused the start) and passes the validator.
 #[test]
-fn a_start_the_search_refuses_is_refused_by_reuse_too() {
+fn a_palm_pushed_into_the_tube_is_no_approach_and_leaves_by_an_escape() {
     let s = setup();
     let mut p = planner(&s);
     let fold = fold(&mut p, &s);
@@ -389,15 +393,30 @@ fn a_start_the_search_refuses_is_refused_by_reuse_too() {
     for (q, b) in start.robot.iter_mut().zip(before) {
         *q += 6.0 * (*q - b);
     }
-    let (a, _) = ask(&mut p, 50, start.clone(), folded(&s), s.chair_pose);
-    assert_eq!(a.status, "invalid_request", "{a:?}");
-    let why = a.reason.as_deref().unwrap_or_default();
-    assert!(why.contains("start state is in collision"), "{why}");
-    assert!(!a.reused.plan_reused);
+    let (a, plan) = ask(&mut p, 50, start.clone(), folded(&s), s.chair_pose);
+    assert_eq!(a.status, "ok", "{a:?}");
+    assert!(!a.reused.plan_reused, "{:?}", a.reused);
+    assert!(
+        a.escaped_contacts
+            .iter()
+            .any(|c| c.contains("object/chair_back")),
+        "{a:?}"
+    );
+    let plan = plan.unwrap();
+    assert_eq!(plan.steps[0].kind, StepKind::MoveArm);
+    assert_eq!(plan.steps[0].gripper, step.gripper);
+    let v = validate(&s, &plan, &st[k]);
+    assert!(v.valid, "{:?}", v.errors);
+    assert!(
+        !v.escape_pairs.is_empty(),
+        "the validator sees the start's contact"
+    );
     let mut cold = planner(&s);
     let (c, _) = ask(&mut cold, 50, start, folded(&s), s.chair_pose);
-    assert_eq!(c.status, "invalid_request");
-    assert_eq!(c.reason, a.reason);
+    assert_eq!(
+        (c.status, &c.escaped_contacts),
+        (a.status, &a.escaped_contacts)
+    );
 }
 
 #[test]

@@ -576,11 +576,12 @@ fn watch_requests(instance: &str, until: Instant, done: &dyn Fn() -> bool) -> Ve
 /// estimate disagree with the plan, stops, and replans **from the fresh estimate** (the
 /// second plan request carries a chair angle near the bumped one, not the planned one), then
 /// reaches the goal. The knock comes 0.5 s after the robot first moved (`bump@+0.5`), while
-/// the left arm is still near its rest posture: since the grasps turn the wrist the short way,
-/// the first reach is fast enough that 0.8 s in the seat, knocked 20°, could land on the left
-/// forearm, a start state in collision that the planner refuses (a knock into the arm is not
-/// handled: the executor faults). The replan's request waits for a settled estimate of the
-/// knocked chair (`monitor.request_chair_std`).
+/// the left arm is still near its rest posture. About 1 s in, the seat knocked 20° can land
+/// on the left forearm, a start in contact that the planner leaves by an escape step first
+/// (`executor/tests/divergence.rs::a_chair_knocked_onto_a_free_arm_is_escaped_and_the_fold_reaches_the_goal`
+/// pins that down on the virtual clock; here the contact depends on the processes' timing).
+/// The replan's request waits for a settled estimate of the knocked chair
+/// (`monitor.request_chair_std`).
 #[test]
 fn bump_replans_from_the_fresh_estimate() {
     let _g = serial();

@@ -42,6 +42,10 @@ pub(crate) struct Collisions {
     margin: f64,
     /// The closest pair of the last advancement query and its distance (for failure reports).
     pub(crate) closest: Option<(Part, Part, f64)>,
+    /// While an escape from a start in contact is certified ([`Collisions::set_escape`]): the
+    /// allowances of that start's stance plus its contact pairs, used by every query in place
+    /// of the stance's.
+    escape: Option<Allowances>,
 }
 
 impl Collisions {
@@ -86,6 +90,7 @@ impl Collisions {
             weights,
             margin: opts.free_path.motion.margin,
             closest: None,
+            escape: None,
         })
     }
 
@@ -146,7 +151,10 @@ impl Collisions {
         counters.collision_queries += 1;
         self.set_arms(robot);
         self.allowances(stance, extra);
-        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        let allow = match &self.escape {
+            Some(e) => e,
+            None => &self.allowance_cache[&Self::allowance_key(stance, extra)],
+        };
         let result = match moving_arm {
             Some(arm) => self.world.first_collision_moving(
                 &mut self.scratch,
@@ -185,7 +193,10 @@ impl Collisions {
         counters.collision_queries += 1;
         self.set_arms(robot);
         self.allowances(stance, extra);
-        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        let allow = match &self.escape {
+            Some(e) => e,
+            None => &self.allowance_cache[&Self::allowance_key(stance, extra)],
+        };
         match self.world.advance(
             &mut self.scratch,
             &self.q_full,
@@ -231,6 +242,97 @@ impl Collisions {
             .zip(a.iter().zip(b))
             .map(|(w, (p, q))| w * (p - q).abs())
             .sum()
+    }
+
+    /// The margin every certified motion keeps (m).
+    pub(crate) fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// The pairs of parts in contact in a world state (those its stance and `extra` do not
+    /// allow).
+    pub(crate) fn contact_pairs(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+    ) -> Vec<(Part, Part)> {
+        self.set_arms(robot);
+        self.allowances(stance, extra);
+        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        self.world
+            .contacts(&self.q_full, &[theta], allow)
+            .unwrap_or_default()
+    }
+
+    /// The pairs of parts closer than the margin in a world state (touching included), with
+    /// their distances, that its stance and `extra` do not allow: what conservative advancement
+    /// from it is blocked by.
+    pub(crate) fn pairs_within_margin(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+    ) -> Vec<(Part, Part, f64)> {
+        self.set_arms(robot);
+        self.allowances(stance, extra);
+        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        self.world
+            .pairs_within(&self.q_full, &[theta], allow, self.margin)
+            .unwrap_or_default()
+    }
+
+    /// The counted clearance query of a world state, over the pairs arm `arm` takes part in:
+    /// the smallest distance (m) between two such parts its stance and `extra` do not allow to
+    /// touch, capped at `cap` (0 on a malformed query: the planner can only become more
+    /// careful).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn arm_clearance(
+        &mut self,
+        robot: &[f64],
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        arm: usize,
+        cap: f64,
+        counters: &mut Counters,
+    ) -> f64 {
+        counters.collision_queries += 1;
+        self.set_arms(robot);
+        self.allowances(stance, extra);
+        let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
+        self.world
+            .clearance(
+                &mut self.scratch,
+                &self.q_full,
+                &[theta],
+                allow,
+                Some(&self.arm_pairs[arm]),
+                cap,
+            )
+            .map_or(0.0, |c| c.distance)
+    }
+
+    /// From now until [`Collisions::clear_escape`], every query allows what `stance` and
+    /// `extra` allow and also `pairs` (the contacts of a start an escape leaves).
+    pub(crate) fn set_escape(
+        &mut self,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+        pairs: &[(Part, Part)],
+    ) {
+        let mut allow = self.allowances(stance, extra).clone();
+        for &(a, b) in pairs {
+            allow.allow(a, b);
+        }
+        self.escape = Some(allow);
+    }
+
+    /// Ends what [`Collisions::set_escape`] began.
+    pub(crate) fn clear_escape(&mut self) {
+        self.escape = None;
     }
 
     /// Every pair of parts in contact in a world state, named (diagnostics).

@@ -76,6 +76,19 @@ pub enum ChairRequestError {
         /// The other.
         second: String,
     },
+    /// A free arm starts closer to the chair than the motion margin: no motion from there can
+    /// be certified (a chair knocked against the arm, short of touching it).
+    #[error("start state has {first} {distance_mm:.1} mm from {second}, within the {margin_mm:.1} mm every certified motion keeps")]
+    StartNearChair {
+        /// The arm's part.
+        first: String,
+        /// The chair's part.
+        second: String,
+        /// Their distance (mm).
+        distance_mm: f64,
+        /// The motion margin (mm).
+        margin_mm: f64,
+    },
     /// No pair of grasps on two links a moving joint joins is reachable at the goal.
     #[error("no pair of grasps on two links joined by a moving joint can be held by the two arms at the goal angle {goal:.3} rad (IK): the grasp set cannot do it")]
     NoGoalGrasps {

@@ -16,6 +16,7 @@
 mod arms;
 pub mod closed_chain;
 mod collision;
+mod escape;
 mod failures;
 mod held;
 pub mod parallel;
@@ -506,14 +507,7 @@ impl ChairDomain {
             }
         }
         let mut counters = Counters::default();
-        // a free arm stopped on a grasp's approach (or just after releasing it) may touch that
-        // grasp's link with its open fingers, as on the approach; its first motion retreats
-        let approaching = (0..ARMS)
-            .filter(|&arm| start.stance.get(arm).grasp().is_none())
-            .find_map(|arm| {
-                let q = &start.robot[arm * ARM_DOF..(arm + 1) * ARM_DOF];
-                self.approach_at(arm, q, theta).map(|g| (arm, g))
-            });
+        let approaching = self.start_approach(start);
         if let Some((a, b)) = self.collides(
             &start.robot,
             theta,
@@ -526,7 +520,30 @@ impl ChairDomain {
                 second: self.collision.world.part_name(b),
             });
         }
+        // a free arm closer to the chair than the margin cannot leave by a certified motion
+        // (a knock short of touching it); the escape (`Domain::escape`) takes it out
+        if let Some((arm, chair, d)) = self.free_arm_near_chair(start, approaching).first() {
+            return Err(ChairRequestError::StartNearChair {
+                first: self.collision.world.part_name(*arm),
+                second: self.collision.world.part_name(*chair),
+                distance_mm: d * 1e3,
+                margin_mm: self.collision.margin() * 1e3,
+            });
+        }
         Ok(())
+    }
+
+    /// The gripper-grasp contact a start may have: a free arm stopped on a grasp's approach
+    /// (or just after releasing it) may touch that grasp's link with its open fingers, as on
+    /// the approach; its first motion retreats. `start` has the domain's shape.
+    pub(crate) fn start_approach(&self, start: &WorldState) -> Option<(usize, GraspId)> {
+        let theta = start.object[0];
+        (0..ARMS)
+            .filter(|&arm| start.stance.get(arm).grasp().is_none())
+            .find_map(|arm| {
+                let q = &start.robot[arm * ARM_DOF..(arm + 1) * ARM_DOF];
+                self.approach_at(arm, q, theta).map(|g| (arm, g))
+            })
     }
 
     /// Compute which grasps the IK sampler reaches at the goal angle, and refuse a goal that
@@ -636,6 +653,14 @@ impl Domain for ChairDomain {
     ) -> Result<(), RequestError> {
         self.check_start(start).map_err(RequestError::invalid)?;
         self.check_goal_grasps(counters)
+    }
+
+    fn escape(
+        &mut self,
+        start: &WorldState,
+        counters: &mut Counters,
+    ) -> Option<Result<(PlanStep, WorldState), String>> {
+        self.escape_step(start, counters)
     }
 
     fn is_goal(&self, s: &WorldState) -> bool {

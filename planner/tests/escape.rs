@@ -1,0 +1,131 @@
+//! A start in contact after the chair was knocked into a free arm (`ChairDomain`'s escape step,
+//! `Domain::escape`): the plan begins with a `move_arm` step of that arm out of the contact and
+//! passes the independent validator, whose own rule lets the start's contact pairs touch along
+//! that first step only; a plan that does not leave the contact, or that lacks the escape, is
+//! refused by the validator.
+
+use std::path::PathBuf;
+
+use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ROBOT_DOF};
+use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
+use planner::{plan, Counters, Domain, Plan, SearchConfig, StepKind, WorldState};
+
+fn setup() -> ChairSetup {
+    ChairSetup::load(&SetupPaths {
+        scene: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scene.toml"),
+        ..SetupPaths::default()
+    })
+    .expect("the project's assets load")
+}
+
+fn validate(s: &ChairSetup, p: &Plan, goal: f64) -> ValidationReport {
+    validate_chair_plan(p, s, [None, None], goal, &ValidationConfig::default()).unwrap()
+}
+
+/// The starts of the fold's first step (both grippers free, the first transfer under way)
+/// with the chair knocked to `angles`, that the domain refuses for a contact between a robot
+/// link and the chair.
+fn knocked_starts(d: &mut ChairDomain, fold: &Plan, angles: &[f64]) -> Vec<WorldState> {
+    let step = &fold.steps[0];
+    let mut out = Vec::new();
+    for row in step.path.iter().step_by(3) {
+        for &theta in angles {
+            let start = WorldState {
+                stance: planner::Stance::free::<2>(),
+                object: vec![theta],
+                robot: row[..ROBOT_DOF].to_vec(),
+            };
+            match d.check_request(&start, &mut Counters::default()) {
+                Err(e) if e.to_string().contains("in collision: robot/") => out.push(start),
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
+    let s = setup();
+    let folded = s.chair.variables()[0].limits.upper;
+    let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), folded).unwrap();
+    let rest = d.start_at_rest(0.0);
+    let fold = plan(&mut d, rest, &SearchConfig::default())
+        .result
+        .expect("the fold plans");
+    let starts = knocked_starts(&mut d, &fold, &[0.25, 0.35, 0.45, 0.6]);
+    assert!(starts.len() >= 3, "{} knocked starts", starts.len());
+    let (mut escaped, mut sharp) = (0, 0);
+    for start in &starts {
+        let out = plan(&mut d, start.clone(), &SearchConfig::default());
+        let p = match out.result {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("not escaped: {e}");
+                continue;
+            }
+        };
+        let first = &p.steps[0];
+        assert_eq!(first.kind, StepKind::MoveArm);
+        let arm = first.gripper.unwrap();
+        // only that arm moves, from the start itself
+        assert_eq!(first.path[0][..ROBOT_DOF], start.robot[..]);
+        let last = first.path.last().unwrap();
+        for (k, (a, b)) in start.robot.iter().zip(&last[..ROBOT_DOF]).enumerate() {
+            if k / 7 != arm {
+                assert_eq!(a, b, "joint {k} of the other arm moved");
+            }
+        }
+        assert_eq!(p.start_robot, start.robot);
+        assert_eq!(p.start_object, start.object);
+        let v = validate(&s, &p, folded);
+        assert!(v.valid, "{:?}", v.errors);
+        // the escape's end passes the domain's checks: the search planned on from there
+        let end = WorldState {
+            stance: start.stance,
+            object: start.object.clone(),
+            robot: last[..ROBOT_DOF].to_vec(),
+        };
+        assert!(d.check_request(&end, &mut Counters::default()).is_ok());
+
+        assert!(!v.escape_pairs.is_empty(), "the start is in contact");
+        escaped += 1;
+        // the validator's rule is its own and sharp: without the escape the start's contact is
+        // a collision, and an escape that stops short of clearing it ends in contact
+        let mut no_escape = p.clone();
+        no_escape.steps.remove(0);
+        let v = validate(&s, &no_escape, folded);
+        if !v
+            .errors
+            .iter()
+            .any(|e| e.contains("step 0 before row 0: collision"))
+        {
+            // only the open hand touches the seat, near a grasp on it: the validator's approach
+            // zone (10 cm of a grasp pose) lets a hand that starts there touch, where the
+            // planner's narrower test (on the grasp's approach line) does not
+            continue;
+        }
+        sharp += 1;
+        let mut short = p.clone();
+        let row0 = short.steps[0].path[0].clone();
+        short.steps[0].path = vec![row0.clone(), row0];
+        let v = validate(&s, &short, folded);
+        assert!(
+            v.errors
+                .iter()
+                .any(|e| e.contains("step 0") && e.contains("collision")),
+            "an escape that does not move passed: {:?}",
+            v.errors
+        );
+    }
+    eprintln!(
+        "{escaped} of {} knocked starts escaped; {sharp} in contact under the validator's rule",
+        starts.len()
+    );
+    assert!(sharp >= 1, "no escape from a contact the validator sees");
+    assert!(
+        escaped * 2 >= starts.len(),
+        "{escaped} of {} knocked starts escaped",
+        starts.len()
+    );
+}
