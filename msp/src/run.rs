@@ -1010,14 +1010,24 @@ fn request_chair(requests: &[Value], id: u64) -> String {
     };
     let angle = q.get("estimate_rad").and_then(Value::as_f64);
     let std = q.get("estimate_std_rad").and_then(Value::as_f64);
-    match (angle, std) {
+    let mut line = match (angle, std) {
         (Some(a), Some(s)) => format!(
             ", chair estimate {:.2}° ± {:.2}°",
             a.to_degrees(),
             s.to_degrees()
         ),
         _ => String::new(),
+    };
+    // a plan that first moves an arm out of a contact (a chair knocked onto it) says so
+    let escaped = q.get("escaped_contacts").and_then(Value::as_array);
+    if let Some(first) = escaped.and_then(|e| e.first()).and_then(Value::as_str) {
+        let more = escaped.map_or(0, Vec::len) - 1;
+        line.push_str(&format!(", first escaping {first}"));
+        if more > 0 {
+            line.push_str(&format!(" and {more} more"));
+        }
     }
+    line
 }
 
 #[cfg(test)]
@@ -1038,6 +1048,17 @@ mod tests {
         );
         assert_eq!(request_chair(&requests, 2), "");
         assert_eq!(request_chair(&requests, 3), "");
+        // an escape first: what it leaves
+        let requests = vec![serde_json::json!({
+            "request_id": 4,
+            "estimate_rad": 0.35,
+            "estimate_std_rad": 0.0015,
+            "escaped_contacts": ["robot/l_forearm_link / object/chair_seat", "robot/l_wrist_flex_link / object/chair_seat"],
+        })];
+        assert_eq!(
+            request_chair(&requests, 4),
+            ", chair estimate 20.05° ± 0.09°, first escaping robot/l_forearm_link / object/chair_seat and 1 more"
+        );
     }
     use serde_json::json;
 
