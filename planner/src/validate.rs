@@ -17,8 +17,9 @@
 //! distance of that grasp; a free gripper that starts within that distance of a grasp is
 //! leaving it (a stop on an approach, a gripper just opened). A plan whose start is in contact
 //! (a chair knocked into an arm) may leave it by a first `move_arm` step: the pairs the
-//! validator itself finds in contact, or closer than the motion step, at the start may touch
-//! along that step, and must keep the clearance at its last row. Finally the chair must end at the goal.
+//! validator itself finds in contact, or closer than the motion step, at the start, and the
+//! moving arm's links against the chair links among them, may touch along that step, and must
+//! keep the clearance at its last row. Finally the chair must end at the goal.
 //!
 //! The validator's pair set is its own: every pair of parts that the geometry allows to
 //! touch, that is every pair except links joined by a joint or by fixed joints alone (and the
@@ -188,6 +189,35 @@ impl Replay<'_> {
             .map(|(g, _)| g.name.clone())
     }
 
+    /// The robot links whose pose gripper `arm`'s joints change, at the full configuration
+    /// `full` (the validator's own reading of the robot model).
+    fn links_of_arm(&self, arm: usize, full: &[f64]) -> Vec<LinkId> {
+        let robot = &self.setup.robot;
+        let n = robot.links().len();
+        let Some(a) = self.arms.get(arm) else {
+            return Vec::new();
+        };
+        let mut moved = full.to_vec();
+        for &v in a.joint_variables() {
+            if let Some(x) = moved.get_mut(v) {
+                *x += 0.5;
+            }
+        }
+        let (mut p, mut q) = (
+            vec![Isometry3::identity(); n],
+            vec![Isometry3::identity(); n],
+        );
+        robot.link_poses_into(full, &mut p);
+        robot.link_poses_into(&moved, &mut q);
+        (0..n)
+            .filter(|&i| {
+                (p[i].translation.vector - q[i].translation.vector).norm() > 1e-9
+                    || p[i].rotation.angle_to(&q[i].rotation) > 1e-9
+            })
+            .map(LinkId)
+            .collect()
+    }
+
     fn full(&self, robot_row: &[f64]) -> Vec<f64> {
         let mut q = self.q_full.clone();
         for (k, &i) in self.robot_map.iter().enumerate() {
@@ -338,17 +368,36 @@ impl Replay<'_> {
         let escape: Vec<(Part, Part)> = match (&prev_row, plan.steps.first()) {
             (Some(start), Some(first)) if first.kind == StepKind::MoveArm => {
                 let allow = self.allowances_at(start, nr, &holding, None, None, &[None, None]);
-                self.world
-                    .pairs_within(
-                        &self.full(&start[..nr]),
-                        &[start[nr]],
-                        &allow,
-                        self.cfg.motion_step,
-                    )
+                let full = self.full(&start[..nr]);
+                let mut pairs: Vec<(Part, Part)> = self
+                    .world
+                    .pairs_within(&full, &[start[nr]], &allow, self.cfg.motion_step)
                     .unwrap_or_default()
                     .into_iter()
                     .map(|(a, b, _)| (a, b))
-                    .collect()
+                    .collect();
+                // the moving arm's links against each chair link it starts near
+                if let Some(arm) = first.gripper {
+                    let links = self.links_of_arm(arm, &full);
+                    let touched: Vec<Part> = pairs
+                        .iter()
+                        .filter(|(a, b)| {
+                            [a, b]
+                                .iter()
+                                .any(|p| matches!(p, Part::Robot(l) if links.contains(l)))
+                        })
+                        .flat_map(|&(a, b)| [a, b])
+                        .filter(|p| matches!(p, Part::Object(_)))
+                        .collect();
+                    for c in touched {
+                        for &l in &links {
+                            if !pairs.contains(&(Part::Robot(l), c)) {
+                                pairs.push((Part::Robot(l), c));
+                            }
+                        }
+                    }
+                }
+                pairs
             }
             _ => Vec::new(),
         };

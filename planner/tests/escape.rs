@@ -123,8 +123,9 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
         starts.len()
     );
     assert!(sharp >= 1, "no escape from a contact the validator sees");
-    assert!(
-        escaped * 2 >= starts.len(),
+    assert_eq!(
+        escaped,
+        starts.len(),
         "{escaped} of {} knocked starts escaped",
         starts.len()
     );

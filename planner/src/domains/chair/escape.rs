@@ -13,14 +13,16 @@
 //!   joint limits) to a state at least twice the motion margin clear of everything, the start's
 //!   contacts included;
 //! * the moves in order of how far they move the arm's points (the motion bound), the first
-//!   that the domain's conservative advancement certifies with only the arm's pairs that are
-//!   in contact or within the motion margin at the start allowed to touch (the advancement
-//!   could not leave the start past a pair within its margin).
+//!   that the domain's conservative advancement certifies with only these allowed to touch:
+//!   the arm's pairs in contact or within the motion margin at the start (the advancement
+//!   could not leave the start past a pair within its margin), and every link of the arm
+//!   against the chair links it starts against.
 //!
 //! The step is a `move_arm` step first in the plan; the search plans on from its end. The
 //! independent validator has its own rule for it (`crate::validate`): the pairs it finds in
-//! contact or within its motion step at a plan's start may touch along a first `move_arm`
-//! step and must keep its clearance at the step's end. Nothing here shows that a contact pair does not go deeper before it separates: along a
+//! contact or within its motion step at a plan's start, and the moving arm's links against the
+//! chair links among them, may touch along a first `move_arm` step, and must keep its
+//! clearance at the step's end. Nothing here shows that a contact pair does not go deeper before it separates: along a
 //! straight move out, in a direction chosen because it ends clear, it is allowed to touch.
 
 use model::collision::Part;
@@ -130,33 +132,13 @@ impl ChairDomain {
             })?;
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let q0 = start.robot[a0..a1].to_vec();
-        let clear = 2.0 * self.collision.margin();
-        let mut moves: Vec<(f64, Vec<f64>)> = Vec::new();
-        let directions = self.escape_directions(arm, &q0);
-        for d in &directions {
-            let mut robot = start.robot.clone();
-            for k in 1..=(MAX_RAD / STEP_RAD).round() as usize {
-                let s = k as f64 * STEP_RAD;
-                let q: Vec<f64> = q0.iter().zip(d).map(|(q, d)| q + s * d).collect();
-                if self.arms.arms[arm].chain.check(&q).is_err() {
-                    break;
-                }
-                robot[a0..a1].copy_from_slice(&q);
-                let c = self
-                    .collision
-                    .arm_clearance(&robot, theta, &stance, extra, arm, clear, counters);
-                if c >= clear {
-                    moves.push((self.collision.motion_bound(a0..a1, &start.robot, &robot), q));
-                    break;
-                }
-            }
-        }
-        let cleared = moves.len();
-        moves.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // the start's contacts, and the arm's other pairs already within the margin there
-        // (conservative advancement could not leave the start past them)
+        // allowed along the escape: the arm's pairs within the margin at the start
+        // (conservative advancement could not leave the start past them), and every link of
+        // the arm against the chair links it starts against or near (a move out of the seat
+        // turns other links of the hand toward it: a fingertip 3.4 mm from it blocked every
+        // move)
         let moved = self.links_moved_by(arm);
-        let near: Vec<(Part, Part)> = self
+        let mut near: Vec<(Part, Part)> = self
             .collision
             .pairs_within_margin(&start.robot, theta, &stance, extra)
             .into_iter()
@@ -167,16 +149,39 @@ impl ChairDomain {
             })
             .map(|(x, y, _)| (x, y))
             .collect();
-        self.collision.set_escape(&stance, extra, &near);
-        let found = moves
-            .into_iter()
-            .find(|(_, q)| self.arm_segment_free(start, arm, &q0, q, extra, counters));
-        self.collision.clear_escape();
+        let mut against: Vec<Part> = pairs
+            .iter()
+            .flat_map(|&(x, y)| [x, y])
+            .filter(|p| matches!(p, Part::Object(_)))
+            .collect();
+        against.sort();
+        against.dedup();
+        for &c in &against {
+            for &l in &moved {
+                near.push((Part::Robot(l), c));
+            }
+        }
+        let (mut tried, mut cleared) = (0, 0);
+        let mut found = None;
+        for pairs_of_joints in [false, true] {
+            let directions = self.escape_directions(arm, &q0, pairs_of_joints);
+            tried += directions.len();
+            let mut moves = self.escape_moves(start, arm, &directions, extra, counters);
+            cleared += moves.len();
+            moves.sort_by(|a, b| a.0.total_cmp(&b.0));
+            self.collision.set_escape(&stance, extra, &near);
+            found = moves
+                .into_iter()
+                .find(|(_, q)| self.arm_segment_free(start, arm, &q0, q, extra, counters));
+            self.collision.clear_escape();
+            if found.is_some() {
+                break;
+            }
+        }
         let (_, q) = found.ok_or_else(|| {
             format!(
-                "of {} straight moves of the {} arm, {cleared} clear the contact within \
+                "of {tried} straight moves of the {} arm, {cleared} clear the contact within \
                  {MAX_RAD} rad and none is certified",
-                directions.len(),
                 self.setup.arm_name(arm)
             )
         })?;
@@ -227,10 +232,69 @@ impl ChairDomain {
         out
     }
 
+    /// Along each of `directions` from arm `arm`'s joints in `start`, the shortest move (in
+    /// steps of [`STEP_RAD`], at most [`MAX_RAD`], inside the joint limits) to a state at least
+    /// twice the margin clear over the arm's pairs: its motion bound (m) and the arm's joints
+    /// there.
+    fn escape_moves(
+        &mut self,
+        start: &WorldState,
+        arm: usize,
+        directions: &[Vec<f64>],
+        extra: Option<(usize, GraspId)>,
+        counters: &mut Counters,
+    ) -> Vec<(f64, Vec<f64>)> {
+        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+        let q0 = &start.robot[a0..a1];
+        let clear = 2.0 * self.collision.margin();
+        let mut moves = Vec::new();
+        for d in directions {
+            let mut robot = start.robot.clone();
+            for k in 1..=(MAX_RAD / STEP_RAD).round() as usize {
+                let s = k as f64 * STEP_RAD;
+                let q: Vec<f64> = q0.iter().zip(d).map(|(q, d)| q + s * d).collect();
+                if self.arms.arms[arm].chain.check(&q).is_err() {
+                    break;
+                }
+                robot[a0..a1].copy_from_slice(&q);
+                let c = self.collision.arm_clearance(
+                    &robot,
+                    start.object[0],
+                    &start.stance,
+                    extra,
+                    arm,
+                    clear,
+                    counters,
+                );
+                if c >= clear {
+                    moves.push((self.collision.motion_bound(a0..a1, &start.robot, &robot), q));
+                    break;
+                }
+            }
+        }
+        moves
+    }
+
     /// Unit joint-space directions to try for arm `arm` from `q0`: each joint either way, and
-    /// toward the rest posture (when not already there).
-    fn escape_directions(&self, arm: usize, q0: &[f64]) -> Vec<Vec<f64>> {
-        let mut out = Vec::with_capacity(2 * ARM_DOF + 1);
+    /// toward the rest posture (when not already there); with `pairs_of_joints`, instead every
+    /// pair of joints moved together, each either way (the second try, when no move of the
+    /// first is certified).
+    fn escape_directions(&self, arm: usize, q0: &[f64], pairs_of_joints: bool) -> Vec<Vec<f64>> {
+        let mut out = Vec::new();
+        if pairs_of_joints {
+            let h = std::f64::consts::FRAC_1_SQRT_2;
+            for i in 0..ARM_DOF {
+                for j in i + 1..ARM_DOF {
+                    for (si, sj) in [(h, h), (h, -h), (-h, h), (-h, -h)] {
+                        let mut d = vec![0.0; ARM_DOF];
+                        d[i] = si;
+                        d[j] = sj;
+                        out.push(d);
+                    }
+                }
+            }
+            return out;
+        }
         let rest = &self.setup.rest[arm];
         let to_rest: Vec<f64> = rest.iter().zip(q0).map(|(r, q)| r - q).collect();
         let n = to_rest.iter().map(|x| x * x).sum::<f64>().sqrt();
