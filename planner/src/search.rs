@@ -234,10 +234,7 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
             }))),
             None => Err(Failure::InvalidRequest(reason)),
         },
-        Err(RequestError::Unreachable(reason)) => Err(Failure::Unreachable(reason)),
-        Err(RequestError::TimeLimit) => Err(Failure::TimeLimit(
-            cfg.time_limit.map_or(0, |t| t.as_millis()),
-        )),
+        Err(e) => Err(refusal(e, cfg)),
         Ok(()) => s.search_and_repair(start),
     };
     s.stats.samples_stored = s.store.len() as u64;
@@ -247,6 +244,15 @@ pub fn plan<D: Domain>(domain: &mut D, start: WorldState, cfg: &SearchConfig) ->
         kind: cfg.kind,
         result,
         stats: s.stats,
+    }
+}
+
+/// The failure of a request the domain's checks refused.
+fn refusal(e: RequestError, cfg: &SearchConfig) -> Failure {
+    match e {
+        RequestError::Invalid(reason) => Failure::InvalidRequest(reason),
+        RequestError::Unreachable(reason) => Failure::Unreachable(reason),
+        RequestError::TimeLimit => Failure::TimeLimit(cfg.time_limit.map_or(0, |t| t.as_millis())),
     }
 }
 
@@ -271,11 +277,7 @@ impl<D: Domain> Search<'_, D> {
         from: WorldState,
     ) -> Result<Plan, Failure> {
         match self.domain.check_request(&from, &mut self.counters) {
-            Err(RequestError::Invalid(reason)) => Err(Failure::InvalidRequest(reason)),
-            Err(RequestError::Unreachable(reason)) => Err(Failure::Unreachable(reason)),
-            Err(RequestError::TimeLimit) => Err(Failure::TimeLimit(
-                self.cfg.time_limit.map_or(0, |t| t.as_millis()),
-            )),
+            Err(e) => Err(refusal(e, self.cfg)),
             Ok(()) => {
                 let mut plan = self.search_and_repair(from)?;
                 plan.steps.insert(0, step);
