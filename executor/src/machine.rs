@@ -513,8 +513,8 @@ impl Executor {
     }
 
     /// The largest closure error (m) of any cycle so far: a holding gripper's commanded tool
-    /// frame against its grasp at the commanded chair angle (the largest `closure_error` of the cycle
-    /// records).
+    /// frame against its grasp at the commanded chair angle (the largest `closure_error` of
+    /// the cycle records).
     pub fn closure_error_max(&self) -> f64 {
         self.closure_error_max
     }

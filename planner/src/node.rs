@@ -714,16 +714,12 @@ impl Planner {
     /// whether the chair was moved ([`Planner::move_chair`]).
     fn take_chair_pose(&mut self, r: &StartRequest, answer: &mut Answer) -> bool {
         let pose = &r.chair_pose;
-        answer.pose_offset_m =
-            (pose.translation.vector - self.chair_pose.translation.vector).norm();
-        answer.pose_offset_rad = pose.rotation.angle_to(&self.chair_pose.rotation);
+        (answer.pose_offset_m, answer.pose_offset_rad) = self.pose_offset(pose);
         let window = self.settings.held_angle_window_rad;
         let held = self.domain.held_grasps_residual(&r.start, window);
         if held.is_some_and(|d| d < HeldAngle::TOLERANCE_M) {
             answer.chair_pose_from = "grasps";
-            if answer.pose_offset_m > self.settings.pose_tolerance_m
-                || answer.pose_offset_rad > self.settings.pose_tolerance_rad
-            {
+            if self.beyond_pose_tolerance(answer.pose_offset_m, answer.pose_offset_rad) {
                 tracing::info!(
                     "the chair estimate is {:.1} mm, {:.2} deg from the pose the held grasps \
                      confirm: the pose is kept",
@@ -736,13 +732,26 @@ impl Planner {
         self.move_chair(pose)
     }
 
+    /// How far `pose` is from the chair pose the domain has: distance (m) and rotation (rad).
+    fn pose_offset(&self, pose: &Isometry3<f64>) -> (f64, f64) {
+        (
+            (pose.translation.vector - self.chair_pose.translation.vector).norm(),
+            pose.rotation.angle_to(&self.chair_pose.rotation),
+        )
+    }
+
+    /// Whether an offset of `d` m and `a` rad is beyond the pose tolerance
+    /// ([`NodeSettings::pose_tolerance_m`], [`NodeSettings::pose_tolerance_rad`]).
+    fn beyond_pose_tolerance(&self, d: f64, a: f64) -> bool {
+        d > self.settings.pose_tolerance_m || a > self.settings.pose_tolerance_rad
+    }
+
     /// Moves the domain's chair when the estimate is beyond the tolerance; returns whether it
     /// did (its pose-dependent caches are then gone, and so are the plans kept for reuse,
     /// certified against the old pose).
     fn move_chair(&mut self, pose: &Isometry3<f64>) -> bool {
-        let d = (pose.translation.vector - self.chair_pose.translation.vector).norm();
-        let a = pose.rotation.angle_to(&self.chair_pose.rotation);
-        if d <= self.settings.pose_tolerance_m && a <= self.settings.pose_tolerance_rad {
+        let (d, a) = self.pose_offset(pose);
+        if !self.beyond_pose_tolerance(d, a) {
             return false;
         }
         tracing::info!(

@@ -363,8 +363,9 @@ impl Replay<'_> {
         }
         // a plan whose start is in contact may leave it by a first `move_arm` step: the pairs
         // in contact or within the motion step at the start (other than a held link's) may
-        // touch along it, and must keep the clearance at its last row; a hand the approach zone lets touch at the start may leave the
-        // zone before it leaves the contact
+        // touch along it, and must keep the clearance at its last row; the approach zone is
+        // not applied here, as a hand it lets touch at the start may leave the zone before it
+        // leaves the contact
         let escape: Vec<(Part, Part)> = match (&prev_row, plan.steps.first()) {
             (Some(start), Some(first)) if first.kind == StepKind::MoveArm => {
                 let allow = self.allowances_at(start, nr, &holding, None, None, &[None, None]);

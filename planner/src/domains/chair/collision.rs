@@ -335,24 +335,16 @@ impl Collisions {
         self.escape = None;
     }
 
+    /// A pair of parts, named (`robot/link / object/link`).
+    pub(crate) fn pair_name(&self, a: Part, b: Part) -> String {
+        format!("{} / {}", self.world.part_name(a), self.world.part_name(b))
+    }
+
     /// Every pair of parts in contact in a world state, named (diagnostics).
     pub(crate) fn contacts(&mut self, robot: &[f64], theta: f64, stance: &Stance) -> Vec<String> {
-        self.set_arms(robot);
-        self.allowances(stance, None);
-        let allow = &self.allowance_cache[&Self::allowance_key(stance, None)];
-        let pairs = self
-            .world
-            .contacts(&self.q_full, &[theta], allow)
-            .unwrap_or_default();
-        pairs
+        self.contact_pairs(robot, theta, stance, None)
             .iter()
-            .map(|(a, b)| {
-                format!(
-                    "{} / {}",
-                    self.world.part_name(*a),
-                    self.world.part_name(*b)
-                )
-            })
+            .map(|&(a, b)| self.pair_name(a, b))
             .collect()
     }
 }

@@ -22,8 +22,9 @@
 //! independent validator has its own rule for it (`crate::validate`): the pairs it finds in
 //! contact or within its motion step at a plan's start, and the moving arm's links against the
 //! chair links among them, may touch along a first `move_arm` step, and must keep its
-//! clearance at the step's end. Nothing here shows that a contact pair does not go deeper before it separates: along a
-//! straight move out, in a direction chosen because it ends clear, it is allowed to touch.
+//! clearance at the step's end. Nothing here shows that a contact pair does not go deeper
+//! before it separates: along a straight move out, in a direction chosen because it ends
+//! clear, it is allowed to touch.
 
 use model::collision::Part;
 use model::LinkId;
@@ -71,11 +72,22 @@ impl ChairDomain {
         start: &WorldState,
         extra: Option<(usize, GraspId)>,
     ) -> Vec<(Part, Part, f64)> {
-        let near =
+        let within =
             self.collision
                 .pairs_within_margin(&start.robot, start.object[0], &start.stance, extra);
-        let mut out: Vec<(Part, Part, f64)> = near
-            .into_iter()
+        self.free_arm_chair_pairs(start, &within)
+    }
+
+    /// Of `within` (pairs within the margin in `start`), those of a free arm's link and a
+    /// chair link, as (arm part, chair part, distance), nearest first.
+    fn free_arm_chair_pairs(
+        &self,
+        start: &WorldState,
+        within: &[(Part, Part, f64)],
+    ) -> Vec<(Part, Part, f64)> {
+        let mut out: Vec<(Part, Part, f64)> = within
+            .iter()
+            .copied()
             .filter_map(|(a, b, d)| match (a, b) {
                 (Part::Robot(_), Part::Object(_)) => Some((a, b, d)),
                 (Part::Object(_), Part::Robot(_)) => Some((b, a, d)),
@@ -107,7 +119,10 @@ impl ChairDomain {
         let mut pairs: Vec<(Part, Part)> =
             self.collision
                 .contact_pairs(&start.robot, theta, &stance, extra);
-        for (a, b, _) in self.free_arm_near_chair(start, extra) {
+        let within = self
+            .collision
+            .pairs_within_margin(&start.robot, theta, &stance, extra);
+        for (a, b, _) in self.free_arm_chair_pairs(start, &within) {
             if !pairs.contains(&(a, b)) && !pairs.contains(&(b, a)) {
                 pairs.push((a, b));
             }
@@ -138,9 +153,7 @@ impl ChairDomain {
         // turns other links of the hand toward it: a fingertip 3.4 mm from it blocked every
         // move)
         let moved = self.links_moved_by(arm);
-        let mut near: Vec<(Part, Part)> = self
-            .collision
-            .pairs_within_margin(&start.robot, theta, &stance, extra)
+        let mut near: Vec<(Part, Part)> = within
             .into_iter()
             .filter(|&(x, y, _)| {
                 [x, y]
@@ -214,19 +227,11 @@ impl ChairDomain {
             self.collision
                 .contact_pairs(&start.robot, start.object[0], &start.stance, extra);
         let near = self.free_arm_near_chair(start, extra);
-        let w = &self.collision.world;
-        let mut out: Vec<String> = touching
-            .iter()
-            .map(|&(a, b)| format!("{} / {}", w.part_name(a), w.part_name(b)))
-            .collect();
+        let c = &self.collision;
+        let mut out: Vec<String> = touching.iter().map(|&(a, b)| c.pair_name(a, b)).collect();
         for (a, b, d) in near {
             if !touching.contains(&(a, b)) && !touching.contains(&(b, a)) {
-                out.push(format!(
-                    "{} / {} ({:.1} mm)",
-                    w.part_name(a),
-                    w.part_name(b),
-                    d * 1e3
-                ));
+                out.push(format!("{} ({:.1} mm)", c.pair_name(a, b), d * 1e3));
             }
         }
         out
