@@ -26,6 +26,11 @@ fn validate(s: &ChairSetup, p: &Plan, goal: f64) -> ValidationReport {
 /// with the chair knocked to `angles`, that the domain refuses for a contact between a robot
 /// link and the chair.
 fn knocked_starts(d: &mut ChairDomain, fold: &Plan, angles: &[f64]) -> Vec<WorldState> {
+    refused_starts(d, fold, angles, "in collision: robot/")
+}
+
+/// The same starts refused with a reason containing `why`.
+fn refused_starts(d: &mut ChairDomain, fold: &Plan, angles: &[f64], why: &str) -> Vec<WorldState> {
     let step = &fold.steps[0];
     let mut out = Vec::new();
     for row in step.path.iter().step_by(3) {
@@ -36,7 +41,7 @@ fn knocked_starts(d: &mut ChairDomain, fold: &Plan, angles: &[f64]) -> Vec<World
                 robot: row[..ROBOT_DOF].to_vec(),
             };
             match d.check_request(&start, &mut Counters::default()) {
-                Err(e) if e.to_string().contains("in collision: robot/") => out.push(start),
+                Err(e) if e.to_string().contains(why) => out.push(start),
                 _ => {}
             }
         }
@@ -44,8 +49,8 @@ fn knocked_starts(d: &mut ChairDomain, fold: &Plan, angles: &[f64]) -> Vec<World
     out
 }
 
-#[test]
-fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
+/// The setup, the folded angle, a domain for the fold and the fold it plans from rest.
+fn folded_domain() -> (ChairSetup, f64, ChairDomain, Plan) {
     let s = setup();
     let folded = s.chair.variables()[0].limits.upper;
     let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), folded).unwrap();
@@ -53,6 +58,12 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
     let fold = plan(&mut d, rest, &SearchConfig::default())
         .result
         .expect("the fold plans");
+    (s, folded, d, fold)
+}
+
+#[test]
+fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
+    let (s, folded, mut d, fold) = folded_domain();
     let starts = knocked_starts(&mut d, &fold, &[0.25, 0.35, 0.45, 0.6]);
     assert!(starts.len() >= 3, "{} knocked starts", starts.len());
     let (mut escaped, mut sharp) = (0, 0);
@@ -129,4 +140,29 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
         "{escaped} of {} knocked starts escaped",
         starts.len()
     );
+}
+
+/// A knock that leaves a free arm's link within the 3 mm motion margin of the chair, short of
+/// touching it, is refused by the start check (no motion from there can be certified) and
+/// left by an escape too: the plan's first step moves that arm, and the plan is valid.
+#[test]
+fn a_free_arm_left_within_the_margin_of_the_knocked_chair_escapes_too() {
+    let (s, folded, mut d, fold) = folded_domain();
+    let angles: Vec<f64> = (0..=40).map(|k| 0.2 + 0.01 * f64::from(k)).collect();
+    let starts = refused_starts(&mut d, &fold, &angles, "mm every certified motion keeps");
+    assert!(!starts.is_empty(), "no knocked start within the margin");
+    for start in &starts {
+        assert!(
+            d.start_contacts(start).iter().all(|c| c.ends_with(" mm)")),
+            "near pairs only: {:?}",
+            d.start_contacts(start)
+        );
+        let p = plan(&mut d, start.clone(), &SearchConfig::default())
+            .result
+            .unwrap_or_else(|e| panic!("a start within the margin was not escaped: {e}"));
+        assert_eq!(p.steps[0].kind, StepKind::MoveArm);
+        let v = validate(&s, &p, folded);
+        assert!(v.valid, "{:?}", v.errors);
+    }
+    eprintln!("{} starts within the margin escaped", starts.len());
 }
