@@ -8,7 +8,9 @@ use std::path::PathBuf;
 
 use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ROBOT_DOF};
 use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
-use planner::{plan, Counters, Domain, Plan, SearchConfig, StepKind, WorldState};
+use planner::{
+    plan, Attachment, Counters, Domain, Plan, SearchConfig, Stance, StepKind, WorldState,
+};
 
 fn setup() -> ChairSetup {
     ChairSetup::load(&SetupPaths {
@@ -165,4 +167,90 @@ fn a_free_arm_left_within_the_margin_of_the_knocked_chair_escapes_too() {
         assert!(v.valid, "{:?}", v.errors);
     }
     eprintln!("{} starts within the margin escaped", starts.len());
+}
+
+/// The right arm too, with the left holding: after the fold's first grasp (the left gripper on
+/// the chair's back, a link the chair joint does not move), the chair knocked onto the free
+/// right arm during its transfer to the seat is left by a move of the right arm alone, and the
+/// plan, validated with the left gripper holding, is valid.
+#[test]
+fn a_free_right_arm_the_chair_was_knocked_into_escapes_while_the_left_holds() {
+    let (s, folded, mut d, fold) = folded_domain();
+    let first = &fold.steps[0];
+    assert_eq!(first.kind, StepKind::Grasp);
+    let held = first.gripper.unwrap();
+    let stance = Stance::free::<2>()
+        .with(held, Attachment::Holding(first.grasp_id.unwrap()))
+        .unwrap();
+    let mut holding = [None, None];
+    holding[held] = first.grasp.clone();
+    let transfer = &fold.steps[1];
+    assert_eq!(transfer.kind, StepKind::Grasp);
+    let arm = transfer.gripper.unwrap();
+    assert_ne!(arm, held);
+    let prefix = format!("in collision: robot/{}_", &s.arm_name(arm)[..1]);
+    let mut starts = Vec::new();
+    for row in transfer.path.iter().step_by(3) {
+        for k in 0..=12 {
+            let start = WorldState {
+                stance,
+                object: vec![0.1 + 0.05 * f64::from(k)],
+                robot: row[..ROBOT_DOF].to_vec(),
+            };
+            match d.check_request(&start, &mut Counters::default()) {
+                Err(e) if e.to_string().contains(&prefix) => starts.push(start),
+                _ => {}
+            }
+        }
+    }
+    assert!(!starts.is_empty(), "no knocked start against the {prefix}");
+    let (mut escaped, mut in_contact, mut travel) = (0, 0, Vec::new());
+    for start in &starts {
+        let p = match plan(&mut d, start.clone(), &SearchConfig::default()).result {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("not escaped: {e}");
+                continue;
+            }
+        };
+        let step = &p.steps[0];
+        assert_eq!((step.kind, step.gripper), (StepKind::MoveArm, Some(arm)));
+        let last = step.path.last().unwrap();
+        for (k, (a, b)) in start.robot.iter().zip(&last[..ROBOT_DOF]).enumerate() {
+            if k / 7 != arm {
+                assert_eq!(a, b, "joint {k} of the holding arm moved");
+            }
+        }
+        let v = validate_chair_plan(
+            &p,
+            &s,
+            holding.clone(),
+            folded,
+            &ValidationConfig::default(),
+        )
+        .unwrap();
+        assert!(v.valid, "{:?}", v.errors);
+        // (the validator's approach zone lets a hand that starts within 10 cm of the grasp it
+        // approaches touch its link; the planner's narrower test does not)
+        in_contact += usize::from(!v.escape_pairs.is_empty());
+        escaped += 1;
+        travel.push(
+            start
+                .robot
+                .iter()
+                .zip(&last[..ROBOT_DOF])
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+        );
+    }
+    travel.sort_by(f64::total_cmp);
+    eprintln!(
+        "{escaped} of {} knocked starts of the right arm escaped; {in_contact} in contact under \
+         the validator's rule; escape length median {:.3} rad, longest {:.3} rad",
+        starts.len(),
+        travel.get(travel.len() / 2).copied().unwrap_or(0.0),
+        travel.last().copied().unwrap_or(0.0)
+    );
+    assert_eq!(escaped, starts.len());
 }

@@ -272,7 +272,7 @@ impl ChairDomain {
                     counters,
                 );
                 if c >= clear {
-                    moves.push((self.collision.motion_bound(a0..a1, &start.robot, &robot), q));
+                    moves.push((self.collision.motion_bound(a0..a1, q0, &q), q));
                     break;
                 }
             }
