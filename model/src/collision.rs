@@ -21,7 +21,7 @@ use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::query::{DefaultQueryDispatcher, QueryDispatcher, Ray};
-use parry3d::shape::SharedShape;
+use parry3d::shape::{Shape, SharedShape};
 use rand::SeedableRng;
 
 use crate::convert::to_parry_pose;
@@ -85,8 +85,68 @@ impl Clearance {
     }
 }
 
-/// Distance that parry's single-precision queries may be off by (m); clearances are reported
-/// this much smaller than parry computes, so that rounding can only make them more careful.
+/// The distance between two convex shapes (`s2` at `pos12` in `s1`'s frame), never more than
+/// the true distance (to single precision). Parry's closest-point query (GJK) stops when it
+/// stagnates and then reports its witnesses, whose distance is an upper bound: between two
+/// cylinders, or a box and a cylinder, it was up to 5.5 mm more than the true distance, for 5 %
+/// of the pairs within 1 cm in random states (the model test
+/// `the_distance_query_is_within_the_slack_of_a_separating_gap`). So the distance is checked
+/// against a lower bound that needs no convergence: the gap between the two shapes along a
+/// direction (the difference of their support points along it) proves them at least that far
+/// apart. Along the witness direction it matches the distance for most pairs; where it falls
+/// short by more than [`DISTANCE_SLACK`] / 2, the direction is climbed over ever smaller turns
+/// to the best gap, which is returned; the climb stops once the gap proves the pair at least
+/// `limit` apart, which is all the caller asks (a clearance capped at `limit`). An unsupported
+/// pair counts as touching, so that a gap in the checker can only make the planner more
+/// careful.
+fn certified_distance(pos12: &Pose, s1: &dyn Shape, s2: &dyn Shape, limit: f32) -> f32 {
+    let (Some(m1), Some(m2)) = (s1.as_support_map(), s2.as_support_map()) else {
+        // a half-space (the floor): parry's distance to it is exact
+        return DefaultQueryDispatcher
+            .distance(pos12, s1, s2)
+            .map_or(0.0, |d| d.distance);
+    };
+    let witnesses = parry3d::query::closest_points(&Pose::IDENTITY, s1, pos12, s2, f32::MAX);
+    let (a, b) = match witnesses {
+        Ok(parry3d::query::ClosestPoints::WithinMargin(a, b)) => (a, b),
+        _ => return 0.0,
+    };
+    let d = (b - a).length();
+    let Some(mut n) = (b - a).try_normalize() else {
+        return 0.0;
+    };
+    let gap = |n: Vector| n.dot(m2.support_point(pos12, -n)) - n.dot(m1.local_support_point(n));
+    let mut best = gap(n);
+    let tolerance = (DISTANCE_SLACK / 2.0) as f32;
+    let mut turn = 0.1f32;
+    let mut tries = 0;
+    while d - best > tolerance && best < limit && turn > 1e-6 && tries < 400 {
+        let (u, v) = n.any_orthonormal_pair();
+        let better = (0..8)
+            .map(|k| {
+                let t = std::f32::consts::TAU * k as f32 / 8.0;
+                (n + turn * (u * t.cos() + v * t.sin())).normalize()
+            })
+            .map(|m| (m, gap(m)))
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+            .filter(|(_, g)| *g > best);
+        tries += 8;
+        match better {
+            Some((m, g)) => (n, best) = (m, g),
+            None => turn *= 0.5,
+        }
+    }
+    if d - best <= tolerance {
+        d
+    } else {
+        best.clamp(0.0, d)
+    }
+}
+
+/// Distance by which a distance the checker computes may exceed the true one (m): half of it
+/// is what [`certified_distance`] leaves between its proven gap and parry's distance, the rest
+/// covers single-precision rounding. Clearances are reported this much smaller, so that the
+/// checker can only be more careful than the geometry.
 pub const DISTANCE_SLACK: f64 = 1e-4;
 
 /// Extra pairs that one query may ignore (per-grasp allowances).
@@ -1509,13 +1569,12 @@ impl CollisionWorld {
             }
         }
         let pos12 = s.body_poses[i].inv_mul(&s.body_poses[j]);
-        // An unsupported pair counts as touching, so that a gap in the checker can only make
-        // the planner more careful.
-        PairDistance::Exact(
-            DefaultQueryDispatcher
-                .distance(&pos12, &*self.bodies[i].shape.0, &*self.bodies[j].shape.0)
-                .map_or(0.0, |d| d.distance),
-        )
+        PairDistance::Exact(certified_distance(
+            &pos12,
+            &*self.bodies[i].shape.0,
+            &*self.bodies[j].shape.0,
+            limit,
+        ))
     }
 
     /// Every allowed pair with its reason, for reports (like an SRDF's disable_collisions).
@@ -1651,6 +1710,61 @@ mod tests {
         .unwrap();
         world.compute_allowed_collisions(0, 1);
         (robot, chair, world)
+    }
+
+    /// The checker's distance is never more than the true distance by more than
+    /// [`DISTANCE_SLACK`]: for every robot-chair pair of shapes within 5 cm in random states, it
+    /// is compared with the distance between two points of the shapes found by alternating
+    /// projections (from each point the nearest of the other shape, parry's point projection,
+    /// not GJK), which is at least the true distance. Parry's GJK distance was up to 5.5 mm more
+    /// than that (`certified_distance`).
+    #[test]
+    fn the_distance_is_never_more_than_two_points_of_the_shapes_are_apart() {
+        let (robot, chair, world) = pr2_with_chair();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let mut s = world.scratch();
+        let nr = robot.links().len();
+        let (mut pairs, mut worst, mut slack_sum) = (0usize, f64::NEG_INFINITY, 0.0f64);
+        for _ in 0..3000 {
+            let rq = robot.random_configuration(&mut rng);
+            let oq = chair.random_configuration(&mut rng);
+            world.place(&mut s, &rq, &oq);
+            for &(i, j) in &world.pairs {
+                let (i, j) = (i as usize, j as usize);
+                let (bi, bj) = (&world.bodies[i], &world.bodies[j]);
+                // robot against chair (the floor is a half-space, exact already)
+                if !(bi.group < nr && bj.group >= nr && bj.group + 1 < world.n_groups) {
+                    continue;
+                }
+                let PairDistance::Exact(d) = world.pair_distance(&s, i, j, 0.05) else {
+                    continue;
+                };
+                if !(d > 0.0 && d < 0.05) {
+                    continue;
+                }
+                let (pi, pj) = (&s.body_poses[i], &s.body_poses[j]);
+                let (mut x, mut y) = (pi.translation, pj.translation);
+                for _ in 0..300 {
+                    y = bj.shape.0.project_point(pj, x, true).point;
+                    x = bi.shape.0.project_point(pi, y, true).point;
+                }
+                let apart = f64::from((y - x).length());
+                pairs += 1;
+                worst = worst.max(f64::from(d) - apart);
+                slack_sum += apart - f64::from(d);
+            }
+        }
+        eprintln!(
+            "{pairs} pairs within 5 cm: the distance at most {:.1} um more than two points are \
+             apart; on average {:.1} um less",
+            worst * 1e6,
+            slack_sum / pairs as f64 * 1e6
+        );
+        assert!(pairs > 1000, "{pairs} pairs within 5 cm");
+        assert!(
+            worst <= DISTANCE_SLACK,
+            "the distance is {worst} m too large"
+        );
     }
 
     /// A segment through the robot's base is blocked by a robot link; one above the robot, or
