@@ -88,9 +88,9 @@ impl Clearance {
 /// The distance between two convex shapes (`s2` at `pos12` in `s1`'s frame), never more than
 /// the true distance (to single precision). Parry's closest-point query (GJK) stops when it
 /// stagnates and then reports its witnesses, whose distance is an upper bound: between two
-/// cylinders, or a box and a cylinder, it was up to 5.5 mm more than the true distance, for 5 %
-/// of the pairs within 1 cm in random states (the model test
-/// `the_distance_query_is_within_the_slack_of_a_separating_gap`). So the distance is checked
+/// cylinders, or a box and a cylinder, it was up to 10 mm more than the true distance, and
+/// more than 0.1 mm more for 5 % of the robot-chair pairs within 1 cm in random states (the
+/// test `the_distance_is_never_more_than_two_points_of_the_shapes_are_apart`). So it is checked
 /// against a lower bound that needs no convergence: the gap between the two shapes along a
 /// direction (the difference of their support points along it) proves them at least that far
 /// apart. Along the witness direction it matches the distance for most pairs; where it falls
@@ -1716,7 +1716,7 @@ mod tests {
     /// [`DISTANCE_SLACK`]: for every robot-chair pair of shapes within 5 cm in random states, it
     /// is compared with the distance between two points of the shapes found by alternating
     /// projections (from each point the nearest of the other shape, parry's point projection,
-    /// not GJK), which is at least the true distance. Parry's GJK distance was up to 5.5 mm more
+    /// not GJK), which is at least the true distance. Parry's GJK distance was up to 10 mm more
     /// than that (`certified_distance`).
     #[test]
     fn the_distance_is_never_more_than_two_points_of_the_shapes_are_apart() {
