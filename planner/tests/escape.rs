@@ -6,10 +6,10 @@
 
 use std::path::PathBuf;
 
-use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ROBOT_DOF};
+use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ARM_DOF, ROBOT_DOF};
 use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
 use planner::{
-    plan, Attachment, Counters, Domain, Plan, SearchConfig, Stance, StepKind, WorldState,
+    plan, Attachment, Counters, Domain, Plan, PlanStep, SearchConfig, Stance, StepKind, WorldState,
 };
 
 fn setup() -> ChairSetup {
@@ -51,6 +51,21 @@ fn refused_starts(d: &mut ChairDomain, fold: &Plan, angles: &[f64], why: &str) -
     out
 }
 
+/// Asserts that `step` is an escape of arm `arm` from `start`: a `move_arm` step of that arm
+/// that begins at the start itself and leaves the other arm's joints where they are. Returns
+/// its last row.
+fn assert_moves_only<'a>(step: &'a PlanStep, arm: usize, start: &WorldState) -> &'a [f64] {
+    assert_eq!((step.kind, step.gripper), (StepKind::MoveArm, Some(arm)));
+    assert_eq!(step.path[0][..ROBOT_DOF], start.robot[..]);
+    let last = step.path.last().unwrap();
+    for (k, (a, b)) in start.robot.iter().zip(&last[..ROBOT_DOF]).enumerate() {
+        if k / ARM_DOF != arm {
+            assert_eq!(a, b, "joint {k} of the other arm moved");
+        }
+    }
+    last
+}
+
 /// The setup, the folded angle, a domain for the fold and the fold it plans from rest.
 fn folded_domain() -> (ChairSetup, f64, ChairDomain, Plan) {
     let s = setup();
@@ -79,16 +94,8 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
             }
         };
         let first = &p.steps[0];
-        assert_eq!(first.kind, StepKind::MoveArm);
         let arm = first.gripper.unwrap();
-        // only that arm moves, from the start itself
-        assert_eq!(first.path[0][..ROBOT_DOF], start.robot[..]);
-        let last = first.path.last().unwrap();
-        for (k, (a, b)) in start.robot.iter().zip(&last[..ROBOT_DOF]).enumerate() {
-            if k / 7 != arm {
-                assert_eq!(a, b, "joint {k} of the other arm moved");
-            }
-        }
+        let last = assert_moves_only(first, arm, start);
         assert_eq!(p.start_robot, start.robot);
         assert_eq!(p.start_object, start.object);
         let v = validate(&s, &p, folded);
@@ -213,14 +220,7 @@ fn a_free_right_arm_the_chair_was_knocked_into_escapes_while_the_left_holds() {
                 continue;
             }
         };
-        let step = &p.steps[0];
-        assert_eq!((step.kind, step.gripper), (StepKind::MoveArm, Some(arm)));
-        let last = step.path.last().unwrap();
-        for (k, (a, b)) in start.robot.iter().zip(&last[..ROBOT_DOF]).enumerate() {
-            if k / 7 != arm {
-                assert_eq!(a, b, "joint {k} of the holding arm moved");
-            }
-        }
+        let last = assert_moves_only(&p.steps[0], arm, start);
         let v = validate_chair_plan(
             &p,
             &s,
