@@ -21,10 +21,11 @@ use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::query::{DefaultQueryDispatcher, QueryDispatcher, Ray};
-use parry3d::shape::{Shape, SharedShape};
+use parry3d::shape::SharedShape;
 use rand::SeedableRng;
 
 use crate::convert::to_parry_pose;
+use crate::distance::certified_distance;
 use crate::error::ModelError;
 use crate::tree::{Geometry, JointId, LinkId, RobotModel};
 
@@ -85,68 +86,11 @@ impl Clearance {
     }
 }
 
-/// The distance between two convex shapes (`s2` at `pos12` in `s1`'s frame), never more than
-/// the true distance (to single precision). Parry's closest-point query (GJK) stops when it
-/// stagnates and then reports its witnesses, whose distance is an upper bound: between two
-/// cylinders, or a box and a cylinder, it was up to 10 mm more than the true distance, and
-/// more than 0.1 mm more for 5 % of the robot-chair pairs within 1 cm in random states (the
-/// test `the_distance_is_never_more_than_two_points_of_the_shapes_are_apart`). So it is checked
-/// against a lower bound that needs no convergence: the gap between the two shapes along a
-/// direction (the difference of their support points along it) proves them at least that far
-/// apart. Along the witness direction it matches the distance for most pairs; where it falls
-/// short by more than [`DISTANCE_SLACK`] / 2, the direction is climbed over ever smaller turns
-/// to the best gap, which is returned; the climb stops once the gap proves the pair at least
-/// `limit` apart, which is all the caller asks (a clearance capped at `limit`). An unsupported
-/// pair counts as touching, so that a gap in the checker can only make the planner more
-/// careful.
-fn certified_distance(pos12: &Pose, s1: &dyn Shape, s2: &dyn Shape, limit: f32) -> f32 {
-    let (Some(m1), Some(m2)) = (s1.as_support_map(), s2.as_support_map()) else {
-        // a half-space (the floor): parry's distance to it is exact
-        return DefaultQueryDispatcher
-            .distance(pos12, s1, s2)
-            .map_or(0.0, |d| d.distance);
-    };
-    let witnesses = parry3d::query::closest_points(&Pose::IDENTITY, s1, pos12, s2, f32::MAX);
-    let (a, b) = match witnesses {
-        Ok(parry3d::query::ClosestPoints::WithinMargin(a, b)) => (a, b),
-        _ => return 0.0,
-    };
-    let d = (b - a).length();
-    let Some(mut n) = (b - a).try_normalize() else {
-        return 0.0;
-    };
-    let gap = |n: Vector| n.dot(m2.support_point(pos12, -n)) - n.dot(m1.local_support_point(n));
-    let mut best = gap(n);
-    let tolerance = (DISTANCE_SLACK / 2.0) as f32;
-    let mut turn = 0.1f32;
-    let mut tries = 0;
-    while d - best > tolerance && best < limit && turn > 1e-6 && tries < 400 {
-        let (u, v) = n.any_orthonormal_pair();
-        let better = (0..8)
-            .map(|k| {
-                let t = std::f32::consts::TAU * k as f32 / 8.0;
-                (n + turn * (u * t.cos() + v * t.sin())).normalize()
-            })
-            .map(|m| (m, gap(m)))
-            .max_by(|x, y| x.1.total_cmp(&y.1))
-            .filter(|(_, g)| *g > best);
-        tries += 8;
-        match better {
-            Some((m, g)) => (n, best) = (m, g),
-            None => turn *= 0.5,
-        }
-    }
-    if d - best <= tolerance {
-        d
-    } else {
-        best.clamp(0.0, d)
-    }
-}
-
-/// Distance by which a distance the checker computes may exceed the true one (m): half of it
-/// is what [`certified_distance`] leaves between its proven gap and parry's distance, the rest
-/// covers single-precision rounding. Clearances are reported this much smaller, so that the
-/// checker can only be more careful than the geometry.
+/// Distance by which a distance the checker computes may exceed the true one (m). The narrow
+/// phase returns a proven gap (`distance::certified_distance`), so this covers only the
+/// single-precision rounding of the poses and support points it is computed from. Clearances
+/// are reported this much smaller, so that the checker can only be more careful than the
+/// geometry.
 pub const DISTANCE_SLACK: f64 = 1e-4;
 
 /// Extra pairs that one query may ignore (per-grasp allowances).

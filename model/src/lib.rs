@@ -10,7 +10,8 @@
 //! ([`motion`]), grasp sets ([`grasps`]) and scene files ([`scene`]).
 //!
 //! Kinematics use nalgebra `f64` types throughout; parry3d's `f32` glam types appear only
-//! inside [`collision`], converted at one boundary ([`convert`]).
+//! inside [`collision`] and its narrow phase (`distance`: GJK in double precision over parry's
+//! support maps, returning a proven lower bound), converted at one boundary ([`convert`]).
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -18,6 +19,7 @@
 pub mod arms;
 pub mod collision;
 pub mod convert;
+mod distance;
 pub mod error;
 pub mod grasps;
 pub mod ik;
