@@ -51,7 +51,8 @@ pub enum Fault {
     },
     /// `bump@SECONDS:DEGREES`: at that simulated time (or, `bump@+SECONDS:DEGREES`, that long
     /// after the robot first moved) the chair is knocked by that many degrees (clamped to the
-    /// joint's range); grasps it pulls away from the hands are lost.
+    /// joint's range), and stops short where a robot link is in its way (links already
+    /// touching it do not stop it); grasps it pulls away from the hands are lost.
     Bump {
         /// When.
         at: FaultTime,

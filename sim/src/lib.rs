@@ -11,8 +11,10 @@
 //! ground, its joint moves only while the hands hold two links that the joint moves relative to
 //! each other, and then it follows the hands (least squares on the angle); a gripper closing
 //! within tolerance of a grasp point attaches to it; a hand pulled away loses its grasp.
-//! [`Fault`]s inject what the executor must survive: a slipping grasp, a bumped chair, a
-//! blocked arm. The library is used without IPC by tests; the `sim` process is a thin shell.
+//! [`Fault`]s inject what the executor must survive: a slipping grasp, a bumped chair (it
+//! turns until a robot link is in its way), a blocked arm. There are no contact forces: an arm
+//! that moves into a chair nobody holds passes through it rather than pushing it. The library
+//! is used without IPC by tests; the `sim` process is a thin shell.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

@@ -173,6 +173,35 @@ fn misses(sim: &Sim) -> serde_json::Value {
         .collect()
 }
 
+/// Each knock: where it would have turned the chair, where the chair came to rest, and the
+/// robot link that stopped it short.
+fn knocks(sim: &Sim) -> serde_json::Value {
+    let (robot, chair) = (sim.setup().robot(), sim.setup().chair());
+    sim.events()
+        .iter()
+        .filter_map(|e| match *e {
+            SimEvent::Bumped {
+                time,
+                from,
+                to,
+                knocked_to,
+                stopped_by,
+            } => Some(serde_json::json!({
+                "time": time,
+                "from_deg": from.to_degrees(),
+                "to_deg": to.to_degrees(),
+                "knocked_to_deg": knocked_to.to_degrees(),
+                "stopped_by": stopped_by.map(|(r, c)| format!(
+                    "{} / {}",
+                    robot.links()[r.0].name,
+                    chair.links()[c.0].name
+                )),
+            })),
+            _ => None,
+        })
+        .collect()
+}
+
 fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
     let held: Vec<Option<usize>> = sim.held().collect();
     serde_json::json!({
@@ -189,6 +218,7 @@ fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
         "tags_occluded_by_chair": sim.tags_occluded_by_chair(),
         "events": event_counts(sim.events()),
         "misses": misses(sim),
+        "knocks": knocks(sim),
     })
 }
 

@@ -11,7 +11,7 @@ use ipc_types::{
     GripperCommand, GripperReading, GripperState, JointCommand, JointState, TagDetection,
     TagDetections,
 };
-use model::collision::{CollisionScratch, CollisionWorld, Part};
+use model::collision::{AllowReason, Allowances, CollisionScratch, CollisionWorld, Part};
 use model::grasps::GraspSet;
 use model::scene::{Intrinsics, Scene};
 use model::{Arm, ArmError, JointLimits, LinkId, ModelError, RobotModel};
@@ -146,8 +146,12 @@ pub enum SimEvent {
         time: f64,
         /// The angle before (rad).
         from: f64,
-        /// The angle after (rad).
+        /// The angle after (rad): the knock's, or where a robot link stopped the chair.
         to: f64,
+        /// The angle the knock would have turned the chair to, unstopped (rad).
+        knocked_to: f64,
+        /// The robot link and chair link that stopped the chair short of `knocked_to`.
+        stopped_by: Option<(LinkId, LinkId)>,
     },
     /// An arm stopped following its commands.
     Blocked {
@@ -200,18 +204,32 @@ pub struct SimSetup {
     camera_offset: Isometry3<f64>,
     intrinsics: Option<Intrinsics>,
     rest: Vec<f64>,
-    occluders: Occluders,
+    occluders: Shapes,
+    /// A knocked chair turns until a robot link gets in its way: only robot-chair pairs.
+    contacts: Shapes,
 }
 
-/// The robot's and the chair's collision shapes (from their URDFs), which hide the tags
-/// behind them from the camera.
-#[derive(Clone)]
-struct Occluders(CollisionWorld);
+/// Steps of a knocked chair's sweep toward its angle (rad): at the chair's farthest point,
+/// about half a metre from its joint, 2.5 mm, thinner than any link of the robot. The contact
+/// within the step is then found by bisection to [`KNOCK_CONTACT`]. A knock of 0.9 rad with
+/// nothing in its way takes about 0.9 ms once (release build), inside the executor's joint
+/// state timeout (10 cycles).
+const KNOCK_STEP: f64 = 0.005;
 
-impl std::fmt::Debug for Occluders {
+/// How close to contact a knocked chair comes to rest (rad of the chair's angle; about 2 um).
+const KNOCK_CONTACT: f64 = 5e-6;
+
+/// The robot's and the chair's collision shapes (from their URDFs): as occluders, which hide
+/// the tags behind them from the camera, and with only the robot-chair pairs checked, where a
+/// knocked chair stops.
+#[derive(Clone)]
+struct Shapes(CollisionWorld);
+
+impl std::fmt::Debug for Shapes {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Occluders")
+        f.debug_struct("Shapes")
             .field("bodies", &self.0.body_count())
+            .field("pairs", &self.0.checked_pair_count())
             .finish()
     }
 }
@@ -253,12 +271,13 @@ impl SimSetup {
         let rest = scene.rest_configuration(&robot)?;
         // in the robot frame, as the camera and the tags are placed; the chair stands where
         // the scene puts it (a bump turns its joint, it does not move its base)
-        let occluders = Occluders(CollisionWorld::new(
+        let occluders = Shapes(CollisionWorld::new(
             robot.clone(),
             Isometry3::identity(),
             Some((chair.clone(), scene.chair.pose)),
             false,
         )?);
+        let contacts = Shapes(robot_chair_pairs_only(&occluders.0, &robot, &chair));
         Ok(SimSetup {
             robot,
             arms,
@@ -273,12 +292,18 @@ impl SimSetup {
             intrinsics: scene.camera.intrinsics,
             rest,
             occluders,
+            contacts,
         })
     }
 
     /// The robot model.
     pub fn robot(&self) -> &RobotModel {
         &self.robot
+    }
+
+    /// The chair model.
+    pub fn chair(&self) -> &RobotModel {
+        &self.chair
     }
 
     /// The arms, in the scene's order (the gripper index of the messages).
@@ -384,6 +409,7 @@ pub struct Sim {
     robot_poses: Vec<Isometry3<f64>>,
     chair_poses: Vec<Isometry3<f64>>,
     occlusion: CollisionScratch,
+    contact: CollisionScratch,
     occluded: u64,
     occluded_by_chair: u64,
 }
@@ -434,6 +460,7 @@ impl Sim {
         Ok(Sim {
             robot_poses: vec![Isometry3::identity(); setup.robot.links().len()],
             occlusion: setup.occluders.0.scratch(),
+            contact: setup.contacts.0.scratch(),
             occluded: 0,
             occluded_by_chair: 0,
             chair_poses: vec![Isometry3::identity(); setup.chair.links().len()],
@@ -645,11 +672,15 @@ impl Sim {
                     self.faults[k].1 = true;
                     let lim = self.setup.chair_limits;
                     let from = self.angle;
-                    self.angle = (from + delta).clamp(lim.lower, lim.upper);
+                    let knocked_to = (from + delta).clamp(lim.lower, lim.upper);
+                    let (to, stopped_by) = self.knock(from, knocked_to);
+                    self.angle = to;
                     self.events.push(SimEvent::Bumped {
                         time: self.time,
                         from,
-                        to: self.angle,
+                        to,
+                        knocked_to,
+                        stopped_by,
                     });
                 }
                 Fault::Block { at, arm } if at.due(self.time, self.first_motion) => {
@@ -667,6 +698,58 @@ impl Sim {
                 }
                 _ => {}
             }
+        }
+    }
+
+    /// Where a chair knocked from `from` toward `to` comes to rest: at `to`, or where a robot
+    /// link first gets in its way (a real arm stops a chair; it does not let it through). Pairs
+    /// already touching at `from` (the fingers of a held grasp, a link the chair rests against)
+    /// do not stop it. The sweep is sampled every [`KNOCK_STEP`], then bisected.
+    fn knock(&mut self, from: f64, to: f64) -> (f64, Option<(LinkId, LinkId)>) {
+        let world = &self.setup.contacts.0;
+        let mut touching = Allowances::none();
+        if let Ok(pairs) = world.contacts(&self.q, &[from], &Allowances::none()) {
+            for (a, b) in pairs {
+                touching.allow(a, b);
+            }
+        }
+        let scratch = &mut self.contact;
+        let q = &self.q;
+        let mut hit = |angle: f64| {
+            world
+                .first_collision(scratch, q, &[angle], &touching)
+                .ok()
+                .flatten()
+        };
+        let mut free = from;
+        loop {
+            let next = if (to - free).abs() <= KNOCK_STEP {
+                to
+            } else {
+                free + KNOCK_STEP * (to - free).signum()
+            };
+            let Some(mut pair) = hit(next) else {
+                if next == to {
+                    return (to, None);
+                }
+                free = next;
+                continue;
+            };
+            let mut blocked = next;
+            while (blocked - free).abs() > KNOCK_CONTACT {
+                let mid = 0.5 * (free + blocked);
+                match hit(mid) {
+                    Some(p) => (blocked, pair) = (mid, p),
+                    None => free = mid,
+                }
+            }
+            let links = match pair {
+                (Part::Robot(r), Part::Object(c)) | (Part::Object(c), Part::Robot(r)) => {
+                    Some((r, c))
+                }
+                _ => None,
+            };
+            return (free, links);
         }
     }
 
@@ -1028,6 +1111,24 @@ impl SimSetup {
     fn robot_base_tool(&self, robot_poses: &[Isometry3<f64>], arm: usize) -> Isometry3<f64> {
         robot_poses[self.arms[arm].tip().0]
     }
+}
+
+/// `world` with every robot-robot and chair-chair pair left unchecked, so that a query sees
+/// only what stops a knocked chair.
+fn robot_chair_pairs_only(
+    world: &CollisionWorld,
+    robot: &RobotModel,
+    chair: &RobotModel,
+) -> CollisionWorld {
+    let mut w = world.clone();
+    let within = |n: usize, part: fn(LinkId) -> Part| {
+        (0..n).flat_map(move |a| (a + 1..n).map(move |b| (part(LinkId(a)), part(LinkId(b)))))
+    };
+    let pairs: Vec<(Part, Part)> = within(robot.links().len(), Part::Robot)
+        .chain(within(chair.links().len(), Part::Object))
+        .collect();
+    w.allow_all(&pairs, AllowReason::User);
+    w
 }
 
 fn check_config(c: &SimConfig) -> Result<(), SimError> {

@@ -75,6 +75,15 @@ fn runs_for_its_duration_with_faults_and_reports() {
     assert_eq!(r["events"]["bumped"], 1, "{r}");
     let angle = r["chair_angle"].as_f64().unwrap();
     assert!((angle - (0.3 + 10f64.to_radians())).abs() < 1e-9, "{r}");
+    // the knock, reported: nothing in its way with the arms at rest
+    let knock = &r["knocks"][0];
+    let knocked_to = knock["knocked_to_deg"].as_f64().unwrap();
+    assert!(
+        (knocked_to - (0.3f64.to_degrees() + 10.0)).abs() < 1e-9,
+        "{r}"
+    );
+    assert_eq!(knock["to_deg"], knock["knocked_to_deg"], "{r}");
+    assert!(knock["stopped_by"].is_null(), "{r}");
 }
 
 #[test]

@@ -506,3 +506,55 @@ fn a_stall_is_due_once_at_its_time() {
         .collect();
     assert_eq!(stalls.len(), 2);
 }
+
+/// A chair knocked onto an arm stops where the arm meets it, as a real chair would, instead
+/// of turning through it: with the right hand where the seat's front will be at 0.5 rad (its
+/// bottom grasp, fingers open), a knock from 0 to 0.9 rad stops short of 0.5 rad (the right
+/// wrist is in the seat's way, at about 0.045 rad), the event names a right-arm link, and a
+/// second knock from there stops at once. With the arm at rest, the same knock turns the
+/// chair all the way.
+#[test]
+fn a_knocked_chair_stops_where_an_arm_is_in_its_way() {
+    let knock = |at: f64| Fault::Bump {
+        at: FaultTime::At(at),
+        delta: 0.9,
+    };
+    // from, to, knocked to, stopped by
+    type Knock = (f64, f64, f64, Option<(model::LinkId, model::LinkId)>);
+    let bumps = |sim: &Sim| -> Vec<Knock> {
+        sim.events()
+            .iter()
+            .filter_map(|e| match *e {
+                SimEvent::Bumped {
+                    from,
+                    to,
+                    knocked_to,
+                    stopped_by,
+                    ..
+                } => Some((from, to, knocked_to, stopped_by)),
+                _ => None,
+            })
+            .collect()
+    };
+    let mut sim = Sim::new(setup(), quiet(), &[knock(0.01), knock(0.03)], 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    let q = at_grasp(&sim, &rest, 1, "seat_front_bottom_center", 0.5);
+    sim.set_joints(&q).unwrap();
+    run(&mut sim, &q, &[0.09, 0.09], 0.05);
+    let b = bumps(&sim);
+    assert_eq!(b.len(), 2, "{b:?}");
+    let (from, to, knocked_to, by) = b[0];
+    assert_eq!((from, knocked_to), (0.0, 0.9));
+    assert!(to > 0.0 && to < 0.5, "stopped at {to} rad");
+    let (robot_link, _chair_link) = by.expect("a link stopped it");
+    let name = &sim.setup().robot().links()[robot_link.0].name;
+    assert!(name.starts_with("r_"), "stopped by {name}");
+    let (from2, to2, _, by2) = b[1];
+    assert_eq!(from2, to);
+    assert!(to2 - from2 < 1e-3 && by2.is_some(), "{b:?}");
+    assert_eq!(sim.chair_angle(), to2);
+
+    let mut free = Sim::new(setup(), quiet(), &[knock(0.01)], 0.0).unwrap();
+    run(&mut free, &rest, &[0.09, 0.09], 0.02);
+    assert_eq!(bumps(&free), vec![(0.0, 0.9, 0.9, None)]);
+}
