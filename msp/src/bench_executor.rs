@@ -7,7 +7,9 @@
 //!   limit (no acceleration phase, which nothing can beat) plus the gripper settle times, and
 //!   `rest_bound_s`, tighter and still unbeatable: the arms rest at the plan's ends, after each
 //!   grasp and before each release, and between two rests each joint needs at least its
-//!   time-optimal rest-to-rest profile over its net displacement.
+//!   time-optimal rest-to-rest profile over its net displacement; and `path_bound_s`, for an
+//!   executor that follows the plan's rows: each joint travels its path's swings (less what
+//!   the tube lets it cut), which takes at least a rest-to-rest move over their sum.
 //! * The same executor and plant on the monotonic clock at the configured period (1 kHz) for
 //!   `--seconds`, with the optional real-time set-up (SCHED_FIFO at `--priority`, mlockall,
 //!   pre-faulted stack, timer slack 1 ns, CPU wake-up latency 0 through `/dev/cpu_dma_latency`,
@@ -154,6 +156,16 @@ struct Fold {
     rest_bound_s: f64,
     /// duration_s / rest_bound_s.
     rest_ratio: f64,
+    /// The tightest bound here, for an executor that follows the plan's rows: between the
+    /// same rests, each joint must travel its path's total variation (each swing between two
+    /// turns of the joint, less twice `path_tolerance`, which the tube lets it cut), which
+    /// takes at least the time-optimal rest-to-rest move over that distance at its velocity
+    /// and acceleration limits (a swing may begin and end at any acceleration, so the jerk
+    /// limit is left out); per stretch the larger of that and the velocity bound, plus the
+    /// settle times (s); never below `rest_bound_s` (each stretch takes the larger of the two).
+    path_bound_s: f64,
+    /// duration_s / path_bound_s.
+    path_ratio: f64,
     chair_fallbacks: u32,
     compute_p50_us: f64,
     compute_p99_us: f64,
@@ -335,6 +347,10 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     let mut settle = 0.0;
     let mut per_step = Vec::new();
     let mut rest_bound = 0.0;
+    let mut path_bound = 0.0;
+    // each joint's path over the current stretch between two rests
+    let mut stretch_path: Vec<Vec<f64>> = vec![Vec::new(); ids.len()];
+    let tube = w.config.path_tolerance;
     // the first row of the current stretch between two rests, and its velocity bound
     let mut stretch_start: Option<&[f64]> = None;
     let mut stretch_motion = 0.0;
@@ -354,10 +370,14 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
                 .fold(0.0, f64::max);
         }
         stretch_motion += step_bound;
+        for (k, path) in stretch_path.iter_mut().enumerate() {
+            path.extend(rows.iter().map(|r| r[k]));
+        }
         if matches!(st.kind(), Some(StepKind::Grasp | StepKind::Release)) {
             settle += w.config.gripper.settle_s;
             step_bound += w.config.gripper.settle_s;
             rest_bound += w.config.gripper.settle_s;
+            path_bound += w.config.gripper.settle_s;
         }
         motion += step_bound;
         // the arms rest after a grasp, before a release and at the end of the plan
@@ -381,6 +401,17 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
                 }
             }
             rest_bound += joint_bound.max(stretch_motion);
+            let mut swing_bound: f64 = 0.0;
+            for (k, &i) in ids.iter().enumerate() {
+                let i = i as usize;
+                let travel = swings(&stretch_path[k])
+                    .map(|d| (d - 2.0 * tube).max(0.0))
+                    .sum::<f64>();
+                let t = rest_to_rest_va(travel, limits.velocity[i], limits.acceleration[i]);
+                swing_bound = swing_bound.max(t);
+                stretch_path[k].clear();
+            }
+            path_bound += swing_bound.max(joint_bound).max(stretch_motion);
             stretch_motion = 0.0;
         } else if stretch_start.is_none() {
             stretch_start = Some(rows[0]);
@@ -415,6 +446,8 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
         motion_ratio: (duration - settle) / motion,
         rest_bound_s: rest_bound,
         rest_ratio: duration / rest_bound,
+        path_bound_s: path_bound,
+        path_ratio: duration / path_bound,
         chair_fallbacks: exec.chair_fallbacks(),
         compute_p50_us: q.p50_us,
         compute_p99_us: q.p99_us,
@@ -673,8 +706,8 @@ pub fn run_bench_executor(a: &BenchExecutorArgs) -> anyhow::Result<ExitCode> {
     } else {
         let f = &report.fold;
         println!(
-            "fold: {:.2} s executed vs {:.2} s bound (ratio {:.2}, motion only {:.2}; against the rest-to-rest bound {:.2} s: {:.2}); compute p50 {:.1} us p99 {:.1} us max {:.1} us; {} allocations per cycle",
-            f.duration_s, f.lower_bound_s, f.ratio, f.motion_ratio, f.rest_bound_s, f.rest_ratio, f.compute_p50_us, f.compute_p99_us, f.compute_max_us, f.allocations_per_cycle
+            "fold: {:.2} s executed vs {:.2} s bound (ratio {:.2}, motion only {:.2}; against the rest-to-rest bound {:.2} s: {:.2}; against the path's swings {:.2} s: {:.2}); compute p50 {:.1} us p99 {:.1} us max {:.1} us; {} allocations per cycle",
+            f.duration_s, f.lower_bound_s, f.ratio, f.motion_ratio, f.rest_bound_s, f.rest_ratio, f.path_bound_s, f.path_ratio, f.compute_p50_us, f.compute_p99_us, f.compute_max_us, f.allocations_per_cycle
         );
         for (name, c) in [
             ("unloaded", Some(&report.unloaded)),
@@ -689,4 +722,83 @@ pub fn run_bench_executor(a: &BenchExecutorArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The lengths of a joint's swings along its path: from each turn of direction to the next
+/// (the path's ends count as turns), flat stretches skipped.
+fn swings(path: &[f64]) -> impl Iterator<Item = f64> + '_ {
+    let mut turns = Vec::new();
+    let mut dir = 0.0f64;
+    for (k, &x) in path.iter().enumerate() {
+        if k == 0 {
+            turns.push(x);
+            continue;
+        }
+        let d = x - path[k - 1];
+        if d == 0.0 {
+            continue;
+        }
+        if dir != 0.0 && d.signum() != dir {
+            turns.push(path[k - 1]);
+        }
+        dir = d.signum();
+    }
+    if let Some(&last) = path.last() {
+        turns.push(last);
+    }
+    (1..turns.len()).map(move |k| (turns[k] - turns[k - 1]).abs())
+}
+
+/// The time-optimal rest-to-rest move over `length` at velocity limit `v` and acceleration
+/// limit `a` (closed form: accelerate, cruise if there is room, brake).
+fn rest_to_rest_va(length: f64, v: f64, a: f64) -> f64 {
+    if length <= 0.0 {
+        0.0
+    } else if length >= v * v / a {
+        length / v + v / a
+    } else {
+        2.0 * (length / a).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Swings run from turn to turn; a flat stretch is no turn.
+    #[test]
+    fn a_path_is_cut_into_its_swings_at_each_turn() {
+        let s: Vec<f64> = swings(&[0.0, 1.0, 0.5, 2.0]).collect();
+        assert_eq!(s, vec![1.0, 0.5, 1.5]);
+        let s: Vec<f64> = swings(&[0.0, 0.0, 1.0, 1.0, 0.0]).collect();
+        assert_eq!(s, vec![1.0, 1.0]);
+        let s: Vec<f64> = swings(&[0.0, 0.2, 0.4, 0.6]).collect();
+        assert_eq!(s, vec![0.6]);
+        assert_eq!(swings(&[]).count(), 0);
+    }
+
+    /// The closed form agrees with ruckig's time-optimal rest-to-rest move when the jerk limit
+    /// is too high to matter, with and without a cruise phase.
+    #[test]
+    fn the_velocity_and_acceleration_bound_is_ruckigs_without_jerk() {
+        let mut gen = executor::profile::Generator::new();
+        let mut out = executor::profile::Profile::default();
+        for (length, v, a) in [
+            (1.0, 1.0, 1.0),
+            (0.25, 1.0, 1.0),
+            (3.0, 2.0, 6.0),
+            (0.05, 3.0, 6.0),
+        ] {
+            let ours = rest_to_rest_va(length, v, a);
+            let ruckig = gen.rest_to_rest(length, v, a, 1e7, &mut out).unwrap();
+            assert!(
+                (ours - ruckig).abs() <= 1e-3 * ruckig,
+                "{length}: {ours} against {ruckig}"
+            );
+            // a jerk limit only makes it longer
+            let jerk = gen.rest_to_rest(length, v, a, 60.0, &mut out).unwrap();
+            assert!(jerk >= ours, "{length}: {jerk} below {ours}");
+        }
+        assert_eq!(rest_to_rest_va(0.0, 1.0, 1.0), 0.0);
+    }
 }

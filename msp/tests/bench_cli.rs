@@ -118,5 +118,6 @@ fn bench_executor_reports_compute_allocations_lateness_and_the_fold_ratio() {
     assert!(number(fold, "ratio") > 1.0);
     // the rest-to-rest bound is tighter than the velocity bound, and the executor cannot beat it
     assert!(number(fold, "rest_bound_s") >= number(fold, "lower_bound_s"));
-    assert!(number(fold, "duration_s") >= number(fold, "rest_bound_s"));
+    assert!(number(fold, "path_bound_s") >= number(fold, "rest_bound_s"));
+    assert!(number(fold, "duration_s") >= number(fold, "path_bound_s"));
 }
