@@ -633,6 +633,23 @@ fn bump_replans_from_the_fresh_estimate() {
         replan_chair.to_degrees(),
         (start + bump_deg.to_radians()).to_degrees()
     );
+    // the simulator's report names the knock: its target, and where the chair came to rest
+    // (short of it only where a robot link was in the way), which the replan's estimate follows
+    let knocks = report_of(&v, "sim")["knocks"]
+        .as_array()
+        .expect("the simulator reports its knocks");
+    assert_eq!(knocks.len(), 1, "{}", show(&v));
+    let target = knocks[0]["knocked_to_deg"].as_f64().unwrap();
+    assert!(
+        (target - (start.to_degrees() + bump_deg)).abs() < 1e-6,
+        "knocked to {target}°"
+    );
+    let rest = knocks[0]["to_deg"].as_f64().unwrap();
+    assert!(
+        (replan_chair.to_degrees() - rest).abs() < 5.0,
+        "the replan's chair angle {:.1}° is not where the knock left the chair ({rest:.1}°)",
+        replan_chair.to_degrees()
+    );
 }
 
 /// An arm that stops following its commands: the executor sees the tracking error, stops,
