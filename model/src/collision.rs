@@ -1266,7 +1266,13 @@ impl CollisionWorld {
         let mut out: Vec<(Part, Part, f64)> = Vec::new();
         for &(i, j) in &self.pairs {
             let (i, j) = (i as usize, j as usize);
-            let d = match self.pair_distance(&s, i, j, distance as f32) {
+            // the search may stop once the pair is proven `distance` plus the slack apart, no
+            // sooner: a pair between the two is within `distance` once the slack is taken off
+            // (as [`Self::clearance`] reports it), and was missed when the search stopped at
+            // `distance` itself (a knocked start 2.5 mm from the seat that the validator's
+            // clearance refused and its escape pairs did not list)
+            let limit = (distance + DISTANCE_SLACK) as f32;
+            let d = match self.pair_distance(&s, i, j, limit) {
                 PairDistance::Exact(d) => (f64::from(d) - DISTANCE_SLACK).max(0.0),
                 PairDistance::AtLeast(_) => continue,
             };
@@ -1497,13 +1503,17 @@ impl CollisionWorld {
     #[inline]
     fn pair_distance(&self, s: &CollisionScratch, i: usize, j: usize, limit: f32) -> PairDistance {
         let (ai, aj) = (&s.aabbs[i], &s.aabbs[j]);
+        // the gap between the boxes bounds the gap between the shapes
+        let boxes = (ai.mins - aj.maxs)
+            .max(aj.mins - ai.maxs)
+            .max(Vector::ZERO)
+            .length();
         if !ai.loosened(limit).intersects(aj) {
-            // the gap between the boxes bounds the gap between the shapes
-            let gap = (ai.mins - aj.maxs).max(aj.mins - ai.maxs).max(Vector::ZERO);
-            return PairDistance::AtLeast(gap.length().max(limit));
+            return PairDistance::AtLeast(boxes.max(limit));
         }
         let (bi, bj) = (&self.bodies[i].bound, &self.bodies[j].bound);
         let reach = bi.radius + bj.radius + limit;
+        let mut capsules = 0.0f32;
         if reach.is_finite() {
             let (p1, q1) = s.segments[i];
             let (p2, q2) = s.segments[j];
@@ -1511,14 +1521,21 @@ impl CollisionWorld {
             if d2 >= reach * reach {
                 return PairDistance::AtLeast((d2.sqrt() - bi.radius - bj.radius).max(limit));
             }
+            capsules = d2.sqrt() - bi.radius - bj.radius;
         }
         let pos12 = s.body_poses[i].inv_mul(&s.body_poses[j]);
-        PairDistance::Exact(certified_distance(
+        let searched = certified_distance(
             &pos12,
             &*self.bodies[i].shape.0,
             &*self.bodies[j].shape.0,
             limit,
-        ))
+        );
+        // each of the three is a proof; the largest is kept, so that the answer does not
+        // depend on the limit (the bounding volumes can prove more than a search that
+        // converged to within its tolerance: with the limit above them the search ran and its
+        // bound was returned, below them theirs, and `pairs_within` and `clearance`, which ask
+        // with different limits, disagreed about a pair 30 mm apart)
+        PairDistance::Exact(searched.max(boxes).max(capsules))
     }
 
     /// Every allowed pair with its reason, for reports (like an SRDF's disable_collisions).
@@ -1709,6 +1726,62 @@ mod tests {
             worst <= DISTANCE_SLACK,
             "the distance is {worst} m too large"
         );
+    }
+
+    /// `pairs_within` and `clearance` agree: over random states, the closest pair a clearance
+    /// query reports at distance `d` is among the pairs within `d + 1 um`, and no pair is
+    /// within the clearance itself. (A pair between `d` and `d` plus the slack was missed when
+    /// `pairs_within` let the distance search stop at `d`.)
+    #[test]
+    fn the_pairs_within_a_distance_are_the_pairs_the_clearance_sees() {
+        let (robot, chair, world) = pr2_with_chair();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        let mut s = world.scratch();
+        // robot against chair only: random states put the robot's own links through each other
+        let mut none = Allowances::none();
+        let (nr, nc) = (robot.links().len(), chair.links().len());
+        for a in 0..nr {
+            none.allow(Part::Robot(LinkId(a)), Part::Floor);
+            for b in a + 1..nr {
+                none.allow(Part::Robot(LinkId(a)), Part::Robot(LinkId(b)));
+            }
+        }
+        for a in 0..nc {
+            none.allow(Part::Object(LinkId(a)), Part::Floor);
+            for b in a + 1..nc {
+                none.allow(Part::Object(LinkId(a)), Part::Object(LinkId(b)));
+            }
+        }
+        let mut checked = 0;
+        for _ in 0..400 {
+            let rq = robot.random_configuration(&mut rng);
+            let oq = chair.random_configuration(&mut rng);
+            let c = world.clearance(&mut s, &rq, &oq, &none, None, 0.2).unwrap();
+            let Some(pair) = c.pair else { continue };
+            if c.distance <= 0.0 {
+                continue;
+            }
+            checked += 1;
+            let within = world
+                .pairs_within(&rq, &oq, &none, c.distance + 1e-6)
+                .unwrap();
+            assert!(
+                within
+                    .iter()
+                    .any(|&(a, b, d)| (a, b) == pair && d <= c.distance + 1e-6),
+                "clearance {} m by {pair:?}, pairs within: {within:?}",
+                c.distance
+            );
+            let below = world
+                .pairs_within(&rq, &oq, &none, c.distance * 0.999)
+                .unwrap();
+            assert!(
+                below.is_empty(),
+                "{below:?} below the clearance {}",
+                c.distance
+            );
+        }
+        assert!(checked > 100, "{checked} states with a pair within 20 cm");
     }
 
     /// A segment through the robot's base is blocked by a robot link; one above the robot, or
