@@ -158,14 +158,16 @@ fn a_knocked_chair_is_detected_and_replanned_from_its_new_angle() {
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 
-/// A knock that lands the chair on the free left arm (0.44 rad, about 1.2 s into the first
-/// transfer): the request's start is in contact with the chair, the new plan first moves that
-/// arm out of the contact (the planner's escape), and the executor follows it to the goal.
+/// A knock that lands the chair on the free left arm (0.44 rad, about 1.4 s into the first
+/// transfer; the cycles where it does were found by knocking every 30 cycles, and move with
+/// the transfer the planner finds): the request's start is in contact with the chair, the new
+/// plan first moves that arm out of the contact (the planner's escape), and the executor
+/// follows it to the goal.
 #[test]
 fn a_chair_knocked_onto_a_free_arm_is_escaped_and_the_fold_reaches_the_goal() {
     let cfg = config();
     let (_, folded) = chair_limits();
-    for at in [1170u64, 1200, 1230] {
+    for at in [1390u64, 1420, 1450] {
         let mut run = harness(fold_plan(), cfg.clone());
         run.h.plant.faults.chair_bump = Some((at, 0.44));
         let (mut cmds, mut recs) = (Vec::new(), Vec::new());

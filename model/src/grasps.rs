@@ -9,6 +9,8 @@
 //! finger_links_allowed = true   # finger links may touch the grasped link while holding it
 //! half_turn_symmetric = true    # the grasps hold the same way turned half a turn about x
 //!                               # (default false)
+//! opening = 0.025               # the fingers' opening while a grasp is held (m): the width
+//!                               # of the feature they close on (optional)
 //!
 //! [[grasp]]
 //! id = "back_top_center"        # unique, non-empty
@@ -17,6 +19,7 @@
 //! rpy = [1.5707963267948966, 1.5707963267948966, 0.0]   # URDF roll, pitch, yaw (rad)
 //! description = "top bar from above"                     # optional
 //! half_turn_symmetric = false   # optional, overrides the default for this grasp
+//! opening = 0.03                # optional, overrides the default for this grasp
 //! ```
 //!
 //! Each grasp is the pose of the gripper's tool frame (the arm's `tip` in the scene) in the frame of
@@ -159,6 +162,11 @@ pub struct Grasp {
     /// of the two the arm reaches with less motion. From the file's `half_turn_symmetric`
     /// (per grasp, or the `[defaults]`; false when neither says).
     pub half_turn_symmetric: bool,
+    /// The fingers' opening while the grasp is held (m): the width of what they close on.
+    /// Collision checks of a state that holds the grasp put the fingers there (a free gripper
+    /// moves open). From the file's `opening` (per grasp, or the `[defaults]`); `None` when
+    /// neither says, and checks then take the fingers open, the widest they are commanded.
+    pub opening: Option<f64>,
 }
 
 impl Grasp {
@@ -194,13 +202,15 @@ fn half_turn_about_x() -> Isometry3<f64> {
 }
 
 /// Set-wide settings from the optional `[defaults]` table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GraspDefaults {
     /// Whether the finger links may touch the grasped link while it is held (collision
     /// checkers should then skip finger-vs-grasped-link pairs). Defaults to `true`.
     pub finger_links_allowed: bool,
     /// [`Grasp::half_turn_symmetric`] for the grasps that do not say. Defaults to `false`.
     pub half_turn_symmetric: bool,
+    /// [`Grasp::opening`] for the grasps that do not say. Defaults to `None`.
+    pub opening: Option<f64>,
 }
 
 impl Default for GraspDefaults {
@@ -208,6 +218,7 @@ impl Default for GraspDefaults {
         Self {
             finger_links_allowed: true,
             half_turn_symmetric: false,
+            opening: None,
         }
     }
 }
@@ -238,6 +249,8 @@ struct RawDefaults {
     finger_links_allowed: bool,
     #[serde(default)]
     half_turn_symmetric: bool,
+    #[serde(default)]
+    opening: Option<f64>,
 }
 
 fn default_true() -> bool {
@@ -255,6 +268,31 @@ struct RawGrasp {
     description: String,
     #[serde(default)]
     half_turn_symmetric: Option<bool>,
+    #[serde(default)]
+    opening: Option<f64>,
+}
+
+/// Checks an opening of grasp `id` (`<defaults>` for the defaults' own): finite and within
+/// [`ranges::OPENING`].
+fn opening(path: &str, id: &str, v: Option<f64>) -> Result<Option<f64>, GraspError> {
+    let Some(v) = v else { return Ok(None) };
+    if !v.is_finite() {
+        return Err(GraspError::NonFinite {
+            path: path.to_owned(),
+            id: id.to_owned(),
+            field: "opening",
+        });
+    }
+    if !ranges::OPENING.contains(v) {
+        return Err(GraspError::OutOfRange {
+            path: path.to_owned(),
+            id: id.to_owned(),
+            field: "opening",
+            value: v,
+            range: ranges::OPENING,
+        });
+    }
+    Ok(Some(v))
 }
 
 /// Checks a 3-vector field of grasp `id`: three finite numbers within `range`.
@@ -319,13 +357,14 @@ impl GraspSet {
                 path: path.to_owned(),
             });
         }
-        let defaults = raw
-            .defaults
-            .map(|d| GraspDefaults {
+        let defaults = match raw.defaults {
+            Some(d) => GraspDefaults {
                 finger_links_allowed: d.finger_links_allowed,
                 half_turn_symmetric: d.half_turn_symmetric,
-            })
-            .unwrap_or_default();
+                opening: opening(path, "<defaults>", d.opening)?,
+            },
+            None => GraspDefaults::default(),
+        };
         let mut seen = HashSet::new();
         let mut grasps = Vec::with_capacity(raw.grasp.len());
         for g in raw.grasp {
@@ -351,6 +390,7 @@ impl GraspSet {
             }
             let xyz = vec3(path, &g.id, "xyz", &g.xyz, ranges::POSITION)?;
             let rpy = vec3(path, &g.id, "rpy", &g.rpy, ranges::ANGLE)?;
+            let held_opening = opening(path, &g.id, g.opening)?.or(defaults.opening);
             grasps.push(Grasp {
                 pose: pose_from_xyz_rpy(xyz, rpy),
                 id: g.id,
@@ -359,6 +399,7 @@ impl GraspSet {
                 half_turn_symmetric: g
                     .half_turn_symmetric
                     .unwrap_or(defaults.half_turn_symmetric),
+                opening: held_opening,
             });
         }
         Ok(Self { grasps, defaults })
@@ -454,6 +495,7 @@ impl GraspSet {
                                 b.id
                             ),
                             half_turn_symmetric: a.half_turn_symmetric,
+                            opening: a.opening,
                         });
                     }
                 }
@@ -625,6 +667,55 @@ mod tests {
         assert!((t.rotation * Vector3::x() - a.approach()).norm() < 1e-12);
         assert!((t.rotation * Vector3::y() + a.closing()).norm() < 1e-12);
         assert!((a.pose.rotation.angle_to(&t.rotation) - std::f64::consts::PI).abs() < 1e-9);
+    }
+
+    /// `opening` comes from the defaults unless a grasp says otherwise, is `None` where
+    /// neither says, and must be a finite opening of at most a metre.
+    #[test]
+    fn the_held_opening_is_read_per_grasp_over_the_defaults() {
+        let text = format!(
+            "[defaults]\nopening = 0.025\n{}{}opening = 0.04\n",
+            one("a", "l", "[0, 0, 0]", "[0, 0, 0]"),
+            one("b", "l", "[0, 0, 0]", "[0, 0, 0]")
+        );
+        let set = GraspSet::from_toml_str(&text).unwrap();
+        assert_eq!(set.defaults().opening, Some(0.025));
+        assert_eq!(set.get(0).unwrap().opening, Some(0.025));
+        assert_eq!(set.get(1).unwrap().opening, Some(0.04));
+        let none = GraspSet::from_toml_str(TWO).unwrap();
+        assert!(none.iter().all(|g| g.opening.is_none()));
+        assert_eq!(none.defaults().opening, None);
+        for (text, what) in [
+            (
+                format!(
+                    "[defaults]\nopening = 2.0\n{}",
+                    one("a", "l", "[0, 0, 0]", "[0, 0, 0]")
+                ),
+                "<defaults>",
+            ),
+            (
+                format!(
+                    "{}opening = -0.01\n",
+                    one("a", "l", "[0, 0, 0]", "[0, 0, 0]")
+                ),
+                "a",
+            ),
+        ] {
+            match err(&text) {
+                GraspError::OutOfRange { id, field, .. } => {
+                    assert_eq!((id.as_str(), field), (what, "opening"));
+                }
+                e => panic!("{e}"),
+            }
+        }
+        let nan = format!("{}opening = nan\n", one("a", "l", "[0, 0, 0]", "[0, 0, 0]"));
+        assert!(matches!(
+            err(&nan),
+            GraspError::NonFinite {
+                field: "opening",
+                ..
+            }
+        ));
     }
 
     #[test]

@@ -54,6 +54,14 @@ pub const ANGLE: PhysicalRange = PhysicalRange {
     unit: "rad",
 };
 
+/// A gripper's finger opening (the gap between the fingers): from closed to a metre, wider
+/// than any gripper a manipulator carries.
+pub const OPENING: PhysicalRange = PhysicalRange {
+    lower: 0.0,
+    upper: 1.0,
+    unit: "m",
+};
+
 /// The edge length of an AR tag's black square: positive, and no larger than a poster.
 pub const TAG_SIZE: PhysicalRange = PhysicalRange {
     lower: 1e-3,

@@ -225,6 +225,25 @@ impl Replay<'_> {
         }
         q
     }
+
+    /// [`Self::full`] with each gripper's fingers where the robot has them while `holding`:
+    /// closed on a held grasp (its opening, from the grasp file), open on a free gripper (the
+    /// scene's largest opening), for the collision checks. The plan's rows carry no finger
+    /// values, so this is read from what the replay holds, not from the planner.
+    fn with_fingers(&self, robot_row: &[f64], holding: &[Option<String>; ARMS]) -> Vec<f64> {
+        let mut q = self.full(robot_row);
+        for (arm, held) in self.arms.iter().zip(holding) {
+            let held_opening = held
+                .as_deref()
+                .and_then(|g| self.grasp(g))
+                .and_then(|(_, g)| g.opening);
+            let opening = held_opening.unwrap_or(arm.spec().max_opening);
+            if let Some(x) = q.get_mut(arm.gripper_variable()) {
+                *x = arm.gripper_value(opening);
+            }
+        }
+        q
+    }
 }
 
 /// Replay `plan` (from `start_holding`, the grasp names held at the start per gripper) and
@@ -369,7 +388,7 @@ impl Replay<'_> {
         let escape: Vec<(Part, Part)> = match (&prev_row, plan.steps.first()) {
             (Some(start), Some(first)) if first.kind == StepKind::MoveArm => {
                 let allow = self.allowances_at(start, nr, &holding, None, None, &[None, None]);
-                let full = self.full(&start[..nr]);
+                let full = self.with_fingers(&start[..nr], &holding);
                 let mut pairs: Vec<(Part, Part)> = self
                     .world
                     .pairs_within(&full, &[start[nr]], &allow, self.cfg.motion_step)
@@ -661,7 +680,7 @@ impl Replay<'_> {
                     allow.allow(x, y);
                 }
             }
-            let full = self.full(&p[..nr]);
+            let full = self.with_fingers(&p[..nr], holding);
             rep.collision_checks += 1;
             match self
                 .world

@@ -29,6 +29,31 @@ fn run(d: &mut ChairDomain, from: f64, cfg: &SearchConfig) -> SearchOutcome {
     plan(d, start, cfg)
 }
 
+/// The fold from the unfolded to the folded limit, and that limit.
+fn planned_fold(s: &ChairSetup) -> (planner::Plan, f64) {
+    let l = s.chair.variables()[0].limits;
+    let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), l.upper).unwrap();
+    let p = run(&mut d, l.lower, &SearchConfig::default())
+        .result
+        .unwrap();
+    (p, l.upper)
+}
+
+/// The robot's full joint vector at a plan row (its `joints`, the plan's robot joints), fingers `open` (as a free gripper moves) or
+/// at the base configuration's finger joints (closed).
+fn robot_at(s: &ChairSetup, joints: &[String], row: &[f64], open: bool) -> Vec<f64> {
+    let mut q = s.base_configuration();
+    for (k, n) in joints.iter().enumerate() {
+        q[s.robot.variable_index(n).unwrap()] = row[k];
+    }
+    if open {
+        for arm in &s.arms {
+            q[arm.gripper_variable()] = arm.gripper_value(arm.spec().max_opening);
+        }
+    }
+    q
+}
+
 /// Fold, unfold and 100 random `--from/--to` pairs in the chair's range: every plan found
 /// passes the validator with its full pair set and its finer motion step; fold and unfold must
 /// be found, and most random requests too.
@@ -90,14 +115,10 @@ fn fold_unfold_and_random_requests_keep_the_guarantee_under_the_validator() {
 #[test]
 fn a_plan_corrupted_between_two_collision_free_rows_is_rejected() {
     let s = setup();
-    let l = s.chair.variables()[0].limits;
-    let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), l.upper).unwrap();
-    let mut p = run(&mut d, l.lower, &SearchConfig::default())
-        .result
-        .unwrap();
+    let (mut p, folded) = planned_fold(&s);
     let vcfg = ValidationConfig::default();
     assert!(
-        validate_chair_plan(&p, &s, [None, None], l.upper, &vcfg)
+        validate_chair_plan(&p, &s, [None, None], folded, &vcfg)
             .unwrap()
             .valid
     );
@@ -120,11 +141,10 @@ fn a_plan_corrupted_between_two_collision_free_rows_is_rejected() {
         r[..7].copy_from_slice(left);
         r
     };
+    // the fingers open, as the free arms move them
+    let joints = p.robot_joints.clone();
     let free = |row: &[f64], scratch: &mut model::collision::CollisionScratch| {
-        let mut q = s.base_configuration();
-        for (k, n) in p.robot_joints.iter().enumerate() {
-            q[s.robot.variable_index(n).unwrap()] = row[k];
-        }
+        let q = robot_at(&s, &joints, row, true);
         !world
             .in_collision(scratch, &q, &[row[14]], &Allowances::none())
             .unwrap()
@@ -153,13 +173,88 @@ fn a_plan_corrupted_between_two_collision_free_rows_is_rejected() {
     for row in &path[..4] {
         assert!(free(row, &mut scratch), "a row of the detour collides");
     }
-    let rep = validate_chair_plan(&p, &s, [None, None], l.upper, &vcfg).unwrap();
+    let rep = validate_chair_plan(&p, &s, [None, None], folded, &vcfg).unwrap();
     assert!(!rep.valid);
-    // the segment between the detour's two free rows (rows 1 and 2) is what fails
+    // the segment between the detour's two free rows (rows 1 and 2) is what fails: the left
+    // hand in the right elbow (its open fingers, ahead of the palm, first)
     assert!(
         rep.errors.iter().any(|e| e.contains("step 0 before row 2")
             && e.contains("r_elbow_flex_link")
-            && e.contains("l_gripper_palm_link")),
+            && e.contains("robot/l_gripper_")),
+        "{:#?}",
+        rep.errors
+    );
+}
+
+/// A free gripper moves with its fingers open, and the validator checks it so: a left-arm
+/// motion of the former fold's first grasp step (two of its rows, before 2026-12-25, when the
+/// fingers were checked closed) is free with the fingers closed and runs the open left finger
+/// into the seat, and the validator rejects it naming the two. (The simulator's contacts found
+/// it: its arm stalled there.) The right arm rests, the chair stays at 0.
+#[test]
+fn a_free_gripper_is_checked_with_its_fingers_open() {
+    let s = setup();
+    let (mut p, _) = planned_fold(&s);
+    let unfolded = s.chair.variables()[0].limits.lower;
+    let left = |v: [f64; 7]| {
+        let mut r = p.steps[0].path[0].clone();
+        r[..7].copy_from_slice(&v);
+        r
+    };
+    let a = left([
+        -0.019703486522043713,
+        0.866391968907469,
+        1.8223750234007454,
+        -1.328233176721267,
+        -3.1775395995471873,
+        -0.5702164434840096,
+        0.17967882287352202,
+    ]);
+    let b = left([
+        -0.016860854881207633,
+        0.8466811990622418,
+        1.808544778173398,
+        -1.3231923890977628,
+        -3.1940350365345873,
+        -0.5891135105021146,
+        0.19066847914515045,
+    ]);
+    let world = s.collision_world(0).unwrap();
+    let mut scratch = world.scratch();
+    let contacts = |row: &[f64], open: bool, scratch: &mut model::collision::CollisionScratch| {
+        let q = robot_at(&s, &p.robot_joints, row, open);
+        world
+            .first_collision(scratch, &q, &[row[14]], &Allowances::none())
+            .unwrap()
+            .map(|(x, y)| format!("{} {}", world.part_name(x), world.part_name(y)))
+    };
+    for row in [&a, &b] {
+        assert_eq!(
+            contacts(row, false, &mut scratch),
+            None,
+            "free with the fingers closed"
+        );
+    }
+    let hit = contacts(&b, true, &mut scratch).expect("the open fingers collide");
+    assert!(
+        hit.contains("l_gripper_l_finger_link") && hit.contains("chair_seat"),
+        "{hit}"
+    );
+    p.steps.truncate(1);
+    p.steps[0].kind = planner::StepKind::MoveArm;
+    p.steps[0].grasp = None;
+    p.steps[0].grasp_id = None;
+    p.start_robot = a[..14].to_vec();
+    p.steps[0].path = vec![a, b];
+    let rep =
+        validate_chair_plan(&p, &s, [None, None], unfolded, &ValidationConfig::default()).unwrap();
+    assert!(!rep.valid);
+    // the clearance falls below the validator's motion step on the way into the contact
+    assert!(
+        rep.errors.len() == 1
+            && rep.errors[0].contains("step 0 before row 1")
+            && rep.errors[0].contains("l_gripper_l_finger_link")
+            && rep.errors[0].contains("chair_seat"),
         "{:#?}",
         rep.errors
     );

@@ -126,7 +126,7 @@ fn check_flags(args: &Args) -> Result<(), Failure> {
 
 /// What the world did, counted by kind, for the report line.
 fn event_counts(events: &[SimEvent]) -> serde_json::Value {
-    let mut c = [0u64; 9];
+    let mut c = [0u64; 11];
     for e in events {
         let k = match e {
             SimEvent::Attached { .. } => 0,
@@ -138,13 +138,15 @@ fn event_counts(events: &[SimEvent]) -> serde_json::Value {
             SimEvent::CommandTimeout { .. } => 6,
             SimEvent::Missed { .. } => 7,
             SimEvent::Stalled { .. } => 8,
+            SimEvent::Pushed { .. } => 9,
+            SimEvent::Jammed { .. } => 10,
         };
         c[k] += 1;
     }
     serde_json::json!({
         "attached": c[0], "slipped": c[1], "released": c[2], "lost": c[3],
         "bumped": c[4], "blocked": c[5], "command_timeouts": c[6], "missed": c[7],
-        "stalled": c[8],
+        "stalled": c[8], "pushed": c[9], "jammed": c[10],
     })
 }
 
@@ -202,7 +204,43 @@ fn knocks(sim: &Sim) -> serde_json::Value {
         .collect()
 }
 
+/// Each push (an arm turning a chair nobody holds) and each jam (an arm stopped by a chair
+/// that could not give way): when, how far the chair turned, and the two links.
+fn contacts(sim: &Sim) -> (serde_json::Value, serde_json::Value) {
+    let (robot, chair) = (sim.setup().robot(), sim.setup().chair());
+    let names = |(r, c): (model::LinkId, model::LinkId)| {
+        format!("{} / {}", robot.links()[r.0].name, chair.links()[c.0].name)
+    };
+    let mut pushes = Vec::new();
+    let mut jams = Vec::new();
+    for e in sim.events() {
+        match *e {
+            SimEvent::Pushed {
+                time,
+                until,
+                from,
+                to,
+                by,
+            } => pushes.push(serde_json::json!({
+                "time": time,
+                "until": until,
+                "from_deg": from.to_degrees(),
+                "to_deg": to.to_degrees(),
+                "by": names(by),
+            })),
+            SimEvent::Jammed { time, until, by } => jams.push(serde_json::json!({
+                "time": time,
+                "until": until,
+                "by": names(by),
+            })),
+            _ => {}
+        }
+    }
+    (pushes.into(), jams.into())
+}
+
 fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
+    let (pushes, jams) = contacts(sim);
     let held: Vec<Option<usize>> = sim.held().collect();
     serde_json::json!({
         "cycles": report.cycles,
@@ -219,6 +257,8 @@ fn report_line(report: &NodeReport, sim: &Sim) -> serde_json::Value {
         "events": event_counts(sim.events()),
         "misses": misses(sim),
         "knocks": knocks(sim),
+        "pushes": pushes,
+        "jams": jams,
     })
 }
 

@@ -43,6 +43,10 @@ pub struct SimConfig {
     pub grasp_width: f64,
     /// A held grasp is lost when the hand is pulled this far from it (m).
     pub break_distance: f64,
+    /// A hand whose tool frame is this close to a free grasp (m) touches that grasp's chair
+    /// link without pushing it: fingers around a tube they approach or have just let go
+    /// brush it, as the planner lets them (its validator's approach zone is 0.1 m too).
+    pub hand_contact_zone: f64,
     /// Without a joint command for this long (s), the robot holds where it is.
     pub command_timeout: f64,
     /// Seed of the camera's noise and dropouts.
@@ -60,6 +64,7 @@ impl Default for SimConfig {
             attach_angle: 10_f64.to_radians(),
             grasp_width: 0.025,
             break_distance: 0.03,
+            hand_contact_zone: 0.1,
             command_timeout: 0.1,
             seed: 7,
             camera: CameraConfig::default(),
@@ -153,6 +158,33 @@ pub enum SimEvent {
         /// The robot link and chair link that stopped the chair short of `knocked_to`.
         stopped_by: Option<(LinkId, LinkId)>,
     },
+    /// An arm moved into the chair while nobody held it and turned it about its joint: the
+    /// seat and legs give way as a real chair's would. Consecutive steps of one push are one
+    /// event.
+    Pushed {
+        /// When the push began (s).
+        time: f64,
+        /// When it last turned the chair (s).
+        until: f64,
+        /// The angle before (rad).
+        from: f64,
+        /// The angle after (rad).
+        to: f64,
+        /// The robot link that pushed and the chair link it pushed.
+        by: (LinkId, LinkId),
+    },
+    /// An arm moved into a chair that could not give way (its back, which stands on the
+    /// ground, or a seat at its joint limit or held against another link): the robot's joints
+    /// stayed where they were in that step, as an arm stalls against an obstacle.
+    /// Consecutive steps of one jam are one event.
+    Jammed {
+        /// When the jam began (s).
+        time: f64,
+        /// The last step it held the robot (s).
+        until: f64,
+        /// The robot link and the chair link it ran into.
+        by: (LinkId, LinkId),
+    },
     /// An arm stopped following its commands.
     Blocked {
         /// When (s).
@@ -218,6 +250,19 @@ const KNOCK_STEP: f64 = 0.005;
 
 /// How close to contact a knocked chair comes to rest (rad of the chair's angle; about 2 um).
 const KNOCK_CONTACT: f64 = 5e-6;
+
+/// The farthest a push turns the chair in one step (rad): a link moving 3 m/s for a 10 ms
+/// step moves 3 cm, 0.06 rad of the seat half a metre from its joint. A contact that no turn
+/// within it clears is a jam.
+const PUSH_REACH: f64 = 0.2;
+
+/// The robot link and the chair link of a robot-chair pair.
+fn robot_chair(pair: (Part, Part)) -> Option<(LinkId, LinkId)> {
+    match pair {
+        (Part::Robot(r), Part::Object(c)) | (Part::Object(c), Part::Robot(r)) => Some((r, c)),
+        _ => None,
+    }
+}
 
 /// The robot's and the chair's collision shapes (from their URDFs): as occluders, which hide
 /// the tags behind them from the camera, and with only the robot-chair pairs checked, where a
@@ -410,6 +455,11 @@ pub struct Sim {
     chair_poses: Vec<Isometry3<f64>>,
     occlusion: CollisionScratch,
     contact: CollisionScratch,
+    /// Robot-chair pairs in contact at the current state (`None`: not known since the state
+    /// was set from outside): they do not push, as a knock's do not stop it.
+    touching: Option<Vec<(Part, Part)>>,
+    /// The robot's joints before the current step's motion (scratch).
+    q_before: Vec<f64>,
     occluded: u64,
     occluded_by_chair: u64,
 }
@@ -461,6 +511,8 @@ impl Sim {
             robot_poses: vec![Isometry3::identity(); setup.robot.links().len()],
             occlusion: setup.occluders.0.scratch(),
             contact: setup.contacts.0.scratch(),
+            touching: None,
+            q_before: q.clone(),
             occluded: 0,
             occluded_by_chair: 0,
             chair_poses: vec![Isometry3::identity(); setup.chair.links().len()],
@@ -512,6 +564,7 @@ impl Sim {
         self.q.copy_from_slice(q);
         self.target.copy_from_slice(q);
         self.qd.iter_mut().for_each(|v| *v = 0.0);
+        self.touching = None;
         Ok(())
     }
 
@@ -635,6 +688,7 @@ impl Sim {
                 .push(SimEvent::CommandTimeout { time: self.time });
         }
         let alpha = 1.0 - (-dt / self.config.joint_time_constant).exp();
+        self.q_before.copy_from_slice(&self.q);
         let vars = self.setup.robot.variables();
         for (i, var) in vars.iter().enumerate() {
             if self.setup.arms.iter().any(|a| a.gripper_variable() == i) {
@@ -658,8 +712,196 @@ impl Sim {
             self.q[i] = new;
             self.qd[i] = (new - old) / dt;
         }
+        self.resolve_contacts();
         self.step_grippers(dt);
         self.follow_chair();
+        self.touching = self.contacts_now();
+    }
+
+    /// The robot-chair pairs in contact at the current state (`None` if the state is not one
+    /// the collision world takes, which the world never makes).
+    fn contacts_now(&self) -> Option<Vec<(Part, Part)>> {
+        self.setup
+            .contacts
+            .0
+            .contacts(&self.q, &[self.angle], &Allowances::none())
+            .ok()
+    }
+
+    /// After the joints moved this step: a robot link that came into contact with the chair
+    /// while nobody holds it pushes the seat and legs about the joint to where they clear it
+    /// ([`Sim::push`]); where they cannot give way, the robot's joints go back to where they
+    /// were ([`SimEvent::Jammed`]). Pairs in contact before the step (the fingers of a grasp
+    /// just let go) do not push. While a hand holds the chair its joint follows the hands
+    /// alone and nothing is resolved here: an arm moving into a held chair passes through it.
+    fn resolve_contacts(&mut self) {
+        if self.grippers.iter().any(|g| g.held.is_some()) || self.q == self.q_before {
+            return;
+        }
+        let touching = match self.touching.take() {
+            Some(t) => t,
+            None => {
+                // the state before this step's motion, set from outside
+                let after = std::mem::replace(&mut self.q, self.q_before.clone());
+                let t = self.contacts_now().unwrap_or_default();
+                self.q = after;
+                t
+            }
+        };
+        let mut allow = Allowances::none();
+        for &(a, b) in &touching {
+            allow.allow(a, b);
+        }
+        self.touching = Some(touching);
+        let by = loop {
+            let world = &self.setup.contacts.0;
+            let Ok(Some(pair)) =
+                world.first_collision(&mut self.contact, &self.q, &[self.angle], &allow)
+            else {
+                return;
+            };
+            let Some(by) = robot_chair(pair) else {
+                return;
+            };
+            if !self.hand_may_touch(by) {
+                break by;
+            }
+            allow.allow(pair.0, pair.1);
+        };
+        let from = self.angle;
+        match self.push(by.1, &allow) {
+            Some(to) => {
+                self.angle = to;
+                match self.events.last_mut() {
+                    Some(SimEvent::Pushed {
+                        until,
+                        to: last_to,
+                        by: last_by,
+                        ..
+                    }) if *last_by == by && *last_to == from => {
+                        *until = self.time;
+                        *last_to = to;
+                    }
+                    _ => self.events.push(SimEvent::Pushed {
+                        time: self.time,
+                        until: self.time,
+                        from,
+                        to,
+                        by,
+                    }),
+                }
+            }
+            None => {
+                for i in 0..self.q.len() {
+                    if self.setup.arms.iter().any(|a| a.gripper_variable() == i) {
+                        continue;
+                    }
+                    self.q[i] = self.q_before[i];
+                    self.qd[i] = 0.0;
+                }
+                match self.events.last_mut() {
+                    Some(SimEvent::Jammed {
+                        until, by: last_by, ..
+                    }) if *last_by == by => *until = self.time,
+                    _ => self.events.push(SimEvent::Jammed {
+                        time: self.time,
+                        until: self.time,
+                        by,
+                    }),
+                }
+            }
+        }
+    }
+
+    /// Whether robot link `by.0` may touch chair link `by.1` without pushing it: a hand
+    /// link, within [`SimConfig::hand_contact_zone`] of a free grasp on that chair link (the
+    /// fingers around a tube they approach or have just let go, as the planner lets them
+    /// touch it there). Poses at the current joints.
+    fn hand_may_touch(&mut self, (robot_link, chair_link): (LinkId, LinkId)) -> bool {
+        let Some(arm) = self
+            .setup
+            .arms
+            .iter()
+            .position(|a| a.is_hand_link(robot_link))
+        else {
+            return false;
+        };
+        self.setup
+            .robot
+            .link_poses_into(&self.q, &mut self.robot_poses);
+        let tool = self.setup.robot_base_tool(&self.robot_poses, arm);
+        let held: Vec<usize> = self.grippers.iter().filter_map(|g| g.held).collect();
+        (0..self.setup.grasps.len()).any(|k| {
+            self.setup.grasp_links[k] == chair_link
+                && !held.contains(&k)
+                && (self
+                    .setup
+                    .grasp_pose_with(k, self.angle, &mut self.chair_poses)
+                    .translation
+                    .vector
+                    - tool.translation.vector)
+                    .norm()
+                    < self.config.hand_contact_zone
+        })
+    }
+
+    /// Where the chair turns to when a robot link, moved into `link`, pushes it: the nearest
+    /// angle, in either direction within [`PUSH_REACH`] and the joint's range, at which the
+    /// robot (at its new joints) clears the chair, found in [`KNOCK_STEP`]s and bisected to
+    /// [`KNOCK_CONTACT`] from contact. A direction is taken only if, on its way there, the
+    /// chair also clears the robot as it was before the step: the chair gives way ahead of
+    /// the link, never through it (back toward where the link came from, which would let a
+    /// thin link pass through the seat). `None` where the chair cannot give way: `link` is
+    /// the back, which stands on the ground, or neither direction clears.
+    fn push(&mut self, link: LinkId, allow: &Allowances) -> Option<f64> {
+        let chair = &self.setup.chair;
+        if chair.rigid_root(link) == chair.rigid_root(chair.root_link()) {
+            return None;
+        }
+        let lim = self.setup.chair_limits;
+        let world = &self.setup.contacts.0;
+        let scratch = &mut self.contact;
+        let (q, before, from) = (&self.q, &self.q_before, self.angle);
+        let mut hits = |joints: &[f64], angle: f64| {
+            !matches!(
+                world.first_collision(scratch, joints, &[angle], allow),
+                Ok(None)
+            )
+        };
+        // the sweep in each direction: still open (not blocked behind), and how far it got
+        let mut open = [true, true];
+        let mut k = 1;
+        while open.iter().any(|o| *o) {
+            let turn = k as f64 * KNOCK_STEP;
+            if turn > PUSH_REACH + 1e-12 {
+                return None;
+            }
+            for (d, sign) in [1.0f64, -1.0].into_iter().enumerate() {
+                if !open[d] {
+                    continue;
+                }
+                let angle = from + sign * turn;
+                if angle < lim.lower || angle > lim.upper || hits(before, angle) {
+                    open[d] = false;
+                    continue;
+                }
+                if !hits(q, angle) {
+                    // free: bisect back toward contact
+                    let (mut free, mut blocked) = (angle, from + sign * (turn - KNOCK_STEP));
+                    while (free - blocked).abs() > KNOCK_CONTACT {
+                        let mid = 0.5 * (free + blocked);
+                        if hits(q, mid) {
+                            blocked = mid;
+                        } else {
+                            free = mid;
+                        }
+                    }
+                    return Some(free);
+                }
+            }
+            k += 1;
+        }
+        None
     }
 
     fn fire_faults(&mut self) {
@@ -675,6 +917,7 @@ impl Sim {
                     let knocked_to = (from + delta).clamp(lim.lower, lim.upper);
                     let (to, stopped_by) = self.knock(from, knocked_to);
                     self.angle = to;
+                    self.touching = None;
                     self.events.push(SimEvent::Bumped {
                         time: self.time,
                         from,
@@ -743,13 +986,7 @@ impl Sim {
                     None => free = mid,
                 }
             }
-            let links = match pair {
-                (Part::Robot(r), Part::Object(c)) | (Part::Object(c), Part::Robot(r)) => {
-                    Some((r, c))
-                }
-                _ => None,
-            };
-            return (free, links);
+            return (free, robot_chair(pair));
         }
     }
 
@@ -1139,6 +1376,7 @@ fn check_config(c: &SimConfig) -> Result<(), SimError> {
         ("attach_angle", c.attach_angle, std::f64::consts::PI),
         ("grasp_width", c.grasp_width, 1.0),
         ("break_distance", c.break_distance, 1.0),
+        ("hand_contact_zone", c.hand_contact_zone, 1.0),
         ("command_timeout", c.command_timeout, 3600.0),
         ("camera.rate_hz", c.camera.rate_hz, 1000.0),
         (

@@ -84,6 +84,14 @@ fn runs_for_its_duration_with_faults_and_reports() {
     );
     assert_eq!(knock["to_deg"], knock["knocked_to_deg"], "{r}");
     assert!(knock["stopped_by"].is_null(), "{r}");
+    // no arm moved: nothing pushed or jammed, and the report says so
+    assert_eq!(r["pushes"], serde_json::json!([]), "{r}");
+    assert_eq!(r["jams"], serde_json::json!([]), "{r}");
+    assert_eq!(
+        (&r["events"]["pushed"], &r["events"]["jammed"]),
+        (&0.into(), &0.into()),
+        "{r}"
+    );
 }
 
 #[test]

@@ -113,6 +113,8 @@ fn a_gripper_closing_at_a_grasp_attaches_and_two_held_links_move_the_chair() {
     let rest = sim.joints().to_vec();
     let q = at_grasp(&sim, &rest, 0, "back_top_front_center", 0.0);
     let q = at_grasp(&sim, &q, 1, "seat_front_top_center", 0.0);
+    // placed there: a straight joint move from the rest posture would run into the chair
+    sim.set_joints(&q).unwrap();
     run(&mut sim, &q, &[0.09, 0.09], 0.3);
     assert!(
         sim.held().all(|h| h.is_none()),
@@ -187,6 +189,7 @@ fn a_half_turn_symmetric_grasp_attaches_in_either_form() {
         let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
         let rest = sim.joints().to_vec();
         let q = at_pose(&sim, &rest, 1, &(pose * turn(a)));
+        sim.set_joints(&q).unwrap();
         run(&mut sim, &q, &[0.09, 0.09], 0.3);
         run(&mut sim, &q, &[0.09, 0.0], 0.5);
         let held = sim.held().nth(1).unwrap();
@@ -207,6 +210,7 @@ fn a_slip_closes_on_nothing() {
     let mut sim = Sim::new(setup(), quiet(), &[Fault::Slip { closing: 1 }], 0.0).unwrap();
     let rest = sim.joints().to_vec();
     let q = at_grasp(&sim, &rest, 0, "back_top_front_center", 0.0);
+    sim.set_joints(&q).unwrap();
     run(&mut sim, &q, &[0.09, 0.09], 0.3);
     run(&mut sim, &q, &[0.0, 0.09], 0.6);
     assert_eq!(sim.held().next().unwrap(), None);
@@ -247,6 +251,7 @@ fn a_closing_away_from_every_grasp_is_reported_missed_with_the_nearest_grasp() {
         distance > 2.0 * cfg.attach_distance,
         "the set-up must place the hand out of reach: {distance} m"
     );
+    sim.set_joints(&q).unwrap();
     run(&mut sim, &q, &[0.09, 0.09], 0.3);
     run(&mut sim, &q, &[0.09, 0.0], 0.6);
     assert!(sim.held().all(|h| h.is_none()));
@@ -557,4 +562,149 @@ fn a_knocked_chair_stops_where_an_arm_is_in_its_way() {
     let mut free = Sim::new(setup(), quiet(), &[knock(0.01)], 0.0).unwrap();
     run(&mut free, &rest, &[0.09, 0.09], 0.02);
     assert_eq!(bumps(&free), vec![(0.0, 0.9, 0.9, None)]);
+}
+
+/// The largest gap between the commanded and the measured joints.
+fn lag(sim: &Sim, q: &[f64]) -> f64 {
+    q.iter()
+        .zip(sim.joints())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Raises `arm`'s joint `joint` (its index in the arm's chain) by `by` (rad) in 30 steps of
+/// 30 ms, fingers open; the last command.
+fn raise(sim: &mut Sim, arm: usize, joint: usize, by: f64) -> Vec<f64> {
+    let i = sim.setup().arms()[arm].joint_variables()[joint];
+    let mut q = sim.joints().to_vec();
+    let start = q[i];
+    for k in 1..=30 {
+        q[i] = start + by * k as f64 / 30.0;
+        run(sim, &q, &[0.09, 0.09], 0.03);
+    }
+    q
+}
+
+/// The names of the robot link and the chair link of a pair.
+fn names(sim: &Sim, (r, c): (model::LinkId, model::LinkId)) -> (String, String) {
+    let s = sim.setup();
+    (
+        s.robot().links()[r.0].name.clone(),
+        s.chair().links()[c.0].name.clone(),
+    )
+}
+
+/// An arm moving into a chair nobody holds pushes its seat ahead of it instead of passing
+/// through: with the chair at 0.6 rad, the left shoulder lifts the arm 1.5 rad (to its limit)
+/// and the left elbow meets the seat from below and turns it up, in one push, and the arm is
+/// not held back. Lowering the arm again leaves the chair where it was pushed: an arm pushes,
+/// it does not pull.
+#[test]
+fn an_arm_moving_into_a_chair_nobody_holds_pushes_its_seat_ahead_of_it() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.6).unwrap();
+    let rest = sim.joints().to_vec();
+    let q = raise(&mut sim, 0, 1, -1.5);
+    run(&mut sim, &q, &[0.09, 0.09], 0.1);
+    let angle = sim.chair_angle();
+    assert!(angle > 0.65, "pushed to {angle} rad");
+    assert!(lag(&sim, &q) < 1e-4, "the arm went where it was sent");
+    let pushes: Vec<_> = sim
+        .events()
+        .iter()
+        .filter_map(|e| match *e {
+            SimEvent::Pushed {
+                time,
+                until,
+                from,
+                to,
+                by,
+            } => Some((time, until, from, to, by)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(sim.events().len(), 1, "{:?}", sim.events());
+    let (time, until, from, to, by) = pushes[0];
+    assert!(until > time, "one push over many steps");
+    assert_eq!((from, to), (0.6, angle));
+    assert_eq!(
+        names(&sim, by),
+        ("l_elbow_flex_link".to_string(), "chair_seat".to_string())
+    );
+    run(&mut sim, &rest, &[0.09, 0.09], 0.5);
+    assert_eq!(sim.chair_angle(), angle, "{:?}", sim.events());
+}
+
+/// An arm that pushes the seat against its joint limit stops there, as an arm stalls against
+/// an obstacle that cannot give way: with the chair unfolded (its lower limit), the right
+/// elbow bends 1.5 rad and the wrist comes down on the seat; the arm stays well short of its
+/// command, the chair does not move, and one jam names the two links. Sent back, the arm
+/// follows again.
+#[test]
+fn an_arm_pushing_the_seat_against_its_limit_is_stopped_there() {
+    let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
+    let rest = sim.joints().to_vec();
+    let q = raise(&mut sim, 1, 3, 1.5);
+    assert!(
+        lag(&sim, &q) > 0.1,
+        "the arm was stopped: {}",
+        lag(&sim, &q)
+    );
+    assert_eq!(sim.chair_angle(), 0.0);
+    let jams: Vec<_> = sim
+        .events()
+        .iter()
+        .filter_map(|e| match *e {
+            SimEvent::Jammed { time, until, by } => Some((time, until, by)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(sim.events().len(), 1, "{:?}", sim.events());
+    let (time, until, by) = jams[0];
+    assert!(until > time, "one jam over many steps");
+    assert_eq!(
+        names(&sim, by),
+        ("r_wrist_flex_link".to_string(), "chair_seat".to_string())
+    );
+    run(&mut sim, &rest, &[0.09, 0.09], 0.3);
+    assert!(lag(&sim, &rest) < 1e-4, "{}", lag(&sim, &rest));
+}
+
+/// A hand near a free grasp brushes that grasp's link without pushing it, as the planner lets
+/// it touch there while approaching or leaving: the right hand, open around the seat's front
+/// tube at 0.3 rad, follows that grasp's poses up to 0.38 rad (its tool frame stays within the
+/// hand contact zone of the grasp); its fingers meet the tube and the chair stays where it
+/// is. The same motion with the zone shrunk to nothing pushes the seat.
+#[test]
+fn a_hand_at_a_free_grasp_brushes_its_link_without_pushing_it() {
+    let grasp = "seat_front_bottom_center";
+    for (zone, pushed) in [
+        (SimConfig::default().hand_contact_zone, false),
+        (1e-6, true),
+    ] {
+        let config = SimConfig {
+            hand_contact_zone: zone,
+            ..quiet()
+        };
+        let mut sim = Sim::new(setup(), config, &[], 0.3).unwrap();
+        let rest = sim.joints().to_vec();
+        let mut q = at_grasp(&sim, &rest, 1, grasp, 0.3);
+        sim.set_joints(&q).unwrap();
+        for k in 1..=8 {
+            q = at_grasp(&sim, &q, 1, grasp, 0.3 + 0.01 * k as f64);
+            run(&mut sim, &q, &[0.09, 0.09], 0.05);
+        }
+        let moved = sim.chair_angle() != 0.3;
+        assert_eq!(moved, pushed, "zone {zone} m: {:?}", sim.events());
+        let by = sim.events().iter().find_map(|e| match *e {
+            SimEvent::Pushed { by, .. } => Some(names(&sim, by)),
+            _ => None,
+        });
+        if pushed {
+            let (robot_link, chair_link) = by.expect("a push");
+            assert!(robot_link.starts_with("r_gripper"), "{robot_link}");
+            assert_eq!(chair_link, "chair_seat");
+        } else {
+            assert!(sim.events().is_empty(), "{:?}", sim.events());
+        }
+    }
 }

@@ -28,6 +28,8 @@ pub(crate) struct Collisions {
     arms: [model::arms::Arm; ARMS],
     /// The chair link of each grasp.
     grasp_link: Vec<LinkId>,
+    /// The fingers' opening while each grasp is held (m; `None`: open).
+    grasp_opening: Vec<Option<f64>>,
     /// Per arm: the pairs whose distance changes when only that arm moves (paths of one arm);
     /// at index [`ARMS`], those that change when both arms and the chair move (closed chain).
     arm_pairs: [MovingParts; ARMS + 1],
@@ -57,6 +59,7 @@ impl Collisions {
         q_full: Vec<f64>,
         grasp_link: Vec<LinkId>,
     ) -> Result<Collisions, ChairError> {
+        let grasp_opening = setup.grasps.iter().map(|g| g.opening).collect();
         let world = setup.collision_world(opts.acm_samples)?;
         let scratch = world.scratch();
         let arms = [setup.arms[0].clone(), setup.arms[1].clone()];
@@ -84,6 +87,7 @@ impl Collisions {
             scratch,
             arms,
             grasp_link,
+            grasp_opening,
             arm_pairs,
             q_full,
             allowance_cache: HashMap::new(),
@@ -99,11 +103,33 @@ impl Collisions {
         &self.q_full
     }
 
-    /// Puts the 14 arm values of `robot` into the full joint vector.
-    fn set_arms(&mut self, robot: &[f64]) {
+    /// Puts the 14 arm values of `robot` into the full joint vector, and each gripper's
+    /// fingers where `stance` has them ([`Collisions::set_grippers`]).
+    fn set_arms(&mut self, robot: &[f64], stance: &Stance) {
         for (i, arm) in self.arms.iter().enumerate() {
             arm.chain()
                 .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
+        }
+        // taken out for the call and put back: a move, no copy
+        let mut q = std::mem::take(&mut self.q_full);
+        self.set_grippers(stance, &mut q);
+        self.q_full = q;
+    }
+
+    /// Sets each gripper's joint in the full joint vector `q` to where the executor has its
+    /// fingers in `stance`: a holding gripper closed on its grasp (the grasp's opening), a free
+    /// one open (the arm's largest opening), as it approaches, leaves and travels. Before
+    /// 2026-12-25 the fingers stayed at the base configuration's value (closed), so open
+    /// fingers were never checked: a simulated arm with contacts found a free-arm path of the
+    /// fold whose open left finger went through the seat.
+    pub(crate) fn set_grippers(&self, stance: &Stance, q: &mut [f64]) {
+        for (i, arm) in self.arms.iter().enumerate() {
+            let opening = stance
+                .get(i)
+                .grasp()
+                .and_then(|g| self.grasp_opening.get(g as usize).copied().flatten())
+                .unwrap_or(arm.spec().max_opening);
+            q[arm.gripper_variable()] = arm.gripper_value(opening);
         }
     }
 
@@ -149,7 +175,7 @@ impl Collisions {
         counters: &mut Counters,
     ) -> Option<(Part, Part)> {
         counters.collision_queries += 1;
-        self.set_arms(robot);
+        self.set_arms(robot, stance);
         self.allowances(stance, extra);
         let allow = match &self.escape {
             Some(e) => e,
@@ -191,7 +217,7 @@ impl Collisions {
         counters: &mut Counters,
     ) -> Option<f64> {
         counters.collision_queries += 1;
-        self.set_arms(robot);
+        self.set_arms(robot, stance);
         self.allowances(stance, extra);
         let allow = match &self.escape {
             Some(e) => e,
@@ -258,7 +284,7 @@ impl Collisions {
         stance: &Stance,
         extra: Option<(usize, GraspId)>,
     ) -> Vec<(Part, Part)> {
-        self.set_arms(robot);
+        self.set_arms(robot, stance);
         self.allowances(stance, extra);
         let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
         self.world
@@ -276,7 +302,7 @@ impl Collisions {
         stance: &Stance,
         extra: Option<(usize, GraspId)>,
     ) -> Vec<(Part, Part, f64)> {
-        self.set_arms(robot);
+        self.set_arms(robot, stance);
         self.allowances(stance, extra);
         let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
         self.world
@@ -300,7 +326,7 @@ impl Collisions {
         counters: &mut Counters,
     ) -> f64 {
         counters.collision_queries += 1;
-        self.set_arms(robot);
+        self.set_arms(robot, stance);
         self.allowances(stance, extra);
         let allow = &self.allowance_cache[&Self::allowance_key(stance, extra)];
         self.world

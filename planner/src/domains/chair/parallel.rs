@@ -26,6 +26,8 @@ struct Job {
     target: Option<Isometry3<f64>>,
     cached: Option<Vec<Vec<f64>>>,
     allow: Allowances,
+    /// The stance the intersection is sampled in (where its grippers' fingers are).
+    stance: crate::stance::Stance,
     /// Whether the grasp has a second form (half-turn symmetric).
     half_turn: bool,
 }
@@ -63,6 +65,7 @@ impl ChairDomain {
                 target: self.grasp_target(grasp, theta, 0.0),
                 cached: self.arms.cached_ik(gripper, grasp, theta).cloned(),
                 allow,
+                stance: c.predicted.stance,
                 half_turn: self.grasp_half_turn(grasp),
             });
         }
@@ -79,6 +82,7 @@ impl ChairDomain {
             self.opts.ik_solutions,
         );
         let q_template = self.collision.q_full();
+        let collision = &self.collision;
         let done: Vec<Done> = crossbeam::thread::scope(|scope| {
             let handles: Vec<_> = jobs
                 .chunks(chunk)
@@ -106,6 +110,7 @@ impl ChairDomain {
                                     ),
                                     (None, None) => Vec::new(),
                                 };
+                                collision.set_grippers(&j.stance, &mut q_full);
                                 for q in &answer.sols {
                                     // the first form of the solution free of collisions
                                     for robot in

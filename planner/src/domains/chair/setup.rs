@@ -69,6 +69,9 @@ pub struct ChairGrasp {
     /// other form: `pose` turned half a turn about the approach axis, which holds the chair
     /// the same way.
     pub turned: Option<Isometry3<f64>>,
+    /// The fingers' opening while it is held (m; `model::grasps::Grasp::opening`): collision
+    /// checks of a state that holds it put that gripper's fingers there. `None`: open.
+    pub opening: Option<f64>,
 }
 
 impl ChairGrasp {
@@ -204,6 +207,7 @@ impl ChairSetup {
                 link: g.link.clone(),
                 pose: g.pose,
                 turned: g.half_turn_symmetric.then(|| g.turned_pose()),
+                opening: g.opening,
             })
             .collect();
         Ok(ChairSetup {
