@@ -13,13 +13,17 @@
 //! within tolerance of a grasp point attaches to it; a hand pulled away loses its grasp.
 //! [`Fault`]s inject what the executor must survive: a slipping grasp, a bumped chair (it
 //! turns until a robot link is in its way), a blocked arm. Contacts are resolved without
-//! forces, quasi-statically: an arm that moves into a chair nobody holds pushes its seat and
-//! legs about the joint to where they clear it ([`SimEvent::Pushed`]), and where the chair
-//! cannot give way (its back, which stands on the ground, or a seat at its limit or held
-//! against another link) the arm stalls in that step ([`SimEvent::Jammed`]); a hand near a free
-//! grasp brushes that grasp's link without pushing it (the planner lets it touch there). While
-//! a hand holds the chair, the chair follows the hands alone and an arm passes through it. The
-//! library is used without IPC by tests; the `sim` process is a thin shell.
+//! forces, quasi-statically. The joints follow their commands with a first-order lag, never
+//! faster than the URDF's velocity limits (so no step is longer than a tube is thick). An arm
+//! that moves into the chair pushes its seat and legs about the joint to where they clear it
+//! ([`SimEvent::Pushed`]) where nothing holds the seat still: nobody holds the chair, or a hand
+//! holds only its back. Where the chair cannot give way (its back, which stands on the ground,
+//! a seat at its limit or held against another link, a seat or legs a hand holds) the arm
+//! stalls in that step ([`SimEvent::Jammed`]); a hand near a free grasp brushes that grasp's
+//! link without pushing it (the planner lets it touch there), and a holding hand's fingers wrap
+//! their tube. While two hands hold two of the chair's bodies, the chair follows the hands
+//! alone and an arm passes through it. The library is used without IPC by tests; the `sim`
+//! process is a thin shell.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

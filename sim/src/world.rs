@@ -28,7 +28,8 @@ const FIRST_MOTION_RAD: f64 = 1e-6;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
-    /// Time constant of the joints' first-order lag behind their commands (s).
+    /// Time constant of the joints' first-order lag behind their commands (s); each joint
+    /// also moves no faster than its URDF velocity limit.
     pub joint_time_constant: f64,
     /// Speed at which a gripper opens or closes (m/s of finger opening). The default, 0.2 m/s,
     /// is the velocity limit of the public PR2 description's `l_gripper_joint` and
@@ -707,7 +708,13 @@ impl Sim {
                 old
             } else {
                 let lim = var.limits;
-                (old + alpha * (self.target[i] - old)).clamp(lim.lower, lim.upper)
+                // no faster than the URDF's velocity limit: a motor cannot, and a step longer
+                // than a tube is thick would let a stalled arm jump through the chair
+                let mut delta = alpha * (self.target[i] - old);
+                if lim.velocity > 0.0 {
+                    delta = delta.clamp(-lim.velocity * dt, lim.velocity * dt);
+                }
+                (old + delta).clamp(lim.lower, lim.upper)
             };
             self.q[i] = new;
             self.qd[i] = (new - old) / dt;
@@ -729,15 +736,32 @@ impl Sim {
     }
 
     /// After the joints moved this step: a robot link that came into contact with the chair
-    /// while nobody holds it pushes the seat and legs about the joint to where they clear it
-    /// ([`Sim::push`]); where they cannot give way, the robot's joints go back to where they
-    /// were ([`SimEvent::Jammed`]). Pairs in contact before the step (the fingers of a grasp
-    /// just let go) do not push. While a hand holds the chair its joint follows the hands
-    /// alone and nothing is resolved here: an arm moving into a held chair passes through it.
+    /// pushes the seat and legs about the joint to where they clear it ([`Sim::push`]), if
+    /// nothing holds the joint still; where they cannot give way, the robot's joints go back
+    /// to where they were ([`SimEvent::Jammed`]). A hand on the back leaves the joint free (the
+    /// seat turns under a push, the back stands on the ground either way); a hand on the seat
+    /// or the legs holds it still, so a contact there or with the back is a jam. Pairs in
+    /// contact before the step (the fingers of a grasp just let go) do not push. While two
+    /// hands hold two of the chair's bodies its joint follows the hands alone and nothing is
+    /// resolved here: an arm moving into a chair held so passes through it.
     fn resolve_contacts(&mut self) {
-        if self.grippers.iter().any(|g| g.held.is_some()) || self.q == self.q_before {
+        if self.q == self.q_before {
             return;
         }
+        // the chair bodies the hands hold: two of them, and the chair follows the hands; one,
+        // the back (it stands on the ground anyway), and the seat still turns; one, the seat
+        // or the legs, and the hand holds the joint still
+        let chair = &self.setup.chair;
+        let back = chair.rigid_root(chair.root_link());
+        let mut held_body: Option<LinkId> = None;
+        for k in self.grippers.iter().filter_map(|g| g.held) {
+            let body = chair.rigid_root(self.setup.grasp_links[k]);
+            if held_body.is_some_and(|b| b != body) {
+                return;
+            }
+            held_body = Some(body);
+        }
+        let joint_free = held_body.is_none_or(|b| b == back);
         let touching = match self.touching.take() {
             Some(t) => t,
             None => {
@@ -769,7 +793,12 @@ impl Sim {
             allow.allow(pair.0, pair.1);
         };
         let from = self.angle;
-        match self.push(by.1, &allow) {
+        let pushed = if joint_free {
+            self.push(by.1, &allow)
+        } else {
+            None
+        };
+        match pushed {
             Some(to) => {
                 self.angle = to;
                 match self.events.last_mut() {
@@ -813,10 +842,11 @@ impl Sim {
         }
     }
 
-    /// Whether robot link `by.0` may touch chair link `by.1` without pushing it: a hand
-    /// link, within [`SimConfig::hand_contact_zone`] of a free grasp on that chair link (the
-    /// fingers around a tube they approach or have just let go, as the planner lets them
-    /// touch it there). Poses at the current joints.
+    /// Whether robot link `by.0` may touch chair link `by.1` without pushing it: a link of a
+    /// hand that holds a grasp on that chair link (its fingers wrap the tube), or of a hand
+    /// within [`SimConfig::hand_contact_zone`] of a free grasp on it (fingers around a tube
+    /// they approach or have just let go, as the planner lets them touch it there). Poses at
+    /// the current joints.
     fn hand_may_touch(&mut self, (robot_link, chair_link): (LinkId, LinkId)) -> bool {
         let Some(arm) = self
             .setup
@@ -826,6 +856,12 @@ impl Sim {
         else {
             return false;
         };
+        if self.grippers[arm]
+            .held
+            .is_some_and(|k| self.setup.grasp_links[k] == chair_link)
+        {
+            return true;
+        }
         self.setup
             .robot
             .link_poses_into(&self.q, &mut self.robot_poses);

@@ -92,16 +92,25 @@ fn joints_lag_behind_their_commands_inside_their_limits() {
     let mut q = sim.joints().to_vec();
     let i = sim.setup().arms()[0].joint_variables()[3];
     let lim = sim.setup().robot().variables()[i].limits;
-    q[i] = lim.lower - 1.0; // beyond the limit: clamped
-    sim.apply_joint_command(&command(&q)).unwrap();
     let start = sim.joints()[i];
-    sim.step(0.01); // one time constant
-    let moved = (sim.joints()[i] - start) / (lim.lower - start);
+    // a command close by: one time constant covers 1 - 1/e of the way
+    q[i] = start - 0.02;
+    sim.apply_joint_command(&command(&q)).unwrap();
+    sim.step(0.01);
+    let moved = (sim.joints()[i] - start) / (q[i] - start);
     assert!((moved - (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{moved}");
-    for _ in 0..90 {
+    // one far beyond the limit: the joint goes no faster than the URDF's velocity limit, and
+    // stops at the limit
+    q[i] = lim.lower - 1.0;
+    let mut fastest = 0.0f64;
+    for _ in 0..200 {
         sim.apply_joint_command(&command(&q)).unwrap();
+        let before = sim.joints()[i];
         sim.step(0.01);
+        fastest = fastest.max((sim.joints()[i] - before).abs() / 0.01);
     }
+    assert!(fastest <= lim.velocity * (1.0 + 1e-12), "{fastest}");
+    assert!(fastest > 0.99 * lim.velocity, "{fastest}");
     assert!((sim.joints()[i] - lim.lower).abs() < 1e-3);
     assert!(sim.joints()[i] >= lim.lower);
     assert!(sim.joint_state().validate().is_ok());
@@ -573,14 +582,14 @@ fn lag(sim: &Sim, q: &[f64]) -> f64 {
 }
 
 /// Raises `arm`'s joint `joint` (its index in the arm's chain) by `by` (rad) in 30 steps of
-/// 30 ms, fingers open; the last command.
-fn raise(sim: &mut Sim, arm: usize, joint: usize, by: f64) -> Vec<f64> {
+/// 30 ms, the grippers commanded to `openings`; the last command.
+fn raise(sim: &mut Sim, arm: usize, joint: usize, by: f64, openings: &[f64]) -> Vec<f64> {
     let i = sim.setup().arms()[arm].joint_variables()[joint];
     let mut q = sim.joints().to_vec();
     let start = q[i];
     for k in 1..=30 {
         q[i] = start + by * k as f64 / 30.0;
-        run(sim, &q, &[0.09, 0.09], 0.03);
+        run(sim, &q, openings, 0.03);
     }
     q
 }
@@ -603,7 +612,7 @@ fn names(sim: &Sim, (r, c): (model::LinkId, model::LinkId)) -> (String, String) 
 fn an_arm_moving_into_a_chair_nobody_holds_pushes_its_seat_ahead_of_it() {
     let mut sim = Sim::new(setup(), quiet(), &[], 0.6).unwrap();
     let rest = sim.joints().to_vec();
-    let q = raise(&mut sim, 0, 1, -1.5);
+    let q = raise(&mut sim, 0, 1, -1.5, &[0.09, 0.09]);
     run(&mut sim, &q, &[0.09, 0.09], 0.1);
     let angle = sim.chair_angle();
     assert!(angle > 0.65, "pushed to {angle} rad");
@@ -643,7 +652,7 @@ fn an_arm_moving_into_a_chair_nobody_holds_pushes_its_seat_ahead_of_it() {
 fn an_arm_pushing_the_seat_against_its_limit_is_stopped_there() {
     let mut sim = Sim::new(setup(), quiet(), &[], 0.0).unwrap();
     let rest = sim.joints().to_vec();
-    let q = raise(&mut sim, 1, 3, 1.5);
+    let q = raise(&mut sim, 1, 3, 1.5, &[0.09, 0.09]);
     assert!(
         lag(&sim, &q) > 0.1,
         "the arm was stopped: {}",
@@ -665,7 +674,8 @@ fn an_arm_pushing_the_seat_against_its_limit_is_stopped_there() {
         names(&sim, by),
         ("r_wrist_flex_link".to_string(), "chair_seat".to_string())
     );
-    run(&mut sim, &rest, &[0.09, 0.09], 0.3);
+    // back at no more than the wrist's velocity limit
+    run(&mut sim, &rest, &[0.09, 0.09], 1.0);
     assert!(lag(&sim, &rest) < 1e-4, "{}", lag(&sim, &rest));
 }
 
@@ -706,5 +716,60 @@ fn a_hand_at_a_free_grasp_brushes_its_link_without_pushing_it() {
         } else {
             assert!(sim.events().is_empty(), "{:?}", sim.events());
         }
+    }
+}
+
+/// What a hand holds decides whether the other arm can push the seat: with the chair at 0.6 rad
+/// and the left hand holding the back (its top bar), the right elbow, lifted into the seat,
+/// turns it up (the back stands on the ground, the seat is free); with the left hand holding
+/// the seat (its left side bar), the same motion jams, the chair stays, and the left hand
+/// keeps its grasp either way; the jammed arm stays stopped while its command runs on.
+#[test]
+fn a_hand_on_the_back_leaves_the_seat_free_and_a_hand_on_the_seat_holds_it() {
+    for (grasp, pushed) in [
+        ("back_top_front_center", true),
+        ("seat_side_top_left", false),
+    ] {
+        let mut sim = Sim::new(setup(), quiet(), &[], 0.6).unwrap();
+        let rest = sim.joints().to_vec();
+        let q = at_grasp(&sim, &rest, 0, grasp, 0.6);
+        sim.set_joints(&q).unwrap();
+        run(&mut sim, &q, &[0.09, 0.09], 0.3);
+        run(&mut sim, &q, &[0.0, 0.09], 0.5);
+        let (k, _) = sim.setup().grasps().find(grasp).unwrap();
+        assert_eq!(
+            sim.held().next().unwrap(),
+            Some(k),
+            "{grasp}: {:?}",
+            sim.events()
+        );
+        let before = sim.events().len();
+        let cmd = raise(&mut sim, 1, 1, -1.5, &[0.0, 0.09]);
+        run(&mut sim, &cmd, &[0.0, 0.09], 0.1);
+        let events = &sim.events()[before..];
+        assert_eq!(events.len(), 1, "{grasp}: {events:?}");
+        let by = match events[0] {
+            SimEvent::Pushed { by, .. } if pushed => by,
+            // stalled to the end: the arm does not jump through the seat however far its
+            // command runs ahead
+            SimEvent::Jammed { by, until, .. } if !pushed && until > sim.time() - 0.002 => by,
+            ref e => panic!("{grasp}: {e:?}"),
+        };
+        assert_eq!(
+            names(&sim, by),
+            ("r_elbow_flex_link".to_string(), "chair_seat".to_string())
+        );
+        if pushed {
+            assert!(sim.chair_angle() > 0.65, "{}", sim.chair_angle());
+            assert!(lag(&sim, &cmd) < 1e-4);
+        } else {
+            assert_eq!(sim.chair_angle(), 0.6);
+            assert!(lag(&sim, &cmd) > 0.05, "{}", lag(&sim, &cmd));
+        }
+        assert_eq!(
+            sim.held().next().unwrap(),
+            Some(k),
+            "{grasp}: the grasp held"
+        );
     }
 }
