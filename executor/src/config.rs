@@ -72,8 +72,15 @@ pub struct MonitorConfig {
     /// Cycles a chair step waits for a fresh estimate before it gives up and replans.
     pub chair_wait_cycles: u32,
     /// Cycles after a stop within which the measured joints must reach the held command
-    /// (within [`Self::tracking_error`]) before the plan request is sent; else `Fault`.
+    /// (within half of `start_tolerance`) before the plan request is sent. Where they have
+    /// not, but every measured planned joint is at rest (below [`Self::rest_velocity`]), the
+    /// arm is held where it is instead (a blocked arm, an arm stalled against the chair): the
+    /// command moves to the measured joints by a jerk-limited straight line, once per request,
+    /// and waits this many cycles again. Otherwise `Fault` (`NotSettled`).
     pub settle_cycles: u32,
+    /// A measured joint slower than this (rad/s or m/s) is at rest, for holding an arm that
+    /// did not reach its command where it is ([`Self::settle_cycles`]).
+    pub rest_velocity: f64,
     /// A plan request with nothing held waits for a fresh chair estimate whose published
     /// standard deviation is at most this (rad): the start's chair angle then comes from the
     /// estimate alone, and the plan is certified at that angle. The default, 1.5 mrad, puts
@@ -171,6 +178,7 @@ impl Default for ExecutorConfig {
                 chair_max_age_s: 0.2,
                 chair_wait_cycles: 500,
                 settle_cycles: 500,
+                rest_velocity: 0.01,
                 request_chair_std: 0.0015,
                 request_chair_wait_cycles: 2000,
             },
@@ -291,6 +299,7 @@ impl ExecutorConfig {
         positive("monitor.chair_error", m.chair_error)?;
         positive("monitor.chair_max_age_s", m.chair_max_age_s)?;
         positive("monitor.request_chair_std", m.request_chair_std)?;
+        positive("monitor.rest_velocity", m.rest_velocity)?;
         if !(m.chair_lag_s.is_finite() && (0.0..=1.0).contains(&m.chair_lag_s)) {
             return Err(ConfigError::OutOfRange {
                 name: "monitor.chair_lag_s",

@@ -110,8 +110,13 @@ pub enum Reason {
     AttemptsExhausted,
     /// A step's path could not be parameterised.
     BadPath,
-    /// After a stop the joints did not come to their command within `settle_cycles`.
+    /// After a stop the joints did not come to their command within `settle_cycles`, and
+    /// either were still moving or had been held where they were once already.
     NotSettled,
+    /// After a stop the joints did not come to their command within `settle_cycles` but came
+    /// to rest short of it (a blocked arm): the command moves to where they are, and the
+    /// request waits for them to settle there (a transition from `Replanning` to itself).
+    HoldAtMeasured,
     /// A gripper reached no result (holding, closed on nothing, open) within
     /// `gripper.timeout_s` of its command.
     GripperStuck,
@@ -246,6 +251,13 @@ pub struct Executor {
     /// The grasp's approach rows (or the grasp step's rows) in reverse order (preallocated to
     /// the plan's capacity): the back-off after a grasp that closed on nothing.
     back_off: Vec<[f64; PLAN_ROW_LEN]>,
+    /// While the command moves to the measured joints ([`Reason::HoldAtMeasured`]): the
+    /// cycle that move began.
+    hold_move: Option<u64>,
+    /// Whether the arm was held where it is since the last request was due (once each).
+    held_at_measured: bool,
+    /// Times an arm was held where it is ([`Reason::HoldAtMeasured`]).
+    holds_at_measured: u32,
     chair: ChairPath,
     closure: Option<ClosureModel>,
     /// Per grasp id, whether its point moves with the chair joint (from the closure model;
@@ -374,6 +386,9 @@ impl Executor {
             },
             free: FreePath::new(),
             back_off: Vec::with_capacity(MAX_PLAN_POINTS),
+            hold_move: None,
+            held_at_measured: false,
+            holds_at_measured: 0,
             chair: ChairPath::new(),
             closure,
             moves_with_chair,
@@ -466,6 +481,12 @@ impl Executor {
         self.chair_fallbacks
     }
 
+    /// Times a stopped arm that came to rest short of its command was held where it is
+    /// ([`Reason::HoldAtMeasured`]).
+    pub fn holds_at_measured(&self) -> u32 {
+        self.holds_at_measured
+    }
+
     /// Cycles that did part of a chair step's spline preparation, in the step's own wait or
     /// ahead of it, in the gripper wait of the grasp before it.
     pub fn chair_prep_cycles(&self) -> u64 {
@@ -498,6 +519,7 @@ impl Executor {
         self.replans_per_goal = 0;
         self.pending_request = true;
         self.replan_since = self.cycle;
+        self.held_at_measured = false;
     }
 
     /// Cycles plan requests spent waiting for a settled chair estimate
@@ -699,6 +721,7 @@ impl Executor {
         match self.check_plan(slot) {
             Ok(()) => {
                 self.take_plan(slot);
+                self.held_at_measured = false;
                 self.start_step(0, Reason::PlanAccepted);
             }
             Err(r) => {
@@ -1181,15 +1204,7 @@ impl Executor {
         self.back_off.clear();
         self.back_off
             .extend(self.plan.points[from..first + count].iter().rev());
-        let start = self.current_planned();
-        match self.free.prepare(
-            &start,
-            &self.back_off,
-            &self.bounds,
-            self.cfg.path_tolerance,
-            &mut self.gen,
-            false,
-        ) {
+        match self.prepare_back_off() {
             Ok(_) => {
                 self.phase = Phase::Free { t0: tau };
                 self.active = Active::Free;
@@ -1200,6 +1215,20 @@ impl Executor {
                 self.transition(State::Fault, Reason::BadPath);
             }
         }
+    }
+
+    /// Prepares the free path from the current command through the rows in `back_off`
+    /// (allocation-free).
+    fn prepare_back_off(&mut self) -> Result<f64, PathError> {
+        let start = self.current_planned();
+        self.free.prepare(
+            &start,
+            &self.back_off,
+            &self.bounds,
+            self.cfg.path_tolerance,
+            &mut self.gen,
+            false,
+        )
     }
 
     fn advance_stop(&mut self, tau: f64) {
@@ -1276,6 +1305,65 @@ impl Executor {
             .map(|i| (self.joints.positions[i] - self.cmd_q[i]).powi(2))
             .sum();
         self.joints_age == 0 && d2.sqrt() <= 0.5 * self.cfg.start_tolerance
+    }
+
+    /// Whether every measured planned joint (fresh this cycle) is slower than
+    /// `monitor.rest_velocity`.
+    fn measured_at_rest(&self) -> bool {
+        self.joints_age == 0
+            && self.joint_ids[..self.bounds.n]
+                .iter()
+                .all(|&i| self.joints.velocities[i].abs() < self.cfg.monitor.rest_velocity)
+    }
+
+    /// Begins moving the command from where it is held to the measured planned joints, on a
+    /// straight line with a jerk-limited profile within the joints' limits ([`FreePath`], one
+    /// chord): the arm is there already, so the command comes to the arm, not the arm to a
+    /// new place. Measured joints outside the joint limits are taken at the nearest limit.
+    fn begin_hold_move(&mut self) {
+        let mut to = [0.0; PLAN_ROW_LEN];
+        for (k, &i) in self.joint_ids[..self.bounds.n].iter().enumerate() {
+            to[k] = self.joints.positions[i].clamp(self.bounds.lower[k], self.bounds.upper[k]);
+        }
+        self.back_off.clear();
+        self.back_off.push(to);
+        match self.prepare_back_off() {
+            Ok(_) => {
+                self.held_at_measured = true;
+                self.holds_at_measured += 1;
+                self.hold_move = Some(self.cycle);
+                self.transition(State::Replanning, Reason::HoldAtMeasured);
+                self.advance_hold_move();
+            }
+            Err(e) => {
+                self.path_error = Some(e);
+                self.pending_request = false;
+                self.hold();
+                self.transition(State::Fault, Reason::BadPath);
+            }
+        }
+    }
+
+    /// One cycle of the move to the measured joints; at its end the arms hold there and the
+    /// request waits `settle_cycles` again for the joints to settle.
+    fn advance_hold_move(&mut self) {
+        let Some(c0) = self.hold_move else {
+            return;
+        };
+        let (mut q, mut v, mut a) = (row(), row(), row());
+        let done = self
+            .free
+            .eval((self.cycle - c0) as f64 * self.dt, &mut q, &mut v, &mut a);
+        self.command(&q, &v, &a);
+        if done {
+            self.hold_move = None;
+            self.hold();
+            self.replan_since = self.cycle;
+            if self.planner_lost {
+                self.pending_request = false;
+                self.transition(State::Fault, Reason::PlannerLost);
+            }
+        }
     }
 
     fn make_request(&mut self, out: &mut Outputs) {
@@ -1389,6 +1477,8 @@ impl Executor {
         if self.planner_lost {
             match self.state {
                 State::Executing { .. } => self.diverge(Reason::PlannerLost, tau),
+                // a move to the measured joints ends first, like a stop
+                State::Replanning if self.hold_move.is_some() => {}
                 State::Idle | State::Replanning => {
                     self.pending_request = false;
                     self.transition(State::Fault, Reason::PlannerLost);
@@ -1410,6 +1500,7 @@ impl Executor {
             }
             // a stale joint state does not interrupt a stop; the fault is decided at its end
             State::Stopping => self.advance_stop(tau),
+            State::Replanning if self.hold_move.is_some() => self.advance_hold_move(),
             State::Idle | State::Done | State::Replanning | State::Fault => self.hold(),
         }
         if self.pending_request && self.state != State::Fault {
@@ -1427,11 +1518,20 @@ impl Executor {
                     self.pending_request = false;
                     self.transition(State::Fault, Reason::StaleJointState);
                 }
-            } else if self.state == State::Replanning && !self.settled() {
-                // plan from a state at rest: wait for the joints to reach the held command
-                if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles) {
-                    self.pending_request = false;
-                    self.transition(State::Fault, Reason::NotSettled);
+            } else if self.state == State::Replanning
+                && (self.hold_move.is_some() || !self.settled())
+            {
+                // plan from a state at rest: wait for the joints to reach the held command;
+                // an arm at rest short of it is held where it is, once
+                if self.hold_move.is_none()
+                    && self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles)
+                {
+                    if self.held_at_measured || !self.measured_at_rest() {
+                        self.pending_request = false;
+                        self.transition(State::Fault, Reason::NotSettled);
+                    } else {
+                        self.begin_hold_move();
+                    }
                 }
             } else if self.state == State::Replanning && self.gripper_moving() {
                 // nor from fingers still on their way: a grasp stopped while its gripper closed

@@ -150,6 +150,9 @@ pub struct NodeReport {
     pub chair_settle_waits: u64,
     /// Plan requests sent without one, after the wait ran out.
     pub unsettled_requests: u32,
+    /// Times a stopped arm that came to rest short of its command was held where it is
+    /// ([`crate::Reason::HoldAtMeasured`]).
+    pub holds_at_measured: u32,
     /// The largest closure error of any cycle (m): a holding gripper's commanded tool frame
     /// against its grasp at the commanded chair angle ([`crate::Executor::closure_error_max`]).
     pub closure_error_max_m: f64,
@@ -574,6 +577,7 @@ pub fn run_recording(
         telemetry_dropped: 0,
         chair_settle_waits: 0,
         unsettled_requests: 0,
+        holds_at_measured: 0,
         closure_error_max_m: 0.0,
         transitions: Vec::new(),
         joint_state_timeout_s: f64::from(cfg.monitor.joint_state_timeout_cycles)
@@ -733,6 +737,7 @@ pub fn run_recording(
     report.telemetry_dropped = exec.dropped_records();
     report.chair_settle_waits = exec.chair_settle_waits();
     report.unsettled_requests = exec.unsettled_requests();
+    report.holds_at_measured = exec.holds_at_measured();
     report.closure_error_max_m = exec.closure_error_max();
     report.transitions = transitions.lock().map(|v| v.clone()).unwrap_or_default();
     Ok(report)

@@ -78,21 +78,6 @@ fn follow_new_plan(
     plan
 }
 
-/// The planned joint (robot index) that moves most in step 0.
-fn busiest_joint() -> usize {
-    let w = wire_plan(fold_plan());
-    let rows: Vec<&[f64]> = w.step_rows(0).unwrap().collect();
-    let (first, last) = (rows[0], rows[rows.len() - 1]);
-    let k = (0..w.joint_ids().len())
-        .max_by(|&a, &b| {
-            (last[a] - first[a])
-                .abs()
-                .total_cmp(&(last[b] - first[b]).abs())
-        })
-        .unwrap();
-    w.joint_ids()[k] as usize
-}
-
 #[test]
 fn a_blocked_joint_is_a_tracking_error_within_n_cycles() {
     let cfg = config();
@@ -120,6 +105,49 @@ fn a_blocked_joint_is_a_tracking_error_within_n_cycles() {
     run.h.plant.faults.blocked_joint = None;
     let r = until_request(&mut run, &mut cmds, &mut recs);
     check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
+}
+
+/// A joint that stays blocked through the stop (an arm stalled against the chair): the arm
+/// comes to rest short of the held command, so after `settle_cycles` the executor holds it
+/// where it is (the command moves to the measured joints, within the limits, and settles),
+/// and the request carries those joints; before, the replan faulted with `NotSettled`.
+/// Unblocked after the request, the new plan from there is followed to the goal.
+#[test]
+fn an_arm_blocked_through_the_stop_is_held_where_it_is_and_replanned_from_there() {
+    let cfg = config();
+    let mut run = harness(fold_plan(), cfg.clone());
+    let j = busiest_joint();
+    run.h.plant.faults.blocked_joint = Some((300, j));
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    assert_eq!(divergence(&recs).reason, Reason::TrackingError);
+    let t = transitions(&recs);
+    let stopped = t
+        .iter()
+        .find(|t| t.reason == Reason::StopComplete)
+        .expect("the stop completed");
+    let hold = t
+        .iter()
+        .find(|t| t.reason == Reason::HoldAtMeasured)
+        .unwrap_or_else(|| panic!("held where it is: {t:#?}"));
+    assert_eq!((hold.from, hold.to), (State::Replanning, State::Replanning));
+    assert_eq!(
+        hold.cycle,
+        stopped.cycle + u64::from(cfg.monitor.settle_cycles),
+        "after the settle wait"
+    );
+    assert_eq!(run.h.exec.holds_at_measured(), 1);
+    // the stop held the command past the blocked joint; the request carries where it is
+    let held = cmds[stopped.cycle as usize].q[j];
+    let at = run.h.plant.joints()[j];
+    assert!(
+        (held - at).abs() > cfg.monitor.tracking_error,
+        "held {held}, blocked at {at}"
+    );
+    assert!((r.robot.positions()[j] - at).abs() < 1e-9);
+    check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+    run.h.plant.faults.blocked_joint = None;
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 

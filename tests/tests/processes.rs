@@ -653,7 +653,10 @@ fn bump_replans_from_the_fresh_estimate() {
 }
 
 /// An arm that stops following its commands: the executor sees the tracking error, stops,
-/// and either replans or reports the fault; nothing panics and the report says which.
+/// holds the arm where it came to rest (the stop's command is past it; before, the replan
+/// faulted `NotSettled` there) and replans from there; the arm stays blocked, so the replans
+/// run out (`AttemptsExhausted`) unless a plan gets through; nothing panics and the report
+/// says which.
 #[test]
 fn block_diverges_then_stops() {
     let _g = serial();
@@ -668,11 +671,21 @@ fn block_diverges_then_stops() {
         "{}",
         show(&v)
     );
-    if v["success"] == true {
-        assert!(v["replans"].as_u64().unwrap() >= 1, "{}", show(&v));
-    } else {
+    let exec = report_of(&v, "executor");
+    assert!(
+        exec["holds_at_measured"].as_u64().unwrap() >= 1,
+        "{}",
+        show(&v)
+    );
+    assert!(v["replans"].as_u64().unwrap() >= 1, "{}", show(&v));
+    if v["success"] != true {
         assert_eq!(out.status.code(), Some(1), "{}", show(&v));
         assert_eq!(v["outcome"], "executor_failed", "{}", show(&v));
+        let last = exec["transitions"]
+            .as_array()
+            .and_then(|t| t.last())
+            .expect("transitions");
+        assert_eq!(last["reason"], "AttemptsExhausted", "{}", show(&v));
     }
 }
 

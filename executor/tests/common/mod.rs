@@ -375,3 +375,18 @@ pub fn fresh_estimate(scene: &model::scene::Scene) -> ipc_types::ChairEstimate {
     fresh.angle_std = 0.0008;
     fresh
 }
+
+/// The planned joint (robot index) that moves most in step 0.
+pub fn busiest_joint() -> usize {
+    let w = wire_plan(fold_plan());
+    let rows: Vec<&[f64]> = w.step_rows(0).unwrap().collect();
+    let (first, last) = (rows[0], rows[rows.len() - 1]);
+    let k = (0..w.joint_ids().len())
+        .max_by(|&a, &b| {
+            (last[a] - first[a])
+                .abs()
+                .total_cmp(&(last[b] - first[b]).abs())
+        })
+        .unwrap();
+    w.joint_ids()[k] as usize
+}
