@@ -1504,7 +1504,10 @@ impl Executor {
             State::Idle | State::Done | State::Replanning | State::Fault => self.hold(),
         }
         if self.pending_request && self.state != State::Fault {
-            if !self.have_joints {
+            if self.hold_move.is_some() {
+                // the move to the measured joints ends first, as a stop does (a joint state
+                // that goes silent meanwhile is judged after it)
+            } else if !self.have_joints {
                 // a request carries the measured state: none has come yet (at start-up)
                 if self.joints_age >= self.cfg.monitor.joint_state_timeout_cycles {
                     self.pending_request = false;
@@ -1518,14 +1521,10 @@ impl Executor {
                     self.pending_request = false;
                     self.transition(State::Fault, Reason::StaleJointState);
                 }
-            } else if self.state == State::Replanning
-                && (self.hold_move.is_some() || !self.settled())
-            {
+            } else if self.state == State::Replanning && !self.settled() {
                 // plan from a state at rest: wait for the joints to reach the held command;
                 // an arm at rest short of it is held where it is, once
-                if self.hold_move.is_none()
-                    && self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles)
-                {
+                if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles) {
                     if self.held_at_measured || !self.measured_at_rest() {
                         self.pending_request = false;
                         self.transition(State::Fault, Reason::NotSettled);

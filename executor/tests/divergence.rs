@@ -151,6 +151,47 @@ fn an_arm_blocked_through_the_stop_is_held_where_it_is_and_replanned_from_there(
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 
+/// The move to the measured joints ends first, like a stop: a planner lost during it faults
+/// `PlannerLost` when it has ended, and a joint state silent during it is waited for after it;
+/// either way every command stays within the limits and the arms come to rest.
+#[test]
+fn a_planner_lost_or_a_silent_joint_state_during_the_hold_waits_for_its_end() {
+    for lost in [true, false] {
+        let cfg = config();
+        let mut run = harness(fold_plan(), cfg.clone());
+        run.h.plant.faults.blocked_joint = Some((300, busiest_joint()));
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        assert!(run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+            h.exec.holds_at_measured() == 1
+        }));
+        let hold_at = cmds.len() as u64;
+        // the move is under way
+        run_until(&mut run, 20, &mut cmds, &mut recs, |_| false);
+        assert!(cmds.last().unwrap().v.iter().any(|&v| v != 0.0));
+        if lost {
+            run.h.exec.report_planner_lost();
+            assert!(run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+                is_state(h, State::Fault)
+            }));
+            let t = transitions(&recs);
+            let fault = t.last().unwrap();
+            assert_eq!(fault.reason, Reason::PlannerLost, "{t:#?}");
+            assert!(fault.cycle > hold_at + 10, "after the move: {t:#?}");
+        } else {
+            let k = cmds.len() as u64;
+            run.h.plant.faults.silent_joints_from = Some(k);
+            run.h.plant.faults.silent_joints_until = Some(k + 30);
+            let r = until_request(&mut run, &mut cmds, &mut recs);
+            let t = transitions(&recs);
+            assert!(t.iter().all(|t| t.to != State::Fault), "{t:#?}");
+            assert!(r.request_id > 0);
+        }
+        let last = cmds.last().unwrap();
+        assert!(last.v.iter().all(|&v| v == 0.0), "at rest");
+        check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+    }
+}
+
 #[test]
 fn a_knocked_chair_is_detected_and_replanned_from_its_new_angle() {
     let cfg = config();
