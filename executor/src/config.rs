@@ -384,6 +384,18 @@ mod tests {
                 ..
             })
         ));
+        // no measured speed is below a rest speed of zero (or NaN): no arm would be held
+        for v in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+            let mut c = ExecutorConfig::default();
+            c.monitor.rest_velocity = v;
+            match c.validate() {
+                Err(e @ ConfigError::NotPositive { name, .. }) => {
+                    assert_eq!(name, "monitor.rest_velocity");
+                    assert!(e.to_string().contains("monitor.rest_velocity"), "{e}");
+                }
+                other => panic!("rest_velocity {v}: {other:?}"),
+            }
+        }
         let mut c = ExecutorConfig::default();
         c.monitor.request_chair_wait_cycles = 0;
         assert_eq!(
