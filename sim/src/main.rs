@@ -175,10 +175,15 @@ fn misses(sim: &Sim) -> serde_json::Value {
         .collect()
 }
 
+/// A robot-chair link pair as the report names it: `robot link / chair link`.
+fn pair_names(sim: &Sim, (r, c): (model::LinkId, model::LinkId)) -> String {
+    let (robot, chair) = (sim.setup().robot(), sim.setup().chair());
+    format!("{} / {}", robot.links()[r.0].name, chair.links()[c.0].name)
+}
+
 /// Each knock: where it would have turned the chair, where the chair came to rest, and the
 /// robot link that stopped it short.
 fn knocks(sim: &Sim) -> serde_json::Value {
-    let (robot, chair) = (sim.setup().robot(), sim.setup().chair());
     sim.events()
         .iter()
         .filter_map(|e| match *e {
@@ -193,11 +198,7 @@ fn knocks(sim: &Sim) -> serde_json::Value {
                 "from_deg": from.to_degrees(),
                 "to_deg": to.to_degrees(),
                 "knocked_to_deg": knocked_to.to_degrees(),
-                "stopped_by": stopped_by.map(|(r, c)| format!(
-                    "{} / {}",
-                    robot.links()[r.0].name,
-                    chair.links()[c.0].name
-                )),
+                "stopped_by": stopped_by.map(|by| pair_names(sim, by)),
             })),
             _ => None,
         })
@@ -207,10 +208,7 @@ fn knocks(sim: &Sim) -> serde_json::Value {
 /// Each push (an arm turning a chair nobody holds) and each jam (an arm stopped by a chair
 /// that could not give way): when, how far the chair turned, and the two links.
 fn contacts(sim: &Sim) -> (serde_json::Value, serde_json::Value) {
-    let (robot, chair) = (sim.setup().robot(), sim.setup().chair());
-    let names = |(r, c): (model::LinkId, model::LinkId)| {
-        format!("{} / {}", robot.links()[r.0].name, chair.links()[c.0].name)
-    };
+    let names = |by| pair_names(sim, by);
     let mut pushes = Vec::new();
     let mut jams = Vec::new();
     for e in sim.events() {

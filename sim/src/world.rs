@@ -159,9 +159,9 @@ pub enum SimEvent {
         /// The robot link and chair link that stopped the chair short of `knocked_to`.
         stopped_by: Option<(LinkId, LinkId)>,
     },
-    /// An arm moved into the chair while nobody held it and turned it about its joint: the
-    /// seat and legs give way as a real chair's would. Consecutive steps of one push are one
-    /// event.
+    /// An arm moved into the chair while nothing held its joint still (nobody held it, or a
+    /// hand held only its back) and turned it about its joint: the seat and legs give way as a
+    /// real chair's would. Consecutive steps of one push are one event.
     Pushed {
         /// When the push began (s).
         time: f64,
@@ -175,8 +175,9 @@ pub enum SimEvent {
         by: (LinkId, LinkId),
     },
     /// An arm moved into a chair that could not give way (its back, which stands on the
-    /// ground, or a seat at its joint limit or held against another link): the robot's joints
-    /// stayed where they were in that step, as an arm stalls against an obstacle.
+    /// ground, a seat at its joint limit or held against another link, a seat or legs a hand
+    /// holds): the robot's joints stayed where they were in that step, as an arm stalls
+    /// against an obstacle.
     /// Consecutive steps of one jam are one event.
     Jammed {
         /// When the jam began (s).
@@ -263,6 +264,34 @@ fn robot_chair(pair: (Part, Part)) -> Option<(LinkId, LinkId)> {
         (Part::Robot(r), Part::Object(c)) | (Part::Object(c), Part::Robot(r)) => Some((r, c)),
         _ => None,
     }
+}
+
+/// Allowances for exactly `pairs` (the pairs already touching, which neither push nor stop).
+fn allowing(pairs: &[(Part, Part)]) -> Allowances {
+    let mut allow = Allowances::none();
+    for &(a, b) in pairs {
+        allow.allow(a, b);
+    }
+    allow
+}
+
+/// Bisects between a `free` chair angle and a `blocked` one (in contact `at_blocked`) to
+/// within [`KNOCK_CONTACT`] of contact; `hit(angle)` is the contact at an angle, if any.
+/// Returns the free angle nearest contact and the contact at the blocked end.
+fn bisect_to_contact<T>(
+    mut free: f64,
+    mut blocked: f64,
+    mut at_blocked: T,
+    mut hit: impl FnMut(f64) -> Option<T>,
+) -> (f64, T) {
+    while (blocked - free).abs() > KNOCK_CONTACT {
+        let mid = 0.5 * (free + blocked);
+        match hit(mid) {
+            Some(p) => (blocked, at_blocked) = (mid, p),
+            None => free = mid,
+        }
+    }
+    (free, at_blocked)
 }
 
 /// The robot's and the chair's collision shapes (from their URDFs): as occluders, which hide
@@ -772,10 +801,7 @@ impl Sim {
                 t
             }
         };
-        let mut allow = Allowances::none();
-        for &(a, b) in &touching {
-            allow.allow(a, b);
-        }
+        let mut allow = allowing(&touching);
         self.touching = Some(touching);
         let by = loop {
             let world = &self.setup.contacts.0;
@@ -923,15 +949,9 @@ impl Sim {
                 }
                 if !hits(q, angle) {
                     // free: bisect back toward contact
-                    let (mut free, mut blocked) = (angle, from + sign * (turn - KNOCK_STEP));
-                    while (free - blocked).abs() > KNOCK_CONTACT {
-                        let mid = 0.5 * (free + blocked);
-                        if hits(q, mid) {
-                            blocked = mid;
-                        } else {
-                            free = mid;
-                        }
-                    }
+                    let blocked = from + sign * (turn - KNOCK_STEP);
+                    let (free, ()) =
+                        bisect_to_contact(angle, blocked, (), |a| hits(q, a).then_some(()));
                     return Some(free);
                 }
             }
@@ -986,12 +1006,11 @@ impl Sim {
     /// do not stop it. The sweep is sampled every [`KNOCK_STEP`], then bisected.
     fn knock(&mut self, from: f64, to: f64) -> (f64, Option<(LinkId, LinkId)>) {
         let world = &self.setup.contacts.0;
-        let mut touching = Allowances::none();
-        if let Ok(pairs) = world.contacts(&self.q, &[from], &Allowances::none()) {
-            for (a, b) in pairs {
-                touching.allow(a, b);
-            }
-        }
+        let touching = allowing(
+            &world
+                .contacts(&self.q, &[from], &Allowances::none())
+                .unwrap_or_default(),
+        );
         let scratch = &mut self.contact;
         let q = &self.q;
         let mut hit = |angle: f64| {
@@ -1007,21 +1026,14 @@ impl Sim {
             } else {
                 free + KNOCK_STEP * (to - free).signum()
             };
-            let Some(mut pair) = hit(next) else {
+            let Some(pair) = hit(next) else {
                 if next == to {
                     return (to, None);
                 }
                 free = next;
                 continue;
             };
-            let mut blocked = next;
-            while (blocked - free).abs() > KNOCK_CONTACT {
-                let mid = 0.5 * (free + blocked);
-                match hit(mid) {
-                    Some(p) => (blocked, pair) = (mid, p),
-                    None => free = mid,
-                }
-            }
+            let (free, pair) = bisect_to_contact(free, next, pair, &mut hit);
             return (free, robot_chair(pair));
         }
     }
