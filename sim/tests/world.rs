@@ -719,6 +719,26 @@ fn a_hand_at_a_free_grasp_brushes_its_link_without_pushing_it() {
     }
 }
 
+/// A simulator with the chair at `angle` and the left hand holding `grasp` (placed at it by
+/// IK, its gripper closed, the grasp attached): the simulator, the joints and the grasp's
+/// index.
+fn holding_left(grasp: &str, angle: f64) -> (Sim, Vec<f64>, usize) {
+    let mut sim = Sim::new(setup(), quiet(), &[], angle).unwrap();
+    let rest = sim.joints().to_vec();
+    let q = at_grasp(&sim, &rest, 0, grasp, angle);
+    sim.set_joints(&q).unwrap();
+    run(&mut sim, &q, &[0.09, 0.09], 0.3);
+    run(&mut sim, &q, &[0.0, 0.09], 0.5);
+    let (k, _) = sim.setup().grasps().find(grasp).unwrap();
+    assert_eq!(
+        sim.held().next().unwrap(),
+        Some(k),
+        "{grasp}: {:?}",
+        sim.events()
+    );
+    (sim, q, k)
+}
+
 /// What a hand holds decides whether the other arm can push the seat: with the chair at 0.6 rad
 /// and the left hand holding the back (its top bar), the right elbow, lifted into the seat,
 /// turns it up (the back stands on the ground, the seat is free); with the left hand holding
@@ -730,19 +750,7 @@ fn a_hand_on_the_back_leaves_the_seat_free_and_a_hand_on_the_seat_holds_it() {
         ("back_top_front_center", true),
         ("seat_side_top_left", false),
     ] {
-        let mut sim = Sim::new(setup(), quiet(), &[], 0.6).unwrap();
-        let rest = sim.joints().to_vec();
-        let q = at_grasp(&sim, &rest, 0, grasp, 0.6);
-        sim.set_joints(&q).unwrap();
-        run(&mut sim, &q, &[0.09, 0.09], 0.3);
-        run(&mut sim, &q, &[0.0, 0.09], 0.5);
-        let (k, _) = sim.setup().grasps().find(grasp).unwrap();
-        assert_eq!(
-            sim.held().next().unwrap(),
-            Some(k),
-            "{grasp}: {:?}",
-            sim.events()
-        );
+        let (mut sim, _, k) = holding_left(grasp, 0.6);
         let before = sim.events().len();
         let cmd = raise(&mut sim, 1, 1, -1.5, &[0.0, 0.09]);
         run(&mut sim, &cmd, &[0.0, 0.09], 0.1);
@@ -772,4 +780,39 @@ fn a_hand_on_the_back_leaves_the_seat_free_and_a_hand_on_the_seat_holds_it() {
             "{grasp}: the grasp held"
         );
     }
+}
+
+/// A holding hand may touch the link it holds: the left hand on the seat's side bar (the
+/// chair at 0.6 rad, the seat held still), pressed 10 mm further along its approach, brings
+/// another of its links (its right finger) onto the tube it holds; the arm goes where it is
+/// sent, nothing is pushed or jammed, and the grasp holds.
+#[test]
+fn a_holding_hand_pressed_onto_its_tube_is_not_stopped_by_it() {
+    let grasp = "seat_side_top_left";
+    let (mut sim, q, k) = holding_left(grasp, 0.6);
+    let target = sim.setup().grasp_pose(k, 0.6) * nalgebra::Translation3::new(0.01, 0.0, 0.0);
+    let pressed = at_pose(&sim, &q, 0, &target);
+    let before = sim.events().len();
+    for i in 1..=20 {
+        let c: Vec<f64> = q
+            .iter()
+            .zip(&pressed)
+            .map(|(a, b)| a + (b - a) * i as f64 / 20.0)
+            .collect();
+        run(&mut sim, &c, &[0.0, 0.09], 0.02);
+    }
+    run(&mut sim, &pressed, &[0.0, 0.09], 0.1);
+    assert!(
+        sim.events()[before..].is_empty(),
+        "{:?}",
+        &sim.events()[before..]
+    );
+    let arm = sim.setup().arms()[0].joint_variables().to_vec();
+    let behind = arm
+        .iter()
+        .map(|&i| (sim.joints()[i] - pressed[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(behind < 1e-4, "the arm is {behind} rad behind");
+    assert_eq!(sim.held().next().unwrap(), Some(k), "the grasp held");
+    assert_eq!(sim.chair_angle(), 0.6);
 }
