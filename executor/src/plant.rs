@@ -24,6 +24,9 @@ use crate::timing::{FixedRateLoop, Wake};
 pub struct Faults {
     /// From this cycle, this joint stays where it is (a blocked arm).
     pub blocked_joint: Option<(u64, usize)>,
+    /// From this cycle, this joint creeps at this speed (rad/s) whatever its command (a
+    /// back-driven joint, a failing brake): it never comes to rest.
+    pub drifting_joint: Option<(u64, usize, f64)>,
     /// From this cycle, no joint state is published.
     pub silent_joints_from: Option<u64>,
     /// With [`Self::silent_joints_from`]: the cycle the joint state comes back (a gap, as of
@@ -273,7 +276,16 @@ impl Plant {
             .blocked_joint
             .filter(|&(c, _)| self.cycle >= c)
             .map(|(_, j)| j);
+        let drifting = self
+            .faults
+            .drifting_joint
+            .filter(|&(c, _, _)| self.cycle >= c);
         for i in 0..n {
+            if let Some((_, _, speed)) = drifting.filter(|&(_, d, _)| d == i) {
+                self.q[i] += speed * dt;
+                self.v[i] = speed;
+                continue;
+            }
             if Some(i) == blocked {
                 self.v[i] = 0.0;
                 continue;

@@ -151,6 +151,72 @@ fn an_arm_blocked_through_the_stop_is_held_where_it_is_and_replanned_from_there(
     follow_new_plan(&mut run, &r, &mut cmds, &mut recs);
 }
 
+/// Only an arm at rest is held where it is, and once: a joint that creeps on by itself after
+/// the stop (a back-driven joint, a failing brake) faults `NotSettled` after `settle_cycles`,
+/// with no hold; an arm held where it stopped that moves on and stops short again is not held a
+/// second time (`NotSettled` after the move to the measured joints and `settle_cycles`).
+#[test]
+fn an_arm_still_moving_or_stopped_short_twice_is_not_held_and_faults_not_settled() {
+    let cfg = config();
+    let j = busiest_joint();
+    let settle = u64::from(cfg.monitor.settle_cycles);
+    for held_first in [false, true] {
+        let mut run = harness(fold_plan(), cfg.clone());
+        let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+        if held_first {
+            run.h.plant.faults.blocked_joint = Some((300, j));
+            assert!(run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+                h.exec.holds_at_measured() == 1
+            }));
+            // as the command comes to it the arm creeps 10 mrad and stops again: at rest, short
+            // of where it was held
+            run.h.plant.faults.blocked_joint = None;
+            run.h.plant.faults.drifting_joint = Some((cmds.len() as u64, j, 0.1));
+            run_until(&mut run, 100, &mut cmds, &mut recs, |_| false);
+            run.h.plant.faults.drifting_joint = None;
+            run.h.plant.faults.blocked_joint = Some((cmds.len() as u64, j));
+        } else {
+            run.h.plant.faults.drifting_joint = Some((300, j, 0.1));
+        }
+        assert!(run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+            is_state(h, State::Fault)
+        }));
+        let t = transitions(&recs);
+        let fault = t.last().unwrap();
+        assert_eq!(fault.reason, Reason::NotSettled, "{t:#?}");
+        assert_eq!(divergence(&recs).reason, Reason::TrackingError);
+        assert_eq!(
+            run.h.exec.holds_at_measured(),
+            u32::from(held_first),
+            "{t:#?}"
+        );
+        // the wait that ran out: from the stop's end, or from the end of the move to the
+        // measured joints (the command at rest from then on)
+        let waited_from = if held_first {
+            let hold = t
+                .iter()
+                .find(|t| t.reason == Reason::HoldAtMeasured)
+                .unwrap();
+            let moving = |c: u64| cmds[c as usize].v.iter().any(|&v| v != 0.0);
+            let last_moving = (hold.cycle..fault.cycle)
+                .rev()
+                .find(|&c| moving(c))
+                .expect("the command moved to the measured joints");
+            last_moving + 1
+        } else {
+            t.iter()
+                .find(|t| t.reason == Reason::StopComplete)
+                .expect("the stop completed")
+                .cycle
+        };
+        assert_eq!(fault.cycle, waited_from + settle, "{t:#?}");
+        assert!(!run.h.out.request_ready, "no request from a moving arm");
+        let last = cmds.last().unwrap();
+        assert!(last.v.iter().all(|&v| v == 0.0), "the command holds still");
+        check_limits(&cmds, run.h.exec.limits(), cfg.dt()).unwrap();
+    }
+}
+
 /// The move to the measured joints ends first, like a stop: a planner lost during it faults
 /// `PlannerLost` when it has ended, and a joint state silent during it is waited for after it;
 /// either way every command stays within the limits and the arms come to rest.
