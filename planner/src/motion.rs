@@ -114,6 +114,16 @@ pub struct FreePathConfig {
     /// execute or faster (15.87 s against 16.24 s with 40 random passes, one candidate) at less
     /// planning time (`BENCHMARKS.md`).
     pub shortcut_passes: usize,
+    /// Random shortcuts between two points inside the segments of a path after the greedy
+    /// pass ([`partial_shortcut`]): each tries a straight segment from a point on one segment
+    /// to a point on a later one, kept when it lowers [`path_time_cost`] and the motion checker
+    /// certifies it. The greedy pass only joins vertices, so a corner an RRT step left just
+    /// beside an obstacle stays; joining points inside two segments cuts such corners. 100 by
+    /// default: on the fold, 30 found nothing, 100 took the first grasp step from 3.634 to
+    /// 3.551 s and 300 found no more, with the planning time within its noise
+    /// (`BENCHMARKS.md`); a rejected draw costs no collision query, since the cost is tested
+    /// first.
+    pub partial_shortcuts: usize,
     /// RRT-Connect runs per blocked segment, each from its own seed; the path with the lowest
     /// [`path_time_cost`] is kept ([`rrt_connect_best`]). At least 1. Each run costs planning
     /// time (about 6 ms on each of the fold's transfers), and the chair domain plans only the
@@ -132,6 +142,7 @@ impl Default for FreePathConfig {
             rrt_step: 0.3,
             rrt_max_iterations: 1500,
             shortcut_passes: 0,
+            partial_shortcuts: 100,
             candidates: 3,
             motion: MotionCheck::default(),
         }
@@ -275,13 +286,7 @@ fn extend(
 /// executor's.
 pub fn path_time_cost(path: &[Vec<f64>]) -> f64 {
     path.windows(2)
-        .map(|w| {
-            w[0].iter()
-                .zip(&w[1])
-                .map(|(a, b)| (b - a).abs())
-                .fold(0.0, f64::max)
-                .sqrt()
-        })
+        .map(|w| segment_time_cost(&w[0], &w[1]))
         .sum()
 }
 
@@ -382,7 +387,9 @@ pub fn rrt_connect(
 
 /// Shortens an RRT-Connect path: `cfg.shortcut_passes` random vertex-pair shortcuts (none by
 /// default), then one greedy pass that, from each kept vertex, jumps to
-/// the farthest later vertex the motion checker certifies a straight segment to. Every corner
+/// the farthest later vertex the motion checker certifies a straight segment to, then
+/// `cfg.partial_shortcuts` shortcuts between points inside segments ([`partial_shortcut`])
+/// and the greedy pass again (a cut can make a vertex skippable). Every corner
 /// left costs the executor a stop (it passes sharp corners at rest, `docs/EXECUTOR.md`), so the
 /// greedy pass matters more for execution time than for length: it leaves no pair of kept
 /// vertices with a skipped vertex between them whose straight connection is free, which the
@@ -405,6 +412,87 @@ fn shortcut(
         }
     }
     greedy_shortcut(path, free);
+    if cfg.partial_shortcuts > 0 {
+        partial_shortcut(path, cfg.partial_shortcuts, rng, free);
+        greedy_shortcut(path, free);
+    }
+}
+
+/// The root of the largest joint change from `a` to `b`: one segment's share of
+/// [`path_time_cost`].
+fn segment_time_cost(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (y - x).abs())
+        .fold(0.0, f64::max)
+        .sqrt()
+}
+
+/// `attempts` random shortcuts between points inside two different segments of `path`: two
+/// arc-length positions drawn uniformly along the path, the points there `a` (on segment `i`)
+/// and `b` (on segment `j > i`); the vertices between them are replaced by `a` and `b` when
+/// that lowers [`path_time_cost`] and `free(a, b)` certifies the new segment (the pieces from
+/// vertex `i` to `a` and from `b` to vertex `j + 1` lie on certified segments). The cost
+/// counts every corner as a rest (the executor's), so trading one corner for two never pays:
+/// a kept shortcut removes at least two corners, or shortens the path by more than the extra
+/// corner costs.
+fn partial_shortcut(
+    path: &mut Vec<Vec<f64>>,
+    attempts: usize,
+    rng: &mut ChaCha8Rng,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
+) {
+    let dist = |a: &[f64], b: &[f64]| -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (y - x) * (y - x))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let mut cum = Vec::with_capacity(path.len());
+    for _ in 0..attempts {
+        if path.len() < 3 {
+            return;
+        }
+        cum.clear();
+        cum.push(0.0);
+        for w in path.windows(2) {
+            let last = cum[cum.len() - 1];
+            cum.push(last + dist(&w[0], &w[1]));
+        }
+        let total = cum[cum.len() - 1];
+        if total <= 0.0 {
+            return;
+        }
+        let (mut s1, mut s2) = (rng.random_range(0.0..total), rng.random_range(0.0..total));
+        if s1 > s2 {
+            std::mem::swap(&mut s1, &mut s2);
+        }
+        // segment k spans cum[k]..cum[k + 1]
+        let seg_of = |s: f64| (cum.partition_point(|&c| c <= s) - 1).min(path.len() - 2);
+        let (i, j) = (seg_of(s1), seg_of(s2));
+        if j == i {
+            continue;
+        }
+        let point = |k: usize, s: f64| {
+            let len = cum[k + 1] - cum[k];
+            let t = if len > 0.0 { (s - cum[k]) / len } else { 0.0 };
+            let mut p = vec![0.0; path[k].len()];
+            lerp_into(&path[k], &path[k + 1], t.clamp(0.0, 1.0), &mut p);
+            p
+        };
+        let (a, b) = (point(i, s1), point(j, s2));
+        let old: f64 = (i..=j)
+            .map(|k| segment_time_cost(&path[k], &path[k + 1]))
+            .sum();
+        let new = segment_time_cost(&path[i], &a)
+            + segment_time_cost(&a, &b)
+            + segment_time_cost(&b, &path[j + 1]);
+        if new >= old * (1.0 - 1e-9) || !free(&a, &b) {
+            continue;
+        }
+        path.splice(i + 1..=j, [a, b]);
+    }
 }
 
 /// From the first vertex, the farthest later vertex reachable by a certified straight segment
@@ -576,6 +664,44 @@ mod tests {
         for i in 0..path.len() - 2 {
             assert!(!seg(&path[i], &path[i + 2]), "{path:?}");
         }
+    }
+
+    /// Around a wall whose corners no vertex-to-vertex segment can skip, shortcuts between
+    /// points inside the segments cut the detour: the path is cheaper, keeps its ends, and each
+    /// of its segments is free; with no attempts it is left as it was.
+    #[test]
+    fn partial_shortcuts_cut_corners_the_greedy_pass_cannot() {
+        // a wall at x in [0.2, 0.8] for y < 0.8; the path climbs to y = 1 and back down
+        let mut wall = |q: &[f64]| !(q[0] > 0.2 && q[0] < 0.8 && q[1] < 0.8);
+        let mut seg = |a: &[f64], b: &[f64]| {
+            let mut buf = [0.0; 2];
+            segment_free(a, b, 0.002, &mut buf, &mut wall)
+        };
+        let detour: Vec<Vec<f64>> = vec![
+            vec![0.0, 0.0],
+            vec![0.0, 1.0],
+            vec![1.0, 1.0],
+            vec![1.0, 0.0],
+        ];
+        let mut greedy = detour.clone();
+        greedy_shortcut(&mut greedy, &mut seg);
+        assert_eq!(greedy, detour, "no vertex of the detour can be skipped");
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut none = detour.clone();
+        partial_shortcut(&mut none, 0, &mut rng, &mut seg);
+        assert_eq!(none, detour);
+        let mut cut = detour.clone();
+        partial_shortcut(&mut cut, 100, &mut rng, &mut seg);
+        greedy_shortcut(&mut cut, &mut seg);
+        let (before, after) = (path_time_cost(&detour), path_time_cost(&cut));
+        assert!(after < before - 0.05, "{before} -> {after}: {cut:?}");
+        assert_eq!(cut.first(), detour.first());
+        assert_eq!(cut.last(), detour.last());
+        for w in cut.windows(2) {
+            assert!(seg(&w[0], &w[1]), "{w:?}");
+        }
+        // the cut passes over the wall, not through it
+        assert!(cut.iter().all(|q| wall(q)), "{cut:?}");
     }
 
     /// Conservative advancement near a wall: a unit-speed point at distance `|x - 0.5| - 0.1`

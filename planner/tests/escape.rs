@@ -120,10 +120,12 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
         let mut no_escape = p.clone();
         no_escape.steps.remove(0);
         let v = validate(&s, &no_escape, folded);
+        // the contact at the start itself (t = 0 of the jump to the next step's first row;
+        // a collision further along that jump says nothing of the start)
         if !v
             .errors
             .iter()
-            .any(|e| e.contains("step 0 before row 0: collision"))
+            .any(|e| e.starts_with("step 0 before row 0: collision") && e.ends_with("at t=0.000"))
         {
             // only the open hand touches the seat, near a grasp on it: the validator's approach
             // zone (10 cm of a grasp pose) lets a hand that starts there touch, where the
