@@ -3,10 +3,13 @@
 //! * [`FreePath`] (free-arm steps): the polyline of the step's rows, started at the current
 //!   command, is simplified greedily (a vertex is dropped only when every dropped row lies
 //!   within `tolerance / 2` of the chord that replaces it, so the chord stays inside the tube of
-//!   the original polyline), and each remaining straight segment gets a rest-to-rest
-//!   jerk-limited profile on its arc length, with limits `limit_j / |u_j|` for its unit
-//!   direction `u`. The joints move on the straight segment, so they never leave the tube;
-//!   corners are passed at rest, so velocity and acceleration are continuous.
+//!   the original polyline), and each remaining straight segment gets a jerk-limited profile
+//!   on its arc length, with limits `limit_j / |u_j|` for its unit direction `u`. A corner is
+//!   rounded by a blend inside what is left of the tube where passing it at speed is faster
+//!   than resting there (gentle corners: densified curves, shortcuts that bend a little), and
+//!   passed at rest otherwise (the fold's 37-115 degree corners in the 1.1 mrad tube). The
+//!   joints move on the chords and the blends, so they never leave the tube; velocity and
+//!   acceleration are continuous either way.
 //! * [`ChairPath`] (chair steps): the arm joints as not-a-knot cubic splines (C²) of the chair
 //!   angle through the closed-chain rows, as few as cover the rows with each inside the joint
 //!   limits and the tube (checked at preparation). Each spline is timed as segments of the
