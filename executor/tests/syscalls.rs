@@ -214,22 +214,22 @@ fn child() -> ! {
     exit_group(WRONG);
 }
 
+/// Runs test `name` of this binary in its child mode and returns what it did.
+fn run_child(name: &str) -> std::process::Output {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    std::process::Command::new(exe)
+        .args([name, "--exact", "--nocapture", "--test-threads=1"])
+        .env(CHILD, "1")
+        .output()
+        .expect("the child runs")
+}
+
 #[test]
 fn no_cycle_makes_a_system_call_through_steps_a_stop_and_a_new_plan() {
     if std::env::var_os(CHILD).is_some() {
         child();
     }
-    let exe = std::env::current_exe().expect("the test binary's path");
-    let out = std::process::Command::new(exe)
-        .args([
-            "no_cycle_makes_a_system_call_through_steps_a_stop_and_a_new_plan",
-            "--exact",
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env(CHILD, "1")
-        .output()
-        .expect("the child runs");
+    let out = run_child("no_cycle_makes_a_system_call_through_steps_a_stop_and_a_new_plan");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
@@ -258,17 +258,7 @@ fn the_filter_traps_a_system_call_and_names_it() {
         report(b"not trapped\n");
         exit_group(PASSED);
     }
-    let exe = std::env::current_exe().expect("the test binary's path");
-    let out = std::process::Command::new(exe)
-        .args([
-            "the_filter_traps_a_system_call_and_names_it",
-            "--exact",
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env(CHILD, "1")
-        .output()
-        .expect("the child runs");
+    let out = run_child("the_filter_traps_a_system_call_and_names_it");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(TRAPPED), "{stdout}");
     let expected = format!("system call trapped in the cycle: nr {}", libc::SYS_getpid);
