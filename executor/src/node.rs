@@ -4,7 +4,8 @@
 //! Where it sits: every cycle it takes the newest [`JointState`], [`GripperState`],
 //! [`ChairEstimate`] and [`Plan`] that arrived (never waiting: it polls its subscribers),
 //! runs [`Executor::cycle`], and publishes the [`JointCommand`] and [`GripperCommand`]; a
-//! [`PlanRequest`] when the state machine asks for one (notifying the planner's WaitSet), and
+//! [`PlanRequest`] when the state machine asks for one (a thread beside the loop notifies the
+//! planner's WaitSet, [`RequestNotifier`]: the cycle makes no system call), and
 //! [`ExecutorStatus`] every [`NodeConfig::status_every`] cycles and on each state change.
 //! Telemetry leaves the loop through the lock-free queue and a drain thread logs it.
 //!
@@ -191,6 +192,9 @@ pub enum NodeError {
     /// The dead-node sweeper thread could not start.
     #[error("dead-node sweeper thread: {0}")]
     Sweeper(std::io::Error),
+    /// The plan-request notifier thread could not start (the message says why).
+    #[error("plan-request notifier thread: {0}")]
+    Notifier(String),
     /// The recording file could not be created (the message names it).
     #[error("{0}")]
     Record(String),
@@ -246,6 +250,8 @@ pub struct Ports {
     joint_cmd: MessagePublisher<ipc::Service, JointCommand>,
     gripper_cmd: MessagePublisher<ipc::Service, GripperCommand>,
     requests: MessagePublisher<ipc::Service, PlanRequest>,
+    /// Wakes the planner for each request sent, from its own thread.
+    notifier: RequestNotifier,
     request_service: PortFactory<ipc::Service, PlanRequest, ()>,
     status: MessagePublisher<ipc::Service, ExecutorStatus>,
     js: JointState,
@@ -296,10 +302,8 @@ impl Ports {
             plan_service,
             joint_cmd: MessagePublisher::new(&open_service::<_, JointCommand>(node, names)?)?,
             gripper_cmd: MessagePublisher::new(&open_service::<_, GripperCommand>(node, names)?)?,
-            requests: MessagePublisher::with_notifier(
-                &request_service,
-                &open_event_service(node, names, Topic::PlanRequest)?,
-            )?,
+            requests: MessagePublisher::new(&request_service)?,
+            notifier: RequestNotifier::spawn(names, REQUEST_NOTIFY_POLL)?,
             request_service,
             status: MessagePublisher::new(&open_service::<_, ExecutorStatus>(node, names)?)?,
             js: JointState::default(),
@@ -444,6 +448,8 @@ impl Ports {
         self.gripper_cmd.send_copy(&self.out.grippers)?;
         if self.out.request_ready {
             self.requests.send_copy(&self.out.request)?;
+            // the planner's wake-up is a system call: its thread makes it
+            self.notifier.sent();
             self.plans_requested += 1;
             self.request_sent = Some((Instant::now(), self.out.request.request_id));
         }
@@ -468,6 +474,128 @@ impl Ports {
     /// Messages lost, all topics.
     pub fn lost(&self) -> u64 {
         self.joints.lost() + self.grippers.lost() + self.chair.lost() + self.plans.lost()
+    }
+}
+
+/// Reads the monotonic clock once, before the loop: its first reading finds the vDSO (rustix
+/// asks the kernel for the auxiliary vector, a `prctl`), which the loop's first wake-up would
+/// otherwise do. Every later reading is answered by the vDSO, without a system call where the
+/// clock source allows it (`tests/node_syscalls.rs`).
+pub fn warm_clock() {
+    use crate::clock::Clock as _;
+    std::hint::black_box(MonotonicClock.now_ns());
+}
+
+/// How often the [`RequestNotifier`] looks for a request the cycle sent: a bound on what it
+/// adds to the planner's wake-up (plans take tens of milliseconds).
+pub const REQUEST_NOTIFY_POLL: Duration = Duration::from_millis(1);
+
+/// Wakes the planner for each plan request the cycle sent, from a thread beside the loop. An
+/// iceoryx2 notification is a system call (a datagram on a Unix socket; before the first one,
+/// the connection: open, map, socket, connect), which the cycle must never make
+/// (`tests/syscalls.rs`, `tests/node_syscalls.rs`). The cycle only counts the requests it
+/// sent, in an atomic ([`RequestNotifier::sent`]); the thread, on its own iceoryx2 node, looks
+/// at the count every `poll` and notifies the topic's event service once for each new count.
+/// A planner waiting on its `WaitSet` also wakes on its own tick, so a late or lost
+/// notification only delays it. Stops when dropped.
+pub struct RequestNotifier {
+    count: Arc<std::sync::atomic::AtomicU64>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for RequestNotifier {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RequestNotifier")
+            .field(
+                "sent",
+                &self.count.load(std::sync::atomic::Ordering::Relaxed),
+            )
+            .finish_non_exhaustive()
+    }
+}
+
+impl RequestNotifier {
+    /// Starts the thread, with its node and its notifier on the plan requests' event service;
+    /// returns once they exist (or with the reason they could not be made).
+    pub fn spawn(names: &ServiceNames, poll: Duration) -> Result<RequestNotifier, NodeError> {
+        use std::sync::atomic::Ordering;
+        let count = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (seen_count, flag, names) = (count.clone(), stop.clone(), names.clone());
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::Builder::new()
+            .name("request-notifier".into())
+            .spawn(move || {
+                let made = NodeBuilder::new()
+                    .create::<ipc::Service>()
+                    .map_err(|e| format!("create node: {e:?}"))
+                    .and_then(|node| {
+                        let notifier = open_event_service(&node, &names, Topic::PlanRequest)
+                            .map_err(|e| e.to_string())?
+                            .notifier_builder()
+                            .default_event_id(iceoryx2::port::event_id::EventId::new(
+                                ipc_types::SAMPLE_SENT_EVENT_ID,
+                            ))
+                            .create()
+                            .map_err(|e| format!("create notifier: {e:?}"))?;
+                        Ok((node, notifier))
+                    });
+                let (_node, notifier) = match made {
+                    Ok(m) => {
+                        let _ = ready_tx.send(Ok(()));
+                        m
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                let mut notified = 0;
+                while !flag.load(Ordering::Relaxed) {
+                    std::thread::sleep(poll);
+                    let sent = seen_count.load(Ordering::Acquire);
+                    if sent != notified {
+                        notified = sent;
+                        if let Err(e) = notifier.notify() {
+                            tracing::warn!("notifying the planner of plan request {sent}: {e:?}");
+                        }
+                    }
+                }
+            })
+            .map_err(|e| NodeError::Notifier(e.to_string()))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(RequestNotifier {
+                count,
+                stop,
+                thread: Some(thread),
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(NodeError::Notifier(e))
+            }
+            Err(_) => {
+                let _ = thread.join();
+                Err(NodeError::Notifier(
+                    "the thread ended before it was ready".into(),
+                ))
+            }
+        }
+    }
+
+    /// Counts one more request sent (the cycle's part: one atomic add, no system call).
+    pub fn sent(&self) {
+        self.count
+            .fetch_add(1, std::sync::atomic::Ordering::Release);
+    }
+}
+
+impl Drop for RequestNotifier {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -655,6 +783,7 @@ pub fn run_recording(
         tracing::warn!("start-up: no planner there yet; the loop starts anyway");
     }
     crate::rt_alloc::enter_loop_thread();
+    warm_clock();
     let mut lp = FixedRateLoop::new(MonotonicClock, period);
     let mut started_plan = false;
     let mut lateness_sum = 0u64;

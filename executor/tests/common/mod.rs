@@ -4,6 +4,9 @@
 
 #![allow(dead_code)]
 
+pub mod process;
+pub mod seccomp;
+
 use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::Duration;
