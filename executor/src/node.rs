@@ -303,7 +303,7 @@ impl Ports {
             joint_cmd: MessagePublisher::new(&open_service::<_, JointCommand>(node, names)?)?,
             gripper_cmd: MessagePublisher::new(&open_service::<_, GripperCommand>(node, names)?)?,
             requests: MessagePublisher::new(&request_service)?,
-            notifier: RequestNotifier::spawn(names, REQUEST_NOTIFY_POLL)?,
+            notifier: RequestNotifier::spawn(names, REQUEST_NOTIFY_POLL, REQUEST_NOTIFY_IDLE_POLL)?,
             request_service,
             status: MessagePublisher::new(&open_service::<_, ExecutorStatus>(node, names)?)?,
             js: JointState::default(),
@@ -454,6 +454,8 @@ impl Ports {
             self.request_sent = Some((Instant::now(), self.out.request.request_id));
         }
         let state = exec.state();
+        self.notifier
+            .may_request(!matches!(state, State::Executing { .. }));
         if self.last_state != Some(state) || cycle.is_multiple_of(status_every.max(1)) {
             // the work per cycle is measured by the loop, outside the machine
             self.out.status.timing = self.timing;
@@ -486,20 +488,32 @@ pub fn warm_clock() {
     std::hint::black_box(MonotonicClock.now_ns());
 }
 
-/// How often the [`RequestNotifier`] looks for a request the cycle sent: a bound on what it
-/// adds to the planner's wake-up (plans take tens of milliseconds).
+/// How often the [`RequestNotifier`] looks for a request the cycle sent while one may come
+/// (the machine not executing: idle, stopping, replanning): a bound on what it adds to the
+/// planner's wake-up (a plan joined to the kept one takes under a millisecond).
 pub const REQUEST_NOTIFY_POLL: Duration = Duration::from_millis(1);
+
+/// How often it looks while the machine executes a plan: a request comes only after a stop or
+/// from idle, so it looks every [`REQUEST_NOTIFY_POLL`] again before one can come, unless the
+/// stop ends within this (a stop from rest); waking every millisecond all the time cost the
+/// thread about 3 % of a core in a closed-loop fold, more than the loop itself.
+pub const REQUEST_NOTIFY_IDLE_POLL: Duration = Duration::from_millis(20);
 
 /// Wakes the planner for each plan request the cycle sent, from a thread beside the loop. An
 /// iceoryx2 notification is a system call (a datagram on a Unix socket; before the first one,
 /// the connection: open, map, socket, connect), which the cycle must never make
 /// (`tests/syscalls.rs`, `tests/node_syscalls.rs`). The cycle only counts the requests it
-/// sent, in an atomic ([`RequestNotifier::sent`]); the thread, on its own iceoryx2 node, looks
-/// at the count every `poll` and notifies the topic's event service once for each new count.
+/// sent, in an atomic ([`RequestNotifier::sent`]), and whether one may come
+/// ([`RequestNotifier::may_request`]); the thread, on its own iceoryx2 node, looks at the count
+/// every `poll` while one may come and every `idle_poll` otherwise, and notifies the topic's
+/// event service once for each new count.
 /// A planner waiting on its `WaitSet` also wakes on its own tick, so a late or lost
 /// notification only delays it. Stops when dropped.
 pub struct RequestNotifier {
     count: Arc<std::sync::atomic::AtomicU64>,
+    /// Whether a request may come (the machine not executing): the thread looks every `poll`
+    /// then, else every `idle_poll`.
+    may_request: Arc<std::sync::atomic::AtomicBool>,
     stop: Arc<std::sync::atomic::AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
@@ -518,11 +532,17 @@ impl std::fmt::Debug for RequestNotifier {
 impl RequestNotifier {
     /// Starts the thread, with its node and its notifier on the plan requests' event service;
     /// returns once they exist (or with the reason they could not be made).
-    pub fn spawn(names: &ServiceNames, poll: Duration) -> Result<RequestNotifier, NodeError> {
+    pub fn spawn(
+        names: &ServiceNames,
+        poll: Duration,
+        idle_poll: Duration,
+    ) -> Result<RequestNotifier, NodeError> {
         use std::sync::atomic::Ordering;
         let count = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let may_request = Arc::new(std::sync::atomic::AtomicBool::new(true));
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let (seen_count, flag, names) = (count.clone(), stop.clone(), names.clone());
+        let urgent = may_request.clone();
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let thread = std::thread::Builder::new()
             .name("request-notifier".into())
@@ -553,7 +573,11 @@ impl RequestNotifier {
                 };
                 let mut notified = 0;
                 while !flag.load(Ordering::Relaxed) {
-                    std::thread::sleep(poll);
+                    std::thread::sleep(if urgent.load(Ordering::Relaxed) {
+                        poll
+                    } else {
+                        idle_poll
+                    });
                     let sent = seen_count.load(Ordering::Acquire);
                     if sent != notified {
                         notified = sent;
@@ -567,6 +591,7 @@ impl RequestNotifier {
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(RequestNotifier {
                 count,
+                may_request,
                 stop,
                 thread: Some(thread),
             }),
@@ -587,6 +612,12 @@ impl RequestNotifier {
     pub fn sent(&self) {
         self.count
             .fetch_add(1, std::sync::atomic::Ordering::Release);
+    }
+
+    /// Says whether a request may come soon (the machine not executing; one atomic store).
+    pub fn may_request(&self, may: bool) {
+        self.may_request
+            .store(may, std::sync::atomic::Ordering::Relaxed);
     }
 }
 
