@@ -1523,8 +1523,13 @@ impl Executor {
                 }
             } else if self.state == State::Replanning && !self.settled() {
                 // plan from a state at rest: wait for the joints to reach the held command;
-                // an arm at rest short of it is held where it is, once
-                if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles) {
+                // an arm at rest short of it is held where it is, once. Judged on a joint
+                // state of this cycle: one a cycle or two late (a busy simulator or driver)
+                // says nothing new, and the wait goes on until a fresh one comes (a state
+                // silent for longer is the branch above)
+                if self.cycle - self.replan_since >= u64::from(self.cfg.monitor.settle_cycles)
+                    && self.joints_age == 0
+                {
                     if self.held_at_measured || !self.measured_at_rest() {
                         self.pending_request = false;
                         self.transition(State::Fault, Reason::NotSettled);

@@ -217,6 +217,48 @@ fn an_arm_still_moving_or_stopped_short_twice_is_not_held_and_faults_not_settled
     }
 }
 
+/// The hold is decided on a fresh joint state: a state a few cycles late when the settle wait
+/// runs out (a busy simulator or driver) delays the decision to the first fresh one, and the
+/// arm is held where it is rather than faulted `NotSettled` (a closed-loop run on a loaded
+/// machine ended so: the decision had taken a state one cycle old for an arm still moving).
+#[test]
+fn a_joint_state_late_when_the_settle_wait_ends_delays_the_hold_and_does_not_fault() {
+    let cfg = config();
+    let settle = u64::from(cfg.monitor.settle_cycles);
+    let mut run = harness(fold_plan(), cfg.clone());
+    run.h.plant.faults.blocked_joint = Some((300, busiest_joint()));
+    let (mut cmds, mut recs) = (Vec::new(), Vec::new());
+    assert!(run_until(&mut run, 20_000, &mut cmds, &mut recs, |h| {
+        is_state(h, State::Replanning)
+    }));
+    let stopped = transitions(&recs)
+        .iter()
+        .find(|t| t.reason == Reason::StopComplete)
+        .expect("the stop completed")
+        .cycle;
+    // silent from two cycles before the wait runs out to three after it (under the
+    // joint-state timeout)
+    let (from, until) = (stopped + settle - 2, stopped + settle + 3);
+    assert!(until - from < u64::from(cfg.monitor.joint_state_timeout_cycles));
+    run.h.plant.faults.silent_joints_from = Some(from);
+    run.h.plant.faults.silent_joints_until = Some(until);
+    let r = until_request(&mut run, &mut cmds, &mut recs);
+    let t = transitions(&recs);
+    assert!(t.iter().all(|t| t.to != State::Fault), "{t:#?}");
+    let hold = t
+        .iter()
+        .find(|t| t.reason == Reason::HoldAtMeasured)
+        .unwrap_or_else(|| panic!("held where it is: {t:#?}"));
+    assert!(
+        (until..until + 3).contains(&hold.cycle),
+        "held at cycle {}, the state back at {until}",
+        hold.cycle
+    );
+    assert_eq!(run.h.exec.holds_at_measured(), 1);
+    assert!(r.request_id > 0);
+    check_request(&run, &r, [NO_GRASP, NO_GRASP]);
+}
+
 /// The move to the measured joints ends first, like a stop: a planner lost during it faults
 /// `PlannerLost` when it has ended, and a joint state silent during it is waited for after it;
 /// either way every command stays within the limits and the arms come to rest.
