@@ -87,8 +87,8 @@ extern "C" fn trapped(_sig: libc::c_int, info: *mut libc::siginfo_t, _ctx: *mut 
         let base = info as *const u8;
         (*base.add(24).cast::<i32>(), *base.add(16).cast::<u64>())
     };
-    // "... nr <decimal> at 0x<hex>": the call's number, and the address of the instruction
-    // after it (for `addr2line`, less the load address the parent's report gives)
+    // "... call at 0x<hex> nr <decimal>": the address of the instruction after the call (for
+    // `addr2line`, less the binary's load address) and the call's number
     let mut buf = *b"system call trapped in the cycle: call at 0x0000000000000000 nr           \n";
     let hex = b"0123456789abcdef";
     for k in 0..16 {
@@ -119,15 +119,17 @@ enum Ins {
     Label(&'static str),
 }
 
+/// The BPF program of `prog`: labels dropped, each jump's offsets counted from the next
+/// instruction to its label's.
 fn assemble(prog: &[Ins]) -> Vec<libc::sock_filter> {
     use libc::{BPF_ABS, BPF_JEQ, BPF_JMP, BPF_K, BPF_LD, BPF_RET, BPF_W};
-    // the index of each real instruction, and where each label points
-    let mut at = Vec::new();
+    // where each label points: the index of the instruction after it
     let mut labels = Vec::new();
+    let mut count = 0;
     for ins in prog {
         match ins {
-            Ins::Label(l) => labels.push((*l, at.len())),
-            _ => at.push(()),
+            Ins::Label(l) => labels.push((*l, count)),
+            _ => count += 1,
         }
     }
     let target = |l: &str| {
