@@ -219,8 +219,9 @@ fn an_arm_still_moving_or_stopped_short_twice_is_not_held_and_faults_not_settled
 
 /// The hold is decided on a fresh joint state: a state a few cycles late when the settle wait
 /// runs out (a busy simulator or driver) delays the decision to the first fresh one, and the
-/// arm is held where it is rather than faulted `NotSettled` (a closed-loop run on a loaded
-/// machine ended so: the decision had taken a state one cycle old for an arm still moving).
+/// arm is held where it is rather than faulted `NotSettled` (the likely cause of a closed-loop
+/// block run on a busy machine that ended `NotSettled` with its arm blocked, so at rest: the
+/// decision took a state one cycle old).
 #[test]
 fn a_joint_state_late_when_the_settle_wait_ends_delays_the_hold_and_does_not_fault() {
     let cfg = config();
