@@ -17,7 +17,10 @@
 //!   every joint's velocity, acceleration and jerk through the spline's exact derivative
 //!   bounds on that segment (`q' = q_u u'`, `q'' = q_uu u'² + q_u u''`,
 //!   `q''' = q_uuu u'³ + 3 q_uu u' u'' + q_u u'''`), joined at speed with zero chair-angle
-//!   acceleration; the arms rest where one spline hands over to the next.
+//!   acceleration; the arms rest where one spline hands over to the next. Those limits hold
+//!   for any profile; each segment is then timed again with a higher acceleration and jerk
+//!   where its one profile, checked exactly phase by phase against each knot interval's
+//!   bounds, still keeps every joint within its limits (the boost).
 //!
 //! Both kinds of path join their segments at speed through one piece of code (`Joined`: join
 //! speeds lowered until every segment fits, then one state-to-state profile per segment, each
@@ -205,6 +208,79 @@ fn parameter_limits(m1: &Row, m2: &Row, m3: &Row, bounds: &Bounds) -> (f64, f64,
         }
     }
     (v, acc, jerk)
+}
+
+/// Sub-intervals each constant-jerk phase is cut into by [`keeps_joint_limits`] (more bound
+/// the phase more tightly, at more work).
+const CHECK_SUBINTERVALS: usize = 8;
+
+/// Relative slack of [`keeps_joint_limits`] against the joints' limits: rounding, and ruckig's
+/// own, far below the 1e-9 the executor's commands are held to.
+const CHECK_SLACK: f64 = 1e-12;
+
+/// Whether every joint stays within its velocity, acceleration and jerk limits while the
+/// parameter follows `profile`, where `covering(p0, p1, within)` calls `within` with the
+/// derivative bounds of each stretch of the path (a knot interval) the parameter meets while
+/// it lies in `[p0, p1]` (the profile's own position; `-inf..inf` where the range is not
+/// known), and answers whether every call did. Exact, not sampled: on each sub-interval of
+/// each constant-jerk phase, `u''` is linear and `u'` quadratic in time, so their largest
+/// magnitudes there are at its ends or at the vertex of `u'`, the position is monotone unless
+/// the velocity changes sign, and on each stretch `|q'| <= m1 |u'|`,
+/// `|q''| <= m2 u'² + m1 |u''|`, `|q'''| <= m3 |u'|³ + 3 m2 |u'| |u''| + m1 |u'''|` bound each
+/// joint by them. Unlike the limits of [`parameter_limits`], which hold for any profile within
+/// them, this holds for the one profile: its largest speed and its largest acceleration need
+/// not come together, nor where the path bends most.
+fn keeps_joint_limits(
+    profile: &Profile,
+    bounds: &Bounds,
+    mut covering: impl FnMut(f64, f64, &mut dyn FnMut(&Fit) -> bool) -> bool,
+) -> bool {
+    let mut ok = true;
+    let over = |x: f64, limit: f64| x > limit * (1.0 + CHECK_SLACK);
+    profile.phases(|t, p0, v0, a0, jk| {
+        if !ok {
+            return;
+        }
+        let v_at = |tau: f64| v0 + a0 * tau + 0.5 * jk * tau * tau;
+        let p_at = |tau: f64| p0 + v0 * tau + 0.5 * a0 * tau * tau + jk * tau * tau * tau / 6.0;
+        let h = t / CHECK_SUBINTERVALS as f64;
+        for s in 0..CHECK_SUBINTERVALS {
+            let (t0, t1) = (s as f64 * h, (s + 1) as f64 * h);
+            let acc = (a0 + jk * t0).abs().max((a0 + jk * t1).abs());
+            let (va, vb) = (v_at(t0), v_at(t1));
+            let (mut vlo, mut vhi) = (va.min(vb), va.max(vb));
+            if jk != 0.0 {
+                let vertex = -a0 / jk;
+                if vertex > t0 && vertex < t1 {
+                    vlo = vlo.min(v_at(vertex));
+                    vhi = vhi.max(v_at(vertex));
+                }
+            }
+            let vel = vlo.abs().max(vhi.abs());
+            let (pa, pb) = if vlo >= 0.0 || vhi <= 0.0 {
+                let (pa, pb) = (p_at(t0), p_at(t1));
+                (pa.min(pb), pa.max(pb))
+            } else {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            };
+            let jerk = jk.abs();
+            ok = covering(pa, pb, &mut |fit: &Fit| {
+                (0..bounds.n).all(|j| {
+                    let (m1, m2, m3) = (fit.m1[j], fit.m2[j], fit.m3[j]);
+                    !(over(m1 * vel, bounds.velocity[j])
+                        || over(m2 * vel * vel + m1 * acc, bounds.acceleration[j])
+                        || over(
+                            m3 * vel * vel * vel + 3.0 * m2 * vel * acc + m1 * jerk,
+                            bounds.jerk[j],
+                        ))
+                })
+            });
+            if !ok {
+                return;
+            }
+        }
+    });
+    ok
 }
 
 /// The piece whose time span holds `tau`, given the pieces' start times followed by the end of
@@ -896,6 +972,10 @@ struct Piece {
 /// profile per segment).
 const MIN_SEGMENT_LENGTH: f64 = 0.03;
 
+/// Tries per segment of [`ChairPath::boost`]: the whole raise, then bisection on its share
+/// (each try one profile and one check, one unit of preparation).
+const BOOST_STEPS: usize = 8;
+
 /// One timed segment of a chair step: a stretch of one knot interval of the chair angle, with
 /// the chair-angle limits of its own derivative bounds.
 #[derive(Clone, Copy, Debug, Default)]
@@ -906,8 +986,16 @@ struct Segment {
     len: f64,
     /// The piece (spline) it lies on.
     piece: usize,
-    /// Chair-angle limits `(V, A, J)` that keep every joint within its limits on it.
+    /// Chair-angle limits `(V, A, J)` that keep every joint within its limits on it, for any
+    /// profile within them.
     lim: (f64, f64, f64),
+    /// The limits its planned profile was computed with: `lim`, or a higher acceleration and
+    /// jerk with which that one profile keeps every joint within its limits
+    /// ([`ChairPath::boost`]).
+    plan: (f64, f64, f64),
+    /// Its knot intervals, `i0..i1`.
+    i0: usize,
+    i1: usize,
 }
 
 /// A stop begun at a join of a chair step at the join's speed: its limits (the smallest of
@@ -983,6 +1071,8 @@ pub struct ChairPath {
     join_stops: Vec<JoinStop>,
     /// The profile of each segment.
     profiles: Vec<Profile>,
+    /// A profile tried for a segment ([`ChairPath::boost`]).
+    trial: Profile,
     /// Start time of each segment, then the end of the last.
     t0: Vec<f64>,
     dir: f64,
@@ -998,6 +1088,8 @@ pub struct ChairPath {
     prep: Prep,
     /// The tube of the preparation under way.
     tube: f64,
+    /// The joint limits given to [`ChairPath::begin`] (a stop is checked against them).
+    bounds: Bounds,
 }
 
 /// Where a chair path's preparation stands between two calls of [`ChairPath::prepare_some`].
@@ -1049,9 +1141,36 @@ enum Prep {
     },
     /// The last piece timed for good as runs of `best` atoms.
     Final { next: usize, s0: usize, best: usize },
+    /// Segment `k` of the last piece timed again with a higher acceleration and jerk
+    /// ([`ChairPath::boost`]), one try per unit: `ok` the highest share of the raise tried
+    /// whose profile kept every joint within its limits, `bad` the lowest that did not, `step`
+    /// tries made.
+    Boost {
+        next: usize,
+        k: usize,
+        ok: f64,
+        bad: f64,
+        step: usize,
+    },
 }
 
 impl Prep {
+    /// Boosting segment `k` of the last piece, or, past its last segment (`count`), the next
+    /// piece.
+    fn boost(next: usize, k: usize, count: usize) -> Prep {
+        if k < count {
+            Prep::Boost {
+                next,
+                k,
+                ok: 0.0,
+                bad: 1.0,
+                step: 0,
+            }
+        } else {
+            Prep::Piece { a: next }
+        }
+    }
+
     /// Bisecting between the valid run to `good` and the invalid one to `hi`, or, once they
     /// are neighbours, accepting the run to `good`.
     fn bisect(a: usize, off: usize, good: usize, hi: usize) -> Prep {
@@ -1151,6 +1270,74 @@ impl Joined for PieceTiming<'_> {
     }
 }
 
+/// The fitted splines and segments of a chair path, borrowed apart from its profiles (so that a
+/// profile being tried can be checked against them): `spline_view!(path)`.
+struct SplineView<'a> {
+    n: usize,
+    u: &'a [f64],
+    y: &'a [Row],
+    m: &'a [Row],
+    pieces: &'a [Piece],
+    segs: &'a [Segment],
+}
+
+/// A [`SplineView`] of a [`ChairPath`], borrowing only the fields it names.
+macro_rules! spline_view {
+    ($path:expr) => {
+        SplineView {
+            n: $path.n,
+            u: &$path.u,
+            y: &$path.y,
+            m: &$path.m,
+            pieces: &$path.pieces,
+            segs: &$path.segs,
+        }
+    };
+}
+
+impl SplineView<'_> {
+    /// Calls `f` with the derivative bounds of each of segment `k`'s knot intervals that
+    /// meet `[p0, p1]` (chair angle from the segment's start), one at a time (the largest of
+    /// each bound over several intervals need not come from one); whether every call answered
+    /// true. Only the segment's own intervals: a profile checked with these must also stay on
+    /// the segment (its extrema).
+    fn for_intervals(&self, k: usize, p0: f64, p1: f64, f: &mut dyn FnMut(&Fit) -> bool) -> bool {
+        let sg = self.segs[k];
+        let pc = self.pieces[sg.piece];
+        let (ua, ub) = (sg.u0 + p0, sg.u0 + p1);
+        // the knots rise: the first interval ending at or after `ua`, up to the first
+        // starting after `ub`
+        let first = sg.i0 + self.u[sg.i0 + 1..=sg.i1].partition_point(|&x| x < ua);
+        for i in first..sg.i1 {
+            if self.u[i] > ub {
+                break;
+            }
+            let h = self.u[i + 1] - self.u[i];
+            let (mi, mj) = (&self.m[pc.m0 + i - pc.k0], &self.m[pc.m0 + i + 1 - pc.k0]);
+            let mut fit = Fit::new();
+            cubic_bounds(h, (&self.y[i], &self.y[i + 1]), (mi, mj), self.n, &mut fit);
+            if !f(&fit) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Whether `profile`, started on segment `k`, stays on it with every joint within its
+    /// limits (its extrema, then [`keeps_joint_limits`] with the bounds of the knot intervals
+    /// it passes).
+    fn keeps_to_segment(&self, k: usize, profile: &mut Profile, bounds: &Bounds) -> bool {
+        let len = self.segs[k].len;
+        let (lo, hi) = profile.extrema();
+        let slack = 1e-12 * len.max(1.0);
+        lo >= -slack
+            && hi <= len + slack
+            && keeps_joint_limits(profile, bounds, |p0, p1, within| {
+                self.for_intervals(k, p0, p1, within)
+            })
+    }
+}
+
 fn min_limits(a: (f64, f64, f64), b: (f64, f64, f64)) -> (f64, f64, f64) {
     (a.0.min(b.0), a.1.min(b.1), a.2.min(b.2))
 }
@@ -1173,6 +1360,7 @@ impl ChairPath {
             speed: Vec::with_capacity(segs + 1),
             join_stops: Vec::with_capacity(segs + 1),
             profiles: vec![Profile::default(); segs],
+            trial: Profile::default(),
             t0: Vec::with_capacity(segs + 1),
             dir: 1.0,
             theta0: 0.0,
@@ -1184,6 +1372,14 @@ impl ChairPath {
             deviation: 0.0,
             prep: Prep::Idle,
             tube: 0.0,
+            bounds: Bounds {
+                n: 0,
+                lower: row0(),
+                upper: row0(),
+                velocity: row0(),
+                acceleration: row0(),
+                jerk: row0(),
+            },
         }
     }
 
@@ -1267,6 +1463,7 @@ impl ChairPath {
         self.join_stops.clear();
         self.deviation = 0.0;
         self.tube = tube;
+        self.bounds = *bounds;
         self.prep = Prep::Piece { a: 0 };
         Ok(())
     }
@@ -1400,7 +1597,29 @@ impl ChairPath {
                 }
                 Prep::Final { next, s0, best } => {
                     self.time_grouped(s0, best, gen)?;
-                    Prep::Piece { a: next }
+                    Prep::boost(next, s0, self.segs.len())
+                }
+                Prep::Boost {
+                    next,
+                    k,
+                    ok,
+                    bad,
+                    step,
+                } => {
+                    let share = if step == 0 { 1.0 } else { 0.5 * (ok + bad) };
+                    let fits = self.boost(k, share, bounds, gen);
+                    let (ok, bad) = if fits { (share, bad) } else { (ok, share) };
+                    if (step == 0 && fits) || step + 1 >= BOOST_STEPS {
+                        Prep::boost(next, k + 1, self.segs.len())
+                    } else {
+                        Prep::Boost {
+                            next,
+                            k,
+                            ok,
+                            bad,
+                            step: step + 1,
+                        }
+                    }
                 }
             };
         }
@@ -1432,11 +1651,15 @@ impl ChairPath {
             let (mi, mj) = (&self.m[pc.m0 + i - pc.k0], &self.m[pc.m0 + i + 1 - pc.k0]);
             let mut fit = Fit::new();
             cubic_bounds(h, (&self.y[i], &self.y[i + 1]), (mi, mj), self.n, &mut fit);
+            let lim = parameter_limits(&fit.m1, &fit.m2, &fit.m3, bounds);
             self.atoms.push(Segment {
                 u0: self.u[i],
                 len: h,
                 piece: p,
-                lim: parameter_limits(&fit.m1, &fit.m2, &fit.m3, bounds),
+                lim,
+                plan: lim,
+                i0: i,
+                i1: i + 1,
             });
         }
     }
@@ -1452,6 +1675,9 @@ impl ChairPath {
                 len: last.u0 + last.len - first.u0,
                 piece: first.piece,
                 lim,
+                plan: lim,
+                i0: first.i0,
+                i1: last.i1,
             });
         }
         self.join_speeds(s0);
@@ -1463,6 +1689,49 @@ impl ChairPath {
         };
         time_joined(&mut view, gen)?;
         Ok(self.profiles[s0..s1].iter().map(Profile::duration).sum())
+    }
+
+    /// One try at timing segment `k` between its join speeds with a higher acceleration and
+    /// jerk than its limits `(V, A, J)`: `A` and `J` raised by `share` of the way to the limits
+    /// of a straight path with the segment's slopes (`min amax/m1`, `min jmax/m1`), the speed
+    /// limit kept. `(V, A, J)` hold for any profile, so they leave the terms in `u'` alone half
+    /// of the acceleration and a third of the jerk at the speed `V`; a profile is fastest where
+    /// it accelerates below that speed, and jerks hardest where it barely accelerates. The
+    /// try is kept (the segment's profile and `plan` limits) when its profile stays on the
+    /// segment with every joint within its limits ([`ChairPath::keeps_to_segment`]) and is
+    /// faster; returns whether it kept the limits.
+    fn boost(&mut self, k: usize, share: f64, bounds: &Bounds, gen: &mut Generator) -> bool {
+        let sg = self.segs[k];
+        // the target: the limits of a straight path with the segment's largest slopes
+        let mut whole = Fit::new();
+        spline_view!(self).for_intervals(k, f64::NEG_INFINITY, f64::INFINITY, &mut |fit| {
+            for j in 0..fit.m1.len() {
+                whole.m1[j] = whole.m1[j].max(fit.m1[j]);
+            }
+            true
+        });
+        let (v, a0, j0) = sg.lim;
+        let (mut a1, mut j1) = (f64::INFINITY, f64::INFINITY);
+        for j in 0..self.n {
+            if whole.m1[j] > 0.0 {
+                a1 = a1.min(bounds.acceleration[j] / whole.m1[j]);
+                j1 = j1.min(bounds.jerk[j] / whole.m1[j]);
+            }
+        }
+        // (a path that does not move the joints keeps its limits)
+        let a1 = if a1.is_finite() { a1.max(a0) } else { a0 };
+        let j1 = if j1.is_finite() { j1.max(j0) } else { j0 };
+        let lim = (v, a0 + share * (a1 - a0), j0 + share * (j1 - j0));
+        let ends = (self.speed[k], self.speed[k + 1]);
+        let fits = gen
+            .state_to_state(sg.len, ends, lim, &mut self.trial)
+            .is_ok()
+            && spline_view!(self).keeps_to_segment(k, &mut self.trial, bounds);
+        if fits && self.trial.duration() < self.profiles[k].duration() {
+            std::mem::swap(&mut self.trial, &mut self.profiles[k]);
+            self.segs[k].plan = lim;
+        }
+        fits
     }
 
     /// Starting speeds of the joins, lowered afterwards until every segment fits
@@ -1765,32 +2034,63 @@ impl ChairPath {
 
     /// Starts a jerk-limited stop on the chair angle from the state at `tau`. The time-optimal
     /// stop within the current segment's limits is taken if it ends inside the segment (checked
-    /// exactly); otherwise the plan is followed to the segment's end and the stop begins at the
-    /// join there, within the limits of every segment it can reach (the join's speed was
-    /// chosen so that it ends inside the piece); where the join is at rest, the plan is followed
-    /// to it.
+    /// exactly). On a boosted segment the state may lie outside those limits (its acceleration
+    /// above theirs), so the stop within the plan's limits, then the one within the segment's,
+    /// is taken if it ends inside the segment with every joint within its limits
+    /// ([`keeps_joint_limits`]) and no later than the plan comes to rest. Otherwise the plan is
+    /// followed to the segment's end and the stop begins at the join there, within the limits
+    /// of every segment it can reach (the join's speed was chosen so that it ends inside the
+    /// piece), if that ends no later than the plan's own rest; otherwise, and where the join is
+    /// at rest, the plan is followed to its next rest.
     pub fn begin_stop(&mut self, tau: f64, gen: &mut Generator) -> Result<(), PathError> {
         if self.segs.is_empty() || self.stop != Stop::None || tau >= self.total {
             return Ok(());
         }
         let (k, s) = self.sample_at(tau);
         let sg = self.segs[k];
-        gen.stop(s.p, s.v, s.a, sg.lim, &mut self.stop_profile)?;
-        let (lo, hi) = self.stop_profile.extrema();
         let slack = 1e-12 * sg.len.max(1.0);
-        if lo >= -slack && hi <= sg.len + slack {
-            self.stop = Stop::Along {
-                piece: k,
-                t_start: tau,
-            };
-            return Ok(());
+        // where the plan itself comes to rest next: no stop taken ends later
+        let mut r = k + 1;
+        while self.speed[r] > 0.0 {
+            r += 1;
+        }
+        let rest_at = self.t0[r];
+        if sg.plan == sg.lim {
+            // the plan is within the limits that hold for any profile: so is the stop
+            gen.stop(s.p, s.v, s.a, sg.lim, &mut self.stop_profile)?;
+            let (lo, hi) = self.stop_profile.extrema();
+            if lo >= -slack && hi <= sg.len + slack {
+                self.stop = Stop::Along {
+                    piece: k,
+                    t_start: tau,
+                };
+                return Ok(());
+            }
+        } else {
+            // a boosted segment: the state may lie outside those limits, so each stop tried
+            // (the plan's limits, then those) is checked against the joints' limits
+            for lim in [sg.plan, sg.lim] {
+                if gen.stop(s.p, s.v, s.a, lim, &mut self.stop_profile).is_ok()
+                    && tau + self.stop_profile.duration() <= rest_at
+                    && spline_view!(self).keeps_to_segment(k, &mut self.stop_profile, &self.bounds)
+                {
+                    self.stop = Stop::Along {
+                        piece: k,
+                        t_start: tau,
+                    };
+                    return Ok(());
+                }
+            }
         }
         let c = self.speed[k + 1];
         if c > 0.0 {
             let js = self.join_stops[k + 1];
             gen.stop(0.0, c, 0.0, js.lim, &mut self.stop_profile)?;
             let (lo, hi) = self.stop_profile.extrema();
-            if lo >= -slack && hi <= js.reach + slack {
+            if lo >= -slack
+                && hi <= js.reach + slack
+                && self.t0[k + 1] + self.stop_profile.duration() <= rest_at
+            {
                 self.stop = Stop::Along {
                     piece: k + 1,
                     t_start: self.t0[k + 1],
@@ -1798,12 +2098,10 @@ impl ChairPath {
                 return Ok(());
             }
         }
-        // (not expected: the closed form chose the join's speed) the plan to its next rest
-        let mut r = k + 1;
-        while self.speed[r] > 0.0 {
-            r += 1;
-        }
-        self.stop = Stop::Until { t_end: self.t0[r] };
+        // the plan to its next rest (where the segment ends at rest, where the stops above
+        // would end later, and where the closed form chose a join speed ruckig does not stop
+        // from inside the reach, not expected)
+        self.stop = Stop::Until { t_end: rest_at };
         Ok(())
     }
 }
@@ -2251,9 +2549,12 @@ mod tests {
     }
 
     /// The invariant behind the chair step's limits, checked on the chair angle itself: every
-    /// segment's profile stays on its own stretch within its own limits, and a stop in
-    /// progress is at every point within the limits of the segment the angle is in (1e-9
-    /// relative).
+    /// segment's profile stays on its own stretch within the limits it was computed with (its
+    /// limits for any profile, or a boost of their acceleration and jerk at the same speed), and
+    /// a stop in progress is at every point within the limits of the segment the angle is in
+    /// (1e-9 relative). A stop begun inside a boosted segment starts from a state that may lie
+    /// outside those limits; it was checked against the joints' own limits instead (which
+    /// [`run_checked`] samples) and must stay on its segment.
     fn check_chair_parameter(path: &ChairPath) {
         let within = |s: Sample, (v, a, j): (f64, f64, f64)| {
             s.v.abs() <= v * (1.0 + 1e-9)
@@ -2269,10 +2570,29 @@ mod tests {
                     "segment {k} left at {}",
                     s.p
                 );
-                assert!(within(s, sg.lim), "segment {k}: {s:?} outside {:?}", sg.lim);
+                assert!(
+                    within(s, sg.plan),
+                    "segment {k}: {s:?} outside {:?}",
+                    sg.plan
+                );
             }
+            let (l, pl) = (sg.lim, sg.plan);
+            assert!(
+                pl.0 == l.0 && pl.1 >= l.1 && pl.2 >= l.2,
+                "{pl:?} against {l:?}"
+            );
         }
-        if let Stop::Along { piece, .. } = path.stop {
+        if let Stop::Along { piece, t_start } = path.stop {
+            let boosted = path.segs[piece].plan != path.segs[piece].lim;
+            if boosted && t_start != path.t0[piece] {
+                let (lo, hi) = path.stop_profile.clone().extrema();
+                let len = path.segs[piece].len;
+                assert!(
+                    lo >= -1e-12 && hi <= len + 1e-12,
+                    "the stop left its segment"
+                );
+                return;
+            }
             let p = &path.stop_profile;
             for i in 0..=400 {
                 let s = p.at(p.duration() * i as f64 / 400.0);
@@ -2384,5 +2704,119 @@ mod tests {
             },
             check_chair_parameter,
         );
+    }
+
+    /// The chair angle's state on segment `k` of `path` at profile time `t` as the joints'
+    /// velocities and accelerations (through the spline's slopes and curvatures there).
+    fn joint_motion(path: &mut ChairPath, k: usize, s: Sample) -> (Row, Row) {
+        let sg = path.segs[k];
+        let sp = path.spline(sg.piece, sg.u0 + s.p);
+        let (mut v, mut a) = (row0(), row0());
+        for j in 0..path.n {
+            v[j] = sp.d1[j] * s.v;
+            a[j] = sp.d2[j] * s.v * s.v + sp.d1[j] * s.a;
+        }
+        (v, a)
+    }
+
+    /// Whether the joints' velocities, accelerations and jerks (finite differences of the
+    /// accelerations) sampled every 0.1 ms along `profile` on segment `k` stay within `b`
+    /// (1e-9 relative).
+    fn sampled_within_limits(
+        path: &mut ChairPath,
+        k: usize,
+        profile: &Profile,
+        b: &Bounds,
+    ) -> bool {
+        let dt = 1e-4;
+        let over = |x: f64, lim: f64| x.abs() > lim * (1.0 + 1e-9) + 1e-12;
+        let steps = (profile.duration() / dt).ceil() as usize;
+        let mut prev: Option<Row> = None;
+        for i in 0..=steps {
+            let (v, a) = joint_motion(path, k, profile.at(i as f64 * dt));
+            for j in 0..b.n {
+                let jerk = prev.map_or(0.0, |p| (a[j] - p[j]) / dt);
+                if over(v[j], b.velocity[j])
+                    || over(a[j], b.acceleration[j])
+                    || over(jerk, b.jerk[j])
+                {
+                    return false;
+                }
+            }
+            prev = Some(a);
+        }
+        true
+    }
+
+    /// The exact check behind the boost passes only profiles whose joints keep their limits:
+    /// on every segment of a chair step, profiles between the join speeds with accelerations
+    /// and jerks from the limits for any profile up to seven times those, each passed or
+    /// refused by the check, each sampled every 0.1 ms. Every one it passes
+    /// stays within the limits when sampled; it passes some (at least those within the limits
+    /// for any profile) and refuses some that the samples show leaving them.
+    #[test]
+    fn the_exact_check_passes_only_profiles_whose_joints_keep_their_limits() {
+        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        let start = row_of(&rows[0], 2);
+        path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        let (mut passed, mut refused_leaving) = (0, 0);
+        for k in 0..path.segments() {
+            let sg = path.segs[k];
+            let ends = (path.speed[k], path.speed[k + 1]);
+            let (v, a0, j0) = sg.lim;
+            for i in 0..=12 {
+                let f = 1.0 + i as f64 * 0.5;
+                let mut trial = Profile::default();
+                if gen
+                    .state_to_state(sg.len, ends, (v, a0 * f, j0 * f), &mut trial)
+                    .is_err()
+                {
+                    continue;
+                }
+                let checked = spline_view!(path).keeps_to_segment(k, &mut trial, &b);
+                let sampled = sampled_within_limits(&mut path, k, &trial, &b);
+                if i == 0 {
+                    assert!(checked, "segment {k}: the limits for any profile refused");
+                }
+                if checked {
+                    assert!(sampled, "segment {k}, x{f}: passed, but leaves the limits");
+                    passed += 1;
+                } else if !sampled {
+                    refused_leaving += 1;
+                }
+            }
+        }
+        assert!(passed > path.segments(), "{passed} passed");
+        assert!(refused_leaving > 0, "no refused profile left the limits");
+    }
+
+    /// A chair step's segments timed with the boost are faster than with their limits for any
+    /// profile, and the whole step, sampled every millisecond, keeps every joint within its
+    /// limits (values and finite differences) and the tube and ends on time at rest.
+    #[test]
+    fn boosted_chair_segments_are_faster_and_keep_the_joints_within_their_limits() {
+        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        let start = row_of(&rows[0], 2);
+        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        let boosted = path.segs.iter().filter(|sg| sg.plan != sg.lim).count();
+        assert!(boosted > 0, "no segment boosted");
+        let mut unboosted = 0.0;
+        let mut scratch = Profile::default();
+        for k in 0..path.segments() {
+            let ends = (path.speed[k], path.speed[k + 1]);
+            unboosted += gen
+                .state_to_state(path.segs[k].len, ends, path.segs[k].lim, &mut scratch)
+                .unwrap();
+        }
+        assert!(
+            d < 0.995 * unboosted,
+            "{d} s against {unboosted} s unboosted"
+        );
+        check_chair_parameter(&path);
+        run_to_the_end(&mut path, &mut gen, &rows, &b, tube, d);
     }
 }

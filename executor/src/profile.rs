@@ -53,6 +53,34 @@ impl Profile {
         (b.min, b.max)
     }
 
+    /// The profile's constant-jerk phases in time order, as `f(duration, position, velocity,
+    /// acceleration, jerk)` at each phase's start: the brake phases ruckig puts first when the
+    /// start lies outside the limits (an acceleration above the limit is brought back at the
+    /// jerk limit), then its seven phases, those of zero duration left out. Past the last the
+    /// profile rests at its final state (zero acceleration for every profile built here), as
+    /// [`Profile::at`] evaluates it.
+    pub fn phases(&self, mut f: impl FnMut(f64, f64, f64, f64, f64)) {
+        let p = &self.traj.profiles[0][0];
+        if p.brake.duration > 0.0 {
+            for i in 0..2 {
+                if p.brake.t[i] > 0.0 {
+                    f(
+                        p.brake.t[i],
+                        p.brake.p[i],
+                        p.brake.v[i],
+                        p.brake.a[i],
+                        p.brake.j[i],
+                    );
+                }
+            }
+        }
+        for i in 0..7 {
+            if p.t[i] > 0.0 {
+                f(p.t[i], p.p[i], p.v[i], p.a[i], p.j[i]);
+            }
+        }
+    }
+
     /// The state at time `t` (clamped to `[0, duration]`; past the end the profile rests).
     pub fn at(&self, t: f64) -> Sample {
         let t = t.clamp(0.0, self.duration());
