@@ -1,12 +1,13 @@
 //! The `executor` process: the [`Executor`] on a [`FixedRateLoop`] of the monotonic clock,
 //! wired to iceoryx2.
 //!
-//! Where it sits: every cycle it takes the newest [`JointState`], [`GripperState`],
-//! [`ChairEstimate`] and [`Plan`] that arrived (never waiting: it polls its subscribers),
-//! runs [`Executor::cycle`], and publishes the [`JointCommand`] and [`GripperCommand`]; a
-//! [`PlanRequest`] when the state machine asks for one (a thread beside the loop notifies the
-//! planner's WaitSet, [`RequestNotifier`]: the cycle makes no system call), and
-//! [`ExecutorStatus`] every [`NodeConfig::status_every`] cycles and on each state change.
+//! Where it sits: every cycle it takes the newest [`JointState`], [`GripperState`] and
+//! [`ChairEstimate`] that arrived (never waiting: it polls its subscribers) and the newest
+//! [`Plan`] a thread beside the loop received ([`PlanLink`]), runs [`Executor::cycle`], and
+//! publishes the [`JointCommand`] and [`GripperCommand`]; a [`PlanRequest`] when the state
+//! machine asks for one (handed to the same thread, which publishes it and wakes the planner's
+//! WaitSet: the cycle makes no system call), and [`ExecutorStatus`] every
+//! [`NodeConfig::status_every`] cycles and on each state change.
 //! Telemetry leaves the loop through the lock-free queue and a drain thread logs it.
 //!
 //! Start-up: it holds the measured joints until the first joint state came, a fresh chair
@@ -20,10 +21,12 @@
 //! the goal reached ([`Outcome::Done`]), a fault, a signal, or `duration`.
 //!
 //! The cycle ([`Ports::cycle`]) does not allocate: messages are copied into buffers made at
-//! start-up (the plan into a boxed message, swapped with the executor's), samples are loaned
-//! from shared memory, and nothing is logged inside it (counts are kept and reported).
+//! start-up (a plan is received by the link's thread into one of its boxed messages, and the
+//! cycle swaps that box with the executor's), samples are loaned from shared memory, and
+//! nothing is logged inside it (counts are kept and reported).
 
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -140,6 +143,9 @@ pub struct NodeReport {
     pub plans_received: u64,
     /// Plans the executor answered itself with `TimedOut` (planner dead or gone).
     pub planner_timeouts: u64,
+    /// Plan requests that never left: the link's queue was full, or publishing failed (each
+    /// logged by the link's thread); the plan timeout answers them.
+    pub requests_not_sent: u64,
     /// Received messages dropped because they failed validation (all topics).
     pub rejected_messages: u64,
     /// Received messages lost (gaps in sequence numbers, all topics).
@@ -166,8 +172,8 @@ pub struct NodeReport {
     pub rt_applied: Vec<String>,
     /// Real-time set-up warnings.
     pub rt_warnings: Vec<String>,
-    /// Whether a planner was subscribed when the loop started, so that the plan subscriber was
-    /// connected before the first cycle ([`Ports::connect_before_loop`]).
+    /// Whether a planner was there when the loop started ([`Ports::connect_before_loop`]; one
+    /// that comes later is met by the plan link's thread, not by a cycle).
     pub planner_connected_before_loop: bool,
     /// Why the recording (`--record`) is incomplete, if it is.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -192,9 +198,10 @@ pub enum NodeError {
     /// The dead-node sweeper thread could not start.
     #[error("dead-node sweeper thread: {0}")]
     Sweeper(std::io::Error),
-    /// The plan-request notifier thread could not start (the message says why).
-    #[error("plan-request notifier thread: {0}")]
-    Notifier(String),
+    /// The plan link thread (plan requests out, plans in) could not start (the message says
+    /// why).
+    #[error("plan link thread: {0}")]
+    PlanLink(String),
     /// The recording file could not be created (the message names it).
     #[error("{0}")]
     Record(String),
@@ -245,13 +252,11 @@ pub struct Ports {
     joints: MessageSubscriber<ipc::Service, JointState>,
     grippers: MessageSubscriber<ipc::Service, GripperState>,
     chair: MessageSubscriber<ipc::Service, ChairEstimate>,
-    plans: MessageSubscriber<ipc::Service, Plan>,
     plan_service: PortFactory<ipc::Service, Plan, ()>,
     joint_cmd: MessagePublisher<ipc::Service, JointCommand>,
     gripper_cmd: MessagePublisher<ipc::Service, GripperCommand>,
-    requests: MessagePublisher<ipc::Service, PlanRequest>,
-    /// Wakes the planner for each request sent, from its own thread.
-    notifier: RequestNotifier,
+    /// Sends the requests, wakes the planner and receives the plans, from its own thread.
+    link: PlanLink,
     request_service: PortFactory<ipc::Service, PlanRequest, ()>,
     status: MessagePublisher<ipc::Service, ExecutorStatus>,
     js: JointState,
@@ -272,6 +277,8 @@ pub struct Ports {
     pub plans_received: u64,
     /// Plans answered `TimedOut` for a dead planner.
     pub planner_timeouts: u64,
+    /// Plan requests not handed to the link (its queue full).
+    pub requests_dropped: u64,
 }
 
 impl std::fmt::Debug for Ports {
@@ -298,12 +305,10 @@ impl Ports {
             joints: MessageSubscriber::new(&open_service::<_, JointState>(node, names)?)?,
             grippers: MessageSubscriber::new(&open_service::<_, GripperState>(node, names)?)?,
             chair: MessageSubscriber::new(&open_service::<_, ChairEstimate>(node, names)?)?,
-            plans: MessageSubscriber::new(&plan_service)?,
             plan_service,
             joint_cmd: MessagePublisher::new(&open_service::<_, JointCommand>(node, names)?)?,
             gripper_cmd: MessagePublisher::new(&open_service::<_, GripperCommand>(node, names)?)?,
-            requests: MessagePublisher::new(&request_service)?,
-            notifier: RequestNotifier::spawn(names, REQUEST_NOTIFY_POLL, REQUEST_NOTIFY_IDLE_POLL)?,
+            link: PlanLink::spawn(names, PLAN_LINK_POLL, PLAN_LINK_IDLE_POLL)?,
             request_service,
             status: MessagePublisher::new(&open_service::<_, ExecutorStatus>(node, names)?)?,
             js: JointState::default(),
@@ -321,6 +326,7 @@ impl Ports {
             plans_requested: 0,
             plans_received: 0,
             planner_timeouts: 0,
+            requests_dropped: 0,
         })
     }
 
@@ -343,11 +349,13 @@ impl Ports {
     }
 
     /// Before the loop: waits (polling at `period`) up to `timeout` for a planner
-    /// ([`Ports::planner_present`]), then connects every subscriber to its publishers now
-    /// ([`MessageSubscriber::update_connections`]), so that no cycle maps a peer's memory (with
-    /// `mlockall(MCL_FUTURE)` the planner's plan segment took the first cycle 12-14 ms to map
-    /// and lock). Returns whether the planner was there; a peer that appears later (a planner
-    /// restarted) is still connected in the cycle that first meets it.
+    /// ([`Ports::planner_present`]), then connects the cycle's subscribers (joint, gripper and
+    /// chair states) to their publishers now ([`MessageSubscriber::update_connections`]), so
+    /// that no cycle maps a peer's memory (with `mlockall(MCL_FUTURE)` a segment is populated
+    /// and locked as it is mapped, milliseconds). Returns whether the planner was there. The
+    /// planner's ports are met by the [`PlanLink`]'s thread whenever the planner comes, before
+    /// the loop or after it (restarted, or late); a publisher of those states that appears
+    /// after the loop started is still connected in the cycle that first meets it.
     pub fn connect_before_loop(
         &mut self,
         timeout: Duration,
@@ -357,11 +365,9 @@ impl Ports {
         while !self.planner_present() && t0.elapsed() < timeout {
             std::thread::sleep(period);
         }
-        // a planner present has its plan publisher: the plan subscriber connects to it here
         self.joints.update_connections()?;
         self.grippers.update_connections()?;
         self.chair.update_connections()?;
-        self.plans.update_connections()?;
         Ok(self.planner_present())
     }
 
@@ -411,7 +417,9 @@ impl Ports {
         }
         let gs = newest(&mut self.grippers, &mut self.gs)?;
         let ce = newest(&mut self.chair, &mut self.ce)?;
-        let mut plan_in = newest(&mut self.plans, &mut self.plan)?;
+        // a plan the link's thread received and validated: only its buffer changes hands
+        let mut received = self.link.take_plan();
+        let mut plan_in = received.is_some();
         // A planner that subscribed and is now gone died (the sweeper removes a dead process's
         // ports within its period) or left: the machine stops what it does and faults.
         if self.planner_present() {
@@ -437,24 +445,36 @@ impl Ports {
                 }
             }
         }
+        let plan = match received.as_mut() {
+            Some(b) => Some(b),
+            // the answer made for a silent planner
+            None if plan_in => Some(&mut self.plan),
+            None => None,
+        };
         let inputs = Inputs {
             joints: js.then_some(&self.js),
             grippers: gs.then_some(&self.gs),
             chair: ce.then_some(&self.ce),
-            plan: if plan_in { Some(&mut self.plan) } else { None },
+            plan,
         };
         exec.cycle(inputs, &mut self.out);
+        if let Some(b) = received {
+            // the plan, or the executor's previous one it swapped in
+            self.link.give_back(b);
+        }
         self.joint_cmd.send_copy(&self.out.joints)?;
         self.gripper_cmd.send_copy(&self.out.grippers)?;
         if self.out.request_ready {
-            self.requests.send_copy(&self.out.request)?;
-            // the planner's wake-up is a system call: its thread makes it
-            self.notifier.sent();
+            // publishing and the planner's wake-up are system calls: the link's thread makes
+            // them (a full queue drops the request; the plan timeout answers it)
+            if !self.link.send_request(&self.out.request) {
+                self.requests_dropped += 1;
+            }
             self.plans_requested += 1;
             self.request_sent = Some((Instant::now(), self.out.request.request_id));
         }
         let state = exec.state();
-        self.notifier
+        self.link
             .may_request(!matches!(state, State::Executing { .. }));
         if self.last_state != Some(state) || cycle.is_multiple_of(status_every.max(1)) {
             // the work per cycle is measured by the loop, outside the machine
@@ -470,12 +490,17 @@ impl Ports {
         self.joints.rejected()
             + self.grippers.rejected()
             + self.chair.rejected()
-            + self.plans.rejected()
+            + self.link.rejected()
     }
 
     /// Messages lost, all topics.
     pub fn lost(&self) -> u64 {
-        self.joints.lost() + self.grippers.lost() + self.chair.lost() + self.plans.lost()
+        self.joints.lost() + self.grippers.lost() + self.chair.lost() + self.link.lost()
+    }
+
+    /// The plan link (requests out, plans in, from its thread).
+    pub fn link(&self) -> &PlanLink {
+        &self.link
     }
 }
 
@@ -488,144 +513,300 @@ pub fn warm_clock() {
     std::hint::black_box(MonotonicClock.now_ns());
 }
 
-/// How often the [`RequestNotifier`] looks for a request the cycle sent while one may come
-/// (the machine not executing: idle, stopping, replanning): a bound on what it adds to the
-/// planner's wake-up (a plan joined to the kept one takes under a millisecond).
-pub const REQUEST_NOTIFY_POLL: Duration = Duration::from_millis(1);
+/// How often the [`PlanLink`] looks for a request to send and a plan to take in while either
+/// may come (the machine not executing: idle, stopping, replanning): a bound on what it adds to
+/// the planner's wake-up and to a plan's hand-over (a plan joined to the kept one takes under a
+/// millisecond).
+pub const PLAN_LINK_POLL: Duration = Duration::from_millis(1);
 
 /// How often it looks while the machine executes a plan: a request comes only after a stop or
-/// from idle, so it looks every [`REQUEST_NOTIFY_POLL`] again before one can come, unless the
-/// stop ends within this (a stop from rest); waking every millisecond all the time cost the
-/// thread about 3 % of a core in a closed-loop fold, more than the loop itself.
-pub const REQUEST_NOTIFY_IDLE_POLL: Duration = Duration::from_millis(20);
+/// from idle, and a plan only after a request, so it looks every [`PLAN_LINK_POLL`] again
+/// before one can come, unless the stop ends within this (a stop from rest); waking every
+/// millisecond all the time cost the thread about 3 % of a core in a closed-loop fold, more
+/// than the loop itself.
+pub const PLAN_LINK_IDLE_POLL: Duration = Duration::from_millis(20);
 
-/// Wakes the planner for each plan request the cycle sent, from a thread beside the loop. An
-/// iceoryx2 notification is a system call (a datagram on a Unix socket; before the first one,
-/// the connection: open, map, socket, connect), which the cycle must never make
-/// (`tests/syscalls.rs`, `tests/node_syscalls.rs`). The cycle only counts the requests it
-/// sent, in an atomic ([`RequestNotifier::sent`]), and whether one may come
-/// ([`RequestNotifier::may_request`]); the thread, on its own iceoryx2 node, looks at the count
-/// every `poll` while one may come and every `idle_poll` otherwise, and notifies the topic's
-/// event service once for each new count.
-/// A planner waiting on its `WaitSet` also wakes on its own tick, so a late or lost
-/// notification only delays it. Stops when dropped.
-pub struct RequestNotifier {
-    count: Arc<std::sync::atomic::AtomicU64>,
-    /// Whether a request may come (the machine not executing): the thread looks every `poll`
-    /// then, else every `idle_poll`.
-    may_request: Arc<std::sync::atomic::AtomicBool>,
-    stop: Arc<std::sync::atomic::AtomicBool>,
+/// Plan buffers the [`PlanLink`] thread receives into, beside the one the executor holds and
+/// the one the ports answer a silent planner with: one being filled while another waits for
+/// the cycle.
+const PLAN_LINK_BOXES: usize = 2;
+
+/// Plan requests the cycle can hand to the [`PlanLink`] before the thread sends them (a
+/// request goes out at most once per stop).
+const PLAN_LINK_REQUESTS: usize = 4;
+
+/// The executor's exchange with the planner, from a thread beside the loop: the plan requests
+/// the cycle hands over are published and the planner woken, and the plans that arrive are
+/// received (validated and copied) into buffers made at start-up and handed to the cycle. On
+/// iceoryx2 all of that is system calls or long copies the cycle must never make: a
+/// notification is a datagram on a Unix socket; meeting a planner (the first request's
+/// publisher meeting its subscriber, the plan subscriber meeting its publisher, also a planner
+/// that comes up after the loop started or is restarted) opens and maps shared memory; a plan
+/// is 1.1 MB to validate and copy (`tests/node_syscalls.rs`, `BENCHMARKS.md`). The cycle only
+/// pushes a request into a lock-free queue ([`PlanLink::send_request`]), pops a filled plan
+/// buffer ([`PlanLink::take_plan`]) and gives the one it swapped out back
+/// ([`PlanLink::give_back`]), and says whether a request or a plan may come
+/// ([`PlanLink::may_request`]); the thread, on its own iceoryx2 node, looks every `poll` while
+/// one may come and every `idle_poll` otherwise. A planner waiting on its `WaitSet` also wakes
+/// on its own tick, so a late or lost notification only delays it. Stops when dropped.
+pub struct PlanLink {
+    shared: Arc<LinkShared>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
-impl std::fmt::Debug for RequestNotifier {
+/// What the cycle's side and the [`PlanLink`] thread share: lock-free queues and atomics.
+#[derive(Debug)]
+struct LinkShared {
+    /// Requests the cycle handed over, to be sent.
+    requests: crossbeam::queue::ArrayQueue<PlanRequest>,
+    /// Plans received, for the cycle.
+    plans: crossbeam::queue::ArrayQueue<Box<Plan>>,
+    /// Buffers to receive into.
+    empty: crossbeam::queue::ArrayQueue<Box<Plan>>,
+    /// Whether a request or a plan may come (the machine not executing).
+    may_request: AtomicBool,
+    stop: AtomicBool,
+    counts: LinkCounts,
+}
+
+/// What the [`PlanLink`] thread counted, read by the cycle's side.
+#[derive(Debug, Default)]
+struct LinkCounts {
+    sent: AtomicU64,
+    send_failures: AtomicU64,
+    received: AtomicU64,
+    receive_failures: AtomicU64,
+    rejected: AtomicU64,
+    lost: AtomicU64,
+}
+
+impl std::fmt::Debug for PlanLink {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RequestNotifier")
-            .field(
-                "sent",
-                &self.count.load(std::sync::atomic::Ordering::Relaxed),
-            )
+        f.debug_struct("PlanLink")
+            .field("counts", &self.shared.counts)
             .finish_non_exhaustive()
     }
 }
 
-impl RequestNotifier {
-    /// Starts the thread, with its node and its notifier on the plan requests' event service;
-    /// returns once they exist (or with the reason they could not be made).
+impl PlanLink {
+    /// Starts the thread, with its node, the plan requests' publisher and notifier and the
+    /// plans' subscriber; returns once they exist (or with the reason they could not be made).
+    /// The plan buffers are made here.
     pub fn spawn(
         names: &ServiceNames,
         poll: Duration,
         idle_poll: Duration,
-    ) -> Result<RequestNotifier, NodeError> {
-        use std::sync::atomic::Ordering;
-        let count = Arc::new(std::sync::atomic::AtomicU64::new(0));
-        let may_request = Arc::new(std::sync::atomic::AtomicBool::new(true));
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let (seen_count, flag, names) = (count.clone(), stop.clone(), names.clone());
-        let urgent = may_request.clone();
+    ) -> Result<PlanLink, NodeError> {
+        let shared = Arc::new(LinkShared {
+            requests: crossbeam::queue::ArrayQueue::new(PLAN_LINK_REQUESTS),
+            plans: crossbeam::queue::ArrayQueue::new(PLAN_LINK_BOXES),
+            empty: crossbeam::queue::ArrayQueue::new(PLAN_LINK_BOXES),
+            may_request: AtomicBool::new(true),
+            stop: AtomicBool::new(false),
+            counts: LinkCounts::default(),
+        });
+        for _ in 0..PLAN_LINK_BOXES {
+            // (the queue has room for every buffer)
+            let _ = shared.empty.push(Plan::new_boxed());
+        }
+        let link = LinkThread {
+            shared: shared.clone(),
+            poll,
+            idle_poll,
+        };
+        let names = names.clone();
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let thread = std::thread::Builder::new()
-            .name("request-notifier".into())
-            .spawn(move || {
-                let made = NodeBuilder::new()
-                    .create::<ipc::Service>()
-                    .map_err(|e| format!("create node: {e:?}"))
-                    .and_then(|node| {
-                        let notifier = open_event_service(&node, &names, Topic::PlanRequest)
-                            .map_err(|e| e.to_string())?
-                            .notifier_builder()
-                            .default_event_id(iceoryx2::port::event_id::EventId::new(
-                                ipc_types::SAMPLE_SENT_EVENT_ID,
-                            ))
-                            .create()
-                            .map_err(|e| format!("create notifier: {e:?}"))?;
-                        Ok((node, notifier))
-                    });
-                let (_node, notifier) = match made {
-                    Ok(m) => {
-                        let _ = ready_tx.send(Ok(()));
-                        m
-                    }
-                    Err(e) => {
-                        let _ = ready_tx.send(Err(e));
-                        return;
-                    }
-                };
-                let mut notified = 0;
-                while !flag.load(Ordering::Relaxed) {
-                    std::thread::sleep(if urgent.load(Ordering::Relaxed) {
-                        poll
-                    } else {
-                        idle_poll
-                    });
-                    let sent = seen_count.load(Ordering::Acquire);
-                    if sent != notified {
-                        notified = sent;
-                        if let Err(e) = notifier.notify() {
-                            tracing::warn!("notifying the planner of plan request {sent}: {e:?}");
-                        }
-                    }
-                }
-            })
-            .map_err(|e| NodeError::Notifier(e.to_string()))?;
+            .name("plan-link".into())
+            .spawn(move || link.run(&names, ready_tx))
+            .map_err(|e| NodeError::PlanLink(e.to_string()))?;
         match ready_rx.recv() {
-            Ok(Ok(())) => Ok(RequestNotifier {
-                count,
-                may_request,
-                stop,
+            Ok(Ok(())) => Ok(PlanLink {
+                shared,
                 thread: Some(thread),
             }),
             Ok(Err(e)) => {
                 let _ = thread.join();
-                Err(NodeError::Notifier(e))
+                Err(NodeError::PlanLink(e))
             }
             Err(_) => {
                 let _ = thread.join();
-                Err(NodeError::Notifier(
+                Err(NodeError::PlanLink(
                     "the thread ended before it was ready".into(),
                 ))
             }
         }
     }
 
-    /// Counts one more request sent (the cycle's part: one atomic add, no system call).
-    pub fn sent(&self) {
-        self.count
-            .fetch_add(1, std::sync::atomic::Ordering::Release);
+    /// Hands a request to the thread (the cycle's part: a copy into a lock-free queue, no
+    /// system call); false when the queue is full (the thread has not sent the requests before
+    /// it), in which case the request is not sent and the plan timeout answers it.
+    pub fn send_request(&self, r: &PlanRequest) -> bool {
+        self.shared.requests.push(*r).is_ok()
     }
 
-    /// Says whether a request may come soon (the machine not executing; one atomic store).
+    /// The newest plan the thread received since the last call, if any (older ones are given
+    /// back unread: only the newest is an answer the machine can still take). Lock-free.
+    pub fn take_plan(&self) -> Option<Box<Plan>> {
+        let mut newest = self.shared.plans.pop()?;
+        while let Some(newer) = self.shared.plans.pop() {
+            self.give_back(std::mem::replace(&mut newest, newer));
+        }
+        Some(newest)
+    }
+
+    /// Gives a plan buffer back to the thread (the one [`PlanLink::take_plan`] returned, or the
+    /// one the executor swapped into it). Lock-free.
+    pub fn give_back(&self, b: Box<Plan>) {
+        // (the queue has room for every buffer; a buffer that came from elsewhere is dropped,
+        // which the loop thread's allocator serves from its pools)
+        let _ = self.shared.empty.push(b);
+    }
+
+    /// Says whether a request or a plan may come soon (the machine not executing; one atomic
+    /// store).
     pub fn may_request(&self, may: bool) {
-        self.may_request
-            .store(may, std::sync::atomic::Ordering::Relaxed);
+        self.shared.may_request.store(may, Ordering::Relaxed);
+    }
+
+    /// Requests published.
+    pub fn sent(&self) -> u64 {
+        self.shared.counts.sent.load(Ordering::Relaxed)
+    }
+
+    /// Requests whose publishing failed (each logged by the thread).
+    pub fn send_failures(&self) -> u64 {
+        self.shared.counts.send_failures.load(Ordering::Relaxed)
+    }
+
+    /// Plans received and handed over.
+    pub fn received(&self) -> u64 {
+        self.shared.counts.received.load(Ordering::Relaxed)
+    }
+
+    /// Plans dropped as invalid.
+    pub fn rejected(&self) -> u64 {
+        self.shared.counts.rejected.load(Ordering::Relaxed)
+    }
+
+    /// Plans lost (gaps in the planner's sequence numbers).
+    pub fn lost(&self) -> u64 {
+        self.shared.counts.lost.load(Ordering::Relaxed)
     }
 }
 
-impl Drop for RequestNotifier {
+impl Drop for PlanLink {
     fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.shared.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
+        }
+    }
+}
+
+/// The [`PlanLink`] thread's side.
+struct LinkThread {
+    shared: Arc<LinkShared>,
+    poll: Duration,
+    idle_poll: Duration,
+}
+
+impl LinkThread {
+    fn run(self, names: &ServiceNames, ready: std::sync::mpsc::Sender<Result<(), String>>) {
+        let made = NodeBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| format!("create node: {e:?}"))
+            .and_then(|node| {
+                let notifier = open_event_service(&node, names, Topic::PlanRequest)
+                    .map_err(|e| e.to_string())?
+                    .notifier_builder()
+                    .default_event_id(iceoryx2::port::event_id::EventId::new(
+                        ipc_types::SAMPLE_SENT_EVENT_ID,
+                    ))
+                    .create()
+                    .map_err(|e| format!("create notifier: {e:?}"))?;
+                let publisher = open_service::<_, PlanRequest>(&node, names)
+                    .and_then(|s| MessagePublisher::new(&s))
+                    .map_err(|e| format!("plan request publisher: {e}"))?;
+                let subscriber = open_service::<_, Plan>(&node, names)
+                    .and_then(|s| MessageSubscriber::new(&s))
+                    .map_err(|e| format!("plan subscriber: {e}"))?;
+                Ok((node, notifier, publisher, subscriber))
+            });
+        let (_node, notifier, mut publisher, mut subscriber) = match made {
+            Ok(m) => {
+                let _ = ready.send(Ok(()));
+                m
+            }
+            Err(e) => {
+                let _ = ready.send(Err(e));
+                return;
+            }
+        };
+        let mut spare: Option<Box<Plan>> = None;
+        while !self.shared.stop.load(Ordering::Relaxed) {
+            std::thread::sleep(if self.shared.may_request.load(Ordering::Relaxed) {
+                self.poll
+            } else {
+                self.idle_poll
+            });
+            let mut sent = false;
+            while let Some(r) = self.shared.requests.pop() {
+                match publisher.send_copy(&r) {
+                    Ok(_) => {
+                        self.shared.counts.sent.fetch_add(1, Ordering::Relaxed);
+                        sent = true;
+                    }
+                    Err(e) => {
+                        self.shared
+                            .counts
+                            .send_failures
+                            .fetch_add(1, Ordering::Relaxed);
+                        tracing::warn!("sending plan request {}: {e}", r.request_id);
+                    }
+                }
+            }
+            if sent {
+                if let Err(e) = notifier.notify() {
+                    tracing::warn!("notifying the planner of a plan request: {e:?}");
+                }
+            }
+            if spare.is_none() {
+                spare = self.shared.empty.pop();
+            }
+            // without a free buffer the plans wait in the subscriber's queue
+            if let Some(mut b) = spare.take() {
+                match newest(&mut subscriber, &mut *b) {
+                    Ok(true) => match self.shared.plans.push(b) {
+                        Ok(()) => {
+                            self.shared.counts.received.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Err(b) => spare = Some(b),
+                    },
+                    Ok(false) => spare = Some(b),
+                    Err(e) => {
+                        // (logged at the 1st, 2nd, 4th, ... failure: it may repeat every poll)
+                        let n = self
+                            .shared
+                            .counts
+                            .receive_failures
+                            .fetch_add(1, Ordering::Relaxed)
+                            + 1;
+                        if n.is_power_of_two() {
+                            tracing::warn!("receiving plans (failure {n}): {e}");
+                        }
+                        spare = Some(b);
+                    }
+                }
+            }
+            self.shared
+                .counts
+                .rejected
+                .store(subscriber.rejected(), Ordering::Relaxed);
+            self.shared
+                .counts
+                .lost
+                .store(subscriber.lost(), Ordering::Relaxed);
         }
     }
 }
@@ -731,6 +912,7 @@ pub fn run_recording(
         plans_requested: 0,
         plans_received: 0,
         planner_timeouts: 0,
+        requests_not_sent: 0,
         rejected_messages: 0,
         lost_messages: 0,
         telemetry_dropped: 0,
@@ -892,6 +1074,7 @@ pub fn run_recording(
     report.plans_requested = ports.plans_requested;
     report.plans_received = ports.plans_received;
     report.planner_timeouts = ports.planner_timeouts;
+    report.requests_not_sent = ports.requests_dropped + ports.link().send_failures();
     report.rejected_messages = ports.rejected();
     report.lost_messages = ports.lost();
     report.telemetry_dropped = exec.dropped_records();

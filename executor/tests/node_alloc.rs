@@ -4,10 +4,10 @@
 //! test, over real iceoryx2 services), through the first plan's hand-over, a grasp that closes
 //! on nothing (the simulator's injected slip), the stop, the back-off, the plan request and the
 //! second plan's hand-over, up to the end of the new plan's first step, with the planner
-//! coming up after the loop has started (its connection is made inside a cycle). Counting is per thread
-//! (`alloc_count`): the simulator and the planner threads allocate as they like; this thread's
-//! work between cycles (publishing the chair estimate, as the estimator process would) is not
-//! counted.
+//! coming up after the loop has started (the plan link's thread meets it, `node::PlanLink`).
+//! Counting is per thread (`alloc_count`): the simulator and the planner threads allocate as
+//! they like; this thread's work between cycles (publishing the chair estimate, as the
+//! estimator process would) is not counted.
 
 mod common;
 
@@ -28,9 +28,7 @@ const PLANNER_LATE: Duration = Duration::from_secs(1);
 #[test]
 fn the_process_cycle_allocates_nothing_through_plans_a_failed_grasp_and_a_replan() {
     // the planner started a second after the loop, as a planner process that comes up after
-    // the executor: the executor's subscribers meet its publisher inside a counted cycle
-    // (iceoryx2 sets the connection up there, 480 bytes, from the loop thread's large-block
-    // pool)
+    // the executor (the plan link's thread, not a cycle, meets it)
     let mut rig = start("execalloc", PLANNER_LATE);
 
     // as `executor::node::run` does before its loop

@@ -5,11 +5,13 @@
 //! and the planner's process loops (threads of the child, unfiltered, over real iceoryx2
 //! services), through the first plan's hand-over, a grasp that closes on nothing (the
 //! simulator's injected slip), the stop, the back-off, the plan request and the second plan's
-//! hand-over, up to the end of the new plan's first step (the scenario of `node_alloc.rs`,
-//! with the planner up before the loop, as `executor::node::run` waits for it). The planner's
-//! wake-up for a request is a system call, made by the notifier thread beside the loop
-//! (`node::RequestNotifier`), not by the cycle. The loop thread's work between cycles
-//! (publishing the chair estimate, as the estimator process would) is under the filter too.
+//! hand-over, up to the end of the new plan's first step (the scenario of `node_alloc.rs`),
+//! with the planner coming up a second after the loop started, as a planner process that
+//! comes up late or is restarted. Meeting the planner (mapping its plan segment, connecting to
+//! its request subscriber), publishing the requests, waking the planner and receiving the
+//! plans are system calls, made by the plan link's thread beside the loop (`node::PlanLink`),
+//! not by the cycle. The loop thread's work between cycles (publishing the chair estimate, as
+//! the estimator process would) is under the filter too.
 
 #![cfg(all(
     target_os = "linux",
@@ -33,18 +35,19 @@ use executor::State;
 #[global_allocator]
 static GLOBAL: executor::rt_alloc::RtPool = executor::rt_alloc::RtPool;
 
+/// How long after the executor's loop the planner starts.
+const PLANNER_LATE: Duration = Duration::from_secs(1);
+
 /// The child: the processes' loops as threads, then the executor's loop under the filter.
 fn child() -> ! {
-    // the planner started with the loops, as `executor::node::run` waits for it: a peer that
-    // appears later is connected inside the cycle that first meets it (mapping its memory is
-    // a system call, `docs/EXECUTOR.md`)
-    let mut rig = start("execsyscall", Duration::ZERO);
-    // every subscriber connected to its publishers before the loop, the planner's included
+    // the planner a second after the loop started: the plan link's thread meets it
+    let mut rig = start("execsyscall", PLANNER_LATE);
+    // the simulator's publishers connected before the loop; no planner there yet
     assert!(
-        rig.ports
-            .connect_before_loop(Duration::from_secs(30), rig.cfg.period)
+        !rig.ports
+            .connect_before_loop(Duration::ZERO, rig.cfg.period)
             .unwrap(),
-        "no planner within 30 s"
+        "the planner was there before the loop"
     );
     // as `executor::node::run` does before its loop
     executor::rt_alloc::init();
@@ -55,6 +58,7 @@ fn child() -> ! {
     // room for every transition of the run, so that collecting them never grows the vector
     let mut transitions = Vec::with_capacity(4096);
     let mut cycles = 0u64;
+    let mut planner_before = true;
     install_filter(Allow::LoopSleep);
     // from here on this thread makes no call but the loop's sleep, the clock, the report and
     // the exit
@@ -63,6 +67,10 @@ fn child() -> ! {
             finish(WRONG, b"no second plan's first step within 50 s\n");
         }
         let wake = lp.wait();
+        if cycles == 0 {
+            // (reading the service's shared state: no system call)
+            planner_before = rig.ports.planner_present();
+        }
         // the estimate and the start condition, as `executor::node::run` and the estimator do
         if !rig.before_cycle(wake.cycle) {
             finish(WRONG, b"publishing the chair estimate failed\n");
@@ -88,10 +96,13 @@ fn child() -> ! {
             break false;
         }
     };
+    if planner_before {
+        finish(WRONG, b"the planner was there at the loop's first cycle\n");
+    }
     if finished && rig.ports.plans_requested >= 2 && cycles > 3_000 {
         finish(
             PASSED,
-            b"passed: the process cycle through two plans and a stop without a system call\n",
+            b"passed: the process cycle through a late planner, two plans and a stop without a system call\n",
         );
     }
     // the loops and ports are left to the process's end (dropping them would call the kernel)
@@ -112,6 +123,6 @@ fn the_process_cycle_makes_no_system_call_through_plans_a_failed_grasp_and_a_rep
     );
     assert_passed(
         &out,
-        "passed: the process cycle through two plans and a stop without a system call",
+        "passed: the process cycle through a late planner, two plans and a stop without a system call",
     );
 }
