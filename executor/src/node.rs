@@ -600,7 +600,9 @@ impl PlanLink {
         let shared = Arc::new(LinkShared {
             requests: crossbeam::queue::ArrayQueue::new(PLAN_LINK_REQUESTS),
             plans: crossbeam::queue::ArrayQueue::new(PLAN_LINK_BOXES),
-            empty: crossbeam::queue::ArrayQueue::new(PLAN_LINK_BOXES),
+            // room for more than the buffers made here: a buffer given back is never dropped
+            // (freed) in the cycle, whichever box it is
+            empty: crossbeam::queue::ArrayQueue::new(PLAN_LINK_BOXES + 2),
             may_request: AtomicBool::new(true),
             stop: AtomicBool::new(false),
             counts: LinkCounts::default(),
@@ -658,8 +660,7 @@ impl PlanLink {
     /// Gives a plan buffer back to the thread (the one [`PlanLink::take_plan`] returned, or the
     /// one the executor swapped into it). Lock-free.
     pub fn give_back(&self, b: Box<Plan>) {
-        // (the queue has room for every buffer; a buffer that came from elsewhere is dropped,
-        // which the loop thread's allocator serves from its pools)
+        // (the queue has room for every buffer and two more)
         let _ = self.shared.empty.push(b);
     }
 
