@@ -71,6 +71,18 @@ fn each_request_handed_over_is_published_and_wakes_the_listener_once() {
     drop(link);
 }
 
+/// Waits up to 5 s for the link to have received `count` plans in all.
+fn wait_received(link: &PlanLink, count: u64) {
+    let t0 = Instant::now();
+    while link.received() < count {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "plan {count} not received"
+        );
+        std::thread::sleep(PLAN_LINK_POLL);
+    }
+}
+
 /// Waits up to 5 s for the link to hand over a plan.
 fn wait_plan(link: &PlanLink) -> Box<Plan> {
     let t0 = Instant::now();
@@ -115,12 +127,16 @@ fn plans_are_received_beside_the_loop_and_handed_over_newest_first_in_recycled_b
     // two plans before the cycle looks: only the newer is handed over (each landed in its own
     // buffer, the older went back unread)
     link.may_request(true);
-    p.begin(200, PlanStatus::Ok, &[]).unwrap();
-    plans.send_copy(&p).unwrap();
-    std::thread::sleep(20 * PLAN_LINK_POLL);
-    p.begin(201, PlanStatus::Infeasible, &[]).unwrap();
-    plans.send_copy(&p).unwrap();
-    std::thread::sleep(20 * PLAN_LINK_POLL);
+    let before = link.received();
+    for (k, (id, status)) in [(200, PlanStatus::Ok), (201, PlanStatus::Infeasible)]
+        .into_iter()
+        .enumerate()
+    {
+        p.begin(id, status, &[]).unwrap();
+        plans.send_copy(&p).unwrap();
+        // the thread has it in a buffer before the next is sent
+        wait_received(&link, before + k as u64 + 1);
+    }
     let got = wait_plan(&link);
     assert_eq!(got.request_id, 201);
     assert!(
@@ -134,10 +150,17 @@ fn plans_are_received_beside_the_loop_and_handed_over_newest_first_in_recycled_b
     bad.payload_mut().header_mut().schema_version = ipc_types::SCHEMA_VERSION + 1;
     assert!(bad.payload().validate().is_err());
     bad.send().unwrap();
-    std::thread::sleep(50 * PLAN_LINK_POLL);
+    let t0 = Instant::now();
+    while link.rejected() == rejected {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the invalid plan was not counted"
+        );
+        std::thread::sleep(PLAN_LINK_POLL);
+    }
+    assert_eq!(link.rejected(), rejected + 1);
     assert!(
         link.take_plan().is_none(),
         "an invalid plan was handed over"
     );
-    assert_eq!(link.rejected(), rejected + 1);
 }
