@@ -332,4 +332,76 @@ mod tests {
             );
         }
     }
+
+    /// The phases [`Profile::phases`] lists are the motion [`Profile::at`] evaluates: the
+    /// phases' polynomials, integrated from the profile's start, agree with `at` every 0.1 ms
+    /// (position, velocity, acceleration, jerk), their durations add up to the profile's,
+    /// and each phase starts where the one before ended; for state-to-state profiles, and for
+    /// stops from an acceleration above the limit, where ruckig puts a brake phase first.
+    #[test]
+    fn the_phases_are_the_profile_that_is_evaluated() {
+        let mut g = Generator::new();
+        let mut p = Profile::default();
+        let lim = (1.0, 3.0, 30.0);
+        let mut braked = 0;
+        for case in 0..8 {
+            let x = case as f64;
+            if case % 2 == 0 {
+                g.state_to_state(0.2 + 0.1 * x, (0.1 * x / 8.0, 0.5), lim, &mut p)
+                    .unwrap();
+            } else {
+                // the acceleration above the limit: a brake phase first
+                g.stop(0.0, 0.8, 3.0 + 0.5 * x, lim, &mut p).unwrap();
+            }
+            let mut phases = Vec::new();
+            p.phases(|t, p0, v0, a0, j| phases.push((t, p0, v0, a0, j)));
+            if case % 2 == 1 {
+                assert!(
+                    phases[0].4 < 0.0 && phases[0].3 > lim.1,
+                    "no brake: {phases:?}"
+                );
+                braked += 1;
+            }
+            let total: f64 = phases.iter().map(|ph| ph.0).sum();
+            assert!(
+                (total - p.duration()).abs() < 1e-9,
+                "{total} against {}",
+                p.duration()
+            );
+            let state = |(t, p0, v0, a0, j): (f64, f64, f64, f64, f64), tau: f64| {
+                let tau = tau.min(t);
+                (
+                    p0 + v0 * tau + 0.5 * a0 * tau * tau + j * tau * tau * tau / 6.0,
+                    v0 + a0 * tau + 0.5 * j * tau * tau,
+                    a0 + j * tau,
+                    j,
+                )
+            };
+            for w in phases.windows(2) {
+                let (pe, ve, ae, _) = state(w[0], w[0].0);
+                let (_, p1, v1, a1, _) = w[1];
+                assert!((pe - p1).abs() < 1e-9 && (ve - v1).abs() < 1e-9 && (ae - a1).abs() < 1e-9);
+            }
+            let mut start = 0.0;
+            for &ph in &phases {
+                let mut tau = 0.0;
+                while tau < ph.0 {
+                    let s = p.at(start + tau);
+                    let (q, v, a, j) = state(ph, tau);
+                    assert!(
+                        (s.p - q).abs() < 1e-9 && (s.v - v).abs() < 1e-9 && (s.a - a).abs() < 1e-9,
+                        "case {case} at {}: {s:?} against ({q}, {v}, {a})",
+                        start + tau
+                    );
+                    // (at a phase's first instant `at` may already give the next jerk)
+                    if tau > 1e-9 && ph.0 - tau > 1e-9 {
+                        assert_eq!(s.j, j, "case {case} at {}", start + tau);
+                    }
+                    tau += 1e-4;
+                }
+                start += ph.0;
+            }
+        }
+        assert_eq!(braked, 4);
+    }
 }
