@@ -2526,6 +2526,36 @@ mod tests {
             .collect()
     }
 
+    /// The steep-middle rows' chair path, prepared (two joints, a 0.01 rad tube), with what
+    /// made it.
+    struct SteepMiddle {
+        b: Bounds,
+        rows: Vec<[f64; PLAN_ROW_LEN]>,
+        tube: f64,
+        start: Row,
+        gen: Generator,
+        path: ChairPath,
+        /// Its duration.
+        d: f64,
+    }
+
+    fn steep_middle_path() -> SteepMiddle {
+        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
+        let mut gen = Generator::new();
+        let mut path = ChairPath::new();
+        let start = row_of(&rows[0], 2);
+        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        SteepMiddle {
+            b,
+            rows,
+            tube,
+            start,
+            gen,
+            path,
+            d,
+        }
+    }
+
     /// The former timing of the same pieces: one rest-to-rest profile per piece with the limits
     /// of its worst derivative bounds.
     fn one_limit_per_piece(
@@ -2672,11 +2702,15 @@ mod tests {
 
     #[test]
     fn a_chair_step_with_a_steep_middle_is_faster_than_one_limit_and_stays_within_limits() {
-        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
-        let mut gen = Generator::new();
-        let mut path = ChairPath::new();
-        let start = row_of(&rows[0], 2);
-        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        let SteepMiddle {
+            b,
+            rows,
+            tube,
+            mut gen,
+            mut path,
+            d,
+            ..
+        } = steep_middle_path();
         assert_eq!(path.pieces(), 1, "one spline covers the rows");
         assert!(path.segments() > 1, "timed as one segment");
         assert!(path.rests() < path.segments() - 1, "every join at rest");
@@ -2690,11 +2724,15 @@ mod tests {
     #[test]
     fn a_stop_anywhere_on_a_chair_step_joined_at_speed_stays_on_it_within_limits_and_ends_at_rest()
     {
-        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
-        let mut gen = Generator::new();
-        let mut path = ChairPath::new();
-        let start = row_of(&rows[0], 2);
-        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        let SteepMiddle {
+            b,
+            rows,
+            tube,
+            start,
+            mut path,
+            d,
+            ..
+        } = steep_middle_path();
         // every 7 ms: in every segment, accelerating, cruising and braking, and across joins
         stop_everywhere(
             &mut path,
@@ -2756,11 +2794,12 @@ mod tests {
     /// for any profile) and refuses some that the samples show leaving them.
     #[test]
     fn the_exact_check_passes_only_profiles_whose_joints_keep_their_limits() {
-        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
-        let mut gen = Generator::new();
-        let mut path = ChairPath::new();
-        let start = row_of(&rows[0], 2);
-        path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        let SteepMiddle {
+            b,
+            mut gen,
+            mut path,
+            ..
+        } = steep_middle_path();
         let (mut passed, mut refused_leaving) = (0, 0);
         for k in 0..path.segments() {
             let sg = path.segs[k];
@@ -2797,11 +2836,15 @@ mod tests {
     /// limits (values and finite differences) and the tube and ends on time at rest.
     #[test]
     fn boosted_chair_segments_are_faster_and_keep_the_joints_within_their_limits() {
-        let (b, rows, tube) = (bounds(2), steep_middle_rows(), 0.01);
-        let mut gen = Generator::new();
-        let mut path = ChairPath::new();
-        let start = row_of(&rows[0], 2);
-        let d = path.prepare(&start, &rows, &b, tube, &mut gen).unwrap();
+        let SteepMiddle {
+            b,
+            rows,
+            tube,
+            mut gen,
+            mut path,
+            d,
+            ..
+        } = steep_middle_path();
         let boosted = path.segs.iter().filter(|sg| sg.plan != sg.lim).count();
         assert!(boosted > 0, "no segment boosted");
         let mut unboosted = 0.0;

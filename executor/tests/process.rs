@@ -6,7 +6,6 @@
 
 mod common;
 
-use std::path::PathBuf;
 use std::process::Child;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -17,33 +16,14 @@ use ipc_types::{
     ServiceNames,
 };
 use model::scene::Scene;
-use sim::node::NodeConfig;
-use sim::{Sim, SimConfig, SimSetup};
 
 const BIN: &str = env!("CARGO_BIN_EXE_executor");
 
 /// The simulator's process loop in a thread (10 s) under `instance`, and a fresh estimate of
 /// the chair where the scene puts it, as the estimator would publish it.
 fn world(instance: &str) -> (JoinHandle<Result<(), String>>, ChairEstimate) {
-    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
-    let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
-    let sim = Sim::new(
-        SimSetup::from_scene(&scene).unwrap(),
-        SimConfig::default(),
-        &[],
-        0.0,
-    )
-    .unwrap();
-    let cfg = NodeConfig {
-        instance: instance.to_string(),
-        period: 0.002,
-        duration: Some(10.0),
-    };
-    let world = std::thread::spawn(move || {
-        sim::node::run(sim, &cfg)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    });
+    let scene = Scene::from_file(common::assets().join("scene.toml")).unwrap();
+    let world = common::sim_loop(&scene, &[], instance, 0.002, 10.0);
     (world, common::fresh_estimate(&scene))
 }
 

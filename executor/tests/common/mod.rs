@@ -27,6 +27,34 @@ pub fn assets() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
 }
 
+/// The simulator's process loop (`sim::node::run`) in a thread, on `scene` with `faults`,
+/// under `instance`, at `period` (s) for `duration` (s).
+pub fn sim_loop(
+    scene: &model::scene::Scene,
+    faults: &[sim::Fault],
+    instance: &str,
+    period: f64,
+    duration: f64,
+) -> std::thread::JoinHandle<Result<(), String>> {
+    let world = sim::Sim::new(
+        sim::SimSetup::from_scene(scene).unwrap(),
+        sim::SimConfig::default(),
+        faults,
+        0.0,
+    )
+    .unwrap();
+    let cfg = sim::node::NodeConfig {
+        instance: instance.to_string(),
+        period,
+        duration: Some(duration),
+    };
+    std::thread::spawn(move || {
+        sim::node::run(world, &cfg)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    })
+}
+
 pub fn setup() -> &'static ChairSetup {
     static S: OnceLock<ChairSetup> = OnceLock::new();
     S.get_or_init(|| {

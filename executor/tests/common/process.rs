@@ -4,7 +4,6 @@
 //! process runs it, and the executor's ports, machine and telemetry drain as
 //! `executor::node::run` assembles them.
 
-use std::path::PathBuf;
 use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -65,28 +64,12 @@ impl ProcessRig {
 /// state.
 pub fn start(prefix: &str, planner_late: Duration) -> ProcessRig {
     let instance = format!("{prefix}_{}", std::process::id());
-    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let assets = super::assets();
     let scene = Scene::from_file(assets.join("scene.toml")).unwrap();
 
     // the simulated robot, with the first gripper closing on nothing
     let slip: sim::Fault = "slip@1".parse().unwrap();
-    let world = sim::Sim::new(
-        sim::SimSetup::from_scene(&scene).unwrap(),
-        sim::SimConfig::default(),
-        &[slip],
-        0.0,
-    )
-    .unwrap();
-    let sim_cfg = sim::node::NodeConfig {
-        instance: instance.clone(),
-        period: 0.001,
-        duration: Some(60.0),
-    };
-    let sim = std::thread::spawn(move || {
-        sim::node::run(world, &sim_cfg)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    });
+    let sim = super::sim_loop(&scene, &[slip], &instance, 0.001, 60.0);
 
     // the planner, as its process runs it
     let setup = ChairSetup::load(&SetupPaths {
