@@ -4,7 +4,8 @@
 //! `WaitSet` has one, once, whether the machine is executing or not, and nothing wakes it
 //! while no request is handed over; the plans a publisher sends are received, validated, and
 //! handed to the cycle in buffers made at start-up, the newest only, with invalid ones
-//! counted, and given back buffers are filled again. (The cycle itself makes no system call:
+//! counted, and given back buffers are filled again; a request the queue has no room for is
+//! refused, not sent late. (The cycle itself makes no system call:
 //! `node_syscalls.rs`; the planner also wakes on its own tick, so the process tests pass
 //! without the notification: this test is what shows it arrives.)
 
@@ -163,4 +164,43 @@ fn plans_are_received_beside_the_loop_and_handed_over_newest_first_in_recycled_b
         link.take_plan().is_none(),
         "an invalid plan was handed over"
     );
+}
+
+/// A request the link's queue has no room for is refused (the ports count it in the report's
+/// `requests_not_sent`, and the plan timeout answers it), not sent late: with the thread asleep
+/// for its first second, four requests fit and the fifth is refused; once the thread wakes it
+/// sends the four and the queue takes requests again.
+#[test]
+fn a_request_the_queue_has_no_room_for_is_refused() {
+    let names = names("full");
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let mut requests =
+        MessageSubscriber::new(&open_service::<_, PlanRequest>(&node, &names).unwrap()).unwrap();
+    let link = PlanLink::spawn(&names, Duration::from_secs(1), Duration::from_secs(1)).unwrap();
+    for id in 1..=4u64 {
+        let r = PlanRequest {
+            request_id: id,
+            ..Default::default()
+        };
+        assert!(link.send_request(&r), "request {id} refused");
+    }
+    let fifth = PlanRequest {
+        request_id: 5,
+        ..Default::default()
+    };
+    assert!(!link.send_request(&fifth), "a fifth request fitted");
+    let t0 = Instant::now();
+    while link.sent() < 4 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the four were not sent"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut ids = Vec::new();
+    while let Some(s) = requests.receive().unwrap() {
+        ids.push(s.payload().request_id);
+    }
+    assert_eq!(ids, vec![1, 2, 3, 4]);
+    assert!(link.send_request(&fifth), "the queue takes requests again");
 }
