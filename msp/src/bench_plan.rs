@@ -289,7 +289,7 @@ pub fn run_bench_plan(args: &BenchPlanArgs) -> anyhow::Result<ExitCode> {
         ],
         setup_median_ms: median(&mut setup_ms),
         grasps: setup.grasps.len(),
-        threads: 1,
+        threads: opts.threads,
         pairs_checked: probe.collision_world().checked_pair_count(),
         motion_bound_mm: probe.motion_bound() * 1e3,
         motion_margin_mm: opts.free_path.motion.margin * 1e3,

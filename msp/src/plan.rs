@@ -146,8 +146,8 @@ pub struct PlanArgs {
     /// a plan (the published method's way; slower).
     #[arg(long)]
     pub eager_paths: bool,
-    /// Threads for sampling stance intersections in parallel (same plans as one thread; at
-    /// least 1).
+    /// Threads for sampling stance intersections and for the RRT-Connect runs of a blocked
+    /// transfer in parallel (same plans as one thread; at least 1).
     #[arg(long, default_value_t = 1, value_parser = positive_count)]
     pub threads: usize,
     /// Seed of the random streams.

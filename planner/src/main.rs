@@ -40,8 +40,11 @@ struct Args {
     /// Give up a request after this many seconds (answered `TimedOut`).
     #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
     time_limit: f64,
-    /// Threads for sampling grasp intersections (1: none).
-    #[arg(long, default_value_t = 1)]
+    /// Threads for sampling grasp intersections and for the RRT-Connect runs of a blocked
+    /// transfer (1: none; plans do not change). 2 by default: a replan's RRT runs side by
+    /// side on the robot computer's second core (the simulator and the executor run under
+    /// SCHED_FIFO above them).
+    #[arg(long, default_value_t = 2)]
     threads: usize,
     /// Stop after this many seconds; without it, run until a signal.
     #[arg(long, allow_hyphen_values = true)]

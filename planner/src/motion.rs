@@ -2,8 +2,9 @@
 //! resolution ([`intervals`], [`lerp_into`], [`densify_into`]), segment checks at a stated
 //! resolution ([`segment_free`]) and certified by conservative advancement
 //! ([`segment_certified`]), and RRT-Connect when a straight segment is blocked
-//! ([`rrt_connect`]; the fastest to execute of several runs: [`rrt_connect_best`]). It knows
-//! nothing of robots: a domain supplies the checks as closures.
+//! ([`rrt_connect`]; the fastest to execute of several runs: [`rrt_connect_best`], or side by
+//! side on threads, one check each: [`rrt_connect_best_parallel`]). It knows nothing of
+//! robots: a domain supplies the checks as closures.
 //! (The validator does not use it: it interpolates and steps at its own resolution.)
 //!
 //! The motion guarantee: along a straight joint-space segment no point of any link moves
@@ -125,11 +126,13 @@ pub struct FreePathConfig {
     /// first.
     pub partial_shortcuts: usize,
     /// RRT-Connect runs per blocked segment, each from its own seed; the path with the lowest
-    /// [`path_time_cost`] is kept ([`rrt_connect_best`]). At least 1. Each run costs planning
-    /// time (about 6 ms on each of the fold's transfers), and the chair domain plans only the
-    /// transfers of the plan found (two in the fold): 3 runs took the fold's execution from
-    /// 15.87 to 14.86 s for about 25 ms more planning, and more runs found no faster path there
-    /// (`BENCHMARKS.md`).
+    /// [`path_time_cost`] is kept ([`rrt_connect_best`]; on the chair domain's threads,
+    /// [`rrt_connect_best_parallel`], the same path). At least 1. Each run costs planning
+    /// time, and the chair domain plans only the transfers of the plan found (two in the
+    /// fold); the runs share the domain's threads. 3 by default: on the fold 1, 2, 3 and 4
+    /// runs executed in 12.901, 12.792, 12.754 and 12.375 s, and 6, 8 and 12 found no faster
+    /// path than 4; the plan of 4 runs hides the chair from both cameras at one row and gives
+    /// knocked starts whose escape the validator refuses (`BENCHMARKS.md`), so 3 stays.
     pub candidates: usize,
     /// How every motion is certified between checked states.
     pub motion: MotionCheck,
@@ -305,18 +308,92 @@ pub fn rrt_connect_best(
     free: &mut impl FnMut(&[f64], &[f64]) -> bool,
     stop: &impl Fn() -> bool,
 ) -> Option<Vec<Vec<f64>>> {
+    let found = (0..cfg.candidates.max(1))
+        .filter_map(|i| rrt_candidate(i, start, goal, lower, upper, cfg, seed, free, stop));
+    cheapest(found)
+}
+
+/// [`rrt_connect_best`] with the candidates shared among scoped threads, one per checker of
+/// `free` (each thread takes the next candidate not yet taken). The checkers must answer alike
+/// (each its own scratch over one world): each candidate is then the same run as on one
+/// thread, and the cheapest (the lowest candidate of equal ones) the same path, whatever the
+/// number of threads and the order they finish in.
+#[allow(clippy::too_many_arguments)]
+pub fn rrt_connect_best_parallel<F>(
+    start: &[f64],
+    goal: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    cfg: &FreePathConfig,
+    seed: u64,
+    free: &mut [F],
+    stop: &(impl Fn() -> bool + Sync),
+) -> Option<Vec<Vec<f64>>>
+where
+    F: FnMut(&[f64], &[f64]) -> bool + Send,
+{
+    let count = cfg.candidates.max(1);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let runs = crossbeam::thread::scope(|scope| {
+        let handles: Vec<_> = free
+            .iter_mut()
+            .take(count)
+            .map(|free| {
+                let next = &next;
+                scope.spawn(move |_| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= count {
+                            break mine;
+                        }
+                        let run =
+                            rrt_candidate(i, start, goal, lower, upper, cfg, seed, free, stop);
+                        mine.extend(run);
+                    }
+                })
+            })
+            .collect();
+        // a worker that panicked loses only its own candidates
+        let mut all: Vec<_> = handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect();
+        all.sort_by_key(|r| r.0);
+        all
+    })
+    .unwrap_or_default();
+    cheapest(runs.into_iter())
+}
+
+/// Candidate `i` of [`rrt_connect_best`]: its index, cost and path (`None` when it fails, or
+/// when `stop()` holds before a candidate after the first).
+#[allow(clippy::too_many_arguments)]
+fn rrt_candidate(
+    i: usize,
+    start: &[f64],
+    goal: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    cfg: &FreePathConfig,
+    seed: u64,
+    free: &mut impl FnMut(&[f64], &[f64]) -> bool,
+    stop: &impl Fn() -> bool,
+) -> Option<(usize, f64, Vec<Vec<f64>>)> {
+    if i > 0 && stop() {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let path = rrt_connect(start, goal, lower, upper, cfg, &mut rng, free, stop)?;
+    Some((i, path_time_cost(&path), path))
+}
+
+/// The cheapest of candidates in increasing order (the first of equal ones).
+fn cheapest(found: impl Iterator<Item = (usize, f64, Vec<Vec<f64>>)>) -> Option<Vec<Vec<f64>>> {
     let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
-    for i in 0..cfg.candidates.max(1) {
-        if i > 0 && stop() {
-            break;
-        }
-        let mut rng =
-            ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        if let Some(path) = rrt_connect(start, goal, lower, upper, cfg, &mut rng, free, stop) {
-            let cost = path_time_cost(&path);
-            if best.as_ref().is_none_or(|(c, _)| cost < *c) {
-                best = Some((cost, path));
-            }
+    for (_, cost, path) in found {
+        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+            best = Some((cost, path));
         }
     }
     best.map(|(_, path)| path)
@@ -616,6 +693,49 @@ mod tests {
         );
         for w in best.windows(2) {
             assert!(seg(&w[0], &w[1]));
+        }
+    }
+
+    /// Candidates on threads: one checker per thread, each its own closure; whatever the number
+    /// of threads, the path kept is the one thread's, and a stop that holds from the start
+    /// ends every run (no path), as on one thread.
+    #[test]
+    fn rrt_candidates_on_threads_keep_the_one_thread_path() {
+        let free = |q: &[f64]| !(q[0] > 0.4 && q[0] < 0.6 && q[1] < 0.8);
+        let seg = move |a: &[f64], b: &[f64]| {
+            let mut buf = [0.0; 2];
+            segment_free(a, b, 0.02, &mut buf, &mut |q: &[f64]| free(q))
+        };
+        let (s, g) = ([0.0, 0.0], [1.0, 0.0]);
+        let (lo, hi) = ([0.0, 0.0], [1.0, 1.0]);
+        let six = FreePathConfig {
+            resolution: 0.02,
+            candidates: 6,
+            ..FreePathConfig::default()
+        };
+        let serial = rrt_connect_best(&s, &g, &lo, &hi, &six, 7, &mut seg.clone(), &|| false);
+        let serial = serial.unwrap();
+        let first = FreePathConfig {
+            candidates: 1,
+            ..six
+        };
+        let only_first =
+            rrt_connect_best(&s, &g, &lo, &hi, &first, 7, &mut seg.clone(), &|| false).unwrap();
+        assert_ne!(
+            serial, only_first,
+            "the cheapest should not be candidate 0 here"
+        );
+        for threads in [1, 2, 3, 7] {
+            let mut checkers = vec![seg; threads];
+            let p = rrt_connect_best_parallel(&s, &g, &lo, &hi, &six, 7, &mut checkers, &|| false);
+            assert_eq!(p.as_ref(), Some(&serial), "{threads} threads");
+            let stopped =
+                rrt_connect_best_parallel(&s, &g, &lo, &hi, &six, 7, &mut checkers, &|| true);
+            // candidate 0 meets the stop inside its own run (RRT-Connect gives up at once), the
+            // others before theirs
+            let alone = rrt_connect_best(&s, &g, &lo, &hi, &six, 7, &mut seg.clone(), &|| true);
+            assert_eq!(alone, None);
+            assert_eq!(stopped, None, "{threads} threads, stopped");
         }
     }
 

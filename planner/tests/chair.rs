@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use planner::chair::{ChairConfig, ChairDomain, ChairRequestError, ChairSetup, SetupPaths};
 use planner::validate::{validate_chair_plan, ValidationConfig};
-use planner::{plan, Failure, Plan, SearchConfig, SearchKind, SearchOutcome, StepKind};
+use planner::{plan, Counters, Failure, Plan, SearchConfig, SearchKind, SearchOutcome, StepKind};
 
 fn assets() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
@@ -299,21 +299,33 @@ fn bfs_and_astar_agree_across_discretisations_and_seeds() {
     }
 }
 
+/// Threads sample the grasp intersections ahead (BFS) and run the RRT-Connect candidates of a
+/// blocked transfer side by side (both searches): the same plans, and the same work counted
+/// (IK calls, collision queries, RRT calls; not the IK cache hits), as on one thread.
 #[test]
-fn parallel_intersection_sampling_gives_the_same_plans() {
+fn parallel_intersection_sampling_and_rrt_candidates_give_the_same_plans() {
     let s = setup();
     let (open, folded) = limits(&s);
     for kind in [SearchKind::Bfs, SearchKind::AStar] {
         let mut plans = Vec::new();
-        for threads in [1, 2] {
+        for threads in [1, 2, 3] {
             let opts = ChairConfig {
                 threads,
                 ..ChairConfig::default()
             };
             let o = run_with(&s, opts, open, folded, kind, SearchConfig::default().seed);
-            plans.push((o.result.expect("fold plans"), o.stats.expanded));
+            // cache hits aside: an intersection sampled ahead on a thread reads the IK cache
+            // without counting it
+            let counters = Counters {
+                ik_cache_hits: 0,
+                ..o.stats.counters
+            };
+            plans.push((o.result.expect("fold plans"), o.stats.expanded, counters));
         }
-        assert_eq!(plans[0], plans[1], "{kind:?}");
+        // the fold's first transfer is blocked: its candidates ran on the threads
+        assert!(plans[0].2.rrt_calls > 0, "{kind:?}: no RRT-Connect call");
+        assert_eq!(plans[0], plans[1], "{kind:?}, 2 threads");
+        assert_eq!(plans[0], plans[2], "{kind:?}, 3 threads");
     }
 }
 

@@ -106,14 +106,20 @@ impl Collisions {
     /// Puts the 14 arm values of `robot` into the full joint vector, and each gripper's
     /// fingers where `stance` has them ([`Collisions::set_grippers`]).
     fn set_arms(&mut self, robot: &[f64], stance: &Stance) {
-        for (i, arm) in self.arms.iter().enumerate() {
-            arm.chain()
-                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], &mut self.q_full);
-        }
         // taken out for the call and put back: a move, no copy
         let mut q = std::mem::take(&mut self.q_full);
-        self.set_grippers(stance, &mut q);
+        self.fill(robot, stance, &mut q);
         self.q_full = q;
+    }
+
+    /// Puts the 14 arm values of `robot` and the fingers of `stance` into the full joint vector
+    /// `q` (this domain's or a worker's).
+    fn fill(&self, robot: &[f64], stance: &Stance, q: &mut [f64]) {
+        for (i, arm) in self.arms.iter().enumerate() {
+            arm.chain()
+                .insert(&robot[i * ARM_DOF..(i + 1) * ARM_DOF], q);
+        }
+        self.set_grippers(stance, q);
     }
 
     /// Sets each gripper's joint in the full joint vector `q` to where the executor has its
@@ -193,11 +199,7 @@ impl Collisions {
                 .world
                 .first_collision(&mut self.scratch, &self.q_full, &[theta], allow),
         };
-        match result {
-            Ok(hit) => hit,
-            // a malformed query counts as a collision: the planner can only become more careful
-            Err(_) => Some((Part::Floor, Part::Floor)),
-        }
+        hit_or_collision(result)
     }
 
     /// One counted step of conservative advancement (see
@@ -241,6 +243,35 @@ impl Collisions {
             // a malformed query can only make the planner more careful
             Err(_) => None,
         }
+    }
+
+    /// `n` workers for the queries of one arm's free paths on threads of their own, in the
+    /// world state's chair angle `theta` and `stance` (plus `extra`, as every query here; the
+    /// escape's allowances while one is certified). Each answers as this domain's own queries
+    /// would ([`Collisions::first_collision`] with a moving arm, [`Collisions::advance`]).
+    pub(crate) fn arm_workers(
+        &mut self,
+        n: usize,
+        theta: f64,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+    ) -> Vec<ArmWorker<'_>> {
+        self.allowances(stance, extra);
+        let this = &*self;
+        let allow = match &this.escape {
+            Some(e) => e,
+            None => &this.allowance_cache[&Self::allowance_key(stance, extra)],
+        };
+        (0..n)
+            .map(|_| ArmWorker {
+                collisions: this,
+                scratch: this.world.scratch(),
+                q_full: this.q_full.clone(),
+                allow: allow.clone(),
+                stance: *stance,
+                theta,
+            })
+            .collect()
     }
 
     /// The approach bounds of the pairs of motion kind `pairs` over the segment between two
@@ -372,5 +403,139 @@ impl Collisions {
             .iter()
             .map(|&(a, b)| self.pair_name(a, b))
             .collect()
+    }
+}
+
+/// A query's answer, a malformed query counted as a collision: the planner can only become
+/// more careful.
+fn hit_or_collision<E>(result: Result<Option<(Part, Part)>, E>) -> Option<(Part, Part)> {
+    result.unwrap_or(Some((Part::Floor, Part::Floor)))
+}
+
+/// The two counted queries that certify a straight segment of one arm, the rest of the world
+/// state fixed: whether a state is free in the pairs that arm takes part in, and one step of
+/// conservative advancement along the segment. [`Collisions`] answers them in its own scratch
+/// ([`OwnArmQueries`]); an [`ArmWorker`] on a thread of its own, with the same answers.
+pub(crate) trait ArmQueries {
+    /// The world the queries are made in (its motion bounds and approach speeds).
+    fn collisions(&self) -> &Collisions;
+    /// Whether `robot` (14 arm values) is free in the pairs `arm` takes part in.
+    fn free_moving(&mut self, robot: &[f64], arm: usize, counters: &mut Counters) -> bool;
+    /// One step of conservative advancement of `arm` from `robot` ([`Collisions::advance`]).
+    #[allow(clippy::too_many_arguments)]
+    fn advance(
+        &mut self,
+        robot: &[f64],
+        arm: usize,
+        speeds: &mut PairSpeeds,
+        at: f64,
+        max_t: f64,
+        counters: &mut Counters,
+    ) -> Option<f64>;
+}
+
+/// [`ArmQueries`] of a world state's chair angle, stance and `extra`, in the domain's own
+/// scratch.
+pub(crate) struct OwnArmQueries<'a> {
+    /// The domain's collision checks.
+    pub(crate) collisions: &'a mut Collisions,
+    /// The chair angle.
+    pub(crate) theta: f64,
+    /// What each gripper holds.
+    pub(crate) stance: Stance,
+    /// One gripper-link contact more (an approach or retreat in progress).
+    pub(crate) extra: Option<(usize, GraspId)>,
+}
+
+impl ArmQueries for OwnArmQueries<'_> {
+    fn collisions(&self) -> &Collisions {
+        self.collisions
+    }
+
+    fn free_moving(&mut self, robot: &[f64], arm: usize, counters: &mut Counters) -> bool {
+        self.collisions
+            .first_collision(
+                robot,
+                self.theta,
+                &self.stance,
+                self.extra,
+                Some(arm),
+                counters,
+            )
+            .is_none()
+    }
+
+    fn advance(
+        &mut self,
+        robot: &[f64],
+        arm: usize,
+        speeds: &mut PairSpeeds,
+        at: f64,
+        max_t: f64,
+        counters: &mut Counters,
+    ) -> Option<f64> {
+        let (theta, stance, extra) = (self.theta, self.stance, self.extra);
+        self.collisions.advance(
+            robot, theta, &stance, extra, arm, speeds, at, max_t, counters,
+        )
+    }
+}
+
+/// The queries of one arm's free paths on a thread of its own ([`Collisions::arm_workers`]):
+/// the domain's world shared, this worker's own scratch, full joint vector and allowances.
+pub(crate) struct ArmWorker<'a> {
+    collisions: &'a Collisions,
+    scratch: CollisionScratch,
+    q_full: Vec<f64>,
+    allow: Allowances,
+    stance: Stance,
+    theta: f64,
+}
+
+impl ArmQueries for ArmWorker<'_> {
+    fn collisions(&self) -> &Collisions {
+        self.collisions
+    }
+
+    fn free_moving(&mut self, robot: &[f64], arm: usize, counters: &mut Counters) -> bool {
+        counters.collision_queries += 1;
+        let c = self.collisions;
+        c.fill(robot, &self.stance, &mut self.q_full);
+        let result = c.world.first_collision_moving(
+            &mut self.scratch,
+            &self.q_full,
+            &[self.theta],
+            &self.allow,
+            &c.arm_pairs[arm],
+        );
+        hit_or_collision(result).is_none()
+    }
+
+    fn advance(
+        &mut self,
+        robot: &[f64],
+        arm: usize,
+        speeds: &mut PairSpeeds,
+        at: f64,
+        max_t: f64,
+        counters: &mut Counters,
+    ) -> Option<f64> {
+        counters.collision_queries += 1;
+        let c = self.collisions;
+        c.fill(robot, &self.stance, &mut self.q_full);
+        c.world
+            .advance(
+                &mut self.scratch,
+                &self.q_full,
+                &[self.theta],
+                &self.allow,
+                &c.arm_pairs[arm],
+                speeds,
+                at,
+                c.margin,
+                max_t,
+            )
+            .ok()
+            .and_then(|a| a.t)
     }
 }

@@ -7,10 +7,13 @@ use model::collision::Part;
 use nalgebra::{Isometry3, UnitQuaternion};
 
 use super::arms::grasp_solutions;
+use super::collision::{ArmQueries, OwnArmQueries};
 use super::failures::{centi, Why};
 use super::{angle_key, q_hash, ChairDomain, ARMS, ARM_DOF, ROBOT_DOF};
 use crate::domain::Counters;
-use crate::motion::{densify_into, rrt_connect_best, segment_certified_at};
+use crate::motion::{
+    densify_into, rrt_connect_best, rrt_connect_best_parallel, segment_certified_at, FreePathConfig,
+};
 use crate::stance::{GraspId, Stance};
 use crate::state::WorldState;
 use crate::store::Sample;
@@ -334,19 +337,63 @@ impl ChairDomain {
             let base = from.clone();
             let mut rrt_counters = Counters::default();
             let deadline = self.deadline;
-            let mut free = |a: &[f64], b: &[f64]| {
-                self.arm_segment_free(&base, arm, a, b, None, &mut rrt_counters)
+            let past = || deadline.is_some_and(|d| std::time::Instant::now() >= d);
+            // the candidates on `threads` workers, or on this one: the same path either way
+            let threads = self.opts.threads.min(cfg.candidates).max(1);
+            let path = if threads > 1 {
+                let workers = self
+                    .collision
+                    .arm_workers(threads, theta, &from.stance, None);
+                let mut worker_counters = vec![Counters::default(); threads];
+                let mut checks: Vec<_> = workers
+                    .into_iter()
+                    .zip(worker_counters.iter_mut())
+                    .map(|(mut queries, counters)| {
+                        let robot = &base.robot;
+                        move |a: &[f64], b: &[f64]| {
+                            !past()
+                                && certify_arm_segment(
+                                    &mut queries,
+                                    robot,
+                                    arm,
+                                    a,
+                                    b,
+                                    &cfg,
+                                    counters,
+                                )
+                        }
+                    })
+                    .collect();
+                let path = rrt_connect_best_parallel(
+                    &transfer_from,
+                    &q_pre,
+                    &lower,
+                    &upper,
+                    &cfg,
+                    seed,
+                    &mut checks,
+                    &past,
+                );
+                drop(checks);
+                for c in &worker_counters {
+                    rrt_counters.add(c);
+                }
+                path
+            } else {
+                let mut free = |a: &[f64], b: &[f64]| {
+                    self.arm_segment_free(&base, arm, a, b, None, &mut rrt_counters)
+                };
+                rrt_connect_best(
+                    &transfer_from,
+                    &q_pre,
+                    &lower,
+                    &upper,
+                    &cfg,
+                    seed,
+                    &mut free,
+                    &past,
+                )
             };
-            let path = rrt_connect_best(
-                &transfer_from,
-                &q_pre,
-                &lower,
-                &upper,
-                &cfg,
-                seed,
-                &mut free,
-                &|| deadline.is_some_and(|d| std::time::Instant::now() >= d),
-            );
             let count = rrt_counters.collision_queries;
             counters.collision_queries += count;
             let Some(path) = path else {
@@ -390,49 +437,57 @@ impl ChairDomain {
         if self.past_deadline() {
             return false;
         }
-        let theta = base.object[0];
-        let stance = base.stance;
-        let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
-        let mut full = base.robot.clone();
-        let mut buf = vec![0.0; ARM_DOF];
-        // Fail fast: a blocked segment usually shows at one of a few coarse points (checked in
-        // bisection order); only a segment that passes them is certified step by step.
-        let coarse = self.opts.free_path.resolution * 5.0;
-        let mut blocked = |q: &[f64]| {
-            full[a0..a1].copy_from_slice(q);
-            self.collision
-                .first_collision(&full, theta, &stance, extra, Some(arm), counters)
-                .is_none()
+        let mut queries = OwnArmQueries {
+            collisions: &mut self.collision,
+            theta: base.object[0],
+            stance: base.stance,
+            extra,
         };
-        if !crate::motion::segment_free(a, b, coarse, &mut buf, &mut blocked) {
-            return false;
-        }
-        let check = self.opts.free_path.motion;
-        let total = self.collision.motion_bound(a0..a1, a, b);
-        // the approach bounds of this arm's pairs over the segment (the other arm stands still)
-        let mut ra = base.robot.clone();
-        let mut rb = base.robot.clone();
-        ra[a0..a1].copy_from_slice(a);
-        rb[a0..a1].copy_from_slice(b);
-        let mut speeds = self.collision.row_speeds(arm, &ra, &rb);
-        // The ends of a segment are checked in full where they are reached; between them only
-        // this arm moves, so only its pairs can change.
-        let mut advance = |q: &[f64], at: f64, max_t: f64| {
-            full[a0..a1].copy_from_slice(q);
-            self.collision.advance(
-                &full,
-                theta,
-                &stance,
-                extra,
-                arm,
-                &mut speeds,
-                at,
-                max_t,
-                counters,
-            )
-        };
-        segment_certified_at(a, b, &check, total, &mut buf, &mut advance).is_some()
+        let cfg = &self.opts.free_path;
+        certify_arm_segment(&mut queries, &base.robot, arm, a, b, cfg, counters)
     }
+}
+
+/// Whether arm `arm` can move in a straight joint line from `a` to `b`, the other arm and the
+/// chair as in `robot` (14 arm values), by `queries` (the domain's own or a worker's): a few
+/// coarse points first, then conservative advancement along the segment.
+fn certify_arm_segment(
+    queries: &mut impl ArmQueries,
+    robot: &[f64],
+    arm: usize,
+    a: &[f64],
+    b: &[f64],
+    cfg: &FreePathConfig,
+    counters: &mut Counters,
+) -> bool {
+    let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
+    let mut full = robot.to_vec();
+    let mut buf = vec![0.0; ARM_DOF];
+    // Fail fast: a blocked segment usually shows at one of a few coarse points (checked in
+    // bisection order); only a segment that passes them is certified step by step.
+    let coarse = cfg.resolution * 5.0;
+    let mut free = |q: &[f64]| {
+        full[a0..a1].copy_from_slice(q);
+        queries.free_moving(&full, arm, counters)
+    };
+    if !crate::motion::segment_free(a, b, coarse, &mut buf, &mut free) {
+        return false;
+    }
+    let collisions = queries.collisions();
+    let total = collisions.motion_bound(a0..a1, a, b);
+    // the approach bounds of this arm's pairs over the segment (the other arm stands still)
+    let mut ra = robot.to_vec();
+    let mut rb = robot.to_vec();
+    ra[a0..a1].copy_from_slice(a);
+    rb[a0..a1].copy_from_slice(b);
+    let mut speeds = collisions.row_speeds(arm, &ra, &rb);
+    // The ends of a segment are checked in full where they are reached; between them only
+    // this arm moves, so only its pairs can change.
+    let mut advance = |q: &[f64], at: f64, max_t: f64| {
+        full[a0..a1].copy_from_slice(q);
+        queries.advance(&full, arm, &mut speeds, at, max_t, counters)
+    };
+    segment_certified_at(a, b, &cfg.motion, total, &mut buf, &mut advance).is_some()
 }
 
 const _: () = assert!(ROBOT_DOF == ARMS * ARM_DOF);

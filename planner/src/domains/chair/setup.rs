@@ -262,8 +262,11 @@ pub struct ChairConfig {
     /// Samples for the always-in-contact part of the allowed-collision matrix (the other pairs
     /// are skipped only when provably unable to touch).
     pub acm_samples: usize,
-    /// Threads for sampling the grasp intersections of an expanded state in parallel (1: no
-    /// threads). The samples are the same as with one thread, so plans do not change.
+    /// Threads (1: none) for sampling the grasp intersections of an expanded state in
+    /// parallel (BFS), and for the RRT-Connect runs of a blocked transfer
+    /// ([`crate::motion::FreePathConfig::candidates`], each worker with its own collision
+    /// scratch). The samples and the runs are the same as with one thread, so plans do not
+    /// change (`tests/chair.rs`).
     pub threads: usize,
     /// Lazy edge evaluation: certify a grasp step's transfer path (the long free-arm motion, and
     /// RRT-Connect if it is blocked) and the motion between a closed-chain step's points only
