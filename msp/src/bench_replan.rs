@@ -21,7 +21,8 @@
 //!   on that approach may (`ChairDomain::approach_at`), and the answer retreats along the
 //!   approach first.
 //!
-//! Each goes through the planner process's own code:
+//! Each goes through the planner process's own code, on its threads
+//! (`planner::node::PROCESS_THREADS`):
 //! the wire `PlanRequest` is converted by `planner::node`, answered by
 //! `planner::node::Planner::answer` into a wire `Plan`. The time measured is from the request
 //! to the written plan message, in process: the iceoryx2 transport adds microseconds
@@ -35,7 +36,9 @@ use anyhow::{bail, Context};
 use clap::Args;
 use ipc_types::{Message, Plan as WirePlan, PlanRequest, PlanStatus, StepKind};
 use planner::chair::{ChairConfig, ChairSetup, SetupPaths};
-use planner::node::{request_to_wire, Answer, NodeSettings, Planner, StartRequest};
+use planner::node::{
+    request_to_wire, Answer, NodeSettings, Planner, StartRequest, PROCESS_THREADS,
+};
 use planner::validate::{validate_chair_plan, ValidationConfig};
 use planner::{Attachment, SearchConfig, SearchKind, Stance, WorldState};
 use serde::Serialize;
@@ -131,13 +134,13 @@ fn planner(setup: &ChairSetup) -> anyhow::Result<Planner> {
         time_limit: Some(Duration::from_secs(30)),
         ..SearchConfig::default()
     };
-    Planner::new(
-        setup.clone(),
-        ChairConfig::default(),
-        search,
-        NodeSettings::default(),
-    )
-    .context("building the planner")
+    // the planner process's own threads (its default)
+    let chair = ChairConfig {
+        threads: PROCESS_THREADS,
+        ..ChairConfig::default()
+    };
+    Planner::new(setup.clone(), chair, search, NodeSettings::default())
+        .context("building the planner")
 }
 
 /// Answers `req`: the answer and the time (ms).

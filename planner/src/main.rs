@@ -41,10 +41,8 @@ struct Args {
     #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
     time_limit: f64,
     /// Threads for sampling grasp intersections and for the RRT-Connect runs of a blocked
-    /// transfer (1: none; plans do not change). 2 by default: a replan's RRT runs side by
-    /// side on the robot computer's second core (the simulator and the executor run under
-    /// SCHED_FIFO above them).
-    #[arg(long, default_value_t = 2)]
+    /// transfer (1: none; plans do not change; default `planner::node::PROCESS_THREADS`).
+    #[arg(long, default_value_t = planner::node::PROCESS_THREADS)]
     threads: usize,
     /// Stop after this many seconds; without it, run until a signal.
     #[arg(long, allow_hyphen_values = true)]

@@ -334,31 +334,34 @@ where
 {
     let count = cfg.candidates.max(1);
     let next = std::sync::atomic::AtomicUsize::new(0);
+    // each worker takes the next candidate not yet taken until none is left
+    let work = |free: &mut F| {
+        let mut mine = Vec::new();
+        loop {
+            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            if i >= count {
+                break mine;
+            }
+            mine.extend(rrt_candidate(
+                i, start, goal, lower, upper, cfg, seed, free, stop,
+            ));
+        }
+    };
+    let (own, others) = free.split_first_mut()?;
     let runs = crossbeam::thread::scope(|scope| {
-        let handles: Vec<_> = free
+        // the calling thread is the first worker: one thread fewer to start
+        let handles: Vec<_> = others
             .iter_mut()
-            .take(count)
-            .map(|free| {
-                let next = &next;
-                scope.spawn(move |_| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if i >= count {
-                            break mine;
-                        }
-                        let run =
-                            rrt_candidate(i, start, goal, lower, upper, cfg, seed, free, stop);
-                        mine.extend(run);
-                    }
-                })
-            })
+            .take(count - 1)
+            .map(|free| scope.spawn(|_| work(free)))
             .collect();
+        let mut all = work(own);
         // a worker that panicked loses only its own candidates
-        let mut all: Vec<_> = handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_default())
-            .collect();
+        all.extend(
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_default()),
+        );
         all.sort_by_key(|r| r.0);
         all
     })

@@ -40,6 +40,11 @@ use crate::stance::{Attachment, GraspId, Stance};
 use crate::state::WorldState;
 use crate::wire::{write_wire, WireError};
 
+/// Threads of the planner process's chair domain by default (`ChairConfig::threads`): a
+/// replan's RRT-Connect candidates run side by side on the robot computer's second core (the
+/// simulator and the executor run under SCHED_FIFO above them). Plans do not depend on it.
+pub const PROCESS_THREADS: usize = 2;
+
 /// Thresholds of the planner process (one place for them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeSettings {
