@@ -93,10 +93,13 @@ impl Clearance {
 /// geometry.
 pub const DISTANCE_SLACK: f64 = 1e-4;
 
-/// Extra pairs that one query may ignore (per-grasp allowances).
+/// Extra pairs that one query may ignore (per-grasp allowances), and pairs that conservative
+/// advancement ([`CollisionWorld::advance`]) lets come closer than its margin, each down to a
+/// floor of its own (an escape from a start where the pair is already within the margin).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Allowances {
     pairs: Vec<(Part, Part)>,
+    floors: Vec<((Part, Part), f64)>,
 }
 
 impl Allowances {
@@ -118,9 +121,30 @@ impl Allowances {
         self.pairs.contains(&key)
     }
 
-    /// Whether there are no extra allowances.
+    /// Whether no extra pair may touch (floors aside: a pair with a floor may not touch).
     pub fn is_empty(&self) -> bool {
         self.pairs.is_empty()
+    }
+
+    /// Lets conservative advancement bring `a` and `b` as close as `floor` (m) instead of its
+    /// margin, where `floor` is the smaller; they still may not touch. A later floor for the
+    /// same pair replaces the earlier.
+    pub fn allow_down_to(&mut self, a: Part, b: Part, floor: f64) -> &mut Self {
+        let key = if a <= b { (a, b) } else { (b, a) };
+        self.floors.retain(|(k, _)| *k != key);
+        self.floors.push((key, floor));
+        self
+    }
+
+    /// The floor [`allow_down_to`](Self::allow_down_to) set for `a` and `b`, if any.
+    pub fn floor(&self, a: Part, b: Part) -> Option<f64> {
+        let key = if a <= b { (a, b) } else { (b, a) };
+        self.floors.iter().find(|(k, _)| *k == key).map(|&(_, f)| f)
+    }
+
+    /// Whether any pair has a floor of its own.
+    pub fn has_floors(&self) -> bool {
+        !self.floors.is_empty()
     }
 }
 
@@ -1096,8 +1120,9 @@ impl CollisionWorld {
     /// excuse keeps a distance of at least `margin`. Pairs that do not approach are skipped, and
     /// so is a pair whose distance, measured (or bounded by its bounding volumes) at an earlier
     /// state of the segment, is still provably enough: what `speeds` records of it minus how
-    /// far the motion since could have closed it. The world is placed only when some pair
-    /// needs a query. A `moving` without approach terms, or made before the allowed pairs last
+    /// far the motion since could have closed it. A pair `allow` gives a floor
+    /// ([`Allowances::allow_down_to`]) keeps that floor instead, where it is below `margin`.
+    /// The world is placed only when some pair needs a query. A `moving` without approach terms, or made before the allowed pairs last
     /// changed, is an error of the caller and gives `t: None`.
     #[allow(clippy::too_many_arguments)]
     pub fn advance(
@@ -1130,6 +1155,15 @@ impl CollisionWorld {
             if speed <= 0.0 {
                 continue;
             }
+            let margin = if allow.has_floors() {
+                let (a, b) = (
+                    self.part(self.bodies[i as usize].group),
+                    self.part(self.bodies[j as usize].group),
+                );
+                allow.floor(a, b).map_or(margin, |f| f.min(margin))
+            } else {
+                margin
+            };
             let need = margin + speed * t;
             let (bound, bound_at) = speeds.known[k];
             if bound - speed * (at - bound_at).abs() >= need {
@@ -1919,10 +1953,14 @@ mod tests {
         }
     }
 
-    /// Reusing a pair's earlier distance along a segment (minus what the motion since could
-    /// close) changes no step of conservative advancement.
-    #[test]
-    fn advance_with_reuse_takes_the_same_steps() {
+    /// [`pr2_with_chair`], the right arm's variables and the pairs its motion moves.
+    fn pr2_right_arm_motion() -> (
+        RobotModel,
+        RobotModel,
+        CollisionWorld,
+        Vec<usize>,
+        MovingParts,
+    ) {
         let (robot, chair, world) = pr2_with_chair();
         let arm = robot
             .chain("torso_lift_link", "r_gripper_tool_frame")
@@ -1930,6 +1968,14 @@ mod tests {
             .variable_indices()
             .to_vec();
         let moving = world.motion_pairs(&arm, &[]);
+        (robot, chair, world, arm, moving)
+    }
+
+    /// Reusing a pair's earlier distance along a segment (minus what the motion since could
+    /// close) changes no step of conservative advancement.
+    #[test]
+    fn advance_with_reuse_takes_the_same_steps() {
+        let (robot, chair, world, arm, moving) = pr2_right_arm_motion();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let mut s = world.scratch();
         let allow = Allowances::none();
@@ -1979,6 +2025,112 @@ mod tests {
             }
         }
         assert!(steps > 40 && reused_steps > 0);
+    }
+
+    /// A pair within the margin stops conservative advancement where it is; given a floor
+    /// below its distance ([`Allowances::allow_down_to`]) it lets the motion go on, and every
+    /// state of the stretch certified then keeps each such pair above its floor and every
+    /// other pair above the margin (sampled: this can only show a violation).
+    #[test]
+    fn a_floor_lets_a_pair_within_the_margin_advance_and_keeps_it_above_the_floor() {
+        let (robot, chair, world, arm, moving) = pr2_right_arm_motion();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut s = world.scratch();
+        let none = Allowances::none();
+        let (margin, room) = (0.02, 0.002);
+        let (mut cases, mut advanced, mut samples) = (0, 0, 0);
+        for _ in 0..300 {
+            // the right arm anywhere, the rest of the robot at zero
+            let mut a = robot.zero_configuration();
+            let random = robot.random_configuration(&mut rng);
+            for &v in &arm {
+                a[v] = random[v];
+            }
+            let oq = chair.random_configuration(&mut rng);
+            let target = robot.random_configuration(&mut rng);
+            let mut dq = vec![0.0; a.len()];
+            for &v in &arm {
+                dq[v] = 0.3 * (target[v] - a[v]);
+            }
+            let at = |t: f64| -> Vec<f64> { a.iter().zip(&dq).map(|(x, d)| x + t * d).collect() };
+            // give each pair that stops the motion at the start a floor below its distance
+            let mut allow = Allowances::none();
+            let first = loop {
+                let mut speeds = world.pair_speeds(&moving, &dq, &[0.0]);
+                let step = world
+                    .advance(
+                        &mut s,
+                        &a,
+                        &oq,
+                        &allow,
+                        &moving,
+                        &mut speeds,
+                        0.0,
+                        margin,
+                        0.05,
+                    )
+                    .unwrap();
+                match (step.t, step.limit) {
+                    (None, Some((x, y, d))) if d >= 2.0 * room && allow.floor(x, y).is_none() => {
+                        allow.allow_down_to(x, y, d - room);
+                    }
+                    (t, _) => break t,
+                }
+            };
+            if !allow.has_floors() || first.is_none() {
+                continue;
+            }
+            cases += 1;
+            let mut speeds = world.pair_speeds(&moving, &dq, &[0.0]);
+            let mut t = 0.0;
+            while t < 1.0 {
+                let step = world
+                    .advance(
+                        &mut s,
+                        &at(t),
+                        &oq,
+                        &allow,
+                        &moving,
+                        &mut speeds,
+                        t,
+                        margin,
+                        0.05,
+                    )
+                    .unwrap();
+                match step.t {
+                    Some(dt) if dt > 1e-4 => t = (t + dt).min(1.0),
+                    _ => break,
+                }
+            }
+            if t == 0.0 {
+                continue;
+            }
+            advanced += 1;
+            let start = world.pairs_within(&a, &oq, &none, margin).unwrap();
+            for k in 0..=100 {
+                let q = at(t * f64::from(k) / 100.0);
+                for (x, y, d) in world.pairs_within(&q, &oq, &none, margin).unwrap() {
+                    let floor = allow.floor(x, y).unwrap_or(margin);
+                    // a pair within the margin that the motion does not move is as it was
+                    let still = start
+                        .iter()
+                        .any(|p| (p.0, p.1) == (x, y) && (p.2 - d).abs() < 1e-6);
+                    assert!(
+                        d >= floor - 2.0 * DISTANCE_SLACK || still,
+                        "{} / {} at {d} m, below {floor} m",
+                        world.part_name(x),
+                        world.part_name(y)
+                    );
+                    samples += 1;
+                }
+            }
+        }
+        eprintln!("{cases} blocked starts, {advanced} advanced, {samples} samples");
+        assert!(
+            cases >= 5 && advanced >= 3,
+            "{cases} blocked starts, {advanced} advanced"
+        );
+        assert!(samples > 0);
     }
 
     #[test]

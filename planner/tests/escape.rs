@@ -68,9 +68,14 @@ fn assert_moves_only<'a>(step: &'a PlanStep, arm: usize, start: &WorldState) -> 
 
 /// The setup, the folded angle, a domain for the fold and the fold it plans from rest.
 fn folded_domain() -> (ChairSetup, f64, ChairDomain, Plan) {
+    folded_domain_with(ChairConfig::default())
+}
+
+/// [`folded_domain`] with the domain configured by `cfg`.
+fn folded_domain_with(cfg: ChairConfig) -> (ChairSetup, f64, ChairDomain, Plan) {
     let s = setup();
     let folded = s.chair.variables()[0].limits.upper;
-    let mut d = ChairDomain::new(s.clone(), ChairConfig::default(), folded).unwrap();
+    let mut d = ChairDomain::new(s.clone(), cfg, folded).unwrap();
     let rest = d.start_at_rest(0.0);
     let fold = plan(&mut d, rest, &SearchConfig::default())
         .result
@@ -163,7 +168,22 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
 /// left by an escape too: the plan's first step moves that arm, and the plan is valid.
 #[test]
 fn a_free_arm_left_within_the_margin_of_the_knocked_chair_escapes_too() {
-    let (s, folded, mut d, fold) = folded_domain();
+    within_the_margin_escapes(folded_domain());
+}
+
+/// The same from the fold planned with 4 RRT-Connect candidates, whose first transfer passes
+/// the seat elsewhere: a knock there leaves the left elbow 2.5-3 mm from the seat, which the
+/// escape let come to 1.8 mm while it let every pair within the margin touch, and the
+/// validator (which lets only the pairs within its 2.5 mm motion step touch) refused the plan.
+/// Each pair within the margin now keeps the margin less the least step (2.5 mm).
+#[test]
+fn a_pair_within_the_margin_keeps_its_floor_along_the_escape() {
+    let mut cfg = ChairConfig::default();
+    cfg.free_path.candidates = 4;
+    within_the_margin_escapes(folded_domain_with(cfg));
+}
+
+fn within_the_margin_escapes((s, folded, mut d, fold): (ChairSetup, f64, ChairDomain, Plan)) {
     let angles: Vec<f64> = (0..=40).map(|k| 0.2 + 0.01 * f64::from(k)).collect();
     let starts = refused_starts(&mut d, &fold, &angles, "mm every certified motion keeps");
     assert!(!starts.is_empty(), "no knocked start within the margin");

@@ -373,16 +373,22 @@ impl Collisions {
     }
 
     /// From now until [`Collisions::clear_escape`], every query allows what `stance` and
-    /// `extra` allow and also `pairs` (the contacts of a start an escape leaves).
+    /// `extra` allow and also `touching` (the contacts of a start an escape leaves), and
+    /// conservative advancement lets each of `floors` come as close as its own floor (m)
+    /// instead of the margin (the pairs near the start's contacts).
     pub(crate) fn set_escape(
         &mut self,
         stance: &Stance,
         extra: Option<(usize, GraspId)>,
-        pairs: &[(Part, Part)],
+        touching: &[(Part, Part)],
+        floors: &[(Part, Part, f64)],
     ) {
         let mut allow = self.allowances(stance, extra).clone();
-        for &(a, b) in pairs {
+        for &(a, b) in touching {
             allow.allow(a, b);
+        }
+        for &(a, b, f) in floors {
+            allow.allow_down_to(a, b, f);
         }
         self.escape = Some(allow);
     }

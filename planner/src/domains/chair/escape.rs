@@ -13,10 +13,25 @@
 //!   joint limits) to a state at least twice the motion margin clear of everything, the start's
 //!   contacts included;
 //! * the moves in order of how far they move the arm's points (the motion bound), the first
-//!   that the domain's conservative advancement certifies with only these allowed to touch:
-//!   the arm's pairs in contact or within the motion margin at the start (the advancement
-//!   could not leave the start past a pair within its margin), and every link of the arm
-//!   against the chair links it starts against.
+//!   that the domain's conservative advancement certifies under the escape's own allowances
+//!   (`escape_allowances`): the pairs in contact at the start, the pairs of the arm closer
+//!   than the *floor* (the motion margin less the certification's least step: 2.5 mm of the
+//!   3 mm), and the hand's links against the chair links the arm is against or near may touch;
+//!   every other pair of the arm within the margin at the start, and every other link of the
+//!   arm against those chair links, keeps the floor (a per-pair floor of
+//!   `model::collision::Allowances::allow_down_to`, certified like the margin, with a finer
+//!   least step so that a pair starting just above its floor can leave it); all other pairs
+//!   keep the margin.
+//!
+//! So a pair that does not touch at the start comes no nearer than the floor along the
+//! polyline, unless it was already nearer or is the hand against the chair link it is
+//! against. Before (until 2026-12-25) every pair within the margin and every link of the arm
+//! against those chair links was let touch, so nothing bounded how near a pair that started
+//! 2.5-3 mm away came: a fold planned with 4 RRT-Connect candidates gave a knocked start whose
+//! escape took the left elbow from 2.5-3 mm to 1.8 mm of the seat, and the validator refused
+//! the plan (`planner/tests/escape.rs`). The executor's tube (up to 2.9 mm, `docs/EXECUTOR.md`)
+//! is not part of the floor: along an escape, pairs closer than the margin are not certified
+//! to stay apart in execution, only along the polyline.
 //!
 //! The step is a `move_arm` step first in the plan; the search plans on from its end. The
 //! independent validator has its own rule for it (`crate::validate`): the pairs it finds in
@@ -38,8 +53,21 @@ use crate::plan::{PlanStep, StepKind};
 use crate::stance::GraspId;
 use crate::state::WorldState;
 
+/// What an escape lets near: the pairs that may touch, and the pairs that keep a floor (m) of
+/// their own instead of the margin.
+struct EscapeAllowances {
+    touching: Vec<(Part, Part)>,
+    floors: Vec<(Part, Part, f64)>,
+}
+
 /// Step of the search along each escape direction (rad, joint-space Euclidean).
 const STEP_RAD: f64 = 0.01;
+/// Least step of the escape's certification (m of motion bound; the search's is
+/// [`MotionCheck::min_step`](crate::motion::MotionCheck::min_step)): a pair that starts a little above its floor takes steps of the
+/// order of its height above it until it separates.
+const ESCAPE_MIN_STEP: f64 = 1e-5;
+/// Most joints an escape direction moves together (see `escape_directions`).
+const ESCAPE_JOINTS: usize = 2;
 /// Longest escape (rad, joint-space Euclidean): a knock that buries an arm deeper than this is
 /// not left by a short straight move.
 const MAX_RAD: f64 = 0.4;
@@ -116,9 +144,10 @@ impl ChairDomain {
         let extra = self.start_approach(start);
         // what must be left: the contacts, and the free arms' pairs with the chair within the
         // margin, all of one free arm and the chair
-        let mut pairs: Vec<(Part, Part)> =
-            self.collision
-                .contact_pairs(&start.robot, theta, &stance, extra);
+        let contacts = self
+            .collision
+            .contact_pairs(&start.robot, theta, &stance, extra);
+        let mut pairs: Vec<(Part, Part)> = contacts.clone();
         let within = self
             .collision
             .pairs_within_margin(&start.robot, theta, &stance, extra);
@@ -147,45 +176,24 @@ impl ChairDomain {
             })?;
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let q0 = start.robot[a0..a1].to_vec();
-        // allowed along the escape: the arm's pairs within the margin at the start
-        // (conservative advancement could not leave the start past them), and every link of
-        // the arm against the chair links it starts against or near (a move out of the seat
-        // turns other links of the hand toward it: a fingertip 3.4 mm from it blocked every
-        // move)
-        let moved = self.links_moved_by(arm);
-        let mut near: Vec<(Part, Part)> = within
-            .into_iter()
-            .filter(|&(x, y, _)| {
-                [x, y]
-                    .iter()
-                    .any(|p| matches!(p, Part::Robot(l) if moved.contains(l)))
-            })
-            .map(|(x, y, _)| (x, y))
-            .collect();
-        let mut against: Vec<Part> = pairs
-            .iter()
-            .flat_map(|&(x, y)| [x, y])
-            .filter(|p| matches!(p, Part::Object(_)))
-            .collect();
-        against.sort();
-        against.dedup();
-        for &c in &against {
-            for &l in &moved {
-                near.push((Part::Robot(l), c));
-            }
-        }
+        let allow = self.escape_allowances(arm, &contacts, &within, &pairs);
+        // a pair that starts just above its floor leaves it only by steps finer than the
+        // search's least step
+        let mut cfg = self.opts.free_path;
+        cfg.motion.min_step = ESCAPE_MIN_STEP;
         let (mut tried, mut cleared) = (0, 0);
         let mut found = None;
-        for pairs_of_joints in [false, true] {
-            let directions = self.escape_directions(arm, &q0, pairs_of_joints);
+        for joints in 1..=ESCAPE_JOINTS {
+            let directions = self.escape_directions(arm, &q0, joints);
             tried += directions.len();
             let mut moves = self.escape_moves(start, arm, &directions, extra, counters);
             cleared += moves.len();
             moves.sort_by(|a, b| a.0.total_cmp(&b.0));
-            self.collision.set_escape(&stance, extra, &near);
-            found = moves
-                .into_iter()
-                .find(|(_, q)| self.arm_segment_free(start, arm, &q0, q, extra, counters));
+            self.collision
+                .set_escape(&stance, extra, &allow.touching, &allow.floors);
+            found = moves.into_iter().find(|(_, q)| {
+                self.arm_segment_free_with(start, arm, &q0, q, extra, &cfg, counters)
+            });
             self.collision.clear_escape();
             if found.is_some() {
                 break;
@@ -237,6 +245,66 @@ impl ChairDomain {
         out
     }
 
+    /// What an escape of arm `arm` may come near along its move out of a start with
+    /// `contacts` (pairs touching), `within` (pairs within the margin, with their distances)
+    /// and `leave` (the contacts and near pairs the escape leaves, all of that arm and the
+    /// chair). Returns the pairs that may touch and those that keep a floor of their own
+    /// instead of the margin (see the module docs): the floor is the margin less
+    /// [`MotionCheck::min_step`](crate::motion::MotionCheck::min_step) (2.5 mm by default).
+    /// May touch: the contacts, every pair of the arm already closer than the floor, and the
+    /// hand's links against the chair links the arm is against or near (as a hand approaching
+    /// a grasp may touch the link it grasps: a move out of the seat turns the fingers toward
+    /// it, and a fingertip 3.4 mm from the seat blocked every move). Keep the floor: the arm's
+    /// other pairs within the margin, and its other links against those chair links.
+    fn escape_allowances(
+        &self,
+        arm: usize,
+        contacts: &[(Part, Part)],
+        within: &[(Part, Part, f64)],
+        leave: &[(Part, Part)],
+    ) -> EscapeAllowances {
+        let floor = self.collision.margin() - self.opts.free_path.motion.min_step;
+        let moved = self.links_moved_by(arm);
+        let is_moved = |p: &Part| matches!(p, Part::Robot(l) if moved.contains(l));
+        let same =
+            |(a, b): (Part, Part), (x, y): (Part, Part)| (a, b) == (x, y) || (a, b) == (y, a);
+        let mut touching: Vec<(Part, Part)> = contacts.to_vec();
+        let mut floors: Vec<(Part, Part, f64)> = Vec::new();
+        for &(x, y, d) in within {
+            if !(is_moved(&x) || is_moved(&y)) || touching.iter().any(|&p| same(p, (x, y))) {
+                continue;
+            }
+            if d < floor {
+                touching.push((x, y));
+            } else {
+                floors.push((x, y, floor));
+            }
+        }
+        let mut against: Vec<Part> = leave
+            .iter()
+            .flat_map(|&(x, y)| [x, y])
+            .filter(|p| matches!(p, Part::Object(_)))
+            .collect();
+        against.sort();
+        against.dedup();
+        let hand = &self.arms.arms[arm];
+        for &c in &against {
+            for &l in &moved {
+                let pair = (Part::Robot(l), c);
+                if touching.iter().any(|&p| same(p, pair)) {
+                    continue;
+                }
+                if hand.spec.is_hand_link(l) {
+                    floors.retain(|&(x, y, _)| !same((x, y), pair));
+                    touching.push(pair);
+                } else if !floors.iter().any(|&(x, y, _)| same((x, y), pair)) {
+                    floors.push((pair.0, pair.1, floor));
+                }
+            }
+        }
+        EscapeAllowances { touching, floors }
+    }
+
     /// Along each of `directions` from arm `arm`'s joints in `start`, the shortest move (in
     /// steps of [`STEP_RAD`], at most [`MAX_RAD`], inside the joint limits) to a state at least
     /// twice the margin clear over the arm's pairs: its motion bound (m) and the arm's joints
@@ -280,36 +348,35 @@ impl ChairDomain {
         moves
     }
 
-    /// Unit joint-space directions to try for arm `arm` from `q0`: each joint either way, and
-    /// toward the rest posture (when not already there); with `pairs_of_joints`, instead every
-    /// pair of joints moved together, each either way (the second try, when no move of the
-    /// first is certified).
-    fn escape_directions(&self, arm: usize, q0: &[f64], pairs_of_joints: bool) -> Vec<Vec<f64>> {
+    /// Unit joint-space directions to try for arm `arm` from `q0` that move `joints` of its
+    /// joints together, each either way, all at the same rate: with one joint, also the line
+    /// toward the rest posture (when not already there). One joint first, then two, then
+    /// three, each try only when no move of the one before is certified.
+    fn escape_directions(&self, arm: usize, q0: &[f64], joints: usize) -> Vec<Vec<f64>> {
         let mut out = Vec::new();
-        if pairs_of_joints {
-            let h = std::f64::consts::FRAC_1_SQRT_2;
-            for i in 0..ARM_DOF {
-                for j in i + 1..ARM_DOF {
-                    for (si, sj) in [(h, h), (h, -h), (-h, h), (-h, -h)] {
-                        let mut d = vec![0.0; ARM_DOF];
-                        d[i] = si;
-                        d[j] = sj;
-                        out.push(d);
+        if joints == 1 {
+            let rest = &self.setup.rest[arm];
+            let to_rest: Vec<f64> = rest.iter().zip(q0).map(|(r, q)| r - q).collect();
+            let n = to_rest.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if n > 1e-9 {
+                out.push(to_rest.iter().map(|x| x / n).collect());
+            }
+        }
+        let rate = 1.0 / (joints as f64).sqrt();
+        // every set of `joints` joints (as bit masks, in increasing order), every sign pattern
+        for set in 0u32..(1 << ARM_DOF) {
+            if set.count_ones() as usize != joints {
+                continue;
+            }
+            for signs in 0u32..(1 << joints) {
+                let mut d = vec![0.0; ARM_DOF];
+                let mut k = 0;
+                for (j, x) in d.iter_mut().enumerate() {
+                    if set & (1 << j) != 0 {
+                        *x = if signs & (1 << k) == 0 { rate } else { -rate };
+                        k += 1;
                     }
                 }
-            }
-            return out;
-        }
-        let rest = &self.setup.rest[arm];
-        let to_rest: Vec<f64> = rest.iter().zip(q0).map(|(r, q)| r - q).collect();
-        let n = to_rest.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if n > 1e-9 {
-            out.push(to_rest.iter().map(|x| x / n).collect());
-        }
-        for j in 0..ARM_DOF {
-            for sign in [1.0, -1.0] {
-                let mut d = vec![0.0; ARM_DOF];
-                d[j] = sign;
                 out.push(d);
             }
         }

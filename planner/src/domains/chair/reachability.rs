@@ -434,6 +434,23 @@ impl ChairDomain {
         extra: Option<(usize, GraspId)>,
         counters: &mut Counters,
     ) -> bool {
+        let cfg = self.opts.free_path;
+        self.arm_segment_free_with(base, arm, a, b, extra, &cfg, counters)
+    }
+
+    /// [`ChairDomain::arm_segment_free`] with the motion checks of `cfg` (an escape certifies
+    /// with a finer least step).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn arm_segment_free_with(
+        &mut self,
+        base: &WorldState,
+        arm: usize,
+        a: &[f64],
+        b: &[f64],
+        extra: Option<(usize, GraspId)>,
+        cfg: &FreePathConfig,
+        counters: &mut Counters,
+    ) -> bool {
         if self.past_deadline() {
             return false;
         }
@@ -443,7 +460,6 @@ impl ChairDomain {
             stance: base.stance,
             extra,
         };
-        let cfg = &self.opts.free_path;
         certify_arm_segment(&mut queries, &base.robot, arm, a, b, cfg, counters)
     }
 }
