@@ -2,10 +2,13 @@
 //! `Domain::escape`): the plan begins with a `move_arm` step of that arm out of the contact and
 //! passes the independent validator, whose own rule lets the start's contact pairs touch along
 //! that first step only; a plan that does not leave the contact, or that lacks the escape, is
-//! refused by the validator.
+//! refused by the validator. Along each escape, checked on its own in a world built here, no
+//! pair that starts farther than the escape's 2.5 mm floor comes nearer than it, but the hand
+//! against the chair.
 
 use std::path::PathBuf;
 
+use model::collision::{Allowances, Part, DISTANCE_SLACK};
 use planner::chair::{ChairConfig, ChairDomain, ChairSetup, SetupPaths, ARM_DOF, ROBOT_DOF};
 use planner::validate::{validate_chair_plan, ValidationConfig, ValidationReport};
 use planner::{
@@ -66,6 +69,68 @@ fn assert_moves_only<'a>(step: &'a PlanStep, arm: usize, start: &WorldState) -> 
     last
 }
 
+/// The escape's rule, checked on its own along the escape `p.steps[0]` of arm `arm` from
+/// `start` (both grippers free, fingers open), in a world built here, at 20 states per row
+/// segment (sampling: this can only show a violation): every pair of parts closer than the
+/// floor (the margin less the least step, 2.5 mm) at some state is either a pair already that
+/// close at the start, or a hand link of the escaping arm against a chair link. Returns the
+/// number of states looked at.
+fn assert_escape_keeps_its_floor(
+    s: &ChairSetup,
+    p: &Plan,
+    start: &WorldState,
+    arm: usize,
+) -> usize {
+    let motion = ChairConfig::default().free_path.motion;
+    let floor = motion.margin - motion.min_step;
+    let world = s.collision_world(0).unwrap();
+    let none = Allowances::none();
+    let full = |row: &[f64]| {
+        let mut q = s.base_configuration();
+        for (k, n) in p.robot_joints.iter().enumerate() {
+            q[s.robot.variable_index(n).unwrap()] = row[k];
+        }
+        for a in &s.arms {
+            q[a.gripper_variable()] = a.gripper_value(a.spec().max_opening);
+        }
+        q
+    };
+    let theta = start.object[0];
+    let at_start = world
+        .pairs_within(&full(&start.robot), &[theta], &none, floor)
+        .unwrap();
+    let hand = |x: Part| matches!(x, Part::Robot(l) if s.arms[arm].is_hand_link(l));
+    let mut states = 0;
+    for w in p.steps[0].path.windows(2) {
+        for k in 0..20 {
+            let t = f64::from(k) / 20.0;
+            let row: Vec<f64> = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| a + t * (b - a))
+                .collect();
+            for (x, y, d) in world
+                .pairs_within(&full(&row), &[theta], &none, floor)
+                .unwrap()
+            {
+                let was = at_start.iter().any(|&(a, b, _)| (a, b) == (x, y));
+                let hand_on_chair = (hand(x) && matches!(y, Part::Object(_)))
+                    || (hand(y) && matches!(x, Part::Object(_)));
+                assert!(
+                    was || hand_on_chair || d >= floor - 2.0 * DISTANCE_SLACK,
+                    "{} / {} at {:.2} mm along the escape, below the {:.1} mm floor",
+                    world.part_name(x),
+                    world.part_name(y),
+                    d * 1e3,
+                    floor * 1e3
+                );
+            }
+            states += 1;
+        }
+    }
+    states
+}
+
 /// The setup, the folded angle, a domain for the fold and the fold it plans from rest.
 fn folded_domain() -> (ChairSetup, f64, ChairDomain, Plan) {
     folded_domain_with(ChairConfig::default())
@@ -105,6 +170,7 @@ fn a_free_arm_the_chair_was_knocked_into_escapes_and_the_plan_is_valid() {
         assert_eq!(p.start_object, start.object);
         let v = validate(&s, &p, folded);
         assert!(v.valid, "{:?}", v.errors);
+        assert!(assert_escape_keeps_its_floor(&s, &p, start, arm) > 0);
         // the escape's end passes the domain's checks: the search planned on from there
         let end = WorldState {
             stance: start.stance,
@@ -197,6 +263,8 @@ fn within_the_margin_escapes((s, folded, mut d, fold): (ChairSetup, f64, ChairDo
             .result
             .unwrap_or_else(|e| panic!("a start within the margin was not escaped: {e}"));
         assert_eq!(p.steps[0].kind, StepKind::MoveArm);
+        let arm = p.steps[0].gripper.unwrap();
+        assert!(assert_escape_keeps_its_floor(&s, &p, start, arm) > 0);
         let v = validate(&s, &p, folded);
         assert!(v.valid, "{:?}", v.errors);
     }
