@@ -1122,8 +1122,9 @@ impl CollisionWorld {
     /// state of the segment, is still provably enough: what `speeds` records of it minus how
     /// far the motion since could have closed it. A pair `allow` gives a floor
     /// ([`Allowances::allow_down_to`]) keeps that floor instead, where it is below `margin`.
-    /// The world is placed only when some pair needs a query. A `moving` without approach terms, or made before the allowed pairs last
-    /// changed, is an error of the caller and gives `t: None`.
+    /// The world is placed only when some pair needs a query. A `moving` without approach
+    /// terms, or made before the allowed pairs last changed, is an error of the caller and
+    /// gives `t: None`.
     #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &self,

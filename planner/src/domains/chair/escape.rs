@@ -63,8 +63,8 @@ struct EscapeAllowances {
 /// Step of the search along each escape direction (rad, joint-space Euclidean).
 const STEP_RAD: f64 = 0.01;
 /// Least step of the escape's certification (m of motion bound; the search's is
-/// [`MotionCheck::min_step`](crate::motion::MotionCheck::min_step)): a pair that starts a little above its floor takes steps of the
-/// order of its height above it until it separates.
+/// [`MotionCheck::min_step`](crate::motion::MotionCheck::min_step)): a pair that starts a
+/// little above its floor takes steps of the order of its height above it until it separates.
 const ESCAPE_MIN_STEP: f64 = 1e-5;
 /// Most joints an escape direction moves together (see `escape_directions`).
 const ESCAPE_JOINTS: usize = 2;
