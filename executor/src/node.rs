@@ -1,9 +1,10 @@
 //! The `executor` process: the [`Executor`] on a [`FixedRateLoop`] of the monotonic clock,
 //! wired to iceoryx2.
 //!
-//! Where it sits: every cycle it takes the newest [`JointState`], [`GripperState`] and
-//! [`ChairEstimate`] that arrived (never waiting: it polls its subscribers) and the newest
-//! [`Plan`] a thread beside the loop received ([`PlanLink`]), runs [`Executor::cycle`], and
+//! Where it sits: every cycle it takes the newest [`JointState`] and [`GripperState`] that
+//! arrived (never waiting: it polls its subscribers), the newest [`ChairEstimate`] and the
+//! newest [`Plan`] that threads beside the loop received ([`EstimateLink`], [`PlanLink`]),
+//! runs [`Executor::cycle`], and
 //! publishes the [`JointCommand`] and [`GripperCommand`]; a [`PlanRequest`] when the state
 //! machine asks for one (handed to the same thread, which publishes it and wakes the planner's
 //! WaitSet: the cycle makes no system call), and [`ExecutorStatus`] every
@@ -202,6 +203,9 @@ pub enum NodeError {
     /// why).
     #[error("plan link thread: {0}")]
     PlanLink(String),
+    /// The chair estimates' thread could not start (the message says why).
+    #[error("chair estimate link thread: {0}")]
+    EstimateLink(String),
     /// The recording file could not be created (the message names it).
     #[error("{0}")]
     Record(String),
@@ -251,7 +255,8 @@ fn newest<T: Message>(
 pub struct Ports {
     joints: MessageSubscriber<ipc::Service, JointState>,
     grippers: MessageSubscriber<ipc::Service, GripperState>,
-    chair: MessageSubscriber<ipc::Service, ChairEstimate>,
+    /// Receives the chair estimates from its own thread.
+    estimates: EstimateLink,
     plan_service: PortFactory<ipc::Service, Plan, ()>,
     joint_cmd: MessagePublisher<ipc::Service, JointCommand>,
     gripper_cmd: MessagePublisher<ipc::Service, GripperCommand>,
@@ -304,7 +309,7 @@ impl Ports {
         Ok(Ports {
             joints: MessageSubscriber::new(&open_service::<_, JointState>(node, names)?)?,
             grippers: MessageSubscriber::new(&open_service::<_, GripperState>(node, names)?)?,
-            chair: MessageSubscriber::new(&open_service::<_, ChairEstimate>(node, names)?)?,
+            estimates: EstimateLink::spawn(names, ESTIMATE_LINK_POLL)?,
             plan_service,
             joint_cmd: MessagePublisher::new(&open_service::<_, JointCommand>(node, names)?)?,
             gripper_cmd: MessagePublisher::new(&open_service::<_, GripperCommand>(node, names)?)?,
@@ -349,13 +354,14 @@ impl Ports {
     }
 
     /// Before the loop: waits (polling at `period`) up to `timeout` for a planner
-    /// ([`Ports::planner_present`]), then connects the cycle's subscribers (joint, gripper and
-    /// chair states) to their publishers now ([`MessageSubscriber::update_connections`]), so
+    /// ([`Ports::planner_present`]), then connects the cycle's subscribers (joint and gripper
+    /// states) to their publishers now ([`MessageSubscriber::update_connections`]), so
     /// that no cycle maps a peer's memory (with `mlockall(MCL_FUTURE)` a segment is populated
     /// and locked as it is mapped, milliseconds). Returns whether the planner was there. The
     /// planner's ports are met by the [`PlanLink`]'s thread whenever the planner comes, before
-    /// the loop or after it (restarted, or late); a publisher of those states that appears
-    /// after the loop started is still connected in the cycle that first meets it.
+    /// the loop or after it (restarted, or late), and an estimator's by the
+    /// [`EstimateLink`]'s; a publisher of joint or gripper states that appears after the loop
+    /// started is still connected in the cycle that first meets it.
     pub fn connect_before_loop(
         &mut self,
         timeout: Duration,
@@ -367,7 +373,6 @@ impl Ports {
         }
         self.joints.update_connections()?;
         self.grippers.update_connections()?;
-        self.chair.update_connections()?;
         Ok(self.planner_present())
     }
 
@@ -416,7 +421,14 @@ impl Ports {
             }
         }
         let gs = newest(&mut self.grippers, &mut self.gs)?;
-        let ce = newest(&mut self.chair, &mut self.ce)?;
+        // the newest estimate the link's thread received: a copy out of a lock-free slot
+        let ce = match self.estimates.take() {
+            Some(e) => {
+                self.ce = e;
+                true
+            }
+            None => false,
+        };
         // a plan the link's thread received and validated: only its buffer changes hands
         let mut received = self.link.take_plan();
         let mut plan_in = received.is_some();
@@ -489,13 +501,13 @@ impl Ports {
     pub fn rejected(&self) -> u64 {
         self.joints.rejected()
             + self.grippers.rejected()
-            + self.chair.rejected()
+            + self.estimates.rejected()
             + self.link.rejected()
     }
 
     /// Messages lost, all topics.
     pub fn lost(&self) -> u64 {
-        self.joints.lost() + self.grippers.lost() + self.chair.lost() + self.link.lost()
+        self.joints.lost() + self.grippers.lost() + self.estimates.lost() + self.link.lost()
     }
 
     /// The plan link (requests out, plans in, from its thread).
@@ -617,27 +629,12 @@ impl PlanLink {
             idle_poll,
         };
         let names = names.clone();
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-        let thread = std::thread::Builder::new()
-            .name("plan-link".into())
-            .spawn(move || link.run(&names, ready_tx))
-            .map_err(|e| NodeError::PlanLink(e.to_string()))?;
-        match ready_rx.recv() {
-            Ok(Ok(())) => Ok(PlanLink {
-                shared,
-                thread: Some(thread),
-            }),
-            Ok(Err(e)) => {
-                let _ = thread.join();
-                Err(NodeError::PlanLink(e))
-            }
-            Err(_) => {
-                let _ = thread.join();
-                Err(NodeError::PlanLink(
-                    "the thread ended before it was ready".into(),
-                ))
-            }
-        }
+        let thread = spawn_ready("plan-link", move |ready| link.run(&names, ready))
+            .map_err(NodeError::PlanLink)?;
+        Ok(PlanLink {
+            shared,
+            thread: Some(thread),
+        })
     }
 
     /// Hands a request to the thread (the cycle's part: a copy into a lock-free queue, no
@@ -809,6 +806,171 @@ impl LinkThread {
                 .lost
                 .store(subscriber.lost(), Ordering::Relaxed);
         }
+    }
+}
+
+/// Starts `body` on a thread named `name`; `body` says through its sender once its ports
+/// exist, or why they could not be made. Returns the thread once it is ready, or the reason
+/// (the thread joined).
+fn spawn_ready(
+    name: &str,
+    body: impl FnOnce(std::sync::mpsc::Sender<Result<(), String>>) + Send + 'static,
+) -> Result<std::thread::JoinHandle<()>, String> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let thread = std::thread::Builder::new()
+        .name(name.into())
+        .spawn(move || body(ready_tx))
+        .map_err(|e| e.to_string())?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(thread),
+        Ok(Err(e)) => {
+            let _ = thread.join();
+            Err(e)
+        }
+        Err(_) => {
+            let _ = thread.join();
+            Err("the thread ended before it was ready".into())
+        }
+    }
+}
+
+/// How often the [`EstimateLink`] thread looks for a chair estimate: the estimator publishes at
+/// the camera's rate (tens of hertz), so an estimate reaches the cycle at most a millisecond
+/// after it was published, as when the cycle polled the subscriber itself.
+pub const ESTIMATE_LINK_POLL: Duration = Duration::from_millis(1);
+
+/// The chair estimates, received beside the loop: a thread with its own iceoryx2 node owns the
+/// estimates' subscriber, looks every `poll`, and leaves the newest valid estimate in a
+/// one-place lock-free slot that the cycle empties ([`EstimateLink::take`]: a copy, no system
+/// call). Meeting an estimator maps its shared memory, which the cycle must never do: the
+/// estimator (a perception process, the one most likely to be restarted) may come up after
+/// the loop started or be restarted during a run, and it is this thread that meets it. Invalid
+/// estimates are counted by the subscriber and not handed over. Stops when dropped.
+pub struct EstimateLink {
+    shared: Arc<EstimateShared>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// What the cycle's side and the [`EstimateLink`] thread share.
+#[derive(Debug)]
+struct EstimateShared {
+    /// The newest estimate not yet taken (one place: a newer one replaces it).
+    newest: crossbeam::queue::ArrayQueue<ChairEstimate>,
+    stop: AtomicBool,
+    received: AtomicU64,
+    receive_failures: AtomicU64,
+    rejected: AtomicU64,
+    lost: AtomicU64,
+}
+
+impl std::fmt::Debug for EstimateLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EstimateLink")
+            .field("shared", &self.shared)
+            .finish_non_exhaustive()
+    }
+}
+
+impl EstimateLink {
+    /// Starts the thread, with its node and the chair estimates' subscriber; returns once they
+    /// exist (or with the reason they could not be made).
+    pub fn spawn(names: &ServiceNames, poll: Duration) -> Result<EstimateLink, NodeError> {
+        let shared = Arc::new(EstimateShared {
+            newest: crossbeam::queue::ArrayQueue::new(1),
+            stop: AtomicBool::new(false),
+            received: AtomicU64::new(0),
+            receive_failures: AtomicU64::new(0),
+            rejected: AtomicU64::new(0),
+            lost: AtomicU64::new(0),
+        });
+        let names = names.clone();
+        let theirs = shared.clone();
+        let thread = spawn_ready("estimate-link", move |ready| {
+            estimate_link_run(&theirs, &names, poll, ready)
+        })
+        .map_err(NodeError::EstimateLink)?;
+        Ok(EstimateLink {
+            shared,
+            thread: Some(thread),
+        })
+    }
+
+    /// The newest estimate received since the last call, if any (lock-free, a copy).
+    pub fn take(&self) -> Option<ChairEstimate> {
+        self.shared.newest.pop()
+    }
+
+    /// Valid estimates received (each handed over or replaced by a newer one).
+    pub fn received(&self) -> u64 {
+        self.shared.received.load(Ordering::Relaxed)
+    }
+
+    /// Estimates dropped as invalid.
+    pub fn rejected(&self) -> u64 {
+        self.shared.rejected.load(Ordering::Relaxed)
+    }
+
+    /// Estimates lost (gaps in the estimator's sequence numbers).
+    pub fn lost(&self) -> u64 {
+        self.shared.lost.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for EstimateLink {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The [`EstimateLink`] thread.
+fn estimate_link_run(
+    shared: &EstimateShared,
+    names: &ServiceNames,
+    poll: Duration,
+    ready: std::sync::mpsc::Sender<Result<(), String>>,
+) {
+    let made = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| format!("create node: {e:?}"))
+        .and_then(|node| {
+            let sub = open_service::<_, ChairEstimate>(&node, names)
+                .and_then(|s| MessageSubscriber::new(&s))
+                .map_err(|e| format!("chair estimate subscriber: {e}"))?;
+            Ok((node, sub))
+        });
+    let (_node, mut sub) = match made {
+        Ok(m) => {
+            let _ = ready.send(Ok(()));
+            m
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return;
+        }
+    };
+    let mut buf = ChairEstimate::default();
+    while !shared.stop.load(Ordering::Relaxed) {
+        std::thread::sleep(poll);
+        match newest(&mut sub, &mut buf) {
+            Ok(true) => {
+                // a newer estimate replaces one the cycle has not taken yet
+                let _ = shared.newest.force_push(buf);
+                shared.received.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(false) => {}
+            Err(e) => {
+                // (logged at the 1st, 2nd, 4th, ... failure: it may repeat every poll)
+                let n = shared.receive_failures.fetch_add(1, Ordering::Relaxed) + 1;
+                if n.is_power_of_two() {
+                    tracing::warn!("receiving chair estimates (failure {n}): {e}");
+                }
+            }
+        }
+        shared.rejected.store(sub.rejected(), Ordering::Relaxed);
+        shared.lost.store(sub.lost(), Ordering::Relaxed);
     }
 }
 
