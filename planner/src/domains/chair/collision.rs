@@ -148,6 +148,22 @@ impl Collisions {
         ]
     }
 
+    /// The allowances a query uses: the escape's while one is certified
+    /// ([`Collisions::set_escape`]), else those of `stance` and `extra` (made before by
+    /// [`Collisions::allowances`]). Over the two fields, so that a query can borrow its scratch
+    /// mutably beside them.
+    fn in_force<'a>(
+        escape: &'a Option<Allowances>,
+        cache: &'a HashMap<AllowanceKey, Allowances>,
+        stance: &Stance,
+        extra: Option<(usize, GraspId)>,
+    ) -> &'a Allowances {
+        match escape {
+            Some(e) => e,
+            None => &cache[&Self::allowance_key(stance, extra)],
+        }
+    }
+
     /// Allowances for a world state: each holding gripper may touch the link it holds, and
     /// optionally one more gripper-link pair (an approach or retreat in progress). Cached.
     pub(crate) fn allowances(
@@ -183,10 +199,7 @@ impl Collisions {
         counters.collision_queries += 1;
         self.set_arms(robot, stance);
         self.allowances(stance, extra);
-        let allow = match &self.escape {
-            Some(e) => e,
-            None => &self.allowance_cache[&Self::allowance_key(stance, extra)],
-        };
+        let allow = Self::in_force(&self.escape, &self.allowance_cache, stance, extra);
         let result = match moving_arm {
             Some(arm) => self.world.first_collision_moving(
                 &mut self.scratch,
@@ -221,10 +234,7 @@ impl Collisions {
         counters.collision_queries += 1;
         self.set_arms(robot, stance);
         self.allowances(stance, extra);
-        let allow = match &self.escape {
-            Some(e) => e,
-            None => &self.allowance_cache[&Self::allowance_key(stance, extra)],
-        };
+        let allow = Self::in_force(&self.escape, &self.allowance_cache, stance, extra);
         match self.world.advance(
             &mut self.scratch,
             &self.q_full,
@@ -258,10 +268,7 @@ impl Collisions {
     ) -> Vec<ArmWorker<'_>> {
         self.allowances(stance, extra);
         let this = &*self;
-        let allow = match &this.escape {
-            Some(e) => e,
-            None => &this.allowance_cache[&Self::allowance_key(stance, extra)],
-        };
+        let allow = Self::in_force(&this.escape, &this.allowance_cache, stance, extra);
         (0..n)
             .map(|_| ArmWorker {
                 collisions: this,

@@ -176,7 +176,8 @@ impl ChairDomain {
             })?;
         let (a0, a1) = (arm * ARM_DOF, (arm + 1) * ARM_DOF);
         let q0 = start.robot[a0..a1].to_vec();
-        let allow = self.escape_allowances(arm, &contacts, &within, &pairs);
+        let moved = self.links_moved_by(arm);
+        let allow = self.escape_allowances(arm, &moved, &contacts, &within, &pairs);
         // a pair that starts just above its floor leaves it only by steps finer than the
         // search's least step
         let mut cfg = self.opts.free_path;
@@ -245,7 +246,8 @@ impl ChairDomain {
         out
     }
 
-    /// What an escape of arm `arm` may come near along its move out of a start with
+    /// What an escape of arm `arm` (whose joints move the links `moved`) may come near along
+    /// its move out of a start with
     /// `contacts` (pairs touching), `within` (pairs within the margin, with their distances)
     /// and `leave` (the contacts and near pairs the escape leaves, all of that arm and the
     /// chair). Returns the pairs that may touch and those that keep a floor of their own
@@ -259,12 +261,12 @@ impl ChairDomain {
     fn escape_allowances(
         &self,
         arm: usize,
+        moved: &[LinkId],
         contacts: &[(Part, Part)],
         within: &[(Part, Part, f64)],
         leave: &[(Part, Part)],
     ) -> EscapeAllowances {
         let floor = self.collision.margin() - self.opts.free_path.motion.min_step;
-        let moved = self.links_moved_by(arm);
         let is_moved = |p: &Part| matches!(p, Part::Robot(l) if moved.contains(l));
         let same =
             |(a, b): (Part, Part), (x, y): (Part, Part)| (a, b) == (x, y) || (a, b) == (y, a);
@@ -289,7 +291,7 @@ impl ChairDomain {
         against.dedup();
         let hand = &self.arms.arms[arm];
         for &c in &against {
-            for &l in &moved {
+            for &l in moved {
                 let pair = (Part::Robot(l), c);
                 if touching.iter().any(|&p| same(p, pair)) {
                     continue;
