@@ -16,7 +16,10 @@ pub struct JointDynamics {
 /// Gripper handling of grasp and release steps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GripperConfig {
-    /// Opening commanded to open a gripper (m).
+    /// Opening commanded to open a gripper (m). It must be the opening the plans were
+    /// certified with for a free hand: the scene's `max_opening`, which the executor process
+    /// takes from the scene ([`crate::node::Models::open_opening`]); the default is the PR2
+    /// scene's.
     pub open: f64,
     /// Opening commanded to close a gripper on a grasp (m; below any object's width, the effort
     /// limit stops the fingers on the object).
@@ -159,7 +162,7 @@ impl Default for ExecutorConfig {
             path_tolerance: 0.0011,
             start_tolerance: 0.0004,
             gripper: GripperConfig {
-                open: 0.085,
+                open: 0.09,
                 closed: 0.0,
                 effort: 50.0,
                 settle_s: 0.3,

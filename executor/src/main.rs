@@ -120,10 +120,12 @@ fn main_inner(args: &Args) -> Result<Outcome, (u8, String)> {
             g
         }
     };
-    let cfg = ExecutorConfig {
+    let mut cfg = ExecutorConfig {
         period,
         ..ExecutorConfig::default()
     };
+    // a free gripper opens to where the planner checked its fingers (one fact: the scene's)
+    cfg.gripper.open = models.open_opening;
     cfg.validate().map_err(|e| (2, format!("--period: {e}")))?;
     let config = NodeConfig {
         instance: args.instance.clone(),

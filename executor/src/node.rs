@@ -220,10 +220,36 @@ pub struct Models {
     pub grippers: usize,
     /// The closed-chain closure model.
     pub closure: Option<ClosureModel>,
+    /// The opening a free gripper is opened to (m): the scene's `max_opening` of its arms, the
+    /// opening the planner and its validator check a free hand's fingers at. The executor
+    /// process sets [`crate::GripperConfig::open`] to it; a configured opening of its own left
+    /// the simulated fingers 5 mm less open than the planner had certified them, and a
+    /// transfer that passed the chair's back at 4 mm with them at 0.09 m touched it at
+    /// 0.085 m (`docs/EXECUTOR.md`, "Grasp and release").
+    pub open_opening: f64,
     /// Joint state entries the executor does not command: the grippers' driving joints, which
     /// follow `GripperCommand`s and are reported by `GripperState`. The node shows the
     /// executor its own command for them, so that a closing gripper is no tracking error.
     pub gripper_joints: Vec<usize>,
+}
+
+/// The one opening every free gripper is opened to: the arms' `max_opening`, which must agree
+/// (the executor commands one opening to open any gripper, [`crate::GripperConfig::open`]).
+pub fn free_opening<'a>(
+    arms: impl IntoIterator<Item = &'a model::arms::ArmSpec>,
+) -> Result<f64, String> {
+    let mut arms = arms.into_iter();
+    let Some(first) = arms.next() else {
+        return Err("the scene describes no arms ([[robot.arms]])".into());
+    };
+    match arms.find(|a| a.max_opening != first.max_opening) {
+        Some(other) => Err(format!(
+            "arms `{}` and `{}` open to {} m and {} m (max_opening): the executor opens every \
+             gripper to one opening",
+            first.name, other.name, first.max_opening, other.max_opening
+        )),
+        None => Ok(first.max_opening),
+    }
 }
 
 /// Copies `src` into `dst` (both `Pod`, no stack temporary even for a `Plan`).
@@ -1274,11 +1300,45 @@ impl Models {
             .map_err(|e| e.to_string())?;
         let arms = model::arms::resolve_arms(&scene.robot.arms, &robot)
             .map_err(|e| format!("arms: {e}"))?;
+        let open_opening = free_opening(&scene.robot.arms)?;
         Ok(Models {
+            open_opening,
             gripper_joints: arms.iter().map(|a| a.gripper_variable()).collect(),
             grippers: tips.len(),
             robot,
             closure: Some(closure),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::free_opening;
+    use model::arms::ArmSpec;
+
+    fn arm(name: &str, max_opening: f64) -> ArmSpec {
+        ArmSpec {
+            name: name.into(),
+            base: "torso_lift_link".into(),
+            tip: format!("{name}_tool_frame"),
+            hand: format!("{name}_hand"),
+            gripper_joint: format!("{name}_gripper_joint"),
+            gripper_open: 0.548,
+            gripper_closed: 0.0,
+            max_opening,
+        }
+    }
+
+    #[test]
+    fn a_free_gripper_opens_to_the_arms_largest_opening() {
+        let arms = [arm("left", 0.09), arm("right", 0.09)];
+        assert_eq!(free_opening(&arms), Ok(0.09));
+        let arms = [arm("left", 0.09), arm("right", 0.08)];
+        let e = free_opening(&arms).unwrap_err();
+        assert!(
+            e.contains("`left`") && e.contains("`right`") && e.contains("0.08"),
+            "{e}"
+        );
+        assert!(free_opening(&[]).unwrap_err().contains("no arms"));
     }
 }

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use ipc_types::{
-    open_service, ChairEstimate, MessagePublisher, MessageSubscriber, Plan, PlanRequest,
-    ServiceNames,
+    open_service, ChairEstimate, GripperCommand, MessagePublisher, MessageSubscriber, Plan,
+    PlanRequest, ServiceNames,
 };
 use model::scene::Scene;
 
@@ -89,17 +89,32 @@ fn against_stand_in_planner(dies: bool, plan_timeout: &str) -> (serde_json::Valu
     let mut estimate =
         MessagePublisher::new(&open_service::<_, ChairEstimate>(&node, &names).unwrap()).unwrap();
     let mut planner = Some(StandIn::new(&node, &names));
+    let mut grips =
+        MessageSubscriber::new(&open_service::<_, GripperCommand>(&node, &names).unwrap()).unwrap();
     let child = executor(&instance, plan_timeout);
     let t0 = Instant::now();
     let mut request = None;
+    let mut grip = None;
     while request.is_none() && t0.elapsed() < Duration::from_secs(30) {
         estimate.send_copy(&fresh).unwrap();
         if let Some(Ok(Some(s))) = planner.as_mut().map(|p| p.requests.receive()) {
             request = Some(*s.payload());
         }
+        while let Some(s) = grips.receive().unwrap() {
+            grip = Some(*s.payload());
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
     let request = request.expect("the executor asks for a plan");
+    // both grippers free: commanded open to the scene's opening, where the planner and its
+    // validator check a free hand's fingers (an opening of the executor's own left the
+    // simulated fingers 5 mm less open than certified, and one touched the chair's back)
+    let grip = grip.expect("the executor commands the grippers");
+    let scene = Scene::from_file(common::assets().join("scene.toml")).unwrap();
+    assert_eq!(grip.grippers().len(), scene.robot.arms.len());
+    for (s, arm) in grip.grippers().iter().zip(&scene.robot.arms) {
+        assert_eq!(s.opening, arm.max_opening, "{} gripper", arm.name);
+    }
     assert_eq!(request.request_id, 1);
     assert_eq!(request.stance(), &[ipc_types::NO_GRASP; 2]);
     assert!(!request.chair.is_stale());

@@ -272,13 +272,17 @@ fn load_world(a: &BenchExecutorArgs) -> anyhow::Result<World> {
             .map(|arm| arm.spec().tip.clone())
             .collect()
     });
+    let mut config = ExecutorConfig::default();
+    // a free gripper opens to where the planner checked its fingers, as in the executor process
+    config.gripper.open = executor::node::free_opening(setup.arms.iter().map(|arm| arm.spec()))
+        .map_err(anyhow::Error::msg)?;
     Ok(World {
         setup,
         plan,
         q0,
         chair0: open,
         tips,
-        config: ExecutorConfig::default(),
+        config,
     })
 }
 

@@ -198,6 +198,11 @@ fn assert_success(out: &Output, v: &Value) {
     }
     assert_no_panic(v);
     assert_every_stop_is_listed(v);
+    // no robot link ran into the chair where the planner had not let it (the simulator's
+    // pushes and jams): the certified motions hold on the simulated robot, fingers included
+    let sim = report_of(v, "sim");
+    assert_eq!(sim["jams"], serde_json::json!([]), "{sim}");
+    assert_eq!(sim["pushes"], serde_json::json!([]), "{sim}");
 }
 
 /// Asserts that the report lists every stop the executor made, each once, from the executor's

@@ -119,8 +119,12 @@ pub fn closure_model() -> ClosureModel {
     ClosureModel::new(&s.robot, &TIPS, s.chair.clone(), s.chair_pose, &grasps).unwrap()
 }
 
+/// The executor's configuration as its process has it: the defaults, with a free gripper
+/// opened to the scene's opening (the one the planner checks free fingers at).
 pub fn config() -> ExecutorConfig {
-    ExecutorConfig::default()
+    let mut cfg = ExecutorConfig::default();
+    cfg.gripper.open = executor::node::free_opening(setup().arms.iter().map(|a| a.spec())).unwrap();
+    cfg
 }
 
 pub struct Run {
