@@ -198,11 +198,38 @@ fn assert_success(out: &Output, v: &Value) {
     }
     assert_no_panic(v);
     assert_every_stop_is_listed(v);
-    // no robot link ran into the chair where the planner had not let it (the simulator's
-    // pushes and jams): the certified motions hold on the simulated robot, fingers included
+    assert_no_contact_but_after_a_knock(v);
+}
+
+/// How long after a knock (s of simulated time) an arm may still push the chair: a chair
+/// knocked into a moving arm is pushed until the executor has seen it move (a few camera
+/// frames) and stopped the arm (0.07-0.13 s after the knock in the fault sweep's two such
+/// runs, `BENCHMARKS.md`, "A fault sweep").
+const PUSH_AFTER_KNOCK_S: f64 = 0.5;
+
+/// Asserts that no robot link ran into the chair where the planner had not let it: no jam (an
+/// arm held back by the chair) at all, and no push (an arm moving the seat) but within
+/// [`PUSH_AFTER_KNOCK_S`] of a knock. The certified motions hold on the simulated robot,
+/// fingers included (a free gripper opened less than the planner checked it jammed a finger
+/// on the chair's back).
+fn assert_no_contact_but_after_a_knock(v: &Value) {
     let sim = report_of(v, "sim");
     assert_eq!(sim["jams"], serde_json::json!([]), "{sim}");
-    assert_eq!(sim["pushes"], serde_json::json!([]), "{sim}");
+    let knocks: Vec<f64> = sim["knocks"]
+        .as_array()
+        .expect("the simulator's knocks")
+        .iter()
+        .map(|k| k["time"].as_f64().expect("a knock's time"))
+        .collect();
+    for p in sim["pushes"].as_array().expect("the simulator's pushes") {
+        let t = p["time"].as_f64().expect("a push's time");
+        assert!(
+            knocks
+                .iter()
+                .any(|&k| t >= k && t - k <= PUSH_AFTER_KNOCK_S),
+            "a push not after a knock: {p} ({sim})"
+        );
+    }
 }
 
 /// Asserts that the report lists every stop the executor made, each once, from the executor's
