@@ -201,34 +201,56 @@ fn assert_success(out: &Output, v: &Value) {
     assert_no_contact_but_after_a_knock(v);
 }
 
-/// How long after a knock (s of simulated time) an arm may still push the chair: a chair
-/// knocked into a moving arm is pushed until the executor has seen it move (a few camera
-/// frames) and stopped the arm (0.07-0.13 s after the knock in the fault sweep's two such
-/// runs, `BENCHMARKS.md`, "A fault sweep").
-const PUSH_AFTER_KNOCK_S: f64 = 0.5;
+/// How long after a knock (s of simulated time) an arm may still run into the chair: a chair
+/// knocked into a moving arm is pushed (or, where it cannot give way, holds the arm: a jam)
+/// until the executor has seen it move (a few camera frames) or the arm's tracking error, and
+/// stopped the arm (pushes 0.05-0.17 s and a jam 6 ms after the knock in the fault sweeps,
+/// `BENCHMARKS.md`, "A fault sweep").
+const CONTACT_AFTER_KNOCK_S: f64 = 0.5;
 
-/// Asserts that no robot link ran into the chair where the planner had not let it: no jam (an
-/// arm held back by the chair) at all, and no push (an arm moving the seat) but within
-/// [`PUSH_AFTER_KNOCK_S`] of a knock. The certified motions hold on the simulated robot,
-/// fingers included (a free gripper opened less than the planner checked it jammed a finger
-/// on the chair's back).
+/// Asserts that no robot link ran into the chair where the planner had not let it: every jam
+/// (an arm held back by the chair) and every push (an arm moving the seat) begins within
+/// [`CONTACT_AFTER_KNOCK_S`] of a knock, or is by a pair an escape let touch (a plan's first
+/// step out of a contact, `plan_requests[].escaped_contacts`). The certified motions hold on
+/// the simulated robot, fingers included (a free gripper opened less than the planner checked
+/// it jammed a finger on the chair's back).
 fn assert_no_contact_but_after_a_knock(v: &Value) {
     let sim = report_of(v, "sim");
-    assert_eq!(sim["jams"], serde_json::json!([]), "{sim}");
     let knocks: Vec<f64> = sim["knocks"]
         .as_array()
         .expect("the simulator's knocks")
         .iter()
         .map(|k| k["time"].as_f64().expect("a knock's time"))
         .collect();
-    for p in sim["pushes"].as_array().expect("the simulator's pushes") {
-        let t = p["time"].as_f64().expect("a push's time");
-        assert!(
-            knocks
-                .iter()
-                .any(|&k| t >= k && t - k <= PUSH_AFTER_KNOCK_S),
-            "a push not after a knock: {p} ({sim})"
-        );
+    // "robot/LINK / object/LINK (0.2 mm)" as the simulator writes a pair: "LINK / LINK"
+    let escaped: Vec<String> = v["plan_requests"]
+        .as_array()
+        .expect("plan_requests")
+        .iter()
+        .flat_map(|r| {
+            r["escaped_contacts"]
+                .as_array()
+                .cloned()
+                .unwrap_or_default()
+        })
+        .filter_map(|c| {
+            let c = c.as_str()?;
+            let pair = c.split(" (").next()?;
+            Some(pair.replace("robot/", "").replace("object/", ""))
+        })
+        .collect();
+    for kind in ["jams", "pushes"] {
+        for c in sim[kind].as_array().expect("the simulator's contacts") {
+            let t = c["time"].as_f64().expect("a contact's time");
+            let by = c["by"].as_str().expect("a contact's pair");
+            assert!(
+                knocks
+                    .iter()
+                    .any(|&k| t >= k && t - k <= CONTACT_AFTER_KNOCK_S)
+                    || escaped.iter().any(|e| e == by),
+                "{kind}: {c} neither just after a knock nor by an escape's pair {escaped:?} ({sim})"
+            );
+        }
     }
 }
 
