@@ -9,7 +9,8 @@
 //!   grasp and before each release, and between two rests each joint needs at least its
 //!   time-optimal rest-to-rest profile over its net displacement; and `path_bound_s`, for an
 //!   executor that follows the plan's rows: each joint travels its path's swings (less what
-//!   the tube lets it cut), which takes at least a rest-to-rest move over their sum.
+//!   the tube lets it cut), which takes at least a rest-to-rest move over their sum. The same
+//!   figures per step (`per_step`) and per stretch between two rests (`stretches`).
 //! * The same executor and plant on the monotonic clock at the configured period (1 kHz) for
 //!   `--seconds`, with the optional real-time set-up (SCHED_FIFO at `--priority`, mlockall,
 //!   pre-faulted stack, timer slack 1 ns, CPU wake-up latency 0 through `/dev/cpu_dma_latency`,
@@ -132,6 +133,22 @@ struct StepFigures {
     compute_max_cycle: u64,
 }
 
+/// One stretch of the fold between two rests of the arms (the plan's ends, after a grasp,
+/// before a release): where the time against the bounds goes.
+#[derive(Serialize, Debug)]
+struct StretchFigures {
+    /// Its first and last step (indices into `per_step`).
+    steps: [usize; 2],
+    /// Its steps' parameterised durations, settle times included (s).
+    executed_s: f64,
+    /// Its share of `lower_bound_s` (s).
+    lower_bound_s: f64,
+    /// Its share of `rest_bound_s` (s).
+    rest_bound_s: f64,
+    /// Its share of `path_bound_s` (s).
+    path_bound_s: f64,
+}
+
 /// The fold run on the virtual clock.
 #[derive(Serialize, Debug)]
 struct Fold {
@@ -172,6 +189,8 @@ struct Fold {
     compute_max_us: f64,
     allocations_per_cycle: f64,
     per_step: Vec<StepFigures>,
+    /// The same figures per stretch between two rests.
+    stretches: Vec<StretchFigures>,
 }
 
 #[derive(Serialize, Debug)]
@@ -358,6 +377,12 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
     // the first row of the current stretch between two rests, and its velocity bound
     let mut stretch_start: Option<&[f64]> = None;
     let mut stretch_motion = 0.0;
+    // the current stretch's first step and its settle times and velocity bound, and the
+    // stretches done
+    let mut stretch_first = 0;
+    let mut stretch_settle = 0.0;
+    let mut stretch_lower = 0.0;
+    let mut stretches = Vec::new();
     let mut gen = executor::profile::Generator::new();
     let mut scratch = executor::profile::Profile::default();
     for (s, st) in w.plan.steps().iter().enumerate() {
@@ -382,7 +407,9 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
             step_bound += w.config.gripper.settle_s;
             rest_bound += w.config.gripper.settle_s;
             path_bound += w.config.gripper.settle_s;
+            stretch_settle += w.config.gripper.settle_s;
         }
+        stretch_lower += step_bound;
         motion += step_bound;
         // the arms rest after a grasp, before a release and at the end of the plan
         let next = w.plan.steps().get(s + 1).and_then(|n| n.kind());
@@ -404,7 +431,8 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
                     joint_bound = joint_bound.max(t);
                 }
             }
-            rest_bound += joint_bound.max(stretch_motion);
+            let stretch_rest = joint_bound.max(stretch_motion);
+            rest_bound += stretch_rest;
             let mut swing_bound: f64 = 0.0;
             for (k, &i) in ids.iter().enumerate() {
                 let i = i as usize;
@@ -415,7 +443,22 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
                 swing_bound = swing_bound.max(t);
                 stretch_path[k].clear();
             }
-            path_bound += swing_bound.max(joint_bound).max(stretch_motion);
+            let stretch_path = swing_bound.max(joint_bound).max(stretch_motion);
+            path_bound += stretch_path;
+            stretches.push(StretchFigures {
+                steps: [stretch_first, s],
+                executed_s: executed
+                    .iter()
+                    .skip(stretch_first)
+                    .take(s + 1 - stretch_first)
+                    .sum(),
+                lower_bound_s: stretch_lower,
+                rest_bound_s: stretch_rest + stretch_settle,
+                path_bound_s: stretch_path + stretch_settle,
+            });
+            stretch_first = s + 1;
+            stretch_settle = 0.0;
+            stretch_lower = 0.0;
             stretch_motion = 0.0;
         } else if stretch_start.is_none() {
             stretch_start = Some(rows[0]);
@@ -458,6 +501,7 @@ fn run_fold(w: &World) -> anyhow::Result<Fold> {
         compute_max_us: q.max_us,
         allocations_per_cycle: allocs as f64 / cycles as f64,
         per_step,
+        stretches,
     })
 }
 

@@ -120,4 +120,43 @@ fn bench_executor_reports_compute_allocations_lateness_and_the_fold_ratio() {
     assert!(number(fold, "rest_bound_s") >= number(fold, "lower_bound_s"));
     assert!(number(fold, "path_bound_s") >= number(fold, "rest_bound_s"));
     assert!(number(fold, "duration_s") >= number(fold, "path_bound_s"));
+    // the stretches between rests cover the steps in order, once, and share out each figure
+    let stretches = fold["stretches"].as_array().expect("fold.stretches");
+    let steps = fold["per_step"].as_array().expect("fold.per_step").len() as u64;
+    let mut next = 0;
+    for st in stretches {
+        let range = st["steps"].as_array().expect("a stretch's steps");
+        let (first, last) = (range[0].as_u64().unwrap(), range[1].as_u64().unwrap());
+        assert_eq!(first, next, "{st}");
+        assert!(last >= first, "{st}");
+        next = last + 1;
+        assert!(
+            number(st, "executed_s") >= number(st, "path_bound_s"),
+            "{st}"
+        );
+        assert!(
+            number(st, "path_bound_s") >= number(st, "rest_bound_s"),
+            "{st}"
+        );
+        assert!(
+            number(st, "rest_bound_s") >= number(st, "lower_bound_s"),
+            "{st}"
+        );
+    }
+    assert_eq!(next, steps, "every step in a stretch");
+    for (part, total) in [
+        ("executed_s", "duration_s"),
+        ("lower_bound_s", "lower_bound_s"),
+        ("rest_bound_s", "rest_bound_s"),
+        ("path_bound_s", "path_bound_s"),
+    ] {
+        let sum: f64 = stretches.iter().map(|st| number(st, part)).sum();
+        // the duration counts whole cycles, each step ends in the first at or after its time
+        let tol = if part == "executed_s" { 0.01 } else { 1e-9 };
+        assert!(
+            (sum - number(fold, total)).abs() <= tol * number(fold, total).max(1.0),
+            "{part}: {sum} against {total} {}",
+            number(fold, total)
+        );
+    }
 }
