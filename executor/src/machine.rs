@@ -277,9 +277,10 @@ pub struct Executor {
     prev_q: [f64; MAX_JOINTS],
     chair_cmd: f64,
     prev_chair_cmd: f64,
-    /// The chair angles commanded over the last `monitor.chair_lag_s` (a ring, one per cycle,
-    /// allocated at start-up; `chair_hist_len` of them filled, the next written at
-    /// `chair_hist_at`).
+    /// The chair angles commanded over the last `monitor.chair_lag_s` plus
+    /// `monitor.chair_max_age_s` (a ring, one per cycle, allocated at start-up; `chair_hist_len`
+    /// of them filled, the next written at `chair_hist_at`): a fresh estimate is compared with
+    /// those of its own age plus the lag.
     chair_hist: Vec<f64>,
     chair_hist_at: usize,
     chair_hist_len: usize,
@@ -361,7 +362,9 @@ impl Executor {
             return Err(ConfigError::TooManyJoints(initial.len()));
         }
         // one entry per cycle of the lag window (the current command is compared besides)
-        let chair_hist = vec![0.0; (cfg.monitor.chair_lag_s / cfg.dt()).ceil() as usize];
+        // the newest entry is the last command, so one more than the window's cycles
+        let chair_window = (cfg.monitor.chair_lag_s + cfg.monitor.chair_max_age_s) / cfg.dt();
+        let chair_hist = vec![0.0; chair_window.ceil() as usize + 1];
         let mut cmd_q = [0.0; MAX_JOINTS];
         cmd_q[..initial.len()].copy_from_slice(initial);
         let open = GripperSetpoint {
@@ -574,11 +577,40 @@ impl Executor {
     }
 
     fn chair_fresh(&self) -> bool {
-        let Some(rx) = self.chair_rx_cycle else {
-            return false;
-        };
-        let age = self.chair_est.age + (self.cycle - rx) as f64 * self.dt;
-        !self.chair_est.is_stale() && age <= self.cfg.monitor.chair_max_age_s
+        self.chair_age().is_some_and(|age| {
+            !self.chair_est.is_stale() && age <= self.cfg.monitor.chair_max_age_s
+        })
+    }
+
+    /// The range of the chair angles commanded from `age + monitor.chair_lag_s` to `age` before
+    /// the last command (s; the last command is the newest entry of the ring, written this
+    /// cycle before the monitor runs): where a chair that follows the command can have been
+    /// when a frame `age` old was taken. Where the ring does not reach that far back (a new
+    /// plan empties it), its oldest entry stands in; with an empty ring, the last command.
+    fn commanded_chair_range(&self, age: f64) -> (f64, f64) {
+        let len = self.chair_hist_len;
+        if len == 0 {
+            return (self.prev_chair_cmd, self.prev_chair_cmd);
+        }
+        let cap = self.chair_hist.len();
+        // entry k back (1: the newest) was commanded k - 1 cycles before the last command
+        let newest = ((age / self.dt).floor() as usize + 1).min(len);
+        let oldest =
+            (((age + self.cfg.monitor.chair_lag_s) / self.dt).ceil() as usize + 1).min(len);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in newest..=oldest {
+            let c = self.chair_hist[(self.chair_hist_at + cap - k) % cap];
+            lo = lo.min(c);
+            hi = hi.max(c);
+        }
+        (lo, hi)
+    }
+
+    /// The chair estimate's age: its own (what the estimator says of its frame) plus the time
+    /// since it arrived (s); `None` before the first.
+    fn chair_age(&self) -> Option<f64> {
+        let rx = self.chair_rx_cycle?;
+        Some(self.chair_est.age + (self.cycle - rx) as f64 * self.dt)
     }
 
     /// Whether a plan request would carry a chair angle less settled than
@@ -1420,16 +1452,14 @@ impl Executor {
             self.diverge(Reason::TrackingError, tau);
             return;
         }
-        // chair: the estimate against the angles the plan commanded over the lag window (a
-        // chair that follows the command is seen late by the camera, the estimator and the
-        // plant; at rest the window is one angle)
+        // chair: the estimate against the angles the plan commanded over the lag window
+        // before its frame (a chair that follows the command is seen late by the camera, the
+        // estimator and the plant, and the estimate says how old its frame is: the angles
+        // commanded since then say nothing of where the chair was; at rest the window is one
+        // angle)
         self.chair_error = 0.0;
         if self.chair_fresh() {
-            let (mut lo, mut hi) = (self.prev_chair_cmd, self.prev_chair_cmd);
-            for &c in &self.chair_hist[..self.chair_hist_len] {
-                lo = lo.min(c);
-                hi = hi.max(c);
-            }
+            let (lo, hi) = self.commanded_chair_range(self.chair_age().unwrap_or(0.0));
             let a = self.chair_est.angle;
             let e = (lo - a).max(a - hi).max(0.0);
             self.chair_error = e;

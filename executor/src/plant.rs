@@ -63,6 +63,9 @@ pub struct PlantConfig {
     /// many cycles before (the camera's and the estimator's latency; at most
     /// [`MAX_ESTIMATE_LATENCY`]).
     pub estimate_latency: usize,
+    /// The age each chair estimate states (s): 0 for an estimator that does not say how late it
+    /// is, `estimate_latency` periods for one that does.
+    pub estimate_age_s: f64,
 }
 
 /// The largest [`PlantConfig::estimate_latency`] (cycles).
@@ -77,6 +80,7 @@ impl Default for PlantConfig {
             estimate_every: 33,
             chair_search: 0.02,
             estimate_latency: 0,
+            estimate_age_s: 0.0,
         }
     }
 }
@@ -210,7 +214,7 @@ impl Plant {
             e.header.sequence = self.seq_estimate;
             e.angle = seen;
             e.angle_rate = 0.0;
-            e.age = 0.0;
+            e.age = self.cfg.estimate_age_s;
             e.confidence = 1.0;
             e.angle_std = match self.faults.unsettled_estimate {
                 Some((until, std)) if self.cycle < until => std,

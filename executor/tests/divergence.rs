@@ -941,8 +941,8 @@ fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
     });
     run.h.plant.faults.chair_slips_from = Some(0);
     // independently: the last estimate seen (while younger than the configured age) against
-    // the range of the chair commands of the last chair_lag_s of cycles
-    let window = ((cfg.monitor.chair_lag_s / cfg.dt()).ceil() as usize).max(1);
+    // the range of the chair commands of chair_lag_s before its frame (the plant's estimates
+    // state no age of their own, so the frame is the cycle the estimate came)
     let mut last_est: Option<(f64, usize)> = None;
     let mut k1 = None;
     for _ in 0..20_000 {
@@ -951,8 +951,14 @@ fn a_slipped_grasp_shows_as_a_chair_that_does_not_follow() {
             last_est = Some((e.angle, k));
         }
         if let (Some((a, at)), None) = (last_est, k1) {
-            let fresh = (k - at) as f64 * cfg.dt() <= cfg.monitor.chair_max_age_s;
-            if fresh && chair_window_error(&recs, window, a) > cfg.monitor.chair_error {
+            let age = (k - at) as f64 * cfg.dt();
+            let fresh = age <= cfg.monitor.chair_max_age_s;
+            let newest = (age / cfg.dt()).floor() as usize;
+            let oldest = ((age + cfg.monitor.chair_lag_s) / cfg.dt()).ceil() as usize;
+            if fresh
+                && chair_window_error(&recs, newest, oldest + 1 - newest, a)
+                    > cfg.monitor.chair_error
+            {
                 k1 = Some(k as u64);
             }
         }
@@ -990,11 +996,11 @@ fn chair_commands(recs: &[executor::Record]) -> impl Iterator<Item = f64> + '_ {
     })
 }
 
-/// The distance of chair angle `a` from the range of the chair commands of the last `window`
-/// cycles (the telemetry's cycle records), 0 inside it.
-fn chair_window_error(recs: &[executor::Record], window: usize, a: f64) -> f64 {
+/// The distance of chair angle `a` from the range of `window` chair commands (the
+/// telemetry's cycle records) after the newest `skip`, 0 inside it.
+fn chair_window_error(recs: &[executor::Record], skip: usize, window: usize, a: f64) -> f64 {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for c in chair_commands(recs).take(window) {
+    for c in chair_commands(recs).skip(skip).take(window) {
         lo = lo.min(c);
         hi = hi.max(c);
     }
@@ -1005,10 +1011,16 @@ fn chair_window_error(recs: &[executor::Record], window: usize, a: f64) -> f64 {
 /// threshold; the run's outcome, and the largest distance of an estimate from the chair command
 /// of the cycle before it (what a monitor without the lag window would have judged).
 fn fold_with_late_estimates(latency: usize) -> (State, Vec<Record>, f64) {
+    fold_with_late_estimates_stating(latency, 0.0)
+}
+
+/// [`fold_with_late_estimates`] with each estimate stating `age_s` as its age.
+fn fold_with_late_estimates_stating(latency: usize, age_s: f64) -> (State, Vec<Record>, f64) {
     let mut cfg = config();
     cfg.monitor.chair_error = 0.03;
     let plant = PlantConfig {
         estimate_latency: latency,
+        estimate_age_s: age_s,
         ..PlantConfig::default()
     };
     let mut run = harness_with(fold_plan(), cfg, plant);
@@ -1052,6 +1064,24 @@ fn a_chair_seen_late_while_it_follows_is_not_a_divergence() {
 #[test]
 fn a_chair_seen_later_than_the_lag_window_does_not_follow() {
     let (state, recs, _) = fold_with_late_estimates(200);
+    assert_eq!(state, State::Stopping);
+    assert_eq!(divergence(&recs).reason, Reason::ChairNotFollowing);
+}
+
+/// An estimate judged against the commands of its own age: every estimate 150 ms late, beyond
+/// the 100 ms `chair_lag_s`, and saying so (its `age`), with the same 0.03 rad threshold: the
+/// fold completes. Before, the window did not reach back by the estimate's age, and such
+/// estimates of a chair that followed were a divergence, as the same ones without their age
+/// still are (an estimator starved for a frame or two under load read as a chair not
+/// following, in one CI run).
+#[test]
+fn a_late_estimate_that_states_its_age_is_judged_at_that_age() {
+    let period = config().dt();
+    let (state, recs, worst) = fold_with_late_estimates_stating(150, 150.0 * period);
+    let t = transitions(&recs);
+    assert_eq!(state, State::Done, "{t:#?}");
+    assert!(worst > 0.03, "the lag should show: {worst}");
+    let (state, recs, _) = fold_with_late_estimates(150);
     assert_eq!(state, State::Stopping);
     assert_eq!(divergence(&recs).reason, Reason::ChairNotFollowing);
 }
