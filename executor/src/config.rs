@@ -49,15 +49,15 @@ pub struct MonitorConfig {
     pub tracking_error: f64,
     /// Consecutive cycles above [`Self::tracking_error`] that make a divergence.
     pub tracking_cycles: u32,
-    /// Largest distance of the chair estimate from the angles the plan commanded over the last
-    /// [`Self::chair_lag_s`] plus the estimate's age (rad).
+    /// Largest distance of the chair estimate from the angles the plan commanded over the
+    /// [`Self::chair_lag_s`] before the estimate's frame (rad).
     pub chair_error: f64,
     /// How far behind the command a chair that follows it may be seen (s), beyond the age the
     /// estimate states (its frame's, plus the time since it arrived): the camera's frame
     /// interval, the estimator's filtering and the plant's own lag. A fresh estimate is judged
-    /// by its distance from the range of the chair angles commanded over this window and its
-    /// age, so a chair moving as commanded but seen late is not a divergence; a chair that does
-    /// not move with the command (knocked, or slipping out of a grasp) leaves the range.
+    /// by its distance from the range of the chair angles commanded over this window before its
+    /// frame, so a chair moving as commanded but seen late is not a divergence; a chair that
+    /// does not move with the command (knocked, or slipping out of a grasp) leaves the range.
     pub chair_lag_s: f64,
     /// Consecutive cycles (with a fresh estimate) above [`Self::chair_error`] that make a
     /// divergence.

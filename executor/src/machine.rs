@@ -280,7 +280,7 @@ pub struct Executor {
     /// The chair angles commanded over the last `monitor.chair_lag_s` plus
     /// `monitor.chair_max_age_s` (a ring, one per cycle, allocated at start-up; `chair_hist_len`
     /// of them filled, the next written at `chair_hist_at`): a fresh estimate is compared with
-    /// those of its own age plus the lag.
+    /// those of the lag before its frame ([`Executor::commanded_chair_range`]).
     chair_hist: Vec<f64>,
     chair_hist_at: usize,
     chair_hist_len: usize,
@@ -361,8 +361,8 @@ impl Executor {
         if initial.len() != limits.len() {
             return Err(ConfigError::TooManyJoints(initial.len()));
         }
-        // one entry per cycle of the lag window (the current command is compared besides)
-        // the newest entry is the last command, so one more than the window's cycles
+        // one entry per cycle of the lag window and the oldest fresh estimate's age, and one
+        // more: the newest entry is the last command
         let chair_window = (cfg.monitor.chair_lag_s + cfg.monitor.chair_max_age_s) / cfg.dt();
         let chair_hist = vec![0.0; chair_window.ceil() as usize + 1];
         let mut cmd_q = [0.0; MAX_JOINTS];

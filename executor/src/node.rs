@@ -224,8 +224,8 @@ pub struct Models {
     /// opening the planner and its validator check a free hand's fingers at. The executor
     /// process sets [`crate::GripperConfig::open`] to it; a configured opening of its own left
     /// the simulated fingers 5 mm less open than the planner had certified them, and a
-    /// transfer that passed the chair's back at 4 mm with them at 0.09 m touched it at
-    /// 0.085 m (`docs/EXECUTOR.md`, "Grasp and release").
+    /// transfer whose commanded path cleared the chair's back with them at 0.09 m touched it at
+    /// 0.085 m (`docs/EXECUTOR.md`, "Open is the scene's opening").
     pub open_opening: f64,
     /// Joint state entries the executor does not command: the grippers' driving joints, which
     /// follow `GripperCommand`s and are reported by `GripperState`. The node shows the

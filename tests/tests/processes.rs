@@ -204,7 +204,7 @@ fn assert_success(out: &Output, v: &Value) {
 /// How long after a knock (s of simulated time) an arm may still run into the chair: a chair
 /// knocked into a moving arm is pushed (or, where it cannot give way, holds the arm: a jam)
 /// until the executor has seen it move (a few camera frames) or the arm's tracking error, and
-/// stopped the arm (pushes 0.05-0.17 s and a jam 6 ms after the knock in the fault sweeps,
+/// stopped the arm (pushes 0.05-0.37 s and a jam 6 ms after the knock in the fault sweeps,
 /// `BENCHMARKS.md`, "A fault sweep").
 const CONTACT_AFTER_KNOCK_S: f64 = 0.5;
 
