@@ -7,7 +7,7 @@
 
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use executor::node::{EstimateLink, ESTIMATE_LINK_POLL};
 use iceoryx2::prelude::*;
@@ -26,15 +26,11 @@ fn estimate(angle: f64) -> ChairEstimate {
 
 /// Waits up to 5 s for the link to have received `count` estimates in all.
 fn wait_received(link: &EstimateLink, count: u64) {
-    let t0 = Instant::now();
-    while link.received() < count {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "{} of {count} estimates received",
-            link.received()
-        );
-        std::thread::sleep(ESTIMATE_LINK_POLL);
-    }
+    common::wait_for(
+        ESTIMATE_LINK_POLL,
+        || (link.received() >= count).then_some(()),
+        || format!("{} of {count} estimates received", link.received()),
+    );
 }
 
 #[test]
@@ -68,14 +64,11 @@ fn estimates_are_received_beside_the_loop_and_handed_over_newest_only() {
     bad.payload_mut().header.schema_version = ipc_types::SCHEMA_VERSION;
     bad.payload_mut().header.sequence = est.next_sequence();
     bad.send().unwrap();
-    let t0 = Instant::now();
-    while link.rejected() == rejected {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the invalid estimate was not counted"
-        );
-        std::thread::sleep(ESTIMATE_LINK_POLL);
-    }
+    common::wait_for(
+        ESTIMATE_LINK_POLL,
+        || (link.rejected() != rejected).then_some(()),
+        || "the invalid estimate was not counted".into(),
+    );
     assert!(link.take().is_none(), "an invalid estimate was handed over");
     assert_eq!(link.lost(), 0);
     drop(link);

@@ -9,7 +9,9 @@
 //! `node_syscalls.rs`; the planner also wakes on its own tick, so the process tests pass
 //! without the notification: this test is what shows it arrives.)
 
-use std::time::{Duration, Instant};
+mod common;
+
+use std::time::Duration;
 
 use executor::node::{PlanLink, PLAN_LINK_IDLE_POLL, PLAN_LINK_POLL};
 use iceoryx2::prelude::*;
@@ -74,26 +76,20 @@ fn each_request_handed_over_is_published_and_wakes_the_listener_once() {
 
 /// Waits up to 5 s for the link to have received `count` plans in all.
 fn wait_received(link: &PlanLink, count: u64) {
-    let t0 = Instant::now();
-    while link.received() < count {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "plan {count} not received"
-        );
-        std::thread::sleep(PLAN_LINK_POLL);
-    }
+    common::wait_for(
+        PLAN_LINK_POLL,
+        || (link.received() >= count).then_some(()),
+        || format!("plan {count} not received"),
+    );
 }
 
 /// Waits up to 5 s for the link to hand over a plan.
 fn wait_plan(link: &PlanLink) -> Box<Plan> {
-    let t0 = Instant::now();
-    loop {
-        if let Some(p) = link.take_plan() {
-            return p;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(5), "no plan handed over");
-        std::thread::sleep(PLAN_LINK_POLL);
-    }
+    common::wait_for(
+        PLAN_LINK_POLL,
+        || link.take_plan(),
+        || "no plan handed over".into(),
+    )
 }
 
 #[test]
@@ -151,14 +147,11 @@ fn plans_are_received_beside_the_loop_and_handed_over_newest_first_in_recycled_b
     bad.payload_mut().header_mut().schema_version = ipc_types::SCHEMA_VERSION + 1;
     assert!(bad.payload().validate().is_err());
     bad.send().unwrap();
-    let t0 = Instant::now();
-    while link.rejected() == rejected {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the invalid plan was not counted"
-        );
-        std::thread::sleep(PLAN_LINK_POLL);
-    }
+    common::wait_for(
+        PLAN_LINK_POLL,
+        || (link.rejected() != rejected).then_some(()),
+        || "the invalid plan was not counted".into(),
+    );
     assert_eq!(link.rejected(), rejected + 1);
     assert!(
         link.take_plan().is_none(),
@@ -189,14 +182,11 @@ fn a_request_the_queue_has_no_room_for_is_refused() {
         ..Default::default()
     };
     assert!(!link.send_request(&fifth), "a fifth request fitted");
-    let t0 = Instant::now();
-    while link.sent() < 4 {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the four were not sent"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    common::wait_for(
+        Duration::from_millis(10),
+        || (link.sent() >= 4).then_some(()),
+        || "the four were not sent".into(),
+    );
     let mut ids = Vec::new();
     while let Some(s) = requests.receive().unwrap() {
         ids.push(s.payload().request_id);

@@ -23,6 +23,23 @@ use planner::{Attachment, GraspId, SearchConfig, SearchKind, Stance, WorldState}
 /// The PR2's tool frames, left then right (the chair domain's gripper order).
 pub const TIPS: [&str; 2] = ["l_gripper_tool_frame", "r_gripper_tool_frame"];
 
+/// Looks every `poll` until `take` gives a value and returns it; fails with `what()` after 5 s
+/// (a link thread that never delivers). A condition waits as `|| done().then_some(())`.
+pub fn wait_for<T>(
+    poll: Duration,
+    mut take: impl FnMut() -> Option<T>,
+    what: impl Fn() -> String,
+) -> T {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Some(v) = take() {
+            return v;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(5), "{}", what());
+        std::thread::sleep(poll);
+    }
+}
+
 pub fn assets() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets")
 }
